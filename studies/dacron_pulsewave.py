@@ -62,6 +62,17 @@ INFINITE = "infinite"
 QUICK_BASIS = {"basis.u": [{"m": [1, 2, 3], "n": [0]}], "basis.v": None,
                "basis.w": [{"m": [1, 2, 3], "n": [0]}]}
 
+#: Basis of the full run's Poincaré diagrams (12 dof): axisymmetric w m = 1..4, u m = 1..3 and the
+#: lowest n = 2 group (w m = 1, 2; u m = 1; v m = 1, 2; cos family), whose w1,2,c (73.4 Hz) is
+#: the asymmetric mode nearest 2ω1,0. The 51-dof case costs ≈ 0.7 s of CVODES per forcing period
+#: near ω1,0 (stiff in-plane modes), so one classified diagram step (transient + record +
+#: Lyapunov periods) would take ≈ 30 min there; the frequency responses (with Floquet
+#: multipliers of all 102 states) stay on the case basis.
+POINCARE_BASIS = {"basis.w": [{"m": [1, 2, 3, 4], "n": [0]},
+                              {"m": [1, 2], "n": [2], "family": "c"}],
+                  "basis.u": [{"m": [1, 2, 3], "n": [0]}, {"m": [1], "n": [2], "family": "c"}],
+                  "basis.v": [{"m": [1, 2], "n": [2], "family": "c"}]}
+
 #: Mean-flow natural frequencies of the reference (Hz) and its static max w/h (51 dof).
 REFERENCE_HZ = {"w1,0": 35.76, "w2,0": 71.82, "w1,2,c": 73.45, "w2,2,c": 75.44, "u1,0": 76.11}
 REFERENCE_STATIC_W_OVER_H = 1.838
@@ -88,6 +99,8 @@ class StudySettings:
     poincare_windows : Ω/ω1,0 ranges of the Poincaré diagrams
     poincare_points : Ω values per diagram
     poincare_zeta : damping ratio of the diagrams (None: the case's)
+    poincare_basis : "reduced" (:data:`POINCARE_BASIS`, the full run's default) or "study" (the
+        basis of the frequency responses; the quick basis in quick mode either way)
     poincare_transient, poincare_record : forcing periods discarded / recorded per step
     lyap_exponents, lyap_periods : number of Lyapunov exponents and averaging periods per step
     crosscheck_periods : transient periods of the integration cross-check of step 3
@@ -97,23 +110,24 @@ class StudySettings:
     formats : figure file formats
     """
     wave_speeds: tuple = (3.6, MOENS_KORTEWEG, INFINITE)
-    window_1: tuple = (0.6, 1.5)
-    window_2: tuple = (1.6, 2.5)
-    ntst: int = 40
+    window_1: tuple = (0.75, 1.25)
+    window_2: tuple = (1.75, 2.35)
+    ntst: int = 30
     ncol: int = 4
-    ds_max: float = 4.0
+    ds_max: float = 6.0
     floquet_method: str = "product"
-    max_steps: int = 600
-    zetas: tuple = (0.1, 0.05, 0.025)
+    max_steps: int = 400
+    zetas: tuple = (0.1, 0.05)
     damping_wave_speed: object = MOENS_KORTEWEG
     poincare_windows: tuple = ((0.85, 1.15), (1.8, 2.4))
-    poincare_points: int = 26
+    poincare_points: int = 13
     poincare_zeta: float | None = 0.05
-    poincare_transient: int = 300
-    poincare_record: int = 64
-    lyap_exponents: int = 4
-    lyap_periods: int = 300
-    crosscheck_periods: int = 200
+    poincare_basis: str = "reduced"
+    poincare_transient: int = 200
+    poincare_record: int = 48
+    lyap_exponents: int = 3
+    lyap_periods: int = 200
+    crosscheck_periods: int = 80
     sim_rtol: float = 1e-9
     ablation: bool = True
     ablation_windows: tuple = ("near_w10", "near_2w10")
@@ -128,6 +142,9 @@ class StudySettings:
             raise ValueError(f"zetas must be positive, got {self.zetas}")
         if self.poincare_points < 0:
             raise ValueError(f"poincare_points must be >= 0, got {self.poincare_points}")
+        if self.poincare_basis not in ("reduced", "study"):
+            raise ValueError(f"poincare_basis must be 'reduced' or 'study', got "
+                             f"{self.poincare_basis!r}")
 
 
 QUICK = StudySettings(window_1=(0.8, 1.2), window_2=(1.8, 2.3), ntst=30, ds_max=12.0,
@@ -414,6 +431,7 @@ def frequency_responses(models: Models, frs: FrequencyResponses, freq: dict,
                        zeta=float(p[s.param_index("damping.zeta")]),
                        wall_s=time.perf_counter() - t0)
             row["_branch"], row["_problem"] = br, prob
+            row["_i10"], row["_dof"] = s.state_index("w1,0"), s.n_states // 2
             out[key] = row
             sps = ", ".join(f"{d['kind']} {d['Omega_over_omega10']:.4f}"
                             for d in row["special_points"]) or "none"
@@ -515,15 +533,17 @@ def intervals(rows: list) -> list:
 def poincare_diagrams(models: Models, freq: dict, st: StudySettings, out_dir: Path,
                       files: list) -> dict:
     """Classified diagrams in each ``poincare_windows`` range (c0 = damping_wave_speed)."""
-    s = models.system(st.damping_wave_speed)
+    extra = POINCARE_BASIS if (st.poincare_basis == "reduced" and not models.quick) else None
+    s = models.system(st.damping_wave_speed, extra)
     w10 = freq["omega_10"]
     p = s.params(None if st.poincare_zeta is None else {"damping.zeta": st.poincare_zeta})
+    basis = f"{s.n_states // 2} dof ({'reduced' if extra else 'study'} basis)"
     out = {}
     for lo, hi in st.poincare_windows:
         name = f"poincare_{_tag(lo)}_{_tag(hi)}_{c0_key(st.damping_wave_speed)}"
         values = np.linspace(lo, hi, st.poincare_points) * w10
         log(f"step 4: Poincaré diagram {name}: Ω/ω1,0 from {lo} to {hi} "
-            f"({len(values)} values), ζ = {p[s.param_index('damping.zeta')]:g}")
+            f"({len(values)} values), ζ = {p[s.param_index('damping.zeta')]:g}, {basis}")
         # start: the static state plus a small asymmetric kick (n = 2 modes may grow)
         x0 = static_start(s, p)
         for lab in s.labels[:s.n_states // 2]:
@@ -536,6 +556,7 @@ def poincare_diagrams(models: Models, freq: dict, st: StudySettings, out_dir: Pa
         res["zeta"] = float(p[s.param_index("damping.zeta")])
         res["c0"] = c0_label(st.damping_wave_speed)
         res["model"] = model_kind(s)
+        res["basis"] = basis
         out[name] = res
         log("  intervals: " + "; ".join(
             f"{iv['label']} [{iv['from']:.4f}, {iv['to']:.4f}] λ1max {iv['max_lambda1']:.3g}"
@@ -545,9 +566,11 @@ def poincare_diagrams(models: Models, freq: dict, st: StudySettings, out_dir: Pa
 
 # ====================================================================== step 6
 def ablation(models: Models, frs: FrequencyResponses, freq: dict, st: StudySettings,
-             out_dir: Path, files: list) -> dict:
+             out_dir: Path, files: list, frc: dict | None = None) -> dict:
     """Spec §7.5: static state, frequencies, response peaks and special points with
-    ``pulse_wave.flux_terms`` off and on (c0 = Moens–Korteweg, near ω1,0 and 2ω1,0)."""
+    ``pulse_wave.flux_terms`` off and on (c0 = Moens–Korteweg, near ω1,0 and 2ω1,0). When the
+    case has the flux terms off and the step-3 branches ``frc`` at the same ζ cover a window,
+    those branches are the flux-off side (no second continuation of the same System)."""
     c0 = MOENS_KORTEWEG
     base = models.system(c0)
     if model_kind(base) != "pulse-wave":
@@ -560,9 +583,17 @@ def ablation(models: Models, frs: FrequencyResponses, freq: dict, st: StudySetti
                         ("flux_on", {"pulse_wave.flux_terms": True})):
         s = models.system(c0, extra)
         fq = static_and_frequencies(s)
-        fr = frequency_responses(models, frs, freq, st, out_dir, files, wave_speeds=[c0],
-                                 tag=f"ablation_{name}", extra=extra,
-                                 windows=st.ablation_windows)
+        fr, todo = {}, tuple(st.ablation_windows)
+        if name == "flux_off" and frc and not base.case.pulse_wave.flux_terms:
+            fr = {k: v for k, v in frc.items() if k.endswith(f"_{c0_key(c0)}")
+                  and any(f"_{w}_" in k for w in todo)}
+            todo = tuple(w for w in todo if not any(f"_{w}_" in k for k in fr))
+            if fr:
+                log(f"  ablation flux_off: step-3 branches reused ({', '.join(fr)})")
+        if todo:
+            fr.update(frequency_responses(models, frs, freq, st, out_dir, files,
+                                          wave_speeds=[c0], tag=f"ablation_{name}",
+                                          extra=extra, windows=todo))
         out[name] = {"static_max_w_over_h": fq["static"]["max_w_over_h"],
                      "frequencies_hz": {r["label"]: r["f_hz"] for r in fq["modes"]},
                      "frc": {k: _public(v) for k, v in fr.items()}}
@@ -686,18 +717,20 @@ def _poincare_figure(res: dict, freq: dict, out_dir: Path, name: str, files: lis
         seen.add(lab)
     for row in frc_rows:
         br = row["_branch"]
+        j10 = row.get("_i10", i10)            # the branch's own state index of w1,0
+        cont_label = f"continuation ({row.get('_dof', '?')} dof), x(0)"
         xs = np.array([pt.lam / w10 for pt in br.points])
-        ys = np.array([pt.u[i10] for pt in br.points]) / res["h"]
+        ys = np.array([pt.u[j10] for pt in br.points]) / res["h"]
         stab = np.array([pt.stability is None or pt.stability.stable for pt in br.points])
         for j in range(len(xs) - 1):
             ax.plot(xs[j:j + 2], ys[j:j + 2], "-" if stab[j] and stab[j + 1] else "--",
-                    color="tab:green", lw=1, label="continuation, x(0)" if j == 0 else None)
+                    color="tab:green", lw=1, label=cont_label if j == 0 else None)
         for sp in br.special:
-            ax.annotate(sp.kind.value, (sp.point.lam / w10, sp.point.u[i10] / res["h"]),
+            ax.annotate(sp.kind.value, (sp.point.lam / w10, sp.point.u[j10] / res["h"]),
                         fontsize=7, color="tab:green")
     ax.set_ylabel("w1,0 / h at t = kT")
     ax.set_title(f"Poincaré (stroboscopic) diagram, c0 = {res['c0']} ({res['model']}), "
-                 f"ζ = {res['zeta']:g}", fontsize=9)
+                 f"ζ = {res['zeta']:g}, sections: {res.get('basis', '')}", fontsize=9)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7)
     lam = np.array([r["exponents"] for r in res["rows"]])
@@ -800,7 +833,7 @@ def run(quick: bool = False, out_dir=DEFAULT_OUT_DIR,
     abl = {"status": "skipped", "message": "disabled (settings.ablation = False)"}
     if st.ablation:
         t0 = time.perf_counter()
-        abl = ablation(models, frs, freq, st, out_dir, files)
+        abl = ablation(models, frs, freq, st, out_dir, files, frc)
         timings["ablation_s"] = time.perf_counter() - t0
 
     # ---------------------------------------------------------------- summary
@@ -848,6 +881,9 @@ def main(argv=None) -> dict:
     ap.add_argument("--poincare-points", type=int, default=None,
                     help="Ω values per Poincaré diagram (0: skip step 4)")
     ap.add_argument("--no-ablation", action="store_true", help="skip step 6")
+    ap.add_argument("--poincare-basis", choices=("reduced", "study"), default=None,
+                    help="basis of the Poincaré diagrams of the full run (default reduced: "
+                         "the 12-dof POINCARE_BASIS; study: the 51-dof case, ~30 min per step)")
     args = ap.parse_args(argv)
     st = QUICK if args.quick else StudySettings()
     changes = {"formats": tuple(f.strip() for f in args.formats.split(",") if f.strip())}
@@ -855,6 +891,8 @@ def main(argv=None) -> dict:
         changes["poincare_points"] = args.poincare_points
     if args.no_ablation:
         changes["ablation"] = False
+    if args.poincare_basis is not None:
+        changes["poincare_basis"] = args.poincare_basis
     st = dataclasses.replace(st, **changes)
     out = run(quick=args.quick, out_dir=args.out_dir, settings=st)
     write_summary(out, args.json, args.out_dir, "dacron_pulsewave", log)

@@ -238,18 +238,18 @@ def test_classification_intervals_cover_the_sweep(out):
 
 
 def test_ablation_flux_off_is_the_default_model(out):
-    """Spec §7.5 ablation: the flux-off run is the default model (same peaks to rounding);
-    the report carries both static states, frequencies and special points."""
+    """Spec §7.5 ablation: the flux-off side is the default model (the case has the flux terms
+    off, so step 3's branch is reused, not continued twice); the flux-off System, built with
+    the explicit override, has the default's static state; the report carries both static
+    states, frequencies and special points."""
     abl = out["ablation"]
     if out["models"]["Moens-Korteweg"] != "pulse-wave":
         pytest.skip("fallback model: no ablation")
     assert abl["status"] == "ok"
     main = out["frequency_responses"]["frc_near_w10_cMK"]
-    off = abl["flux_off"]["frc"]["ablation_flux_off_near_w10_cMK"]
-    for lab in ("w1,0", "w2,0"):
-        # the same System (flux_terms default off) and the same continuation: identical
-        assert off[f"peak_{lab}"]["amplitude_over_h"] == pytest.approx(
-            main[f"peak_{lab}"]["amplitude_over_h"], rel=1e-9)
+    assert set(abl["flux_off"]["frc"]) == {"frc_near_w10_cMK"}
+    on = abl["flux_on"]["frc"]["ablation_flux_on_near_w10_cMK"]
+    assert on["n_points"] > 3 and on["c0"] == main["c0"]
     assert abl["flux_off"]["static_max_w_over_h"] == pytest.approx(
         out["frequencies"]["static"]["max_w_over_h"], rel=1e-12)
     # at the mean loads U is uniform, every flux term F1-F3 vanishes (Δ(·) = 0): same state
@@ -258,3 +258,18 @@ def test_ablation_flux_off_is_the_default_model(out):
     for k, v in abl["differences"]["frequencies_hz"].items():
         assert abs(v) < 1e-6 * abl["flux_off"]["frequencies_hz"][k]
     assert "near_w10" in abl["differences"]
+
+
+def test_settings_reject_an_unknown_poincare_basis():
+    with pytest.raises(ValueError, match="poincare_basis"):
+        study.StudySettings(poincare_basis="51")
+
+
+def test_poincare_basis_is_the_twelve_dof_group_with_the_lowest_asymmetric_mode():
+    """The full run's diagram basis: 12 coordinates, the n = 2 cos group with w1,2,c, and
+    a subset of the case's own basis (no coordinate the frequency responses lack)."""
+    full = study.build_case(False).basis
+    red = study.build_case(False, extra=study.POINCARE_BASIS).basis
+    labels = list(red.labels)
+    assert red.size == 12 and "w1,2,c" in labels and "w1,0" in labels
+    assert set(labels) <= set(full.labels)
