@@ -484,6 +484,19 @@ def frequency_response(case, system, st: StudySettings, out_dir: Path, files: li
     return out
 
 
+def _merged_labels(marks, tol: float):
+    """[(x, text)]: labels of marks closer than ``tol`` joined into one text at their mean x
+    (2ω(w1,0) and ω(w2,0) nearly coincide: drawn apart they overwrite each other)."""
+    out = []
+    for x, _, text in sorted(marks):
+        if out and x - out[-1][2] < tol:
+            xs, texts, _ = out[-1]
+            out[-1] = (xs + [x], texts + [text], x)
+        else:
+            out.append(([x], [text], x))
+    return [(float(np.mean(xs)), ", ".join(texts)) for xs, texts, _ in out]
+
+
 def _frc_figure(case, branches, omega, w10, n2, zeta, st, out_dir, files):
     """Top: half-range of w1,0 over h; bottom: max |w1,2,c|/h, against Ω/ω1,0 (stable solid,
     unstable dashed, special points labelled); natural frequencies marked."""
@@ -492,7 +505,7 @@ def _frc_figure(case, branches, omega, w10, n2, zeta, st, out_dir, files):
     import matplotlib.pyplot as plt
     from casfsi.plotting import plot_branch
     brs = [b for _, b, _, _ in branches]
-    names = ["period 1 (axisymmetric)"] + [f"from {sp.kind.value} at {sp.point.lam / w10:.3f}"
+    names = ["w1,0, period 1 (axisymmetric)"] + [f"from {sp.kind.value} at {sp.point.lam / w10:.3f}"
                                            for _, _, _, sp in branches[1:]]
     rows = 2 if n2 else 1
     fig, axes = plt.subplots(rows, 1, figsize=(7.0, 3.4 * rows + 0.6), sharex=True)
@@ -502,6 +515,11 @@ def _frc_figure(case, branches, omega, w10, n2, zeta, st, out_dir, files):
                 title=f"{case.name} ({case.basis and len(case.basis.coordinates)} dof), "
                       f"one harmonic × {st.excitation_scale:g}, ζ = {zeta:g}",
                 y_label="w1,0 half-range / h")
+    key20 = "w2,0 half-range/h"
+    if all(key20 in pt.record["derived"] for pt in branches[0][1].points):
+        plot_branch(branches[0][1], y=lambda pt: pt.record["derived"][key20], ax=axes[0],
+                    x_scale=1.0 / w10, names=["w2,0 (period 1)"], colors=["tab:orange"],
+                    y_label="half-range / h  (w1,0, w2,0)")
     if n2:
         plot_branch(brs, y=lambda pt: pt.record["derived"][f"|{n2}|/h"], ax=axes[1],
                     x_scale=1.0 / w10, names=names, y_label=f"max |{n2}| / h")
@@ -510,17 +528,20 @@ def _frc_figure(case, branches, omega, w10, n2, zeta, st, out_dir, files):
             axes[1].set_ylim(-0.05, 1.0)
             axes[1].text(0.5, 0.5, f"{n2} ≡ 0 (< 1e-10 h): axisymmetric response stable",
                          transform=axes[1].transAxes, ha="center", fontsize=9)
+    marks = []                                 # (Ω/ω1,0, line style, label) of ω and 2ω
+    for lab, ls in (("w1,0", ":"), ("w2,0", "--"), ("w1,2,c", "-.")):
+        if lab in omega:
+            for mult, tag in ((1, ""), (2, "2")):
+                x = mult * omega[lab] / w10
+                if st.omega_from <= x <= st.omega_to:
+                    marks.append((x, ls, f"{tag}ω({lab})"))
     for ax in axes:
-        for lab, ls in (("w1,0", ":"), ("w2,0", "--"), ("w1,2,c", "-.")):
-            if lab in omega:
-                for mult, tag in ((1, ""), (2, "2")):
-                    x = mult * omega[lab] / w10
-                    if st.omega_from <= x <= st.omega_to:
-                        ax.axvline(x, color="0.5", ls=ls, lw=0.8)
-                        if ax is axes[0]:
-                            ax.text(x, 1.0, f"{tag}ω({lab})", rotation=90, fontsize=7,
-                                    va="top", ha="right", transform=ax.get_xaxis_transform())
+        for x, ls, _ in marks:
+            ax.axvline(x, color="0.5", ls=ls, lw=0.8)
         ax.grid(True, alpha=0.3)
+    for x, text in _merged_labels(marks, tol=0.02 * (st.omega_to - st.omega_from)):
+        axes[0].text(x, 1.0, text, rotation=90, fontsize=7, va="top", ha="right",
+                     transform=axes[0].get_xaxis_transform())
     for ax in axes[:-1]:
         ax.set_xlabel("")
     if n2 and axes[1].get_legend() is not None:
