@@ -414,7 +414,7 @@ def heart_rate_branch(system, wave, zeta, st: StudySettings, out_dir: Path) -> d
     u, ok, _ = newton(prob, u, lam0)
     if not ok:
         raise RuntimeError(f"ζ = {zeta}: no periodic orbit at {st.bpm_from} bpm")
-    sett = ContinuationSettings(ds=0.5, ds_max=st.ds_max, max_steps=st.max_steps,
+    sett = ContinuationSettings(ds=min(0.5, st.ds_max), ds_max=st.ds_max, max_steps=st.max_steps,
                                 lam_min=lam0 - 1e-6, lam_max=bpm_to_omega(st.bpm_to),
                                 direction=1, detect={"PD", "BP", "TR", "LP"})
     br = continue_branch(prob, u, lam0, sett)

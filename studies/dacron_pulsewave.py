@@ -730,7 +730,7 @@ def _poincare_figure(res: dict, freq: dict, out_dir: Path, name: str, files: lis
                         fontsize=7, color="tab:green")
     ax.set_ylabel("w1,0 / h at t = kT")
     ax.set_title(f"Poincaré (stroboscopic) diagram, c0 = {res['c0']} ({res['model']}), "
-                 f"ζ = {res['zeta']:g}, sections: {res.get('basis', '')}", fontsize=9)
+                 f"ζ = {res['zeta']:g}\nsections: {res.get('basis', '')}", fontsize=9)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7)
     lam = np.array([r["exponents"] for r in res["rows"]])
