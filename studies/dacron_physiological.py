@@ -766,6 +766,12 @@ def main(argv=None) -> dict:
                     help="damping ratios of the heart-rate sweep (full default 0.01,0.03,0.05)")
     ap.add_argument("--check-bpms", default=None, metavar="B1,B2,...",
                     help="heart rates of the CVODES checks (full default 200)")
+    ap.add_argument("--bpm-range", default=None, metavar="FROM,TO",
+                    help="heart-rate range of the sweep, beats/min (default 55,200), e.g. "
+                         "170,200 with --ds-max 0.25 to resolve the superharmonic resonances "
+                         "kΩ = ω1,0 (k = 11, 12) at low damping")
+    ap.add_argument("--ds-max", type=float, default=None, metavar="RAD_S",
+                    help="largest continuation step in Ω, rad/s (full default 2)")
     ap.add_argument("--formats", default=None, metavar="png,svg,pdf",
                     help="figure file types (default png)")
     ap.add_argument("--no-sweep", action="store_true",
@@ -779,6 +785,11 @@ def main(argv=None) -> dict:
         text = getattr(args, key)
         if text is not None:
             changes[key] = tuple(float(v) for v in text.split(","))
+    if args.bpm_range is not None:
+        lo, hi = (float(v) for v in args.bpm_range.split(","))
+        changes.update(bpm_from=lo, bpm_to=hi)
+    if args.ds_max is not None:
+        changes["ds_max"] = args.ds_max
     if args.formats is not None:
         changes["formats"] = tuple(v.strip().lstrip(".") for v in args.formats.split(","))
     if args.wave_speed is not None:
