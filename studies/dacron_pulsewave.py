@@ -32,7 +32,8 @@ on the fallback.
 
 Run: ``python -m studies.dacron_pulsewave [--quick] --json PATH --out-dir DIR``.
 ``quick=True`` uses a 6-coordinate axisymmetric basis (w1,0 w2,0 w3,0 and u1,0 u2,0 u3,0) and
-coarse settings; the full run uses the 51-dof case. Branches (``Branch.save``), diagrams (``Diagram.save``), trajectories and a partial JSON
+coarse settings; the full run uses the 51-dof case (its Poincaré diagrams the 12-dof
+:data:`POINCARE_BASIS`, see there; ``--poincare-basis study`` for the case basis). Branches (``Branch.save``), diagrams (``Diagram.save``), trajectories and a partial JSON
 summary go to ``out_dir`` as they are computed; figures are PNG (``--formats png,svg,pdf``).
 """
 from __future__ import annotations
