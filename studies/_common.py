@@ -60,6 +60,12 @@ def write_summary(summary: dict, json_path, out_dir, name: str, log=print) -> Pa
     return path
 
 
+def parse_formats(text: str) -> tuple:
+    """Figure file types from a ``--formats`` value: "png, .svg,pdf" -> ("png", "svg", "pdf")
+    (spaces and leading dots dropped, empty entries ignored)."""
+    return tuple(f.strip().lstrip(".") for f in text.split(",") if f.strip())
+
+
 def save_json(obj, path: Path, files: list, log=print) -> Path:
     """Write ``obj`` as JSON (numpy-safe, atomic), record it in ``files``, ``log`` the path."""
     from casfsi.commands.common import write_json

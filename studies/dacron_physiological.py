@@ -65,7 +65,7 @@ import numpy as np
 
 import casfsi
 from casfsi.physics import waveforms as wf
-from studies._common import pyplot, save_figure, study_parser, write_summary
+from studies._common import parse_formats, pyplot, save_figure, study_parser, write_summary
 
 DEFAULT_OUT_DIR = Path("out/studies/dacron_physiological")
 CASE = "dacron-physiological"
@@ -791,7 +791,7 @@ def main(argv=None) -> dict:
     if args.ds_max is not None:
         changes["ds_max"] = args.ds_max
     if args.formats is not None:
-        changes["formats"] = tuple(v.strip().lstrip(".") for v in args.formats.split(","))
+        changes["formats"] = parse_formats(args.formats)
     if args.wave_speed is not None:
         ws = args.wave_speed if args.wave_speed in ("infinite", "moens-korteweg") \
             else float(args.wave_speed)

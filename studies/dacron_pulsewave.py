@@ -50,7 +50,7 @@ import numpy as np
 
 import casfsi
 from casfsi.continuation import ContinuationSettings, PeriodicProblem, continue_branch
-from studies._common import pyplot, study_parser, write_summary
+from studies._common import parse_formats, pyplot, study_parser, write_summary
 
 DEFAULT_OUT_DIR = Path("out/studies/dacron_pulsewave")
 CASE = "dacron-pulsewave"
@@ -887,7 +887,7 @@ def main(argv=None) -> dict:
                          "the 12-dof POINCARE_BASIS; study: the 51-dof case, ~30 min per step)")
     args = ap.parse_args(argv)
     st = QUICK if args.quick else StudySettings()
-    changes = {"formats": tuple(f.strip() for f in args.formats.split(",") if f.strip())}
+    changes = {"formats": parse_formats(args.formats)}
     if args.poincare_points is not None:
         changes["poincare_points"] = args.poincare_points
     if args.no_ablation:

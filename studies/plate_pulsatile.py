@@ -68,7 +68,7 @@ import numpy as np
 
 import casfsi
 from studies import _plate_parts as parts
-from studies._common import study_parser, write_summary
+from studies._common import parse_formats, study_parser, write_summary
 from casfsi.continuation import (ContinuationSettings, EquilibriumProblem, continue_branch,
                                  switch_branch)
 
@@ -1098,8 +1098,7 @@ def main(argv=None) -> dict:
     ap.add_argument("--formats", default="", metavar="LIST",
                     help="also write every figure in these formats, e.g. svg,pdf")
     args = ap.parse_args(argv)
-    parts.FIGURE_FORMATS = tuple(f.strip().lstrip(".") for f in args.formats.split(",")
-                                 if f.strip())
+    parts.FIGURE_FORMATS = parse_formats(args.formats)
     st = QUICK if args.quick else StudySettings()
     changes = {k: v for k, v in (("gradient_load", args.gradient_load or None),
                                   ("chi", args.chi), ("U_ratio", args.U_ratio),

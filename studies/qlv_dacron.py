@@ -39,7 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
-from studies._common import save_json, study_parser, write_summary
+from studies._common import parse_formats, save_json, study_parser, write_summary
 from casfsi.viscoelastic import fit as F
 from casfsi.viscoelastic import plots
 from casfsi.viscoelastic.histories import uniaxial_stress_history
@@ -448,7 +448,7 @@ def main(argv=None) -> dict:
                     "check (full run)")
     args = ap.parse_args(argv)
     st = QUICK if args.quick else StudySettings()
-    changes = {"formats": tuple(f.strip() for f in args.formats.split(",") if f.strip())}
+    changes = {"formats": parse_formats(args.formats)}
     if args.n_seeds is not None:
         changes["n_seeds"] = args.n_seeds
     st = dataclasses.replace(st, **changes)
