@@ -432,7 +432,6 @@ def frequency_responses(models: Models, frs: FrequencyResponses, freq: dict,
                        zeta=float(p[s.param_index("damping.zeta")]),
                        wall_s=time.perf_counter() - t0)
             row["_branch"], row["_problem"] = br, prob
-            row["_i10"], row["_dof"] = s.state_index("w1,0"), s.n_states // 2
             out[key] = row
             sps = ", ".join(f"{d['kind']} {d['Omega_over_omega10']:.4f}"
                             for d in row["special_points"]) or "none"
@@ -718,8 +717,9 @@ def _poincare_figure(res: dict, freq: dict, out_dir: Path, name: str, files: lis
         seen.add(lab)
     for row in frc_rows:
         br = row["_branch"]
-        j10 = row.get("_i10", i10)            # the branch's own state index of w1,0
-        cont_label = f"continuation ({row.get('_dof', '?')} dof), x(0)"
+        s_br = row["_problem"].system          # the branch's own System (basis may differ)
+        j10 = s_br.state_index("w1,0")
+        cont_label = f"continuation ({s_br.n_states // 2} dof), x(0)"
         xs = np.array([pt.lam / w10 for pt in br.points])
         ys = np.array([pt.u[j10] for pt in br.points]) / res["h"]
         stab = np.array([pt.stability is None or pt.stability.stable for pt in br.points])

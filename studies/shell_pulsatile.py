@@ -487,14 +487,14 @@ def frequency_response(case, system, st: StudySettings, out_dir: Path, files: li
 def _merged_labels(marks, tol: float):
     """[(x, text)]: labels of marks closer than ``tol`` joined into one text at their mean x
     (2ω(w1,0) and ω(w2,0) nearly coincide: drawn apart they overwrite each other)."""
-    out = []
+    groups = []                                # [(xs, texts)], xs ascending
     for x, _, text in sorted(marks):
-        if out and x - out[-1][2] < tol:
-            xs, texts, _ = out[-1]
-            out[-1] = (xs + [x], texts + [text], x)
+        if groups and x - groups[-1][0][-1] < tol:
+            groups[-1][0].append(x)
+            groups[-1][1].append(text)
         else:
-            out.append(([x], [text], x))
-    return [(float(np.mean(xs)), ", ".join(texts)) for xs, texts, _ in out]
+            groups.append(([x], [text]))
+    return [(float(np.mean(xs)), ", ".join(texts)) for xs, texts in groups]
 
 
 def _frc_figure(case, branches, omega, w10, n2, zeta, st, out_dir, files):
