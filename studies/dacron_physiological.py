@@ -414,7 +414,8 @@ def heart_rate_branch(system, wave, zeta, st: StudySettings, out_dir: Path) -> d
     u, ok, _ = newton(prob, u, lam0)
     if not ok:
         raise RuntimeError(f"ζ = {zeta}: no periodic orbit at {st.bpm_from} bpm")
-    sett = ContinuationSettings(ds=min(0.5, st.ds_max), ds_max=st.ds_max, max_steps=st.max_steps,
+    sett = ContinuationSettings(ds=min(0.5, st.ds_max), ds_max=st.ds_max,
+                                max_steps=st.max_steps,
                                 lam_min=lam0 - 1e-6, lam_max=bpm_to_omega(st.bpm_to),
                                 direction=1, detect={"PD", "BP", "TR", "LP"})
     br = continue_branch(prob, u, lam0, sett)
@@ -786,7 +787,11 @@ def main(argv=None) -> dict:
         if text is not None:
             changes[key] = tuple(float(v) for v in text.split(","))
     if args.bpm_range is not None:
-        lo, hi = (float(v) for v in args.bpm_range.split(","))
+        try:
+            lo, hi = (float(v) for v in args.bpm_range.split(","))
+        except ValueError:
+            ap.error(f"--bpm-range: need FROM,TO in beats/min, e.g. 170,200; "
+                     f"got {args.bpm_range!r}")
         changes.update(bpm_from=lo, bpm_to=hi)
     if args.ds_max is not None:
         changes["ds_max"] = args.ds_max
