@@ -18,10 +18,12 @@ plates ``"w1,1"``).
 """
 from __future__ import annotations
 
+import codecs
 import copy
 import math
 import re
 import tomllib
+import warnings
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -31,14 +33,19 @@ from .physics import friction as _friction
 from .physics import material as _material
 from .physics import waveforms as _waveforms
 
-__all__ = ["CaseError", "Case", "Coordinate", "BasisGroup", "Basis", "PlateStructure",
+__all__ = ["CaseError", "CaseWarning", "Case", "Coordinate", "BasisGroup", "Basis", "PlateStructure",
            "ShellStructure", "IsotropicMaterial", "OrthotropicMaterial", "ImperfectionTerm",
            "Imperfection", "Fluid", "Flow", "Pressure", "Viscous", "Damping", "PulseWave",
-           "Modes", "load_case", "list_cases", "label", "parse_label"]
+           "Modes", "load_case", "list_cases", "label", "parse_label", "plausibility_warnings"]
 
 
 class CaseError(ValueError):
     """Invalid case input; the message starts with the dotted key (``"structure.h: ..."``)."""
+
+
+class CaseWarning(UserWarning):
+    """A valid but physically implausible case input (see :func:`plausibility_warnings`);
+    the message starts with the dotted key and says which range it leaves."""
 
 
 _MISSING = object()
@@ -55,11 +62,15 @@ def _fail(key: str, reason: str):
 def _positive(key, value):
     if not (_is_number(value) and value > 0.0):
         _fail(key, f"must be > 0, got {value!r}")
+    if not math.isfinite(value):
+        _fail(key, f"must be finite, got {value!r}")
 
 
 def _nonneg(key, value):
     if not (_is_number(value) and value >= 0.0):
         _fail(key, f"must be >= 0, got {value!r}")
+    if not math.isfinite(value):
+        _fail(key, f"must be finite, got {value!r}")
 
 
 def _freeze_floats(obj, *names):
@@ -1100,6 +1111,7 @@ def _apply_override(raw: dict, case: Case, key: str, value):
 
 # ====================================================================== loading
 def _case_from_dict(raw: Mapping, source: str | None = None) -> Case:
+    _check_numbers(raw)
     t = _Table(raw, "", _TOP_KEYS)
     name = t.raw("name")
     description = t.raw("description", "")
@@ -1116,7 +1128,7 @@ def _case_from_dict(raw: Mapping, source: str | None = None) -> Case:
     for k in ("continuation", "qlv", "design"):
         if t.has(k) and not isinstance(raw[k], Mapping):
             _fail(k, "must be a table")
-    return Case(
+    case = Case(
         name=name, description=description, structure=structure,
         material=_parse_material(t.raw("material")),
         basis=_parse_basis(t.raw("basis"), kind),
@@ -1126,10 +1138,125 @@ def _case_from_dict(raw: Mapping, source: str | None = None) -> Case:
         pulse_wave=_parse_pulse_wave(t.raw("pulse_wave", {}), kind),
         modes=Modes(flow=_Table(t.raw("modes", {}), "modes", ("flow",)).string(
             "flow", ("quiescent", "mean"), "quiescent")),
-        continuation=dict(t.raw("continuation", {})),
+        continuation=_parse_continuation(t.raw("continuation", {})),
         qlv=_parse_qlv(raw["qlv"], raw.get("damping", {})) if t.has("qlv") else None,
         design=copy.deepcopy(dict(raw["design"])) if t.has("design") else None,
         source=source, raw=copy.deepcopy(dict(raw)))
+    for message in plausibility_warnings(case):
+        warnings.warn(message, CaseWarning, stacklevel=3)
+    return case
+
+
+def _check_numbers(node, path: str = ""):
+    """CaseError for an integer no float can hold (a 400-digit number), naming its key."""
+    if isinstance(node, Mapping):
+        for k, v in node.items():
+            _check_numbers(v, _join(path, k))
+    elif isinstance(node, (list, tuple)):
+        for v in node:
+            _check_numbers(v, path)
+    elif isinstance(node, int) and not isinstance(node, bool):
+        try:
+            float(node)
+        except OverflowError:
+            _fail(path or "case", f"number out of range ({node.bit_length()}-bit integer; "
+                                  f"the largest is about 1.8e308)")
+
+
+# ====================================================================== plausibility
+#: Physically plausible ranges (SI) outside which a valid case gets a :class:`CaseWarning`.
+PLAUSIBLE = {
+    "modulus": (1e4, 1.2e12, "Pa", "from soft tissue and gels to diamond"),
+    "wall_density": (10.0, 2.3e4, "kg/m³", "from foams to osmium"),
+    "fluid_density": (0.05, 2.3e4, "kg/m³", "from gases to liquid metals"),
+    "viscosity": (1e-8, 1.0, "m²/s", "kinematic, from liquid metals to syrups"),
+}
+THIN_RATIO = 0.1       #: h / (smallest in-plane length or R) above which thin theory fails
+IMPERFECTION_H = 10.0  #: |w0 amplitude| / h above which moderate-rotation theory fails
+HOOP_STRAIN = 0.2      #: p̄ R / (E_θ h) above which the small-strain wall theory fails
+ZETA_MAX = 1.0         #: modal damping ratio above which a mode is overdamped
+
+
+def plausibility_warnings(case: Case) -> list[str]:
+    """Messages for the inputs of ``case`` outside physically plausible ranges.
+
+    Each starts with the dotted key, gives the value and the range it leaves: moduli and
+    densities against :data:`PLAUSIBLE`; thin-wall theory (h ≤ 0.1 × the bay size, or × R
+    and L); imperfection amplitudes ≤ 10 h (the theory is of moderate rotations about w0 of
+    the order of h); the hoop strain p̄ R/(E_θ h) of a pressurised shell ≤ 0.2 (small
+    strains); modal damping ratios ζ ≤ 1.
+
+    >>> plausibility_warnings(load_case("dacron-modal"))
+    []
+    """
+    out = []
+
+    def check(key, value, what):
+        lo, hi, unit, span = PLAUSIBLE[what]
+        if value is not None and not lo <= abs(value) <= hi:
+            out.append(f"{key} = {value:g} {unit} is outside the plausible range "
+                       f"[{lo:g}, {hi:g}] {unit} ({span})")
+
+    mat, st = case.material, case.structure
+    moduli = (("E", mat.E),) if mat.kind == "isotropic" else (
+        ("E_x", mat.E_x), ("E_theta", mat.E_theta), ("G", mat.G))
+    for k, v in moduli:
+        check(f"material.{k}", v, "modulus")
+    check("material.rho", mat.rho, "wall_density")
+    if case.fluid.kind != "none":
+        check("fluid.rho", case.fluid.rho, "fluid_density")
+        check("fluid.viscosity", case.fluid.viscosity, "viscosity")
+    sizes = (("a", st.a), ("b", st.b)) if st.kind == "plate" else (("R", st.R), ("L", st.L))
+    k, v = min(sizes, key=lambda kv: kv[1])
+    if st.h > THIN_RATIO * v:
+        out.append(f"structure.h = {st.h:g} m is {st.h / v:.3g} × structure.{k} = {v:g} m: "
+                   f"thin-{st.kind} theory needs h <= {THIN_RATIO:g} {k}")
+    for term in case.imperfection.w0:
+        A = abs(term.amplitude)
+        if A > IMPERFECTION_H * st.h:
+            ref = (f"{A / st.R:.3g} × the radius" if st.kind == "shell"
+                   else f"{A / min(st.a, st.b):.3g} × the bay size")
+            out.append(f"imperfection.w0 (m = {term.m}, n = {term.n}): amplitude {A:g} m is "
+                       f"{A / st.h:.3g} h and {ref}: the theory (moderate rotations about "
+                       f"w0) needs amplitudes <= {IMPERFECTION_H:g} h")
+    if st.kind == "shell" and case.pressure.p_mean:
+        strain = abs(case.pressure.p_mean) * st.R / (mat.hoop_modulus * st.h)
+        key = "material.E" if mat.kind == "isotropic" else "material.E_theta"
+        if strain > HOOP_STRAIN:
+            out.append(f"{key} = {mat.hoop_modulus:g} Pa: the mean pressure "
+                       f"{case.pressure.p_mean:g} Pa stretches the hoop by p R/(E h) = "
+                       f"{strain:.3g} > {HOOP_STRAIN:g}, beyond the small-strain wall theory")
+    zetas = [] if case.damping.qlv else [("damping.zeta", case.damping.zeta)] + [
+        (f"damping.zeta.{lab}", z) for lab, z in case.damping.per_label]
+    for k, z in zetas:
+        if z is not None and z > ZETA_MAX:
+            out.append(f"{k} = {z:g} > {ZETA_MAX:g}: overdamped modes (wall damping ratios "
+                       f"are typically below 0.3)")
+    return out
+
+
+#: Keys of ``[continuation]``: defaults of the ``casfsi static`` (ds, max_steps) and
+#: ``casfsi frc`` (ntst, ncol, ds_max, max_steps) options of the same names.
+CONTINUATION_KEYS = {"ntst": int, "ncol": int, "ds": float, "ds_max": float, "max_steps": int}
+
+
+def _parse_continuation(data) -> dict:
+    """Validate ``[continuation]``: only :data:`CONTINUATION_KEYS`, integers >= 1 or finite
+    numbers > 0 (a key nobody reads is an error, not a silently ignored hint)."""
+    t = _Table(data, "continuation", tuple(CONTINUATION_KEYS))
+    out = {}
+    for k, kind in CONTINUATION_KEYS.items():
+        if not t.has(k):
+            continue
+        v = t.raw(k)
+        if kind is int:
+            if not isinstance(v, int) or isinstance(v, bool) or v < 1:
+                _fail(t.key(k), f"must be an integer >= 1, got {v!r}")
+            out[k] = int(v)
+        else:
+            out[k] = t.number(k)
+            _positive(t.key(k), out[k])
+    return out
 
 
 def _parse_qlv(data, damping) -> dict:
@@ -1196,8 +1323,39 @@ def load_case(path_or_name: str | Path | Case, overrides: Mapping[str, Any] | No
         return path_or_name.with_overrides(overrides)
     path = case_path(path_or_name)
     try:
-        with open(path, "rb") as fh:
-            raw = tomllib.load(fh)
+        data = Path(path).read_bytes()
+    except OSError as err:
+        _fail("case", f"{path}: cannot read: {err.strerror}")
+    text = _decode(data, path)
+    try:
+        raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         _fail("case", f"{path}: invalid TOML: {err}")
+    except (ValueError, RecursionError) as err:  # a >4300-digit integer, nesting too deep
+        _fail("case", f"{path}: invalid TOML: {type(err).__name__}: {err}")
     return _case_from_dict(raw, str(path)).with_overrides(overrides)
+
+
+_BOMS = ((codecs.BOM_UTF32_LE, "UTF-32"), (codecs.BOM_UTF32_BE, "UTF-32"),
+         (codecs.BOM_UTF16_LE, "UTF-16"), (codecs.BOM_UTF16_BE, "UTF-16"))
+
+
+def _decode(data: bytes, path) -> str:
+    """The text of a case file: UTF-8 (a leading UTF-8 byte-order mark is dropped); any other
+    encoding is a CaseError saying how to fix it."""
+    for bom, name in _BOMS:
+        if data.startswith(bom):
+            _fail("case", f"{path}: the file is {name}-encoded; TOML files are UTF-8: save it "
+                          f"as UTF-8")
+    if data.startswith(codecs.BOM_UTF8):
+        data = data[len(codecs.BOM_UTF8):]
+    if b"\x00" in data:
+        line = data[:data.index(b"\x00")].count(b"\n") + 1
+        _fail("case", f"{path}: not UTF-8 text (NUL bytes from line {line}: UTF-16 or UTF-32 "
+                      f"without byte-order mark?); TOML files are UTF-8: save it as UTF-8")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as err:
+        line = data[:err.start].count(b"\n") + 1
+        _fail("case", f"{path}: not UTF-8 text (byte 0x{data[err.start]:02x} on line {line}); "
+                      f"TOML files are UTF-8: save it as UTF-8")

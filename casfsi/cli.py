@@ -5,7 +5,13 @@ a module that is missing or fails to import is listed as unavailable and does no
 others. Bad input (:class:`~casfsi.case.CaseError`, :class:`~casfsi.commands.common.
 CommandError`) is reported as ``casfsi: error: ...`` with exit status 2, without a traceback;
 a command that ran but failed raises ``CommandFailed`` (message, exit status 1, its summary
-still written to ``--json``).
+still written to ``--json``). Option values are validated when parsed (argument types of
+:mod:`casfsi.commands.common`): a bad value, like an unknown option, is one line
+``casfsi: error: CMD: argument --opt: ...`` with exit status 2, before anything is computed;
+``--json`` and ``--plot`` are checked (folder created, target a regular file or absent) before
+the run. Warnings raised during a run (e.g. :class:`~casfsi.case.CaseWarning` for an
+implausible input) are printed as ``casfsi: warning: ...`` when they occur and listed under
+``"warnings"`` in the JSON summary.
 
 >>> main(["info", "plate-pulsatile", "--no-build"])  # doctest: +ELLIPSIS
 case plate-pulsatile: ...
@@ -18,10 +24,12 @@ import importlib
 import os
 import pkgutil
 import sys
+import warnings
 
 from . import __version__
-from .case import CaseError
-from .commands.common import CommandError, CommandFailed, write_json
+from .case import CaseError, CaseWarning
+from .commands.common import (CommandError, CommandFailed, figure_file, output_file,
+                              write_json)
 
 COMMANDS = ("info", "modes", "static", "frc", "simulate", "poincare", "lyapunov", "codegen",
             "study")
@@ -62,9 +70,25 @@ def _doc(mod) -> tuple[str, str]:
     return (doc.splitlines()[0] if doc else ""), doc
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with a one-line error: ``casfsi: error: CMD: message`` (exit status 2)."""
+
+    def error(self, message):
+        where = self.prog.partition(" ")[2]
+        self.exit(2, f"casfsi: error: {where + ': ' if where else ''}{message} "
+                     f"(see {self.prog} --help)\n")
+
+
+class _NoFigure(argparse.Action):
+    """``--plot`` of a command that draws no figure (module ``FIGURE = False``): an error."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        parser.error("argument --plot: this command draws no figure")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argparse parser with one subparser per available command (and stubs for the rest)."""
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="casfsi", description="Nonlinear dynamics and stability of plates and shells "
                                    "conveying pulsatile flow.")
     parser.add_argument("--version", action="version", version=f"casfsi {__version__}")
@@ -74,7 +98,7 @@ def build_parser() -> argparse.ArgumentParser:
         short, long = _doc(mod)
         p = sub.add_parser(name, help=short, description=long,
                            formatter_class=argparse.RawDescriptionHelpFormatter)
-        _add_common(p, getattr(mod, "CASE_ARGUMENT", "required"))
+        _add_common(p, getattr(mod, "CASE_ARGUMENT", "required"), getattr(mod, "FIGURE", True))
         mod.add_arguments(p)
         p.set_defaults(_run=mod.run)
     for name, reason in errors.items():
@@ -84,7 +108,7 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _add_common(p, case_argument: str):
+def _add_common(p, case_argument: str, figure: bool = True):
     if case_argument not in ("required", "optional", "none"):
         raise ValueError(f"CASE_ARGUMENT must be 'required', 'optional' or 'none', "
                          f"got {case_argument!r}")
@@ -94,14 +118,23 @@ def _add_common(p, case_argument: str):
         p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                        help="override a runtime parameter by its dotted name, e.g. "
                             "flow.U=0.2 (repeatable)")
-    p.add_argument("--json", metavar="PATH", help="write the JSON summary to PATH")
-    p.add_argument("--plot", metavar="PATH", help="write a figure to PATH")
+    p.add_argument("--json", metavar="PATH", type=output_file(),
+                   help="write the JSON summary to PATH")
+    if figure:
+        p.add_argument("--plot", metavar="PATH", type=figure_file,
+                       help="write a figure to PATH (.png, .pdf, .svg, ...)")
+    else:  # the command draws nothing: --plot is an error, not silently ignored
+        p.add_argument("--plot", nargs="?", action=_NoFigure, default=None,
+                       help=argparse.SUPPRESS)
 
 
 def main(argv=None) -> int:
-    """Run the command line; returns the exit status (0 success, 2 bad input)."""
+    """Run the command line; returns the exit status (0 success, 1 failed, 2 bad input)."""
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # bad option (already reported), --help, --version
+        return exc.code if isinstance(exc.code, int) else 2
     if args.command is None:
         parser.print_help()
         return 2
@@ -109,16 +142,38 @@ def main(argv=None) -> int:
         print(f"casfsi: error: command {args.command!r} is not available: {args._unavailable}",
               file=sys.stderr)
         return 2
+    collected: list[str] = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("always", CaseWarning)
+        warnings.showwarning = lambda message, *a, **k: _show_warning(message, collected)
+        return _execute(args, collected)
+
+
+def _show_warning(message, collected: list):
+    text = str(message)
+    if text not in collected:
+        collected.append(text)
+        print(f"casfsi: warning: {text}", file=sys.stderr)
+
+
+def _with_warnings(summary, collected):
+    if collected and isinstance(summary, dict):
+        listed = summary.setdefault("warnings", [])
+        listed.extend(w for w in collected if w not in listed)
+    return summary
+
+
+def _execute(args, collected) -> int:
     try:
         summary = args._run(args)
         if args.json and summary is not None:
-            write_json(args.json, summary)
+            write_json(args.json, _with_warnings(summary, collected))
     except (CaseError, CommandError) as err:
         print(f"casfsi: error: {err}", file=sys.stderr)
         return 2
     except CommandFailed as err:
         if args.json and err.summary is not None:
-            write_json(args.json, err.summary)
+            write_json(args.json, _with_warnings(err.summary, collected))
         print(f"casfsi: failed: {err}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:

@@ -8,11 +8,14 @@ ISO_C_BINDING) and ``c.NAME``. See :mod:`casfsi.model.export`.
 """
 from __future__ import annotations
 
-from .common import Stopwatch, system_from_args, timing
+from .common import Stopwatch, output_dir, system_from_args, timing
+
+FIGURE = False  # no --plot option
 
 
 def add_arguments(parser):
-    parser.add_argument("--out", required=True, help="output directory")
+    parser.add_argument("--out", required=True, type=output_dir,
+                        help="output directory (created if missing)")
     parser.add_argument("--auto", action="store_true", help="also write the AUTO-07p files")
     parser.add_argument("--name", default=None, help="base name of the files (default: case)")
 

@@ -1,12 +1,16 @@
 """Helpers shared by the ``casfsi`` subcommands: case and system from the arguments, --set
-parsing, JSON summaries."""
+parsing, argument types that validate values at parse time (:func:`positive_int`,
+:func:`positive_float`, :func:`output_file`, :func:`figure_file`, :func:`output_dir`), JSON
+summaries written before figures (:func:`draw_figure`)."""
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import enum
 import json
 import math
 import os
+import stat
 import tempfile
 import time
 from pathlib import Path
@@ -28,6 +32,171 @@ class CommandFailed(Exception):
     def __init__(self, message: str, summary: dict | None = None):
         super().__init__(message)
         self.summary = summary
+
+
+# ---------------------------------------------------------------- argument values
+def _number(text, kind):
+    try:
+        v = kind(text)
+    except (TypeError, ValueError):
+        raise argparse.ArgumentTypeError(
+            f"must be {'an integer' if kind is int else 'a number'}, got {text!r}") from None
+    if kind is float and not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"must be finite, got {text!r}")
+    return v
+
+
+def int_range(lo: int, hi: int | None = None):
+    """argparse type factory: an integer in [lo, hi] (hi None: no upper bound).
+
+    >>> int_range(2, 7)("4")
+    4
+    """
+    def convert(text) -> int:
+        v = _number(text, int)
+        if v < lo or (hi is not None and v > hi):
+            raise argparse.ArgumentTypeError(
+                f"must be an integer {'>= ' + str(lo) if hi is None else f'in {lo}..{hi}'}, "
+                f"got {text!r}")
+        return v
+    convert.__name__ = f"int_range({lo}, {hi})"
+    return convert
+
+
+positive_int = int_range(1)
+positive_int.__doc__ = "argparse type: an integer >= 1 (``--max-steps``, ``--n``...)."
+
+
+def positive_float(text) -> float:
+    """argparse type: a finite number > 0 (``--ds``, ``--ds-max``...)."""
+    v = _number(text, float)
+    if not v > 0.0:
+        raise argparse.ArgumentTypeError(f"must be a number > 0, got {text!r}")
+    return v
+
+
+def finite_float(text) -> float:
+    """argparse type: a finite number (``--from``, ``--to``...); rejects nan and inf."""
+    return _number(text, float)
+
+
+def nonneg_float(text) -> float:
+    """argparse type: a finite number >= 0 (``--transient``...)."""
+    v = _number(text, float)
+    if not v >= 0.0:
+        raise argparse.ArgumentTypeError(f"must be a number >= 0, got {text!r}")
+    return v
+
+
+#: Suffixes matplotlib writes (``--plot`` must name one: without it matplotlib appends .png).
+FIGURE_SUFFIXES = (".png", ".pdf", ".svg", ".svgz", ".eps", ".ps", ".jpg", ".jpeg", ".tif",
+                   ".tiff", ".webp", ".pgf")
+
+
+def check_output_file(path, option: str = "--json", suffixes=None) -> Path:
+    """Check an output file before any computation; returns ``Path(path)``.
+
+    The target (a symlink is followed to the file it names) must be a regular file or absent
+    -- a directory, device, FIFO or socket is never replaced -- with a suffix among
+    ``suffixes`` when given; its folder is created when missing. Raises CommandError naming
+    ``option`` otherwise.
+    """
+    if not str(path).strip():
+        raise CommandError(f"{option or 'path'}: empty path")
+    p = Path(path)
+    target = Path(os.path.realpath(p))
+    if os.path.lexists(target):
+        mode = os.stat(target).st_mode
+        if stat.S_ISDIR(mode):
+            raise CommandError(f"{_where(option, path)}: is a directory; give a file name, e.g. "
+                               f"{p / ('result' + (suffixes[0] if suffixes else '.json'))}")
+        if not stat.S_ISREG(mode):
+            raise CommandError(f"{_where(option, path)}: exists and is not a regular file (device, "
+                               f"FIFO or socket): it is never replaced; choose another path")
+        if not os.access(target, os.W_OK):
+            raise CommandError(f"{_where(option, path)}: the file is not writable")
+    if suffixes and p.suffix.lower() not in suffixes:
+        raise CommandError(f"{_where(option, path)}: the file name must end in one of "
+                           f"{', '.join(suffixes)}")
+    _ensure_dir(target.parent, option, path)
+    return p
+
+
+def check_output_dir(path, option: str = "--out") -> Path:
+    """Check (and create) an output directory before any computation: an existing path must
+    be a directory, a missing one is created. Raises CommandError naming ``option``."""
+    if not str(path).strip():
+        raise CommandError(f"{option or 'path'}: empty path")
+    p = Path(path)
+    if os.path.lexists(p) and not p.is_dir():
+        raise CommandError(f"{_where(option, path)}: exists and is not a directory")
+    _ensure_dir(p, option, path)
+    return p
+
+
+def _where(option, path) -> str:
+    return f"{option} {path}" if option else str(path)
+
+
+def _ensure_dir(folder: Path, option, path):
+    anc = folder
+    while not os.path.lexists(anc) and anc != anc.parent:
+        anc = anc.parent
+    if not anc.is_dir():
+        raise CommandError(f"{_where(option, path)}: {anc} is not a directory")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise CommandError(f"{_where(option, path)}: cannot create the folder {folder}: "
+                           f"{err.strerror}") from None
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise CommandError(f"{_where(option, path)}: the folder {folder} is not writable")
+
+
+def _arg_type(check, name, **kw):
+    """An argparse type running ``check(text, option="", **kw)`` (argparse names the option)."""
+    def convert(text):
+        try:
+            return str(check(text, option="", **kw))
+        except CommandError as err:
+            raise argparse.ArgumentTypeError(str(err)) from None
+    convert.__name__ = name
+    return convert
+
+
+def output_file(suffixes=None):
+    """argparse type factory: an output file checked by :func:`check_output_file`."""
+    return _arg_type(check_output_file, "output_file", suffixes=suffixes)
+
+
+figure_file = _arg_type(check_output_file, "figure_file", suffixes=FIGURE_SUFFIXES)
+figure_file.__doc__ = "argparse type: a figure file (``--plot``) with a matplotlib suffix."
+output_dir = _arg_type(check_output_dir, "output_dir")
+output_dir.__doc__ = "argparse type: an output directory checked by :func:`check_output_dir`."
+
+
+def continuation_settings(**kw):
+    """``ContinuationSettings(**kw)``; its ValueError becomes a CommandError (exit 2)."""
+    from ..continuation.core import ContinuationSettings
+    try:
+        return ContinuationSettings(**kw)
+    except ValueError as err:
+        shown = ", ".join(f"{k}={v:g}" for k, v in kw.items()
+                          if k in ("ds", "ds_min", "ds_max", "max_steps"))
+        raise CommandError(f"continuation settings ({shown}): {err}") from None
+
+
+def check_scheduler(args) -> None:
+    """``--scheduler dask`` needs the ``distributed`` package and ``--address``."""
+    if getattr(args, "scheduler", None) != "dask":
+        return
+    import importlib.util
+    if importlib.util.find_spec("distributed") is None:
+        raise CommandError("--scheduler dask: the dask.distributed package is not installed "
+                           "(pip install 'dask[distributed]'); use --scheduler process")
+    if not getattr(args, "address", None):
+        raise CommandError("--scheduler dask: give the scheduler's --address HOST:PORT "
+                           "(or use --scheduler process for local workers)")
 
 
 def parse_set(items: Iterable[str] | None) -> dict[str, float]:
@@ -142,15 +311,25 @@ def to_jsonable(obj: Any):
 
 def write_json(path, summary: dict) -> Path:
     """Write ``summary`` as JSON (numpy-safe, strict: NaN/inf written as null), atomically
-    (a temporary file in the same folder, then renamed). Returns the path."""
+    (a temporary file in the same folder, then renamed). Returns the path.
+
+    The target is checked by :func:`check_output_file`: a symlink is followed and the file it
+    names is replaced (the link stays), a directory, device, FIFO or socket is never replaced
+    (CommandError). A replaced file keeps its permissions; a new one gets 0o666 minus the
+    umask, as ``open`` would.
+    """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    check_output_file(path, "--json")
+    target = Path(os.path.realpath(path))
     text = json.dumps(to_jsonable(summary), indent=2, allow_nan=False)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    mode = (stat.S_IMODE(os.stat(target).st_mode) if target.exists()
+            else 0o666 & ~_umask())
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
     try:
         with os.fdopen(fd, "w") as fh:
             fh.write(text + "\n")
-        os.replace(tmp, path)
+        os.chmod(tmp, mode)
+        os.replace(tmp, target)
     except BaseException:
         if os.path.exists(tmp):
             os.unlink(tmp)
@@ -158,3 +337,29 @@ def write_json(path, summary: dict) -> Path:
     return path
 
 
+def _umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def draw_figure(args, summary: dict, draw) -> None:
+    """Draw the ``--plot`` figure once the results are safe.
+
+    Writes ``summary`` to ``--json`` first (when given; ``cli`` writes it again at the end,
+    with the ``"plot"`` key), then calls ``draw(path)``. A figure that cannot be drawn or
+    written is ``CommandFailed`` (exit 1) with the summary kept, never a lost result.
+    """
+    path = getattr(args, "plot", None)
+    if not path:
+        return
+    if getattr(args, "json", None):
+        write_json(args.json, summary)
+    try:
+        draw(path)
+    except Exception as err:  # the results are written: report the figure, keep them
+        raise CommandFailed(f"--plot {path}: the figure could not be written "
+                            f"({type(err).__name__}: {err}); the results are kept"
+                            + (f" in {args.json}" if getattr(args, "json", None) else ""),
+                            summary) from err
+    summary["plot"] = str(path)

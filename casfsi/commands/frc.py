@@ -45,8 +45,9 @@ import dataclasses
 
 import numpy as np
 
-from .common import (CommandError, Stopwatch, load_case_from_args, parse_set,
-                     system_from_args, timing)
+from .common import (CommandError, CommandFailed, Stopwatch, continuation_settings,
+                     draw_figure, finite_float, int_range, load_case_from_args, parse_set,
+                     positive_float, positive_int, system_from_args, timing)
 
 _SWITCHABLE = ("PD", "BP")
 
@@ -55,18 +56,26 @@ def add_arguments(parser):
     parser.add_argument("--param", required=True,
                         help="continuation parameter (dotted name; the forcing frequency for "
                              "a frequency response)")
-    parser.add_argument("--from", dest="lam_from", type=float, required=True,
+    parser.add_argument("--from", dest="lam_from", type=finite_float, required=True,
                         help="start value of --param")
-    parser.add_argument("--to", dest="lam_to", type=float, required=True,
+    parser.add_argument("--to", dest="lam_to", type=finite_float, required=True,
                         help="end value of --param")
     parser.add_argument("--amplitude-param", default=None,
                         help="forcing amplitude ramped from 0 first (default flow.ratio, or F)")
     parser.add_argument("--switch", choices=_SWITCHABLE, default=None,
                         help="follow the branch from the first point of this kind")
-    parser.add_argument("--ntst", type=int, default=40, help="collocation mesh intervals")
-    parser.add_argument("--ncol", type=int, default=4, help="collocation points per interval")
-    parser.add_argument("--ds-max", type=float, default=0.05, help="largest arclength step")
-    parser.add_argument("--max-steps", type=int, default=1000)
+    parser.add_argument("--ntst", type=int_range(2), default=None,
+                        help="collocation mesh intervals, >= 2 (default: the case's "
+                             "[continuation] ntst, else 40)")
+    parser.add_argument("--ncol", type=int_range(2, 7), default=None,
+                        help="collocation points per interval, 2..7 (default: [continuation] "
+                             "ncol, else 4)")
+    parser.add_argument("--ds-max", type=positive_float, default=None,
+                        help="largest arclength step (default: [continuation] ds_max, else "
+                             "0.05)")
+    parser.add_argument("--max-steps", type=positive_int, default=None,
+                        help="continuation steps (default: [continuation] max_steps, else "
+                             "1000)")
     parser.add_argument("--progress", action="store_true", help="print progress lines")
     parser.add_argument("--inplane", choices=("dynamic", "quasi-static"), default="dynamic",
                         help="in-plane coordinates of a plate: 'dynamic' (with inertia; their "
@@ -150,6 +159,26 @@ def _system(args):
     return case, system, system.params(values)
 
 
+def _ramp_failed(args, case, system, fr, amp, sw_build):
+    """The amplitude ramp stopped before its target: a failure of the computation
+    (CommandFailed, exit 1) whose summary keeps the ramp's points for --json."""
+    res = resolution_report(fr.problem, [fr.ramp], system.meta.get("inplane") == "quasi-static")
+    summ = fr.ramp.summary()
+    out = {"case": getattr(case, "name", system.name),
+           "parameters": dict(zip(system.param_names, map(float, fr.problem.base_params))),
+           "n_states": system.n_states, "status": "ramp_failed",
+           "message": f"the ramp of {amp} stopped at {fr.ramp.status}: {fr.ramp.message}",
+           "ramp": {"param": amp, "status": fr.ramp.status, "message": fr.ramp.message,
+                    "special_points": summ["special_points"], "branch": summ["branch"]},
+           "timing": timing(build_s=system.meta.get("build_s", sw_build.wall_s) + fr.build_s,
+                            steps=fr.ramp.timing.get("steps", 0)),
+           "resolution": res, "warnings": [res["message"]] if res["under_resolved"] else []}
+    raise CommandFailed(f"the amplitude ramp of {amp} failed ({fr.ramp.status}): "
+                        f"{fr.ramp.message}; its {len(fr.ramp.points)} points are kept in the "
+                        f"summary" + (f"\nWARNING: {res['message']}" if res["under_resolved"]
+                                       else ""), out)
+
+
 def resolution_report(problem, branches, condensed: bool = False) -> dict:
     """How well the mesh resolves the fastest modes of ``problem`` over ``branches``.
 
@@ -186,8 +215,15 @@ def resolution_report(problem, branches, condensed: bool = False) -> dict:
             "flagged_points": len(flagged), "points": len(pts), "message": msg}
 
 
+def _mesh_defaults(args, hints: dict):
+    """Fill --ntst, --ncol, --ds-max, --max-steps not given from the case's
+    ``[continuation]`` table, else the built-in defaults."""
+    for name, default in (("ntst", 40), ("ncol", 4), ("ds_max", 0.05), ("max_steps", 1000)):
+        if getattr(args, name, None) is None:
+            setattr(args, name, hints.get(name, default))
+
+
 def run(args) -> dict:
-    from ..continuation.core import ContinuationSettings
     from ..continuation.periodic import frequency_response, switch
     with Stopwatch() as sw_build:
         case, system, p = _system(args)
@@ -199,9 +235,14 @@ def run(args) -> dict:
                            f"{list(system.param_names)}")
     if args.lam_from == args.lam_to:
         raise CommandError("--from and --to are equal")
+    if args.param == system.forcing_parameter and min(args.lam_from, args.lam_to) <= 0.0:
+        raise CommandError(f"--from {args.lam_from:g} --to {args.lam_to:g}: the forcing "
+                           f"frequency {args.param} must stay > 0 (rad/s; 0 is an infinite "
+                           f"period)")
     amp = _amplitude_param(args, system)
-    settings = ContinuationSettings(ds=min(0.01, args.ds_max), ds_max=args.ds_max,
-                                    max_steps=args.max_steps, progress=args.progress)
+    _mesh_defaults(args, getattr(case, "continuation", None) or {})
+    settings = continuation_settings(ds=min(0.01, args.ds_max), ds_max=args.ds_max,
+                                     max_steps=args.max_steps, progress=args.progress)
     with Stopwatch() as sw:
         x_rest = _rest_state(system, p, amp)
         fr = frequency_response(system, args.lam_from, args.lam_to, amplitude_param=amp,
@@ -211,11 +252,7 @@ def run(args) -> dict:
                                 else args.param)
         branches = {"ramp": fr.ramp, "main": fr.branch}
         if fr.branch is None:
-            res = resolution_report(fr.problem, [fr.ramp],
-                                    system.meta.get("inplane") == "quasi-static")
-            raise CommandError(f"the amplitude ramp failed: {fr.ramp.message}"
-                               + (f"\nWARNING: {res['message']}" if res["under_resolved"]
-                                  else ""))
+            _ramp_failed(args, case, system, fr, amp, sw_build)
         switched = None
         if args.switch:
             sps = [sp for sp in fr.branch.special if sp.kind.value == args.switch]
@@ -243,15 +280,14 @@ def run(args) -> dict:
            "resolution": resolution,
            "warnings": ([resolution["message"]] if resolution["under_resolved"] else [])
            + list(summ.get("warnings", []))}
-    if getattr(args, "plot", None):
-        from ..plotting import save_plot
-        drawn = [b for b in (fr.branch, switched) if b is not None and b.points]
-        save_plot(drawn, args.plot, y=system.labels[0])  # amplitude max |x_0| over a period
-        out["plot"] = str(args.plot)
     if switched is not None:
         out["switched"] = switched.summary()
     elif args.switch:
         out["switched"] = {"status": "no_point", "message": f"no {args.switch} point found"}
+    from ..plotting import save_plot
+    drawn = [b for b in (fr.branch, switched) if b is not None and b.points]
+    # amplitude max |x_0| over a period
+    draw_figure(args, out, lambda path: save_plot(drawn, path, y=system.labels[0]))
     print(f"{args.param}: {args.lam_from:g} -> {args.lam_to:g}: {len(fr.branch.points)} points,"
           f" status {fr.branch.status}; special points: "
           f"{[(sp['kind'], sp.get('params', {}).get(args.param)) for sp in summ['special_points']]}")

@@ -13,7 +13,8 @@ from __future__ import annotations
 import math
 
 from ..case import Case, list_cases, load_case
-from .common import CommandError, CommandFailed, Stopwatch, load_case_from_args, timing
+from .common import (CommandError, CommandFailed, Stopwatch, draw_figure, load_case_from_args,
+                     timing)
 
 CASE_ARGUMENT = "optional"
 
@@ -38,11 +39,10 @@ def run(args) -> dict:
     build_s = None
     if not args.no_build:
         model, build_s = _build(case, getattr(args, "inplane", "dynamic"))
-    if args.plot:
-        _plot(case, args.plot)
     summary = case.summary()
     summary.update(n_states=model.get("n_states", case.n_states), model=model,
                    timing=timing(build_s=build_s))
+    draw_figure(args, summary, lambda path: _plot(case, path))
     if "error" in model:
         raise CommandFailed(f"building the model of {case.name!r} failed: {model['error']}",
                             summary)

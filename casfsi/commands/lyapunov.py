@@ -17,29 +17,32 @@ from __future__ import annotations
 
 import numpy as np
 
-from .common import CommandError, CommandFailed, Stopwatch
+from .common import (CommandError, CommandFailed, Stopwatch, check_scheduler, draw_figure,
+                     finite_float, nonneg_float, output_dir, positive_float, positive_int)
 
 
 def add_arguments(parser):
     from ..dynamics.cli_support import add_integrator_arguments
-    parser.add_argument("--exponents", type=int, default=None,
+    parser.add_argument("--exponents", type=positive_int, default=None,
                         help="number of largest exponents (default: all)")
-    parser.add_argument("--transient", type=float, default=200.0,
+    parser.add_argument("--transient", type=nonneg_float, default=200.0,
                         help="discarded first: periods (forced) or s (default 200)")
-    parser.add_argument("--duration", type=float, default=1000.0,
+    parser.add_argument("--duration", type=positive_float, default=1000.0,
                         help="averaging length: periods (forced) or s (default 1000)")
-    parser.add_argument("--interval", type=float, default=None,
+    parser.add_argument("--interval", type=positive_float, default=None,
                         help="re-orthonormalisation interval, s (default: T, or 0.5 s)")
-    parser.add_argument("--section-points", type=int, default=128,
+    parser.add_argument("--section-points", type=positive_int, default=128,
                         help="stroboscopic points used for the classification (forced)")
     parser.add_argument("--param", help="sweep this parameter (forced systems)")
-    parser.add_argument("--from", dest="start", type=float, help="first value of --param")
-    parser.add_argument("--to", dest="stop", type=float, help="last value of --param")
-    parser.add_argument("--steps", type=int, default=11, help="values of --param (default 11)")
+    parser.add_argument("--from", dest="start", type=finite_float, help="first value of --param")
+    parser.add_argument("--to", dest="stop", type=finite_float, help="last value of --param")
+    parser.add_argument("--steps", type=positive_int, default=11,
+                        help="values of --param (default 11)")
     parser.add_argument("--scheduler", choices=["process", "serial", "dask"], default="process")
-    parser.add_argument("--workers", type=int, default=None, help="local processes")
+    parser.add_argument("--workers", type=positive_int, default=None, help="local processes")
     parser.add_argument("--address", help="Dask scheduler address (with --scheduler dask)")
-    parser.add_argument("--checkpoint", metavar="DIR", help="checkpoint directory (resume)")
+    parser.add_argument("--checkpoint", metavar="DIR", type=output_dir,
+                        help="checkpoint directory (resume)")
     add_integrator_arguments(parser, rtol=1e-9, atol=1e-11, method="adams")
 
 
@@ -48,6 +51,7 @@ def run(args) -> dict:
     from ..dynamics.cli_support import initial_state, integrator_from_args, system_from_args
     from ..dynamics.lyapunov import LyapunovSettings, lyapunov_spectrum
     from ..dynamics.poincare import stroboscopic
+    check_scheduler(args)
     name, system, p, spec = system_from_args(args)
     if args.param:
         return _sweep(args, name, system, p, spec)
@@ -81,7 +85,7 @@ def run(args) -> dict:
     print(f"lyapunov {name}: exponents [{lam}] 1/s over {res.times[-1] if res.times.size else 0:.6g} s"
           f"; Kaplan-Yorke dimension {res.kaplan_yorke:.4g}"
           f"; {cls.label if cls else 'unclassified'}")
-    if args.plot:
+    def draw(path):
         from ..dynamics import plots
         fig, axs = plots.new_axes(1, 2 if sec is not None else 1)
         axs = np.atleast_1d(axs)
@@ -90,8 +94,8 @@ def run(args) -> dict:
             lab = system.labels
             plots.section_plot(sec, lab[0], lab[len(lab) // 2] if len(lab) > 1 else lab[0],
                                ax=axs[1], title=f"{name}: section ({cls.label})")
-        plots.save(fig, args.plot)
-        summary["plot"] = args.plot
+        plots.save(fig, path)
+    draw_figure(args, summary, draw)
     if res.status != "ok":
         raise CommandFailed(f"Lyapunov run failed: {res.message}", summary)
     return summary
@@ -133,12 +137,13 @@ def _sweep(args, name, system, p, spec) -> dict:
                           "cpu_s": sw.cpu_s, "steps": None, "cpu_per_step_s": None},
                "param": args.param, "sweep": rows, "failed": res.failed,
                "scheduler": args.scheduler}
-    if args.plot and rows:
+    def draw(path):
         from ..dynamics import plots
         ax = plots.exponent_diagram(res.results, args.param)
         ax.set_title(f"{name}: Lyapunov exponent over {args.param}")
-        plots.save(ax, args.plot)
-        summary["plot"] = args.plot
+        plots.save(ax, path)
+    if rows:
+        draw_figure(args, summary, draw)
     if res.failed:
         raise CommandFailed(f"{len(res.failed)} value(s) failed: {res.failed}", summary)
     return summary

@@ -10,14 +10,15 @@ the fluid added mass (or the gyroscopic state matrix with ``--flow mean``). The 
 """
 from __future__ import annotations
 
-from .common import Stopwatch, system_from_args, timing
+from .common import Stopwatch, draw_figure, positive_int, system_from_args, timing
 
 
 def add_arguments(parser):
     parser.add_argument("--flow", choices=("quiescent", "mean"), default=None,
                         help="flow in the static state and modes (default: the case's "
                              "modes.flow)")
-    parser.add_argument("--n", type=int, default=12, help="number of modes to report (12)")
+    parser.add_argument("--n", type=positive_int, default=12,
+                        help="number of modes to report, >= 1 (12)")
 
 
 def run(args) -> dict:
@@ -27,14 +28,14 @@ def run(args) -> dict:
     with Stopwatch() as sw:
         res = run_modes(system, p, args.flow, args.n)
     _print(res)
-    if args.plot:
-        _plot(res, args.plot, case.name)
-    return {"case": case.name,
+    out = {"case": case.name,
             "parameters": dict(zip(system.param_names, map(float, p))),
             "n_states": system.n_states, "basis": list(system.labels[:system.n_states // 2]),
             "timing": timing(build_s=system.meta.get("build_s", sw_build.wall_s),
                              wall_s=sw.wall_s, cpu_s=sw.cpu_s, steps=res["static"]["steps"]),
             "special_points": [], **res}
+    draw_figure(args, out, lambda path: _plot(res, path, case.name))
+    return out
 
 
 def _print(res):

@@ -13,19 +13,24 @@ from __future__ import annotations
 
 import numpy as np
 
-from .common import CommandError, CommandFailed, Stopwatch
+from .common import (CommandError, CommandFailed, Stopwatch, check_scheduler, draw_figure,
+                     finite_float, int_range, nonneg_float, output_dir, positive_float,
+                     positive_int)
 
 
 def add_arguments(parser):
     from ..dynamics.cli_support import add_integrator_arguments
     parser.add_argument("--param", required=True, help="swept parameter (System name)")
-    parser.add_argument("--from", dest="start", type=float, required=True, help="first value")
-    parser.add_argument("--to", dest="stop", type=float, required=True, help="last value")
-    parser.add_argument("--steps", type=int, required=True, help="number of values (>= 2)")
+    parser.add_argument("--from", dest="start", type=finite_float, required=True,
+                        help="first value")
+    parser.add_argument("--to", dest="stop", type=finite_float, required=True,
+                        help="last value")
+    parser.add_argument("--steps", type=int_range(2), required=True,
+                        help="number of values (>= 2)")
     parser.add_argument("--both", action="store_true", help="also sweep back from B to A")
-    parser.add_argument("--transient", type=float, default=200.0,
+    parser.add_argument("--transient", type=nonneg_float, default=200.0,
                         help="periods (or s) discarded at each step (default 200)")
-    parser.add_argument("--record", type=int, default=64,
+    parser.add_argument("--record", type=positive_int, default=64,
                         help="section points recorded per step (default 64)")
     parser.add_argument("--adaptive", action="store_true",
                         help="forced systems: stop each transient as soon as the section is "
@@ -35,13 +40,14 @@ def add_arguments(parser):
     parser.add_argument("--maxima", metavar="NAME",
                         help="forced systems: record the maxima of a state or observable "
                              "(e.g. w/h) instead of the stroboscopic section")
-    parser.add_argument("--record-time", type=float, default=100.0,
+    parser.add_argument("--record-time", type=positive_float, default=100.0,
                         help="recorded time per step of an autonomous system, s")
     parser.add_argument("--coordinate", help="state plotted (default: the first)")
     parser.add_argument("--scheduler", choices=["process", "serial", "dask"], default="process")
-    parser.add_argument("--workers", type=int, default=None, help="local processes")
+    parser.add_argument("--workers", type=positive_int, default=None, help="local processes")
     parser.add_argument("--address", help="Dask scheduler address (with --scheduler dask)")
-    parser.add_argument("--checkpoint", metavar="DIR", help="checkpoint directory (resume)")
+    parser.add_argument("--checkpoint", metavar="DIR", type=output_dir,
+                        help="checkpoint directory (resume)")
     add_integrator_arguments(parser, rtol=1e-10, atol=1e-12)
 
 
@@ -49,6 +55,7 @@ def run(args) -> dict:
     from ..dynamics.cli_support import initial_state, integrator_from_args, system_from_args
     from ..dynamics.poincare import DiagramSettings, HyperplaneSection
     from ..dynamics.sweep import DiagramJob, SweepSettings, run_sweep
+    check_scheduler(args)
     name, system, p, spec = system_from_args(args)
     if args.steps < 2:
         raise CommandError(f"--steps {args.steps}: need at least 2 values")
@@ -106,13 +113,16 @@ def run(args) -> dict:
             print(f"  {args.param} = {v:.6g}: "
                   f"{'period ' + str(k) if k else 'no period <= 16'}"
                   f"{'' if st == 'ok' else ' (' + st + ')'}")
-    if args.plot and diagrams:
-        from ..dynamics import plots
-        coord = args.coordinate or args.maxima or system.labels[0]
-        ax = plots.diagram_plot(diagrams, coord, system=system)
-        ax.set_title(f"{name}: Poincaré sections over {args.param}")
-        plots.save(ax, args.plot)
-        summary["plot"] = args.plot
+    if diagrams:
+        draw_figure(args, summary, lambda path: _plot(diagrams, args, name, system, path))
     if res.failed:
         raise CommandFailed(f"{len(res.failed)} sweep(s) failed: {res.failed}", summary)
     return summary
+
+
+def _plot(diagrams, args, name, system, path):
+    from ..dynamics import plots
+    coord = args.coordinate or args.maxima or system.labels[0]
+    ax = plots.diagram_plot(diagrams, coord, system=system)
+    ax.set_title(f"{name}: Poincaré sections over {args.param}")
+    plots.save(ax, path)

@@ -12,23 +12,25 @@ from __future__ import annotations
 
 import numpy as np
 
-from .common import CommandFailed, Stopwatch
+from .common import (CommandFailed, Stopwatch, draw_figure, nonneg_float, output_file,
+                     positive_float, positive_int)
 
 
 def add_arguments(parser):
     from ..dynamics.cli_support import add_integrator_arguments
-    parser.add_argument("--periods", type=float, default=None,
+    parser.add_argument("--periods", type=positive_float, default=None,
                         help="recorded forcing periods (forced systems)")
-    parser.add_argument("--duration", type=float, default=None,
+    parser.add_argument("--duration", type=positive_float, default=None,
                         help="recorded time, s (autonomous systems)")
-    parser.add_argument("--transient", type=float, default=0.0,
+    parser.add_argument("--transient", type=nonneg_float, default=0.0,
                         help="discarded first: periods (forced) or s (default 0)")
-    parser.add_argument("--samples", type=int, default=64,
+    parser.add_argument("--samples", type=positive_int, default=64,
                         help="output samples per period (default 64)")
     parser.add_argument("--signal", action="append", default=[],
                         help="state label or observable to analyse (repeatable; default: "
                              "the observables, else the first state)")
-    parser.add_argument("--out", metavar="FILE.npz", help="save the Trajectory")
+    parser.add_argument("--out", metavar="FILE.npz", type=output_file((".npz",)),
+                        help="save the Trajectory")
     add_integrator_arguments(parser)
 
 
@@ -83,9 +85,7 @@ def run(args) -> dict:
                                    if strobe.shape[0] > 2 else None, "tolerance": 1e-5}
     if args.out:
         summary["trajectory_file"] = str(tr.save(args.out))
-    if args.plot:
-        _plot(tr, system, names, args.plot, args.samples)
-        summary["plot"] = args.plot
+    draw_figure(args, summary, lambda path: _plot(tr, system, names, path, args.samples))
     print(f"simulate {name}: {tr.t.size} samples, t in [{tr.t[0]:.6g}, {tr.t[-1]:.6g}] s, "
           f"{tr.stats.get('steps', 0)} steps, {sw.wall_s:.2f} s wall, status {tr.status}")
     for nm, e in signals.items():

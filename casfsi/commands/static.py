@@ -18,46 +18,47 @@ from __future__ import annotations
 
 import numpy as np
 
-from .common import (CommandError, CommandFailed, Stopwatch, system_from_args,
+from .common import (CommandError, CommandFailed, Stopwatch, continuation_settings,
+                     draw_figure, finite_float, positive_float, positive_int, system_from_args,
                      timing)
 
 
 def add_arguments(parser):
     parser.add_argument("--param", required=True, help="continuation parameter (dotted name)")
-    parser.add_argument("--to", type=float, required=True, help="target value")
-    parser.add_argument("--ds", type=float, default=None, help="initial step (default 1%% of "
-                                                             "the range)")
-    parser.add_argument("--max-steps", type=int, default=300)
+    parser.add_argument("--to", type=finite_float, required=True, help="target value")
+    parser.add_argument("--ds", type=positive_float, default=None,
+                        help="initial step, in [1e-9, 0.1] × the range (default: the case's "
+                             "[continuation] ds, else 1%% of the range)")
+    parser.add_argument("--max-steps", type=positive_int, default=None,
+                        help="continuation steps (default: the case's [continuation] "
+                             "max_steps, else 300)")
     parser.add_argument("--switch", choices=["BP"], default=None,
                         help="also follow the branch bifurcating at a branch point")
-    parser.add_argument("--switch-index", type=int, default=1,
+    parser.add_argument("--switch-index", type=positive_int, default=1,
                         help="which BP of the branch to switch at (1-based, default 1)")
 
 
 def run(args) -> dict:
-    from ..continuation.core import ContinuationSettings, continue_branch, switch_branch
+    from ..continuation.core import continue_branch, switch_branch
     from ..continuation.equilibria import EquilibriumProblem
     from ..model.modes import static_state
+    from ..plotting import save_plot
     with Stopwatch() as sw_build:
         case, system, p = system_from_args(args)
     if args.param not in system.param_names:
         raise CommandError(f"--param {args.param}: not a parameter; valid: "
                            f"{list(system.param_names)}")
     p = system.params({k: 0.0 for k in system.param_names if _pulsation(k)}, base=p)
+    i = system.param_index(args.param)
+    lam0 = float(p[i])
+    span = args.to - lam0
+    if span == 0.0:
+        raise CommandError(f"--to {args.to}: equals the current value of {args.param}")
+    settings = _settings(args, case, lam0, span)
     with Stopwatch() as sw:
         st = static_state(system, p)
         if st.status != "converged":
             raise CommandError(f"static state not reached: {st.message}")
-        i = system.param_index(args.param)
-        lam0 = float(p[i])
-        span = args.to - lam0
-        if span == 0.0:
-            raise CommandError(f"--to {args.to}: equals the current value of {args.param}")
-        ds = args.ds if args.ds is not None else 0.01 * span
-        settings = ContinuationSettings(ds=abs(ds), ds_max=abs(span) / 10, ds_min=1e-9 * abs(span),
-                                        max_steps=args.max_steps,
-                                        direction=1 if span > 0 else -1,
-                                        lam_min=min(lam0, args.to), lam_max=max(lam0, args.to))
         x0 = np.concatenate([st.q, np.zeros(system.n_states // 2)])
         weights = state_weights(case, system.n_states)
         problem = EquilibriumProblem(system, args.param, p=p, weights=weights)
@@ -96,10 +97,30 @@ def run(args) -> dict:
               f"{len(new.points)} points, status {new.status}")
     out["timing"] = timing(build_s=system.meta.get("build_s", sw_build.wall_s),
                            wall_s=sw.wall_s, cpu_s=sw.cpu_s, steps=steps)
+    draw_figure(args, out, lambda path: save_plot(
+        [branch] + ([switched[1]] if switched is not None else []), path, y=system.labels[0],
+        names=["branch"] + ([f"switched at {args.switch}"] if switched is not None else []),
+        title=f"{case.name}: equilibria over {args.param}"))
     if switched is not None and switched[1].status == "no_convergence":
         raise CommandFailed(f"switching at {args.switch} {args.switch_index} failed: "
                             f"{switched[1].message}", out)
     return out
+
+
+def _settings(args, case, lam0, span):
+    """ContinuationSettings of the branch from lam0 over span (checked before any work):
+    |ds| within [1e-9, 0.1] × |span|; --ds and --max-steps default to the case's
+    ``[continuation]`` values."""
+    hints = case.continuation
+    ds = args.ds if args.ds is not None else hints.get("ds", 0.01 * abs(span))
+    lo, hi = 1e-9 * abs(span), abs(span) / 10
+    if not lo <= ds <= hi:
+        raise CommandError(f"--ds {ds:g}: must be within [{lo:g}, {hi:g}], 1e-9 to 0.1 times "
+                           f"the range |--to - {args.param}| = {abs(span):g}")
+    return continuation_settings(
+        ds=ds, ds_max=hi, ds_min=lo,
+        max_steps=args.max_steps if args.max_steps is not None else hints.get("max_steps", 300),
+        direction=1 if span > 0 else -1, lam_min=min(lam0, args.to), lam_max=max(lam0, args.to))
 
 
 def state_weights(case, n_states) -> np.ndarray:

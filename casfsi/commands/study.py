@@ -10,9 +10,10 @@ import importlib
 import pkgutil
 from pathlib import Path
 
-from .common import CommandError, write_json
+from .common import CommandError, check_output_dir, write_json
 
 CASE_ARGUMENT = "none"
+FIGURE = False  # a study writes its own figures into --out-dir
 
 
 def add_arguments(parser):
@@ -50,8 +51,10 @@ def run(args) -> dict:
                            f"{available_studies()}") from None
     if not callable(getattr(module, "run", None)):
         raise CommandError(f"study {args.name!r}: studies.{name} has no run(quick, out_dir)")
-    out_dir = Path(args.out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    out_dir = check_output_dir(args.out_dir, "--out-dir")
+    if args.json is None:  # the default summary path, checked before the run
+        from .common import check_output_file
+        check_output_file(out_dir / f"{name}.json", "--out-dir")
     summary = module.run(quick=args.quick, out_dir=out_dir)
     if args.json is None:
         path = write_json(out_dir / f"{name}.json", summary)

@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from ..physics import waveforms as wf
-from .common import CommandError
+from .common import CommandError, draw_figure, positive_float, positive_int
 
 CASE_ARGUMENT = "none"
 VARIANTS = ("stand-in", "rest", "exercise")
@@ -33,10 +33,11 @@ def add_arguments(parser):
     parser.add_argument("file", metavar="FILE", nargs="?",
                         help="two-column record (time in s, quantity) for 'fit'")
     group = parser.add_mutually_exclusive_group()
-    group.add_argument("--harmonics", type=int, metavar="N", help="number of harmonics")
-    group.add_argument("--tol", type=float, metavar="T",
+    group.add_argument("--harmonics", type=positive_int, metavar="N",
+                       help="number of harmonics")
+    group.add_argument("--tol", type=positive_float, metavar="T",
                        help="relative L2 truncation error that chooses N (default 0.01)")
-    parser.add_argument("--period", type=float, metavar="T",
+    parser.add_argument("--period", type=positive_float, metavar="T",
                         help="period in s (default: the record's span, a closed record)")
     parser.add_argument("--radius", type=float, metavar="R",
                         help="tube radius in m: the record is a flow rate Q, fitted as Q/(πR²)")
@@ -102,12 +103,13 @@ def _fit(args) -> dict:
         print(f"p_mean = {p['p_mean']:.6g} Pa")
     else:
         _print_table(fit.a, fit.b, f"a ({unit})" if unit else "a", f"b ({unit})" if unit else "b")
-    if args.plot:
+    def draw(path):
         from ..physics.waveform_plots import save_fit_plot
-        path = save_fit_plot(args.plot, t, y, fit, quantity=quantity, unit=unit,
+        path = save_fit_plot(path, t, y, fit, quantity=quantity, unit=unit,
                              title=f"{Path(args.file).name}: Fourier fit, "
                                    f"{fit.n_harmonics} harmonics")
         print(f"figure written to {path}")
+    draw_figure(args, summary, draw)
     return summary
 
 

@@ -1,0 +1,379 @@
+"""Bad input on the command line (issue 16, items 5-7): every probe ends in its exit status
+and one line ``casfsi: error: ...`` (2: bad input) or ``casfsi: failed: ...`` (1: the
+computation failed, its summary kept), never a traceback, a lost result or a silent answer.
+
+The CLI runs in-process (``casfsi.cli.main``); the argument checks run before any model is
+built, so most probes take milliseconds. The few that must compute first (a finished
+simulation, a failed amplitude ramp) use ``example:ueda`` or the condensed plate.
+"""
+from __future__ import annotations
+
+import json
+import os
+import stat
+import subprocess
+import sys
+from importlib import resources
+from pathlib import Path
+
+import pytest
+
+from casfsi.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+PLATE = ["plate-pulsatile"]
+UEDA = ["simulate", "example:ueda", "--periods", "2", "--samples", "16"]
+FRC = ["frc", "plate-pulsatile", "--inplane", "quasi-static", "--case-set",
+       "pressure.gradient_load=false", "--set", "flow.U=6.806", "--set", "flow.ratio=0.03",
+       "--param", "flow.Omega"]
+
+
+def packaged(name: str) -> str:
+    return resources.files("casfsi").joinpath("cases", f"{name}.toml").read_text()
+
+
+def case_file(tmp_path, name, *subs, append="", encoding="utf-8") -> str:
+    text = packaged(name)
+    for old, new in subs:
+        assert old in text, old
+        text = text.replace(old, new, 1)
+    path = tmp_path / "case.toml"
+    path.write_bytes((text + append).encode(encoding))
+    return str(path)
+
+
+def cli(argv, capsys):
+    rc = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    assert "Traceback" not in err and "Traceback" not in out
+    return rc, out, err
+
+
+def one_line(err: str, prefix: str) -> str:
+    """The single line of ``err`` starting with ``prefix`` (other lines: progress, warnings)."""
+    lines = [ln for ln in err.splitlines() if ln.startswith(prefix)]
+    assert len(lines) == 1, err
+    return lines[0]
+
+
+def assert_error(argv, capsys, *words, code=2):
+    rc, out, err = cli(argv, capsys)
+    assert rc == code, err
+    line = one_line(err, "casfsi: error:" if code == 2 else "casfsi: failed:")
+    for w in words:
+        assert w in line, line
+    return line
+
+
+@pytest.fixture(autouse=True)
+def _in_tmp(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+
+
+# ================================================================ item 5: output paths
+def test_json_through_a_symlink_writes_the_target_and_keeps_the_link(tmp_path, capsys):
+    (tmp_path / "real.json").write_text("{}")
+    os.symlink("real.json", tmp_path / "link.json")
+    rc, _, _ = cli(["info", *PLATE, "--no-build", "--json", "link.json"], capsys)
+    assert rc == 0 and (tmp_path / "link.json").is_symlink()
+    assert json.loads((tmp_path / "real.json").read_text())["case"] == "plate-pulsatile"
+
+
+def test_json_onto_a_fifo_is_refused_before_the_run(tmp_path, capsys):
+    os.mkfifo(tmp_path / "fifo")
+    assert_error(["info", *PLATE, "--no-build", "--json", "fifo"], capsys, "--json",
+                 "not a regular file")
+    assert stat.S_ISFIFO(os.lstat(tmp_path / "fifo").st_mode)
+
+
+def test_json_onto_a_device_is_refused(tmp_path, capsys):
+    if not hasattr(os, "mknod") or os.geteuid() != 0:
+        pytest.skip("creating a device node needs root")
+    os.mknod(tmp_path / "null", 0o600 | stat.S_IFCHR, os.makedev(1, 3))
+    assert_error(["info", *PLATE, "--no-build", "--json", "null"], capsys, "not a regular file")
+    assert stat.S_ISCHR(os.lstat(tmp_path / "null").st_mode)
+
+
+def test_json_onto_a_directory_is_refused_before_the_run(tmp_path, capsys):
+    (tmp_path / "adir").mkdir()
+    assert_error(["info", *PLATE, "--no-build", "--json", "adir"], capsys, "--json",
+                 "is a directory")
+
+
+def test_outputs_in_a_missing_folder_are_created(tmp_path, capsys):
+    rc, _, _ = cli(UEDA + ["--plot", "nodir/x.png", "--out", "nodir2/x.npz", "--json",
+                           "deep/s.json"], capsys)
+    assert rc == 0
+    assert (tmp_path / "nodir/x.png").stat().st_size > 0
+    assert (tmp_path / "nodir2/x.npz").stat().st_size > 0
+    summary = json.loads((tmp_path / "deep/s.json").read_text())
+    assert summary["plot"] == "nodir/x.png" and summary["trajectory_file"].endswith("x.npz")
+
+
+@pytest.mark.parametrize("option,value", [("--plot", "afile/x.png"), ("--out", "afile/x.npz"),
+                                          ("--json", "afile/s.json")])
+def test_output_under_a_regular_file_is_refused_before_the_run(tmp_path, capsys, option,
+                                                               value):
+    (tmp_path / "afile").write_text("x")
+    assert_error(UEDA + [option, value], capsys, option, "is not a directory")
+
+
+def test_out_needs_the_npz_suffix(capsys):
+    assert_error(UEDA + ["--out", "traj.dat"], capsys, "--out", ".npz")
+
+
+def test_results_are_written_before_the_figure(tmp_path, capsys, monkeypatch):
+    from casfsi.commands import simulate
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("no display")
+    monkeypatch.setattr(simulate, "_plot", broken)
+    line = assert_error(UEDA + ["--plot", "x.png", "--json", "s.json"], capsys, "--plot x.png",
+                        "RuntimeError: no display", "kept", code=1)
+    assert "s.json" in line
+    summary = json.loads((tmp_path / "s.json").read_text())
+    assert summary["signals"] and "plot" not in summary
+
+
+def test_write_json_keeps_the_permissions_and_refuses_non_regular(tmp_path):
+    from casfsi.commands.common import CommandError, write_json
+    path = tmp_path / "s.json"
+    path.write_text("{}")
+    path.chmod(0o640)
+    write_json(path, {"a": 1.0})
+    assert stat.S_IMODE(path.stat().st_mode) == 0o640 and json.loads(path.read_text()) == {
+        "a": 1.0}
+    os.mkfifo(tmp_path / "fifo")
+    with pytest.raises(CommandError, match="not a regular file"):
+        write_json(tmp_path / "fifo", {})
+
+
+def test_study_checks_its_default_summary_path(tmp_path, capsys):
+    (tmp_path / "out").write_text("x")
+    assert_error(["study", "convergence", "--out-dir", "out"], capsys, "--out-dir",
+                 "not a directory")
+
+
+# ================================================================ item 6: tracebacks
+def test_non_utf8_case_file(tmp_path, capsys):
+    path = tmp_path / "case.toml"
+    path.write_bytes(packaged("plate_pulsatile").replace("Infinite", "Inf\xe9nite")
+                     .encode("latin-1"))
+    assert_error(["info", path, "--no-build"], capsys, "case:", "not UTF-8", "line 2",
+                 "save it as UTF-8")
+
+
+@pytest.mark.parametrize("encoding,name", [("utf-16", "UTF-16"), ("utf-32", "UTF-32")])
+def test_utf16_and_utf32_case_files(tmp_path, capsys, encoding, name):
+    path = case_file(tmp_path, "plate_pulsatile", encoding=encoding)
+    assert_error(["info", path, "--no-build"], capsys, f"{name}-encoded", "save it as UTF-8")
+
+
+def test_utf16_without_bom(tmp_path, capsys):
+    path = case_file(tmp_path, "plate_pulsatile", encoding="utf-16-le")
+    assert_error(["info", path, "--no-build"], capsys, "not UTF-8", "UTF-16")
+
+
+def test_utf8_bom_is_accepted(tmp_path, capsys):
+    path = tmp_path / "case.toml"
+    path.write_bytes(b"\xef\xbb\xbf" + packaged("plate_pulsatile").encode())
+    rc, out, _ = cli(["info", path, "--no-build"], capsys)
+    assert rc == 0 and "case plate-pulsatile" in out
+
+
+@pytest.mark.parametrize("digits", [400, 5000])
+def test_huge_integer_in_a_case_file(tmp_path, capsys, digits):
+    path = case_file(tmp_path, "plate_pulsatile", ("h = 0.002", "h = 1" + "0" * (digits - 1)))
+    assert_error(["info", path, "--no-build"], capsys,
+                 "structure.h" if digits < 4300 else "invalid TOML")
+
+
+@pytest.mark.parametrize("extra,words", [
+    (["--ds", "1e-9"], ["--ds 1e-09", "must be within [5e-09, 0.5]"]),
+    (["--ds", "1e9"], ["--ds 1e+09", "must be within"]),
+    (["--ds", "-1"], ["argument --ds", "> 0"]),
+    (["--ds", "nan"], ["argument --ds", "finite"]),
+    (["--max-steps", "-3"], ["argument --max-steps", ">= 1", "'-3'"]),
+    (["--max-steps", "2.5"], ["argument --max-steps", "an integer"]),
+    (["--switch-index", "0"], ["argument --switch-index"]),
+    (["--to", "inf"], ["argument --to", "finite"]),
+])
+def test_static_option_values(capsys, extra, words):
+    """U from 0 to 5 m/s: the step range is [1e-9, 0.1] × 5."""
+    assert_error(["static", *PLATE, "--param", "flow.U", "--to", "5", *extra], capsys, *words)
+
+
+@pytest.mark.parametrize("extra,words", [
+    (["--from", "0", "--to", "5"], ["--from 0", "must stay > 0"]),
+    (["--from", "8.3", "--to", "-1"], ["must stay > 0"]),
+    (["--from", "8.3", "--to", "5.2", "--ntst", "0"], ["argument --ntst", ">= 2"]),
+    (["--from", "8.3", "--to", "5.2", "--ncol", "0"], ["argument --ncol", "2..7"]),
+    (["--from", "8.3", "--to", "5.2", "--ncol", "9"], ["argument --ncol", "2..7"]),
+    (["--from", "8.3", "--to", "5.2", "--ds-max", "-1"], ["argument --ds-max", "> 0"]),
+    (["--from", "8.3", "--to", "5.2", "--ds-max", "1e-9"],
+     ["continuation settings", "ds_min"]),
+    (["--from", "8.3", "--to", "5.2", "--max-steps", "-1"], ["argument --max-steps"]),
+])
+def test_frc_option_values(capsys, extra, words):
+    assert_error(FRC + extra, capsys, *words)
+
+
+POINCARE = ["poincare", "example:ueda", "--param", "B", "--from", "5", "--to", "6", "--steps",
+            "2", "--transient", "2", "--record", "4"]
+
+
+def test_scheduler_dask_without_the_package(capsys, monkeypatch):
+    import importlib.util
+    find = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec",
+                        lambda name, *a: None if name == "distributed" else find(name, *a))
+    assert_error(POINCARE + ["--both", "--scheduler", "dask"], capsys, "--scheduler dask",
+                 "not installed")
+    assert_error(["lyapunov", "example:ueda", "--scheduler", "dask"], capsys,
+                 "--scheduler dask")
+
+
+def test_scheduler_dask_without_an_address(capsys):
+    assert_error(POINCARE + ["--both", "--scheduler", "dask"], capsys, "--address")
+
+
+@pytest.mark.parametrize("argv", [
+    POINCARE + ["--scheduler", "serial", "--checkpoint", "afile"],
+    ["lyapunov", "example:ueda", "--checkpoint", "afile"],
+    ["codegen", *PLATE, "--out", "afile"],
+])
+def test_directory_options_pointing_at_a_file(tmp_path, capsys, argv):
+    (tmp_path / "afile").write_text("x")
+    assert_error(argv, capsys, "afile", "not a directory")
+    assert (tmp_path / "afile").read_text() == "x"
+
+
+@pytest.mark.parametrize("argv,words", [
+    (POINCARE[:-2] + ["--record", "0"], ["argument --record"]),
+    (POINCARE[:9] + ["1"] + POINCARE[10:], ["argument --steps", ">= 2"]),
+    (UEDA[:2] + ["--periods", "-2"], ["argument --periods", "> 0"]),
+    (UEDA + ["--transient", "-1"], ["argument --transient", ">= 0"]),
+    (["lyapunov", "example:ueda", "--duration", "0"], ["argument --duration"]),
+    (["waveform", "fit", "x.txt", "--harmonics", "0"], ["argument --harmonics"]),
+])
+def test_dynamics_option_values(capsys, argv, words):
+    assert_error(argv, capsys, *words)
+
+
+def test_unknown_option_is_one_line(capsys):
+    line = assert_error(["info", *PLATE, "--bogus"], capsys, "unrecognized arguments: --bogus")
+    assert "--help" in line
+
+
+def test_no_traceback_in_a_real_process(tmp_path):
+    """End to end: a UTF-16 case file in a subprocess gives one line and exit status 2."""
+    path = case_file(tmp_path, "plate_pulsatile", encoding="utf-16")
+    r = subprocess.run([sys.executable, "-m", "casfsi.cli", "info", path, "--no-build"],
+                       capture_output=True, text=True, cwd=tmp_path, timeout=300,
+                       env=dict(os.environ, PYTHONPATH=str(ROOT)))
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert r.stderr.strip().splitlines() == [r.stderr.strip()]
+    assert r.stderr.startswith("casfsi: error: case:")
+
+
+# ================================================================ item 7: silent results
+def test_infinite_damping_ratio(tmp_path, capsys):
+    path = case_file(tmp_path, "plate_pulsatile", ("zeta = 0.05", "zeta = inf"))
+    assert_error(["info", path, "--no-build"], capsys, "damping.zeta", "finite")
+
+
+@pytest.mark.parametrize("n", ["0", "-4"])
+def test_modes_n_must_be_positive(capsys, n):
+    assert_error(["modes", *PLATE, "--n", n], capsys, "argument --n", ">= 1")
+
+
+@pytest.mark.parametrize("value", ["adir", "fig.txt"])
+def test_plot_needs_a_figure_suffix(tmp_path, capsys, value):
+    assert_error(["info", *PLATE, "--no-build", "--plot", value], capsys, "argument --plot",
+                 ".png")
+    assert not list(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("argv", [["codegen", *PLATE, "--out", "cg"], ["study", "--list"]])
+def test_plot_is_rejected_by_commands_without_figures(tmp_path, capsys, argv):
+    assert_error(argv + ["--plot", "x.png"], capsys, "argument --plot", "draws no figure")
+    assert not (tmp_path / "x.png").exists()
+
+
+def test_static_draws_its_branch(tmp_path, capsys):
+    """The plate under mean flow from U = 0 to 2 m/s (far below divergence, 6.8 m/s): a
+    stable branch; the figure is written and named in the summary."""
+    rc, _, _ = cli(["static", *PLATE, "--param", "flow.U", "--to", "2", "--max-steps", "8",
+                    "--plot", "st.png", "--json", "st.json"], capsys)
+    assert rc == 0
+    assert (tmp_path / "st.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert json.loads((tmp_path / "st.json").read_text())["plot"] == "st.png"
+
+
+@pytest.mark.parametrize("name,subs,words", [
+    ("dacron_modal", [("E_x = 0.53e6", "E_x = 2e5"), ("E_theta = 7.15e6", "E_theta = 2e5")],
+     ["material.E_theta = 200000 Pa", "p R/(E h) = 2.76"]),
+    ("plate_pulsatile", [("h = 0.002", "h = 2.0")], ["structure.h = 2 m", "× structure.a"]),
+    ("dacron_modal", [("amplitude = 0.2515e-3", "amplitude = 10.15")],
+     ["imperfection.w0", "700 × the radius"]),
+    ("plate_pulsatile", [("E = 206e9", "E = 206")], ["material.E = 206 Pa", "plausible range"]),
+    ("plate_pulsatile", [("zeta = 0.05", "zeta = 3.0")], ["damping.zeta = 3", "overdamped"]),
+])
+def test_implausible_inputs_are_warned_and_listed(tmp_path, capsys, name, subs, words):
+    """The hoop strain of the 2e5 Pa graft at 100 mmHg: 13332.2 · 0.0145 / (2e5 · 0.35e-3)
+    = 2.76."""
+    path = case_file(tmp_path, name, *subs)
+    rc, _, err = cli(["info", path, "--no-build", "--json", "w.json"], capsys)
+    assert rc == 0
+    line = one_line(err, "casfsi: warning:")
+    for w in words:
+        assert w in line, line
+    listed = json.loads((tmp_path / "w.json").read_text())["warnings"]
+    assert listed == [line.removeprefix("casfsi: warning: ")]
+
+
+def test_packaged_cases_are_plausible(capsys):
+    from casfsi.case import list_cases, load_case, plausibility_warnings
+    for name in list_cases():
+        assert plausibility_warnings(load_case(name)) == [], name
+
+
+def test_continuation_table_unknown_key(tmp_path, capsys):
+    path = case_file(tmp_path, "plate_pulsatile", append="\n[continuation]\nntsst = 20\n")
+    assert_error(["info", path, "--no-build"], capsys, "continuation.ntsst", "unknown key",
+                 "'ntst'", "'ds_max'")
+
+
+@pytest.mark.parametrize("body,words", [("ntst = 0", ["continuation.ntst", ">= 1"]),
+                                        ("ds = -0.1", ["continuation.ds", "> 0"]),
+                                        ("max_steps = 2.5", ["continuation.max_steps"])])
+def test_continuation_table_values(tmp_path, capsys, body, words):
+    path = case_file(tmp_path, "plate_pulsatile", append=f"\n[continuation]\n{body}\n")
+    assert_error(["info", path, "--no-build"], capsys, *words)
+
+
+def test_continuation_table_is_read_by_static(tmp_path, capsys):
+    """[continuation] max_steps = 3 is the default of --max-steps: 3 steps, 4 points; an
+    explicit --max-steps wins."""
+    path = case_file(tmp_path, "plate_pulsatile", append="\n[continuation]\nmax_steps = 3\n")
+    rc, out, _ = cli(["static", path, "--param", "flow.U", "--to", "2", "--json", "a.json"],
+                     capsys)
+    assert rc == 0 and len(json.loads((tmp_path / "a.json").read_text())["branch"]["params"]["flow.U"]) \
+        == 4
+    rc, out, _ = cli(["static", path, "--param", "flow.U", "--to", "2", "--max-steps", "5",
+                      "--json", "b.json"], capsys)
+    assert rc == 0 and len(json.loads((tmp_path / "b.json").read_text())["branch"]["params"]["flow.U"]) \
+        == 6
+
+
+def test_frc_ramp_failure_is_a_failed_run_with_its_points_kept(tmp_path, capsys):
+    """A step bound of 2e-6 cannot ramp χ from 0 to 0.03 within the ramp's 200 steps: exit 1,
+    the 201 ramp points in the JSON (χ rising from 0 by at most 2e-6 per step)."""
+    line = assert_error(FRC + ["--from", "8.3", "--to", "5.2", "--ntst", "10", "--ds-max",
+                               "2e-6", "--max-steps", "1", "--json", "f.json"], capsys,
+                        "amplitude ramp of flow.ratio failed", "points are kept", code=1)
+    assert "201 points" in line
+    summary = json.loads((tmp_path / "f.json").read_text())
+    assert summary["status"] == "ramp_failed" and summary["ramp"]["status"] == "max_steps"
+    chi = summary["ramp"]["branch"]["params"]["flow.ratio"]
+    assert len(chi) == 201 and chi[0] == 0.0 and 0 < chi[-1] <= 200 * 2e-6 * (1 + 1e-9)
