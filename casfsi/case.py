@@ -1,10 +1,12 @@
 """Case files: load, validate and name the inputs of one physical system.
 
-A case file (TOML, schema in ``../shared/spec/cases/README.md`` and the *Schema notes* of
-``spec/physics.md``) becomes a :class:`Case`, a tree of frozen dataclasses validated at
-construction. Bad input raises :class:`CaseError` naming the dotted key and the reason
-(``"structure.h: must be > 0, got -0.001"``); unknown keys are rejected with the list of valid
-ones. Reading is the only place where the file's strings are interpreted.
+A case file (TOML in UTF-8; the packaged files in ``casfsi/cases/`` show every section, and
+docs/architecture.md, *Cases*, the contract) becomes a :class:`Case`, a tree of frozen
+dataclasses validated at construction. Bad input raises :class:`CaseError` naming the dotted
+key and the reason (``"structure.h: must be > 0, got -0.001"``); unknown keys are rejected with
+the list of valid ones. Valid but physically implausible inputs emit a :class:`CaseWarning`
+(:func:`plausibility_warnings`). Reading is the only place where the file's strings are
+interpreted.
 
 Coordinates are :class:`Coordinate` ``(field, m, n, family)``; :func:`label` and
 :func:`parse_label` are the only label functions of the package (``"w1,2,c"``, ``"u3,0"``,

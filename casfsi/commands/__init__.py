@@ -7,9 +7,12 @@ Contract of a command module ``casfsi/commands/<cmd>.py`` (discovered by :mod:`c
 - ``run(args) -> dict``: does the work and returns the JSON summary (see docs/architecture.md);
   ``cli.py`` writes it to ``--json PATH`` when given;
 - optional ``CASE_ARGUMENT``: ``"required"`` (default: a positional ``CASE``), ``"optional"``
-  or ``"none"`` (no CASE and no ``--set``).
+  or ``"none"`` (no CASE and no ``--set``);
+- optional ``FIGURE = False``: the command draws no figure, ``--plot`` is an error.
 
 ``cli.py`` adds the common options ``CASE``, ``--set NAME=VALUE`` (repeatable), ``--json PATH``
-and ``--plot PATH``; helpers shared by the commands are in :mod:`casfsi.commands.common`.
+and ``--plot PATH`` (both checked before the run); helpers shared by the commands are in
+:mod:`casfsi.commands.common` (argument types that validate values at parse time, ``draw_figure``
+to write the summary before a figure).
 A command module that is missing or fails to import does not break the others.
 """
