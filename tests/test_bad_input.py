@@ -211,7 +211,7 @@ def test_static_option_values(capsys, extra, words):
     (["--from", "8.3", "--to", "5.2", "--ncol", "9"], ["argument --ncol", "2..7"]),
     (["--from", "8.3", "--to", "5.2", "--ds-max", "-1"], ["argument --ds-max", "> 0"]),
     (["--from", "8.3", "--to", "5.2", "--ds-max", "1e-9"],
-     ["continuation settings", "ds_min"]),
+     ["--ds-max 1e-09", "ds_min = 1e-06"]),
     (["--from", "8.3", "--to", "5.2", "--max-steps", "-1"], ["argument --max-steps"]),
 ])
 def test_frc_option_values(capsys, extra, words):

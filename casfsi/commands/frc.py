@@ -241,6 +241,10 @@ def run(args) -> dict:
                            f"period)")
     amp = _amplitude_param(args, system)
     _mesh_defaults(args, getattr(case, "continuation", None) or {})
+    from ..continuation.core import ContinuationSettings
+    if args.ds_max < ContinuationSettings.ds_min:
+        raise CommandError(f"--ds-max {args.ds_max:g}: must be >= the smallest step "
+                           f"ds_min = {ContinuationSettings.ds_min:g}")
     settings = continuation_settings(ds=min(0.01, args.ds_max), ds_max=args.ds_max,
                                      max_steps=args.max_steps, progress=args.progress)
     with Stopwatch() as sw:

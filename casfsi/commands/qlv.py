@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .common import CommandError
+from .common import CommandError, output_file
 
 CASE_ARGUMENT = "none"
 DIRECTIONS = ("x", "theta")
@@ -34,10 +34,10 @@ def add_arguments(parser):
     sub = parser.add_subparsers(dest="qlv_command", metavar="SUBCOMMAND")
     common = argparse.ArgumentParser(add_help=False)
     # also accepted after the subcommand; SUPPRESS keeps a value given before it
-    common.add_argument("--json", metavar="PATH", default=argparse.SUPPRESS,
+    common.add_argument("--json", metavar="PATH", default=argparse.SUPPRESS, type=output_file(),
                         help="write the JSON summary to PATH")
-    common.add_argument("--plot", metavar="PATH", default=argparse.SUPPRESS,
-                        help="write the figure(s) to PATH")
+    common.add_argument("--plot", metavar="PATH", default=argparse.SUPPRESS, type=output_file(),
+                        help="write the figure(s) to PATH (fit: a PREFIX)")
     rel = argparse.ArgumentParser(add_help=False)
     rel.add_argument("--a", type=float, help="spectrum amplitude a (-)")
     rel.add_argument("--tau1", type=float, help="short relaxation time τ1 (s)")

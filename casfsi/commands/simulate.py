@@ -10,6 +10,8 @@ Autonomous systems take ``--duration`` (s) instead of periods.
 """
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
 from .common import (CommandFailed, Stopwatch, draw_figure, nonneg_float, output_file,
@@ -84,7 +86,8 @@ def run(args) -> dict:
                                    "period": detect_period(strobe, 1e-5)
                                    if strobe.shape[0] > 2 else None, "tolerance": 1e-5}
     if args.out:
-        summary["trajectory_file"] = str(tr.save(args.out))
+        # the checked target: a symlink's file is written, the link kept
+        summary["trajectory_file"] = str(tr.save(os.path.realpath(args.out)))
     draw_figure(args, summary, lambda path: _plot(tr, system, names, path, args.samples))
     print(f"simulate {name}: {tr.t.size} samples, t in [{tr.t[0]:.6g}, {tr.t[-1]:.6g}] s, "
           f"{tr.stats.get('steps', 0)} steps, {sw.wall_s:.2f} s wall, status {tr.status}")
