@@ -377,3 +377,11 @@ def test_frc_ramp_failure_is_a_failed_run_with_its_points_kept(tmp_path, capsys)
     assert summary["status"] == "ramp_failed" and summary["ramp"]["status"] == "max_steps"
     chi = summary["ramp"]["branch"]["params"]["flow.ratio"]
     assert len(chi) == 201 and chi[0] == 0.0 and 0 < chi[-1] <= 200 * 2e-6 * (1 + 1e-9)
+
+
+def test_continuation_settings_errors_become_command_errors():
+    from casfsi.commands.common import CommandError, continuation_settings
+    with pytest.raises(CommandError, match=r"continuation settings \(ds=1, ds_max=0.1\): "
+                                           r"ds_max=0.1 < \|ds\|=1"):
+        continuation_settings(ds=1.0, ds_max=0.1)
+    assert continuation_settings(ds=0.01, ds_max=0.1).ds == 0.01

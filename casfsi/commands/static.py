@@ -13,6 +13,10 @@ coordinates (m) count in thicknesses, of the order of the parameter's own units,
 is a fraction of a thickness or of a unit of the parameter alike. ``--switch BP`` then follows
 the branch bifurcating at the ``--switch-index``-th BP (default the first) over the same range
 with :func:`casfsi.continuation.core.switch_branch`; its summary is under ``"switched"``.
+``--plot PATH`` draws the branch(es) (|w| of the first coordinate, m, over NAME; stable solid,
+unstable dashed, special points labelled) with :func:`casfsi.plotting.save_plot`, after the
+JSON summary is written. ``--ds`` and ``--max-steps`` default to the case's ``[continuation]``
+values.
 """
 from __future__ import annotations
 
