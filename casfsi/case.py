@@ -1090,7 +1090,7 @@ def _apply_override(raw: dict, case: Case, key: str, value):
                    f"{list(COEFF_KEYS) + ['damping.zeta']}")
     parts = key.split(".")
     if not all(parts):
-        _fail(key, "malformed dotted key")
+        _fail(key or "''", "malformed dotted key")
     node = raw
     for p in parts[:-1]:
         nxt = node.setdefault(p, {})

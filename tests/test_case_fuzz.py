@@ -188,3 +188,20 @@ def test_every_key_removed_or_retyped(name):
             else:
                 parent[path[-1]] = new
             _check(lambda: Case.from_dict(raw), f"{name}: {path} -> {new!r:.20}")
+
+
+@pytest.mark.parametrize("name", CASES)
+def test_overrides_give_a_case_or_a_case_error(name):
+    """The ``--set``/``--case-set`` path: ``with_overrides`` of runtime-parameter names, file
+    keys, indexed names and malformed keys with the replacement values."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        case = load_case(name)
+    keys = list(case.runtime_parameters()) + [".".join(map(str, p)) for p, _ in _leaves(
+        case.raw) if all(isinstance(q, str) for q in p)]
+    keys += ["flow.a_v[0]", "flow.a_v[99]", "flow.a_v[x]", "damping.zeta[w9,9]",
+             "damping.zeta[bogus]", "structure.h.x", "a..b", "", "structure[1]", "bogus.key"]
+    rng = random.Random(f"overrides-{name}")
+    for k in range(150):
+        key, value = rng.choice(keys), copy.deepcopy(rng.choice(REPLACEMENTS))
+        _check(lambda: case.with_overrides({key: value}), f"{name}: {key} = {value!r:.30}")
