@@ -363,3 +363,10 @@ def draw_figure(args, summary: dict, draw) -> None:
                             + (f" in {args.json}" if getattr(args, "json", None) else ""),
                             summary) from err
     summary["plot"] = str(path)
+
+
+def plot_after_json(args, plot):
+    """A ``plot(summary, path, title)`` callback that draws through :func:`draw_figure`
+    (summary written first), for helpers that take the figure function and call it."""
+    return lambda summary, path, title: draw_figure(args, summary,
+                                                    lambda p: plot(summary, p, title))

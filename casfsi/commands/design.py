@@ -17,7 +17,7 @@ before/after and the design-variable history.
 """
 from __future__ import annotations
 
-from .common import Stopwatch
+from .common import Stopwatch, plot_after_json
 
 
 def add_arguments(parser):
@@ -66,7 +66,7 @@ def run(args) -> dict:
     return command_summary(case, system, p, sw_build, sw, res, "design",
                            {"amplitude": spec["amplitude"], "spec": str(args.spec),
                             "band_response": band},
-                           plot_design, args.plot, "design against resonance")
+                           plot_after_json(args, plot_design), args.plot, "design against resonance")
 
 
 def _band_responses(rd, res):

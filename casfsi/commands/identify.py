@@ -18,7 +18,7 @@ Example (the modal-test graft, spec §8.4, measured data packaged with casfsi)::
 """
 from __future__ import annotations
 
-from .common import Stopwatch
+from .common import Stopwatch, plot_after_json
 
 
 def add_arguments(parser):
@@ -44,7 +44,8 @@ def run(args) -> dict:
         res = idf.solve(max_iter=args.max_iter, **kw)
     _print(res)
     return command_summary(case, system, p, sw_build, sw, res, "identification",
-                           {"data": str(args.data)}, plot_identification, args.plot,
+                           {"data": str(args.data)}, plot_after_json(args, plot_identification),
+                           args.plot,
                            "identification")
 
 
