@@ -255,6 +255,8 @@ def test_directory_options_pointing_at_a_file(tmp_path, capsys, argv):
     (UEDA + ["--transient", "-1"], ["argument --transient", ">= 0"]),
     (["lyapunov", "example:ueda", "--duration", "0"], ["argument --duration"]),
     (["waveform", "fit", "x.txt", "--harmonics", "0"], ["argument --harmonics"]),
+    (["lyapunov", "example:ueda", "--exponents", "3"], ["--exponents 3", "2 states"]),
+    (["codegen", *PLATE, "--out", "cg", "--name", "../x"], ["argument --name", "C identifier"]),
 ])
 def test_dynamics_option_values(capsys, argv, words):
     assert_error(argv, capsys, *words)

@@ -8,6 +8,9 @@ ISO_C_BINDING) and ``c.NAME``. See :mod:`casfsi.model.export`.
 """
 from __future__ import annotations
 
+import argparse
+import re
+
 from .common import Stopwatch, output_dir, system_from_args, timing
 
 FIGURE = False  # no --plot option
@@ -17,7 +20,16 @@ def add_arguments(parser):
     parser.add_argument("--out", required=True, type=output_dir,
                         help="output directory (created if missing)")
     parser.add_argument("--auto", action="store_true", help="also write the AUTO-07p files")
-    parser.add_argument("--name", default=None, help="base name of the files (default: case)")
+    parser.add_argument("--name", default=None, type=c_identifier,
+                        help="base name of the files and C functions (default: the case's)")
+
+
+def c_identifier(text) -> str:
+    """argparse type: a C identifier (the files' base name and the generated C symbols)."""
+    if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", text):
+        raise argparse.ArgumentTypeError(f"must be a C identifier (letters, digits, _; not "
+                                         f"starting with a digit), got {text!r}")
+    return text
 
 
 def run(args) -> dict:

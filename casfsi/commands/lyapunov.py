@@ -56,6 +56,9 @@ def run(args) -> dict:
     if args.param:
         return _sweep(args, name, system, p, spec)
     ist = integrator_from_args(args)
+    if args.exponents is not None and args.exponents > system.n_states:
+        raise CommandError(f"--exponents {args.exponents}: the system has {system.n_states} "
+                           f"states (at most {system.n_states} exponents)")
     try:
         ls = LyapunovSettings(n_exponents=args.exponents, transient=args.transient,
                               duration=args.duration, interval=args.interval, integrator=ist,
