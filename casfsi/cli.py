@@ -3,7 +3,9 @@
 Subcommands are the modules of :mod:`casfsi.commands` (see its docstring for the contract);
 a module that is missing or fails to import is listed as unavailable and does not break the
 others. Bad input (:class:`~casfsi.case.CaseError`, :class:`~casfsi.commands.common.
-CommandError`) is reported as ``casfsi: error: ...`` with exit status 2, without a traceback;
+CommandError`) is reported as ``casfsi: error: ...`` with exit status 2, without a traceback
+(a summary the CommandError carries, what was computed before the error showed, is still
+written to ``--json``);
 a command that ran but failed raises ``CommandFailed`` (message, exit status 1, its summary
 still written to ``--json``). Option values are validated when parsed (argument types of
 :mod:`casfsi.commands.common`): a bad value, like an unknown option, is one line
@@ -169,6 +171,8 @@ def _execute(args, collected) -> int:
         if args.json and summary is not None:
             write_json(args.json, _with_warnings(summary, collected))
     except (CaseError, CommandError) as err:
+        if args.json and getattr(err, "summary", None) is not None:
+            write_json(args.json, _with_warnings(err.summary, collected))
         print(f"casfsi: error: {err}", file=sys.stderr)
         return 2
     except CommandFailed as err:

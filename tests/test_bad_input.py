@@ -387,3 +387,15 @@ def test_continuation_settings_errors_become_command_errors():
                                            r"ds_max=0.1 < \|ds\|=1"):
         continuation_settings(ds=1.0, ds_max=0.1)
     assert continuation_settings(ds=0.01, ds_max=0.1).ds == 0.01
+
+
+def test_a_switch_index_beyond_the_branch_keeps_the_branch(tmp_path, capsys):
+    """No BP between U = 0 and 2 m/s (divergence is at 6.8 m/s): --switch-index 1 is a user
+    error found after the branch was computed; the branch is in the JSON."""
+    assert_error(["static", *PLATE, "--param", "flow.U", "--to", "2", "--max-steps", "5",
+                  "--switch", "BP", "--json", "s.json"], capsys,
+                 "--switch-index 1: the branch has 0 BP point(s)", "kept")
+    summary = json.loads((tmp_path / "s.json").read_text())
+    assert summary["switched"]["status"] == "no_point"
+    assert summary["branch"]["params"]["flow.U"][0] == 0.0 and len(
+        summary["branch"]["params"]["flow.U"]) >= 2

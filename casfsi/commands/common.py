@@ -22,7 +22,15 @@ from ..case import Case, CaseError, load_case
 
 
 class CommandError(Exception):
-    """A user error on the command line; ``casfsi`` prints it without a traceback (exit 2)."""
+    """A user error on the command line; ``casfsi`` prints it without a traceback (exit 2).
+
+    ``summary``: what was computed before the error showed (e.g. the branch when the BP
+    asked for by --switch-index does not exist), written to ``--json`` all the same.
+    """
+
+    def __init__(self, message: str, summary: dict | None = None):
+        super().__init__(message)
+        self.summary = summary
 
 
 class CommandFailed(Exception):

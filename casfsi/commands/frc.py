@@ -112,8 +112,10 @@ def _rest_state(system, p, amp_name):
     p0 = system.params({k: 0.0 for k in system.param_names if _pulsation(k) or k == amp_name},
                        base=p)
     st = static_state(system, p0)
-    if st.status != "converged":
-        raise CommandError(f"static state not reached: {st.message}")
+    if st.status != "converged":  # a failed computation (exit 1), not bad input
+        raise CommandFailed(f"static state not reached: {st.message}",
+                            {"case": system.name, "status": "no_static_state",
+                             "static": {"status": st.status, "message": st.message}})
     return np.concatenate([st.q, np.zeros(system.n_states - st.q.size)])
 
 

@@ -62,20 +62,23 @@ def run(args) -> dict:
     with Stopwatch() as sw:
         st = static_state(system, p)
         if st.status != "converged":
-            raise CommandError(f"static state not reached: {st.message}")
+            raise CommandFailed(f"static state not reached: {st.message}",
+                                {"case": case.name, "status": "no_static_state",
+                                 "static": {"status": st.status, "message": st.message}})
         x0 = np.concatenate([st.q, np.zeros(system.n_states // 2)])
         weights = state_weights(case, system.n_states)
         problem = EquilibriumProblem(system, args.param, p=p, weights=weights)
         branch = continue_branch(problem, x0, lam0, settings)
-        switched = None
+        switched, no_point = None, None
         if args.switch is not None:
             bps = branch.of_kind(args.switch)
-            if not 1 <= args.switch_index <= len(bps):
-                raise CommandError(f"--switch-index {args.switch_index}: the branch has "
-                                   f"{len(bps)} {args.switch} point(s) in [{settings.lam_min:g}, "
-                                   f"{settings.lam_max:g}]")
-            bp = bps[args.switch_index - 1]
-            switched = (bp, switch_branch(branch, bp, settings))
+            if not 1 <= args.switch_index <= len(bps):  # known only now: keep the branch
+                no_point = (f"--switch-index {args.switch_index}: the branch has {len(bps)} "
+                            f"{args.switch} point(s) in [{settings.lam_min:g}, "
+                            f"{settings.lam_max:g}]; the branch is kept in the summary")
+            else:
+                bp = bps[args.switch_index - 1]
+                switched = (bp, switch_branch(branch, bp, settings))
     summ = branch.summary()
     print(f"{args.param}: {lam0:g} -> {args.to:g}: {len(branch.points)} points, status "
           f"{branch.status}; special points: "
@@ -105,6 +108,9 @@ def run(args) -> dict:
         [branch] + ([switched[1]] if switched is not None else []), path, y=system.labels[0],
         names=["branch"] + ([f"switched at {args.switch}"] if switched is not None else []),
         title=f"{case.name}: equilibria over {args.param}"))
+    if no_point is not None:
+        out["switched"] = {"status": "no_point", "message": no_point}
+        raise CommandError(no_point, out)  # bad input (exit 2), the branch written all the same
     if switched is not None and switched[1].status == "no_convergence":
         raise CommandFailed(f"switching at {args.switch} {args.switch_index} failed: "
                             f"{switched[1].message}", out)
