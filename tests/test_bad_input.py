@@ -399,3 +399,16 @@ def test_a_switch_index_beyond_the_branch_keeps_the_branch(tmp_path, capsys):
     assert summary["switched"]["status"] == "no_point"
     assert summary["branch"]["params"]["flow.U"][0] == 0.0 and len(
         summary["branch"]["params"]["flow.U"]) >= 2
+
+
+def test_a_static_state_that_fails_is_a_failed_run(tmp_path, capsys, monkeypatch):
+    """Non-convergence of the static start is a failure of the computation (exit 1, its
+    status in the JSON), not bad input (stand-in result for the static-state solver)."""
+    from types import SimpleNamespace
+
+    from casfsi.model import modes
+    monkeypatch.setattr(modes, "static_state", lambda system, p, **kw: SimpleNamespace(
+        status="fold", message="fold at load factor 0.4 (stand-in)", q=None))
+    assert_error(["static", *PLATE, "--param", "flow.U", "--to", "2", "--json", "s.json"],
+                 capsys, "static state not reached", "fold at load factor 0.4", code=1)
+    assert json.loads((tmp_path / "s.json").read_text())["static"]["status"] == "fold"
