@@ -373,7 +373,8 @@ def test_frc_ramp_failure_is_a_failed_run_with_its_points_kept(tmp_path, capsys)
     the 201 ramp points in the JSON (χ rising from 0 by at most 2e-6 per step)."""
     line = assert_error(FRC + ["--from", "8.3", "--to", "5.2", "--ntst", "10", "--ds-max",
                                "2e-6", "--max-steps", "1", "--json", "f.json"], capsys,
-                        "amplitude ramp of flow.ratio failed", "points are kept", code=1)
+                        "amplitude ramp of flow.ratio failed", "points are kept in f.json",
+                        code=1)
     assert "201 points" in line
     summary = json.loads((tmp_path / "f.json").read_text())
     assert summary["status"] == "ramp_failed" and summary["ramp"]["status"] == "max_steps"

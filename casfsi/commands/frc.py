@@ -175,10 +175,11 @@ def _ramp_failed(args, case, system, fr, amp, sw_build):
            "timing": timing(build_s=system.meta.get("build_s", sw_build.wall_s) + fr.build_s,
                             steps=fr.ramp.timing.get("steps", 0)),
            "resolution": res, "warnings": [res["message"]] if res["under_resolved"] else []}
+    kept = args.json if getattr(args, "json", None) else "the summary (give --json PATH)"
+    warn = f"\nWARNING: {res['message']}" if res["under_resolved"] else ""
     raise CommandFailed(f"the amplitude ramp of {amp} failed ({fr.ramp.status}): "
-                        f"{fr.ramp.message}; its {len(fr.ramp.points)} points are kept in the "
-                        f"summary" + (f"\nWARNING: {res['message']}" if res["under_resolved"]
-                                       else ""), out)
+                        f"{fr.ramp.message}; its {len(fr.ramp.points)} points are kept in "
+                        f"{kept}{warn}", out)
 
 
 def resolution_report(problem, branches, condensed: bool = False) -> dict:
