@@ -152,7 +152,7 @@ def main(argv=None) -> int:
 
 
 def _show_warning(message, collected: list):
-    text = str(message)
+    text = str(message).removeprefix("casfsi: ")
     if text not in collected:
         collected.append(text)
         print(f"casfsi: warning: {text}", file=sys.stderr)
