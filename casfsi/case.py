@@ -1,7 +1,7 @@
 """Case files: load, validate and name the inputs of one physical system.
 
-A case file (TOML, schema in ``../shared/spec/cases/README.md`` and the *Schema notes* of
-``spec/physics.md``) becomes a :class:`Case`, a tree of frozen dataclasses validated at
+A case file (TOML, schema in ``docs/cases.md``, physics in
+``docs/physics.md``) becomes a :class:`Case`, a tree of frozen dataclasses validated at
 construction. Bad input raises :class:`CaseError` naming the dotted key and the reason
 (``"structure.h: must be > 0, got -0.001"``); unknown keys are rejected with the list of valid
 ones. Reading is the only place where the file's strings are interpreted.
@@ -166,7 +166,7 @@ _LABEL_RE = re.compile(r"^\s*([uvw])\s*(\d+)\s*,\s*(\d+)\s*(?:,\s*([cs])\s*)?$")
 
 
 def label(coord: Coordinate) -> str:
-    """Label of a coordinate: ``"w1,2,c"``, ``"u3,0"``, plates ``"w1,1"`` (spec §0).
+    """Label of a coordinate: ``"w1,2,c"``, ``"u3,0"``, plates ``"w1,1"`` (docs/physics.md §0).
 
     >>> label(Coordinate("w", 1, 2, "c")), label(Coordinate("u", 3, 0))
     ('w1,2,c', 'u3,0')
@@ -191,7 +191,7 @@ def parse_label(s: str) -> Coordinate:
 # ====================================================================== structure
 @dataclass(frozen=True)
 class PlateStructure:
-    """Von Kármán plate bay [0, a] × [0, b], periodically simply supported (spec §1.8).
+    """Von Kármán plate bay [0, a] × [0, b], periodically simply supported (docs/physics.md §1.8).
 
     a : bay length along the flow, m; b : bay width, m; h : thickness, m.
     """
@@ -208,7 +208,7 @@ class PlateStructure:
 
 @dataclass(frozen=True)
 class ShellStructure:
-    """Circular cylindrical shell (Novozhilov), spec §1.
+    """Circular cylindrical shell (Novozhilov), docs/physics.md §1.
 
     L : length, m; R : mean radius, m; h : thickness, m; ends : "springs" | "immovable";
     k_axial : axial end springs, N/m²; k_rot : rotational end springs, N/rad (springs only);
@@ -304,7 +304,7 @@ class IsotropicMaterial:
 
 @dataclass(frozen=True)
 class OrthotropicMaterial:
-    """Orthotropic wall with axes (x, θ), spec §2.
+    """Orthotropic wall with axes (x, θ), docs/physics.md §2.
 
     E_x, E_theta : Pa; nu_theta_x : contraction along x under stress along θ (−);
     G : shear modulus, Pa (resolved; ``G_input`` keeps the file's number or ``"huber"``);
@@ -391,7 +391,7 @@ class BasisGroup:
 
 @dataclass(frozen=True)
 class Basis:
-    """Modal basis (spec §3): groups in file order; ``coordinates`` in the state order.
+    """Modal basis (docs/physics.md §3): groups in file order; ``coordinates`` in the state order.
 
     Order: fields in file order, groups in file order, within a group n outer and m fastest.
     """
@@ -496,7 +496,7 @@ class ImperfectionTerm:
 
 @dataclass(frozen=True)
 class Imperfection:
-    """w0 terms and the bare-w0/R switch of spec §1.1."""
+    """w0 terms and the bare-w0/R switch of docs/physics.md §1.1."""
 
     w0: tuple[ImperfectionTerm, ...] = ()
     bare_w0_terms: bool = True
@@ -534,7 +534,7 @@ def _parse_imperfection(data, kind):
 # ====================================================================== fluid, flow, pressure
 @dataclass(frozen=True)
 class Fluid:
-    """Fluid: kind "none" | "channel" (plates) | "internal" (shells), spec §4.
+    """Fluid: kind "none" | "channel" (plates) | "internal" (shells), docs/physics.md §4.
 
     rho : density, kg/m³; H : channel height, m; potential : "galerkin" | "exact" (channel);
     viscosity : kinematic viscosity, m²/s (or None); gyroscopic_form : "two-sum" |
@@ -588,7 +588,7 @@ def _check_fluid_fits(fluid_kind, structure_kind):
 
 @dataclass(frozen=True)
 class Flow:
-    """Mean flow and its pulsation (spec §5.1, §7.1, §10).
+    """Mean flow and its pulsation (docs/physics.md §5.1, §7.1, §10).
 
     U : mean speed Ū, m/s; waveform : "steady" | "harmonic" (U = Ū(1 + ratio sin Ωt)) |
     "fourier"; ratio : χ (harmonic); Omega : pulsation circular frequency, rad/s (from
@@ -684,7 +684,7 @@ def _parse_flow(data):
 
 @dataclass(frozen=True)
 class Pressure:
-    """Transmural pressure (spec §5): p_mean, a_p, b_p in Pa; plates: gradient_load (W_II of
+    """Transmural pressure (physics.md §5): p_mean, a_p, b_p in Pa; plates: gradient_load (W_II of
     §5.1) and gradient_reference "inlet" | "mid"; follower work switch (§5.3)."""
 
     p_mean: float = 0.0
@@ -715,7 +715,7 @@ def _parse_pressure(data, kind, flow: Flow):
 # ====================================================================== viscous, damping, ...
 @dataclass(frozen=True)
 class Viscous:
-    """Hybrid viscous model of spec §6 (shells).
+    """Hybrid viscous model of docs/physics.md §6 (shells).
 
     friction_factor : Darcy f, resolved to a number (runtime parameter); rule : the file's rule
     name when f came from one (None for a number); roughness : δ, m; pressure_drop_form :
@@ -769,7 +769,7 @@ def _parse_viscous(data, structure, fluid: Fluid, flow: Flow):
 
 @dataclass(frozen=True)
 class Damping:
-    """Modal damping (spec §9).
+    """Modal damping (docs/physics.md §9).
 
     zeta : ratio for every coordinate (the default when ``per_label`` is given; None with
     "qlv"); per_label : ((label, ζ), ...) overrides; qlv : ζ_j = ½ tan δ(ω_j) from ``[qlv]``;
@@ -826,7 +826,7 @@ def _parse_damping(data):
 
 @dataclass(frozen=True)
 class PulseWave:
-    """Pulse-wave options (spec §7): io_terms, load_terms, flux_terms (enabled subset of
+    """Pulse-wave options (docs/physics.md §7): io_terms, load_terms, flux_terms (enabled subset of
     ("F1", "F2", "F3")), outlet "2L" | "L"."""
 
     io_terms: bool = True
@@ -862,7 +862,7 @@ def _parse_pulse_wave(data, kind):
 
 @dataclass(frozen=True)
 class Modes:
-    """Options of the static state and frequencies (spec §8): flow "quiescent" | "mean"."""
+    """Options of the static state and frequencies (physics.md §8): flow "quiescent" | "mean"."""
 
     flow: str = "quiescent"
 
@@ -1133,7 +1133,7 @@ def _case_from_dict(raw: Mapping, source: str | None = None) -> Case:
 
 
 def _parse_qlv(data, damping) -> dict:
-    """Validate ``[qlv]`` (spec §11, Schema notes; keys C, c, [qlv.theta], [qlv.x] with tau1,
+    """Validate ``[qlv]`` (physics.md §11, Schema notes; keys C, c, [qlv.theta], [qlv.x] with tau1,
     tau2, a, t0, rate); both directions are required with ``damping.zeta = "qlv"``. The
     section stays a dict (read by :mod:`casfsi.viscoelastic.parameters`)."""
     from .viscoelastic.parameters import QLVParameters

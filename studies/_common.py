@@ -1,5 +1,5 @@
 """Helpers shared by the study modules: progress output, saving figures, JSON and branches as
-computed, special-point summaries (DESIGN.md JSON)."""
+computed, special-point summaries (docs/architecture.md JSON)."""
 from __future__ import annotations
 
 import argparse
@@ -101,7 +101,7 @@ def leading(values, n: int = 8, key="modulus") -> list:
 
 
 def special_summary(sp, branch_name: str, extra: dict | None = None) -> dict:
-    """JSON entry of a special point (DESIGN.md): kind, index, branch, status, params,
+    """JSON entry of a special point (docs/architecture.md): kind, index, branch, status, params,
     amplitude, the leading multipliers or eigenvalues, and ``extra``."""
     pt = sp.point
     d = {"kind": sp.kind.value, "index": int(sp.index), "branch": branch_name,

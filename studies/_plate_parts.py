@@ -8,7 +8,7 @@ JSON-ready dict (plus live objects under keys starting with ``_``, dropped from 
   primary branch from the pre-deformed state at U = 0 and the remote branch (opposite sign of
   w1,1, ending at a limit point), next to the p_s = 0 pitchfork;
 - :func:`first_mode_frc`: frequency responses near the first mode (direct forcing by the
-  pressure-gradient load W_II, spec §5.1) around the p_s equilibrium;
+  pressure-gradient load W_II, docs/physics.md §5.1) around the p_s equilibrium;
 - :func:`backbone_coefficient`: the cubic backbone coefficient of the single-mode reduction
   (hardening > 0, softening < 0) about an equilibrium;
 - :func:`internal_resonance`: time histories, phase planes and spectra of the w modes;
@@ -234,7 +234,7 @@ def public(d):
 
 # ====================================================================== (c) first-mode FRC
 def first_frequency(system, x, p) -> float:
-    """Lowest gyroscopic natural frequency (rad/s) about the equilibrium state x (spec §8.2)."""
+    """Lowest gyroscopic natural frequency (rad/s) about the equilibrium state x (physics §8.2)."""
     from casfsi.model import modes as md
     N = system.n_states // 2
     return float(md.natural_modes(system, np.asarray(x)[:N], p, flow="mean").omega[0])
@@ -246,7 +246,7 @@ def first_mode_frc(system, red, U: float, chi: float, p_s: float, h: float, *,
     """Frequency response near the first mode about the equilibrium at (U, p_s).
 
     ``system`` (full) and ``red`` (u, v condensed) both carry the pressure-gradient load W_II,
-    the direct forcing ∝ ŪχΩ cos Ωt of spec §5.1. The equilibrium at (U, p_s) is the rest
+    the direct forcing ∝ ŪχΩ cos Ωt of docs/physics.md §5.1. The equilibrium at (U, p_s) is the rest
     state; χ is ramped from 0 at Ω = omega_span[0]·ω1 and Ω continued up to omega_span[1]·ω1,
     ω1 the lowest gyroscopic frequency about that equilibrium. The amplitude is half the
     peak-to-peak excursion of w1,1 over the period, A = (max − min)/2 (about the static state).

@@ -1,15 +1,15 @@
 """Convergence: how the key results move as the bases of the reference cases are refined
-(spec §3.4, "the reference results belong to their truncations").
+(docs/physics.md §3.4, "the reference results belong to their truncations").
 
 1. **Plate frequencies** (case ``plate-pulsatile``, quiescent water) for w bases m = 1..M,
-   n = 1..N_n, against the closed form ω_mn/√(1 + ρ_f g_mn/(ρh)) (spec §4.2): the quiescent w
+   n = 1..N_n, against the closed form ω_mn/√(1 + ρ_f g_mn/(ρh)) (physics.md §4.2): the quiescent w
    modes are uncoupled, so every truncation gives them exactly.
 2. **Plate divergence speed** in steady flow vs the number M of w half-waves along the flow
    (n = 1), for both ``fluid.potential`` options: U_div² = the smallest positive root of
    det(K0 − U² K1), K(U) from the System's Jacobian at q = 0. ``exact``: V_F is diagonal, U_div
    is the single-mode value for every M. ``galerkin`` (reference): the one-bay projection is
    truncated at M_Φ = M, there is no divergence for M = 1 (β_11 = 0), and U_div decreases with M
-   to a limit (Richardson from M, 2M, 4M) that stays far above the exact value (spec §4.2).
+   to a limit (Richardson from M, 2M, 4M) that stays far above the exact value (physics.md §4.2).
 3. **Shell frequencies** of the pressurized shell cases as the m-lists grow (``refine_case``
    ×1, 2, 3, 4, parity kept), on the axisymmetric + n = 2 driven-family part of each case (at
    the axisymmetric static state the linearized n = 2 modes couple with n = 2 only, so the case's
@@ -18,7 +18,7 @@
 4. **A fold of a frequency response** vs basis: the plate in quiescent water under a uniform
    harmonic pressure p(t) = a_p cos Ωt (case overrides ``pressure.a_p = [0]``, ``b_p = [0]``;
    in-plane coordinates condensed quasi-statically): the hardening principal resonance of w1,1
-   and its upper fold (LP, the jump-down Ω), for the 13-, 29- and 37-dof sets of spec §3.2 and the
+   and its upper fold (LP, the jump-down Ω), for the 13-, 29-, 37-dof sets of physics §3.2 and the
    case's in-plane sets refined ×2.
 
 Run: ``python -m studies.convergence [--quick] --json PATH --out-dir DIR`` or
@@ -47,7 +47,7 @@ from studies._common import pyplot, save_figure, save_json, study_parser, write_
 DEFAULT_OUT_DIR = Path("out/studies/convergence")
 PLATE = "plate-pulsatile"
 
-#: The plate sets of spec §3.2 as case overrides: 13 dof (w11 w21 w31; u21 u41 u61 u81; v12 v14
+#: The plate sets of physics §3.2 as case overrides: 13 dof (w11 w21 w31; u21 u41 u61 u81; v12 v14
 #: v16 v18 v22 v34), the case (29 dof), 37 dof (the 29 plus u62 u63 u64 u83, v26 v28 v36 v46).
 PLATE_SETS = {
     "13": {"basis.w": [{"m": [1, 2, 3], "n": [1]}],
@@ -438,7 +438,7 @@ def _fold_figure(out, path, files):
 # ====================================================================== run
 def run(quick: bool = False, out_dir=DEFAULT_OUT_DIR, settings: StudySettings | None = None,
         steps=("plate_frequencies", "plate_divergence", "shell_frequencies", "folds")) -> dict:
-    """Run the study (the named ``steps``); returns the JSON summary (DESIGN.md schema plus
+    """Run the study (the named ``steps``); returns the JSON summary (docs/architecture.md schema plus
     study keys)."""
     wall0, cpu0 = time.perf_counter(), time.process_time()
     st = settings or (QUICK if quick else StudySettings())
@@ -497,7 +497,7 @@ def main(argv=None) -> dict:
                          "shell_frequencies, folds")
     ap.add_argument("--case", default=None, metavar="NAME_OR_PATH",
                     help="refine this case's m-lists (whole basis) instead of the reference "
-                         "shells; runs the frequency step only (spec §3.4: any case)")
+                         "shells; runs the frequency step only (docs/physics.md §3.4: any case)")
     ap.add_argument("--factors", default="1,2", help="refinement factors with --case (1,2)")
     args = ap.parse_args(argv)
     kw = {"steps": tuple(args.steps.split(","))} if args.steps else {}

@@ -3,17 +3,17 @@
 Case ``dacron-physiological`` (issue 7, study 4).
 
 The woven-Dacron thoracic graft of JBME 2018 (orthotropic shell, L = 0.18 m, R = 15 mm,
-h = 0.361 mm, end springs; spec §1–§3, §9, §10) conveying blood with the 8-harmonic
-physiological waveforms of spec §10 (the stand-in of the Boileau/openBF upper-thoracic-aorta
+h = 0.361 mm, end springs; docs/physics.md §1–§3, §9, §10) conveying blood with the 8-harmonic
+physiological waveforms of physics.md §10 (the stand-in of the Boileau/openBF upper-thoracic-aorta
 record, not the reference's unpublished coefficients). In this order:
 
-1. **Static state and pressurized natural frequencies** at the mean pressure (spec §8), with the
+1. **Static state and pressurized natural frequencies** at the mean pressure (physics §8), with the
    heart rates at which a harmonic kΩ of the pulse meets a natural frequency ω_j
    (60·ω_j/(2πk) bpm) and the principal parametric resonance of the asymmetric (n = 2)
    modes (kΩ = 2ω_j).
 2. **Time responses at rest and in exercise**: rest = the case's waveform (the stand-in at
    R = 15 mm, p̄ = 12253 Pa) at 60 bpm; exercise = the same waveform × 2.31 m/s / its maximum
-   (spec §10; pressure kept) at 180 bpm. CVODES from the loaded static state, with a small
+   (physics.md §10; pressure kept) at 180 bpm. CVODES from the loaded static state, with a small
    perturbation of the asymmetric coordinate w1,2,c (so that an unstable symmetric response
    would show), after a transient; radial displacement at mid-length w(L/2, 0)/h, its
    amplitude spectrum with the harmonics of the heart rate labelled.
@@ -37,7 +37,7 @@ multipliers, which stay inside), but the stability statements of step 4 rest on 
 integrations.
 
 **Model.** The summary's ``model`` says which flow model the System uses: the travelling
-U(x,t), p(x,t) of spec §7 (the case, full run) or uniform U(t), p(t) (quick run, or
+U(x,t), p(x,t) of docs/physics.md §7 (the case, full run) or uniform U(t), p(t) (quick run, or
 ``--wave-speed infinite``); ``docs/studies/dacron_physiological.md`` says which model its
 numbers come from.
 
@@ -139,7 +139,7 @@ class StudySettings:
 
 
 #: Quick: 11 dof, 2 damping values, coarse settings, and no pulse-wave propagation — the
-#: travelling U(x,t), p(x,t) terms (spec §7) make the 11-dof System's C code ~20 times larger
+#: travelling U(x,t), p(x,t) terms (physics.md §7) make the 11-dof System's C code ~20 times larger
 #: (7 MB, minutes of gcc), too slow for the test suite; the full run uses the case's model.
 QUICK = StudySettings(zetas=(0.01, 0.05), check_bpms=(120.0, 200.0), ntst=30, ds_max=1.5,
                       transient_periods=2, samples_per_period=128,
@@ -193,7 +193,7 @@ def case_waveform(case) -> dict:
 
 
 def waveforms(case) -> dict:
-    """{"rest": the case's waveform, "exercise": × 2.31 m/s / its maximum} (spec §10)."""
+    """{"rest": the case's waveform, "exercise": × 2.31 m/s / its maximum} (docs/physics.md §10)."""
     rest = case_waveform(case)
     return {"rest": rest, "exercise": wf.exercise_waveform(rest)}
 
@@ -224,7 +224,7 @@ def asymmetric_indices(system) -> list:
 
 
 def static_start(system, p) -> np.ndarray:
-    """State at the loaded static state (mean pressure, no flow; spec §8.1), velocities 0."""
+    """State at the loaded static state (mean pressure, no flow; physics.md §8.1), velocities 0."""
     from casfsi.model import modes as md
     st = md.static_state(system, p, flow="quiescent")
     if st.status != "converged":
@@ -581,7 +581,7 @@ def _response_figure(resp, waves, path, files, formats=("png",)):
         ax3.set_ylabel("p (kPa)", color="C2")
         ax2.set_xlabel("t / T   (T = 60 s / heart rate)")
         ax2.grid(True, alpha=0.3)
-    fig.suptitle("Dacron graft, physiological waveforms (stand-in, spec §10): mid-length "
+    fig.suptitle("Dacron graft, physiological waveforms (stand-in, physics.md §10): mid-length "
                  "radial displacement", fontsize=10)
     _save_figure(fig, path, files, formats)
 
@@ -672,18 +672,18 @@ def _poincare_figure(r, st, path, files, bpm, zeta):
 # ====================================================================== run
 def model_description(case, messages) -> str:
     """Which flow model the System uses: uniform U(t), p(t) while a finite wave speed is only
-    warned about (pulse waves not built), else the travelling forms of spec §7."""
+    warned about (pulse waves not built), else the travelling forms of docs/physics.md §7."""
     ws = case.flow.wave_speed
     if ws == "infinite":
         return "uniform U(t), p(t) (flow.wave_speed = 'infinite')"
     if any("wave_speed" in m for m in messages):
         return f"uniform U(t), p(t) fallback (flow.wave_speed = {ws!r} not built)"
-    return f"pulse-wave propagation, travelling U(x,t), p(x,t) (spec §7, wave_speed = {ws!r})"
+    return f"pulse-wave propagation, travelling U(x,t), p(x,t) (physics.md §7, wave_speed = {ws!r})"
 
 
 def run(quick: bool = False, out_dir=DEFAULT_OUT_DIR, model: str | None = None,
         settings: StudySettings | None = None, client=None) -> dict:
-    """Run the study; returns the JSON summary (DESIGN.md schema plus study keys)."""
+    """Run the study; returns the JSON summary (docs/architecture.md schema plus study keys)."""
     wall0, cpu0 = time.perf_counter(), time.process_time()
     st = settings or (QUICK if quick else StudySettings())
     out_dir = Path(out_dir)

@@ -1,6 +1,6 @@
 """Study: woven-Dacron graft conveying pulsatile flow with pulse-wave propagation (case
 ``dacron-pulsewave``; after Tubaldi, Amabili & Païdoussis, J. Sound Vib. 2017 and J. Biomech. Eng.
-2018; spec §2, §4.1, §4.3, §5.2, §6, §7, §8, §9).
+2018; docs/physics.md §2, §4.1, §4.3, §5.2, §6, §7, §8, §9).
 
 The graft (L = 180 mm, R = 15 mm, h = 0.361 mm, orthotropic, end springs) carries the first
 harmonic of the pulse: U(x, t) = Ū + a_v cos Ω(t − x/c0) + b_v sin Ω(t − x/c0) and the same form
@@ -8,7 +8,7 @@ for the transmural pressure about p̄ = 12253 Pa. The runtime parameter ``flow.O
 excitation frequency: the study continues it around the first axisymmetric natural frequency
 ω1,0 (≈ 225 rad/s) and around 2ω1,0 (where w2,0 resonates, ω2,0 ≈ 2ω1,0). In this order:
 
-1. **Static state and natural frequencies** at the mean loads with the mean flow (spec §8,
+1. **Static state and natural frequencies** at the mean loads with the mean flow (physics.md §8,
    :mod:`casfsi.model.modes`), beside the reference values (35.76, 71.82, ... Hz; max w/h 1.838).
 2. **Time responses with and without wave propagation** (c0 = 3.6 m/s, Moens–Korteweg, ∞) at the
    physiological Ω of the case (6.58 rad/s) and at Ω = ω1,0: CVODES after the transient.
@@ -21,10 +21,10 @@ excitation frequency: the study continues it around the first axisymmetric natur
    and its Lyapunov exponents (:func:`casfsi.dynamics.lyapunov_spectrum`,
    :func:`casfsi.dynamics.classify`: periodic(k), quasi-periodic, chaotic, hyperchaotic).
 5. **Effect of the damping ratio**: the frequency responses for several ζ.
-6. **Ablation** (spec §7.5): static state, frequencies, response peaks and special points with
+6. **Ablation** (physics.md §7.5): static state, frequencies, response peaks and special points with
    ``pulse_wave.flux_terms`` off and on — only when the pulse-wave physics is in the model.
 
-**Which model.** A finite ``flow.wave_speed`` needs the pulse-wave terms of spec §7. A System
+**Which model.** A finite ``flow.wave_speed`` needs the pulse-wave terms of physics.md §7. A System
 built without them warns and falls back to uniform U(t), p(t) (``system.meta["warnings"]``); the
 study records, for every c0, which model produced its numbers (``"models"`` in the summary:
 ``"pulse-wave"`` or ``"fallback-uniform"``; ``"no-wave"`` for c0 = ∞), and skips the ablation
@@ -77,7 +77,7 @@ POINCARE_BASIS = {"basis.w": [{"m": [1, 2, 3, 4], "n": [0]},
 #: Mean-flow natural frequencies of the reference (Hz) and its static max w/h (51 dof).
 REFERENCE_HZ = {"w1,0": 35.76, "w2,0": 71.82, "w1,2,c": 73.45, "w2,2,c": 75.44, "u1,0": 76.11}
 REFERENCE_STATIC_W_OVER_H = 1.838
-FALLBACK_MARK = "pulse-wave propagation (spec §7) is not implemented"
+FALLBACK_MARK = "pulse-wave propagation (docs/physics.md §7) is not implemented"
 
 
 @dataclass(frozen=True)
@@ -181,7 +181,7 @@ def c0_key(c0) -> str:
 
 
 def moens_korteweg(case) -> float:
-    """c0 = √(E_θ h / (2 ρ_F R)) (spec §7.1, Eq. 4.13), m/s."""
+    """c0 = √(E_θ h / (2 ρ_F R)) (docs/physics.md §7.1, Eq. 4.13), m/s."""
     return math.sqrt(case.material.E_theta * case.structure.h
                      / (2 * case.fluid.rho * case.structure.R))
 
@@ -195,7 +195,7 @@ def build_case(quick: bool, c0=MOENS_KORTEWEG, extra: dict | None = None):
 
 
 def model_kind(system) -> str:
-    """"pulse-wave" (spec §7 terms in the equations), "fallback-uniform" (finite c0 requested
+    """"pulse-wave" (physics.md §7 terms in the equations), "fallback-uniform" (finite c0 requested
     but uniform U(t), p(t) used: ``meta["warnings"]``), or "no-wave" (c0 = ∞)."""
     c0 = getattr(system.case.flow, "wave_speed", math.inf)
     if c0 is None or (isinstance(c0, float) and math.isinf(c0)) or c0 == INFINITE:
@@ -258,7 +258,7 @@ def mean_params(system, p=None) -> np.ndarray:
 
 
 def static_and_frequencies(system, n_modes: int = 8) -> dict:
-    """Static state and mean-flow natural frequencies (spec §8) under the mean loads (harmonics
+    """Static state and mean-flow natural frequencies (physics §8) under the mean loads (harmonics
     off: :func:`mean_params`), against the reference."""
     from casfsi.model import modes as md
     res = md.run_modes(system, p=mean_params(system), flow="mean")
@@ -758,7 +758,7 @@ def _write_partial(path: Path, data) -> None:
 
 def run(quick: bool = False, out_dir=DEFAULT_OUT_DIR,
         settings: StudySettings | None = None) -> dict:
-    """Run the study; returns the JSON summary (DESIGN.md schema plus study keys)."""
+    """Run the study; returns the JSON summary (docs/architecture.md schema plus study keys)."""
     wall0, cpu0 = time.perf_counter(), time.process_time()
     st = settings or (QUICK if quick else StudySettings())
     out_dir = Path(out_dir)

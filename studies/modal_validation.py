@@ -1,12 +1,12 @@
 """Modal validation: the pressurized, pre-loaded, crimped Dacron graft against its modal test
-(case ``dacron-modal``, spec §8.4, thesis ch. 7).
+(case ``dacron-modal``, docs/physics.md §8.4, thesis ch. 7).
 
 The 22-dof axisymmetric model of the reference (u, w with m = 1–7, 9, 11, 124, 372, n = 0;
 immovable ends without springs, u free at the ends; crimp w0 = A0 sin(124πx/L), A0 = 0.2515 mm;
 pre-load N_x^s = 59.6 N/m; 100 mmHg; blood analog inside, quiescent). For each variant the
 nonlinear static state under the mean loads is reached by continuation from the unloaded state
 and the frequencies follow from K_T φ = ω² M φ with the fluid added mass
-(:func:`casfsi.model.modes.run_modes`, spec §8.1–8.2). In this order:
+(:func:`casfsi.model.modes.run_modes`, docs/physics.md §8.1–8.2). In this order:
 
 1. **Modal table** against the measured frequencies of (1,0), (2,0), (3,0) and, with an
    extension basis carrying n = 2 (u, v, w, driven family), (1,2), (2,2); errors in %.
@@ -17,7 +17,7 @@ and the frequencies follow from K_T φ = ω² M φ with the fluid added mass
    side bands), and the n = 2 modes vs the shear modulus G (``material.G`` = Huber, Open point
    2); normalized sensitivities (x/f) ∂f/∂x at the case values by central differences.
 4. **Model variants** (what the reference model leaves open): ends axially held
-   (``structure.axial_end`` = penalty, spec §1.5) instead of free, the û correction on
+   (``structure.axial_end`` = penalty, docs/physics.md §1.5) instead of free, the û correction on
    (Open point 1), the pre-load acting on w only (``structure.preload_form``, Open point 11).
 
 Run: ``python -m studies.modal_validation [--quick] --json PATH --out-dir DIR`` or
@@ -46,7 +46,7 @@ MEASURED_FILE = Path(casfsi.__file__).parent / "data" / "dacron_modal_measured.t
 
 
 def measured_modes(path=MEASURED_FILE) -> dict:
-    """The modal test of the graft (spec §8.4, ``casfsi/data/dacron_modal_measured.toml``):
+    """The modal test of the graft (physics.md §8.4, ``casfsi/data/dacron_modal_measured.toml``):
     {model label: (frequency Hz, damping ratio %)}; n ≥ 1 labels get the driven family "c"
     of the model (the test cannot tell the families apart)."""
     import tomllib
@@ -586,7 +586,7 @@ def _variants_figure(rows, path, files):
 # ====================================================================== run
 def run(quick: bool = False, out_dir=DEFAULT_OUT_DIR, model: str | None = None,
         settings: StudySettings | None = None) -> dict:
-    """Run the study; returns the JSON summary (DESIGN.md schema plus study keys)."""
+    """Run the study; returns the JSON summary (docs/architecture.md schema plus study keys)."""
     wall0, cpu0 = time.perf_counter(), time.process_time()
     st = settings or (QUICK if quick else StudySettings())
     out_dir = Path(out_dir)

@@ -1,10 +1,10 @@
 """Flagship study: steel plate over a water channel, steady and pulsatile flow (case ``plate-pulsatile``).
 
 The infinite plate, periodically simply supported (bay a × b = 1 m × 1 m, h = 2 mm, steel), with
-water in a channel of height H = 0.5 m above it (spec §1.8, §3.2, §4.2, §4.3, §5.1, §9; after
+water in a channel of height H = 0.5 m above it (physics.md §1.8, §3.2, §4.2, §4.3, §5.1, §9; after
 Tubaldi, Amabili & Alijani, J. Fluids Struct. 2015). In this order:
 
-1. **Natural frequencies in quiescent water** (spec §8, :mod:`casfsi.model.modes`), compared with
+1. **Natural frequencies in quiescent water** (physics §8, :mod:`casfsi.model.modes`), compared with
    the closed forms ω_mn = π²((m/a)² + (n/b)²)√(D/(ρh)) in vacuo and ω_mn/√(1 + ρ_f g_mn/(ρh)),
    g_mn = coth(μ_mn H)/μ_mn, with the added mass (exact for this diagonal model).
 2. **Static stability in steady flow** (flow.ratio = 0): the trivial equilibrium continued in
@@ -27,7 +27,7 @@ Tubaldi, Amabili & Alijani, J. Fluids Struct. 2015). In this order:
    continued period-2 orbits: the hysteresis above the upper PD (hardening) is reproduced.
 
 **Pressure-gradient load.** By default the study switches off ``pressure.gradient_load`` (the
-load W_II of the gradient driving the pulsation, spec §5.1), so that q = 0 is an exact period-1
+load W_II of the gradient driving the pulsation, physics §5.1), so that q = 0 is an exact period-1
 orbit and the study is one of pure parametric resonance; ``--gradient-load`` keeps it (the
 reference formulation, x_ref = 0): it forces w directly, strongly (a response of ≈ 2–3 h at
 χ = 0.03 near Ω ≈ 2ω₁), and the response curve then carries many LP/PD/TR points.
@@ -51,7 +51,7 @@ in-plane modes), so they also check the condensation.
 
 Run: ``python -m studies.plate_pulsatile [--quick] [--model NAME_OR_PATH] --json PATH --out-dir DIR
 [--formats svg,pdf]``
-or ``casfsi study plate_pulsatile --quick``. ``quick=True`` uses the 13-dof basis of spec §3.2 (w11
+or ``casfsi study plate_pulsatile --quick``. ``quick=True``: the 13-dof basis of physics §3.2 (w11
 w21 w31; u21 u41 u61 u81; v12 v14 v16 v18 v22 v34) and coarser settings; full runs the 29-dof case.
 Every branch (``Branch.save``, .npz) and figure (.png) goes to ``out_dir`` as soon as it is computed.
 """
@@ -75,7 +75,7 @@ from casfsi.continuation import (ContinuationSettings, EquilibriumProblem, conti
 DEFAULT_OUT_DIR = Path("out/studies/plate_pulsatile")
 CASE = "plate-pulsatile"
 
-#: The 13-dof set of spec §3.2 as case overrides (w11 w21 w31; u21 u41 u61 u81; v12 v14 v16 v18
+#: The 13-dof set of physics §3.2 as case overrides (w11 w21 w31; u21 u41 u61 u81; v12 v14 v16 v18
 #: v22 v34).
 QUICK_BASIS = {"basis.w": [{"m": [1, 2, 3], "n": [1]}],
                "basis.u": [{"m": [2, 4, 6, 8], "n": [1]}],
@@ -118,7 +118,7 @@ class StudySettings:
         time histories (step 6, gradient load on, p_s = 0); ir_transient, ir_periods,
         ir_samples: periods discarded, recorded (a multiple of 6), samples per period
     gradient_load : bool, keep the load W_II of the pressure gradient that drives the pulsation
-        (spec §5.1, x_ref = 0). Off by default: it forces w directly (generalized force
+        (docs/physics.md §5.1, x_ref = 0). Off by default: it forces w directly (generalized force
         ≈ 0.2 ρ_f Ū χ Ω a²b, about 340 N on w1,1 at χ = 0.03, Ω ≈ 8 rad/s, against a
         near-divergence stiffness: a response of tens of h), so the period-1 orbit is no
         longer near-trivial and the study is no longer one of parametric resonance. Without
@@ -191,7 +191,7 @@ def plate_constants(case) -> dict:
 
 
 def g_mn(case, m: int, n: int) -> float:
-    """coth(μ_mn H)/μ_mn, μ_mn = π√((m/a)² + (n/b)²) (spec §4.2), m."""
+    """coth(μ_mn H)/μ_mn, μ_mn = π√((m/a)² + (n/b)²) (docs/physics.md §4.2), m."""
     c = plate_constants(case)
     mu = math.pi * math.hypot(m / c["a"], n / c["b"])
     return 1.0 / (math.tanh(mu * c["H"]) * mu)
@@ -211,7 +211,7 @@ def omega_water(case, m: int, n: int) -> float:
 
 
 def divergence_single_mode(case, m: int = 1, n: int = 1) -> dict:
-    """Single-mode divergence speed of w_mn: K_p = U² k_f, K_p = (ab/4) D μ⁴ (spec §4.2, §4.3).
+    """Single-mode divergence speed of w_mn: K_p = U² k_f, K_p = (ab/4) D μ⁴ (physics §4.2, §4.3).
 
     ``galerkin``: k_f = ρ_f (ab/4) Σ_{r ≤ M_Φ} g_rn (2 α_m β_mr)², M_Φ the largest m of w in the
     case, β_pr = r[1 − (−1)^{p+r}]/(π(r² − p²)); ``exact``: k_f = ρ_f (ab/4) g_mn α_m². Both are
@@ -402,7 +402,7 @@ def static_stability(case, system, st: StudySettings, out_dir: Path, files: list
 
 
 def divergence_other_potential(case, st: StudySettings, out_dir: Path, files: list) -> dict:
-    """Static stability of the same basis with the other ``fluid.potential`` (spec §4.2: the
+    """Static stability of the same basis with the other ``fluid.potential`` (physics.md §4.2: the
     options give different speeds, galerkin higher): trivial branch to the same U_max, its first
     BP, the buckled branch (``<other>_static_*`` files). Live objects under ``_stat``,
     ``_system``, ``_case``."""
@@ -981,7 +981,7 @@ def _runs_of(flags):
 # ====================================================================== run
 def run(quick: bool = False, out_dir=DEFAULT_OUT_DIR, model: str | None = None,
         settings: StudySettings | None = None) -> dict:
-    """Run the study; returns the JSON summary (DESIGN.md schema plus study keys)."""
+    """Run the study; returns the JSON summary (docs/architecture.md schema plus study keys)."""
     wall0, cpu0 = time.perf_counter(), time.process_time()
     st = settings or (QUICK if quick else StudySettings())
     out_dir = Path(out_dir)
@@ -1090,7 +1090,7 @@ def main(argv=None) -> dict:
     ap = study_parser(__doc__, quick="13-dof basis, coarse settings", out_dir=DEFAULT_OUT_DIR,
                       outputs="branches and figures", model_default=CASE)
     ap.add_argument("--gradient-load", action="store_true",
-                    help="keep the pressure-gradient load W_II (spec §5.1; off by default, see "
+                    help="keep the pressure-gradient load W_II (physics §5.1; off by default, see "
                          "StudySettings.gradient_load)")
     ap.add_argument("--chi", type=float, default=None, help="pulsation ratio χ (flow.ratio)")
     ap.add_argument("--U-ratio", type=float, default=None, help="Ū/U_div of step 3")

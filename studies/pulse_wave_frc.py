@@ -1,5 +1,5 @@
 """Frequency responses of the dacron-pulsewave graft near its first axisymmetric resonance for
-three wave speeds (3.6 m/s, Moens–Korteweg, infinite) and the flux-terms ablation (spec §7.5).
+three wave speeds (3.6 m/s, Moens–Korteweg, infinite) and the flux-terms ablation (physics.md §7.5).
 
 The excitation frequency Ω (``flow.Omega``: the first harmonic of flow and pressure, rad/s) is
 continued across the w1,0 resonance (35.76 Hz, ≈ 225 rad/s, mean-flow modes) by orthogonal
@@ -10,7 +10,7 @@ of |w1,0|/h and |w2,0|/h (modal coordinates). Special points LP/PD/BP/TR with th
 **Reduced basis (documented truncation, not the 51-dof reference set):** axisymmetric
 w (m = 1..6), u (m = 1..4) and one v2 companion (v1,2,c, the schema needs a v group): the
 first axisymmetric resonance involves only n = 0 coordinates at linear order; the n = 2
-modes are not excited by the axisymmetric loads (spec §5.2) and are left out, so their
+modes are not excited by the axisymmetric loads (docs/physics.md §5.2) and are left out, so their
 instabilities are not detected here.
 
 Run: ``python -m studies.pulse_wave_frc [--quick]`` from the repository root; results (JSON,

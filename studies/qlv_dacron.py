@@ -1,6 +1,6 @@
-"""Study: quasi-linear viscoelasticity of woven Dacron and its direction-dependent damping (spec §11, §9).
+"""Study: quasi-linear viscoelasticity of woven Dacron and its direction-dependent damping (docs/physics.md §11, §9).
 
-The QLV model of the thesis' chapter 6 with the published parameters (spec §11.6), in this order:
+The QLV model of the thesis' chapter 6 with the published parameters (physics §11.6), in this order:
 
 1. **Reduced relaxation functions** G(t) of the circumferential (θ) and axial (x) strips
    (Table 6.3): G(0) = 1, the long-time limits G(∞) = 1/(1 + a ln(τ2/τ1)) and how much of the
@@ -19,7 +19,7 @@ The QLV model of the thesis' chapter 6 with the published parameters (spec §11.
    ``damping.zeta = "qlv"`` (ζ_j = ½ tan δ(ω_j), θ parameters for w, x for u; ω_j of the
    unloaded linear modes, ``omega_ref = "eigen"``); the damped linearization at the loaded
    static state (100 mmHg, axial pre-load) gives the modes' frequencies and damping ratios,
-   compared with the measured 0.92–4.79 % (spec §9, the case file's modal-test table).
+   compared with the measured 0.92–4.79 % (docs/physics.md §9, the case file's modal-test table).
 
 Run: ``python -m studies.qlv_dacron [--quick] [--json PATH] [--out-dir DIR] [--formats
 png,svg,pdf]`` or ``casfsi study qlv_dacron --quick``. ``quick=True`` fits one noise sample;
@@ -51,7 +51,7 @@ CASE = "dacron-modal"
 DIRS = ("theta", "x")
 K_REFERENCE = 1.082
 OMEGA_REPORT = 10.0                      # rad/s
-BAND = (6.28, 18.8)                      # rad/s, spec §11.5
+BAND = (6.28, 18.8)                      # rad/s, docs/physics.md §11.5
 MEASURED = (((1, 0), 36.48, 0.0479), ((2, 0), 69.74, 0.0324), ((3, 0), 94.35, 0.0382),
             ((1, 2), 101.22, 0.0092), ((2, 2), 115.79, 0.0182))
 """Modal test of the graft (case dacron-modal): (m, n), frequency Hz, damping ratio."""

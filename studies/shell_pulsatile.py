@@ -1,11 +1,11 @@
 """Study: isotropic shell (Dacron-graft properties) conveying physiological pulsatile flow.
 
-Reference analysis: Tubaldi, Amabili & Païdoussis, J. Sound Vib. 2016 (spec §1, §3.3, §4.1, §5.2,
+Reference analysis: Tubaldi, Amabili & Païdoussis, J. Sound Vib. 2016 (physics §1, §3.3, §4.1, §5.2,
 §6, §8, §9, §10), cases ``shell-isotropic`` (51 dof, flowing blood, 8-harmonic waveform,
 ``wave_speed = "infinite"``) and ``shell-isotropic-quiescent`` (48 dof, both families, quiescent
 blood, pulsatile transmural pressure only). In this order:
 
-1. **Static state and natural frequencies** (spec §8, :func:`casfsi.model.modes.run_modes`) of
+1. **Static state and natural frequencies** (physics.md §8, :func:`casfsi.model.modes.run_modes`) of
    both models, against the reference numbers (:data:`REFERENCE`): the loaded static state
    under p̄ (and Ū for the flowing model), max w/h and w/h at x = L/4, L/2, 3L/4.
 2. **Time responses at the physiological heart rate** (Ω = ``flow.Omega`` of the case, 8
@@ -191,7 +191,7 @@ def mean_flow(case) -> str:
 
 
 def static_rest(system, p):
-    """(StaticState, x_rest): the loaded static state under the mean loads of p (spec §8.1;
+    """(StaticState, x_rest): the loaded static state under the mean loads of p (physics.md §8.1;
     with the mean flow Ū when the case flows; the mean viscous loads depend on the waveform
     coefficients in p) and the state vector with zero velocities."""
     from casfsi.model import modes as md
@@ -553,7 +553,7 @@ def _frc_figure(case, branches, omega, w10, n2, zeta, st, out_dir, files):
 # ====================================================================== run
 def run(quick: bool = False, out_dir=DEFAULT_OUT_DIR, settings: StudySettings | None = None,
         models=("quiescent", "flowing"), frc: bool = True) -> dict:
-    """Run the study; returns the JSON summary (DESIGN.md schema plus study keys)."""
+    """Run the study; returns the JSON summary (docs/architecture.md schema plus study keys)."""
     wall0, cpu0 = time.perf_counter(), time.process_time()
     st = settings or (QUICK if quick else StudySettings())
     out_dir = Path(out_dir)

@@ -28,19 +28,21 @@ def test_packaged_cases_are_the_six_reference_cases():
 
 
 @pytest.mark.parametrize("name", sorted(COUNTS))
-def test_packaged_copy_is_byte_identical(name):
+def test_packaged_copy_is_the_reference_file(name):
+    """Same TOML content as the canonical file (comments may differ: the packaged copies point
+    to docs/physics.md instead of the developers' specification)."""
     shared = SHARED_CASES / f"{name.replace('-', '_')}.toml"
     if not shared.is_file():
         pytest.skip("../shared/spec/cases not available")
     packaged = PACKAGED / shared.name
-    assert packaged.read_bytes() == shared.read_bytes()
+    assert tomllib.loads(packaged.read_text()) == tomllib.loads(shared.read_text())
     assert load_case(shared) == load_case(name)     # path and name give the same Case
 
 
 @pytest.mark.parametrize("name, count", sorted(COUNTS.items()))
 def test_coordinate_counts(name, count):
     case = load_case(name)
-    assert case.basis.size == count                 # spec §3.2/§3.3 published counts
+    assert case.basis.size == count                 # docs/physics.md §3.2/§3.3 published counts
     assert case.n_states == 2 * count
     assert sum(len(case.basis.coordinates_of(f)) for f in "uvw") == count
     assert case.name == name
@@ -53,7 +55,7 @@ def test_underscore_names_resolve_too():
 
 
 def test_plate_basis_is_the_published_29_dof_set_in_file_order():
-    # spec §3.2, written there as w11 w12 ... (m, n without separators)
+    # docs/physics.md §3.2, written there as w11 w12 ... (m, n without separators)
     published = ("w11 w12 w13 w21 w22 w23 w31 w32 w33 u21 u22 u23 u24 u41 u42 u43 u44 u61 u81 "
                  "v12 v14 v16 v18 v22 v24 v32 v34 v42 v44").split()
     labels = load_case("plate-pulsatile").basis.labels
@@ -94,7 +96,7 @@ def test_label_forms():
 def test_dacron_modal_material_is_reciprocal_with_huber_G():
     m = load_case("dacron-modal").material
     nu_xt = 0.3 * 0.53e6 / 7.15e6
-    G = math.sqrt(0.53e6 * 7.15e6) / (2 * (1 + math.sqrt(nu_xt * 0.3)))   # spec §2, by hand
+    G = math.sqrt(0.53e6 * 7.15e6) / (2 * (1 + math.sqrt(nu_xt * 0.3)))   # physics.md §2, by hand
     assert m.G == pytest.approx(G, rel=1e-14)
     d = 1 - nu_xt * 0.3
     assert m.Q == pytest.approx((0.53e6 / d, 0.3 * 0.53e6 / d, 7.15e6 / d, G), rel=1e-14)
@@ -121,14 +123,14 @@ def test_runtime_parameters_of_the_physiological_case():
 
 def test_friction_rule_is_resolved_to_the_published_value():
     c = load_case("shell-isotropic", {"viscous.friction_factor": "mean-peak-average"})
-    # spec §6: f = 0.068 (3 decimals) from the rest waveform, whose peak is 0.61 m/s
+    # docs/physics.md §6: f = 0.068 (3 decimals) from the rest waveform, whose peak is 0.61 m/s
     assert c.flow.peak == pytest.approx(0.61, abs=5e-5)
     assert c.viscous.rule == "mean-peak-average"
     assert c.runtime_parameters()["viscous.friction_factor"] == pytest.approx(0.068, abs=5e-4)
 
 
 def test_peak_rescaling_of_the_dacron_waveform_gives_the_isotropic_case():
-    # spec §10: shell-isotropic = stand-in (dacron cases) rescaled to U = 0.07387, peak 0.61
+    # physics.md §10: shell-isotropic = stand-in (dacron cases) rescaled to U = 0.07387, peak 0.61
     c = load_case("dacron-physiological", {"flow.U": 0.07387, "flow.U_peak": 0.61})
     ref = load_case("shell-isotropic").flow
     # file values rounded to 5 decimals with s_v to 4 decimals: |error| <= 1.7e-5; assert 2e-5
@@ -325,7 +327,7 @@ def test_qlv_damping_flux_terms_and_hashing():
 
 
 def test_every_schema_key_is_accepted_shell():
-    # all keys of the case README and of the Schema notes of spec/physics.md (shell side)
+    # all keys of the case README and of the schema of docs/cases.md (shell side)
     raw = _raw("dacron-modal")
     raw["structure"].update(axial_correction=True, axial_end="penalty", k_penalty=1e6,
                             preload_form="w-only", thickness_coupling=False)

@@ -1,4 +1,4 @@
-"""The "projected" gyroscopic form of the Galerkin channel potential (spec §4.2, open point 13)
+"""The "projected" gyroscopic form of the Galerkin channel potential (physics §4.2, open point 13)
 against a brute-force quadrature of the Galerkin fluid energy, and its relation to the two-sum form."""
 import math
 from types import SimpleNamespace

@@ -102,7 +102,7 @@ def test_refining_the_brute_force_changes_nothing(basis):
 
 
 def test_zero_at_rest_with_imperfection(basis):
-    """Stress-free imperfection (spec §1.8): energy and gradient vanish at q = 0."""
+    """Stress-free imperfection (docs/physics.md §1.8): energy and gradient vanish at q = 0."""
     poly = integrate(VonKarmanStrainEnergy(E, NU, H), basis, {})
     assert all(len(m) >= 2 for g in poly.groups for m, v in g.table.items() if v != 0.0)
 
@@ -117,7 +117,7 @@ def test_kinetic_energy_matches_brute_force(basis):
 
 
 def test_loads_match_brute_force_and_closed_forms(basis):
-    """W_I, W_II (spec §5.1) with symbolic p_s, U̇: quadrature and the closed forms."""
+    """W_I, W_II (docs/physics.md §5.1) with symbolic p_s, U̇: quadrature and the closed forms."""
     ps, ud = ca.SX.sym("ps"), ca.SX.sym("ud")
     P = {"p_s": ps, "U_dot": ud}
     rho_f = 1000.0
@@ -163,11 +163,11 @@ WC = [("w", m, n) for m in (1, 2, 3, 4) for n in (1, 2)]
 
 def _g(m, n):
     mu = math.pi * math.sqrt((m / A) ** 2 + (n / B) ** 2)
-    return math.cosh(mu * HC) / (mu * math.sinh(mu * HC))   # h_mn(0) of spec §4.2
+    return math.cosh(mu * HC) / (mu * math.sinh(mu * HC))   # h_mn(0) of docs/physics.md §4.2
 
 
 def brute_fluid_energy(q, qd, U, potential, nx=80, ny=60):
-    """E_f = −½ ρ_f ∫ Φ|_{z=0} (ẇ + U w,x) dA with Φ built here from spec §4.2 (Gauss)."""
+    """E_f = −½ ρ_f ∫ Φ|_{z=0} (ẇ + U w,x) dA with Φ built here from physics.md §4.2 (Gauss)."""
     x, wx = gauss(nx, A)
     y, wy = gauss(ny, B)
     X, Y = np.meshgrid(x, y, indexing="ij")
@@ -198,7 +198,7 @@ def brute_fluid_energy(q, qd, U, potential, nx=80, ny=60):
 @pytest.mark.parametrize("potential", ["exact", "galerkin"])
 def test_channel_flow_energies_vs_brute_force(potential):
     """T_f, V_f(U) and E_g of the modal closed forms vs the potential integrated here:
-    T_f = E_f(U=0); −V_f = U² part; E_g = antisymmetric part of the U part (spec §4.2)."""
+    T_f = E_f(U=0); −V_f = U² part; E_g = antisymmetric part of the U part (physics.md §4.2)."""
     from casfsi.physics.channel_flow import (ChannelAddedMass, ChannelFlowStiffness,
                                              ChannelGyroscopic)
     basis = plate_basis(A, B, WC)

@@ -1,4 +1,4 @@
-"""Darcy friction-factor rules of spec §6."""
+"""Darcy friction-factor rules of docs/physics.md §6."""
 import warnings
 
 import casadi as ca
@@ -8,12 +8,12 @@ from scipy.optimize import brentq
 
 from casfsi.physics import friction as fr
 
-# Published inputs (spec §6): isotropic graft R = 15.75 mm, nu = 3.6e-6 m²/s
+# Published inputs (docs/physics.md §6): isotropic graft R = 15.75 mm, nu = 3.6e-6 m²/s
 R, NU, U_MEAN, U_PEAK = 0.01575, 3.6e-6, 0.07387, 0.61
 
 
 def test_reynolds_numbers_of_the_reference():
-    # spec §6: Re ≈ 646 at the mean, ≈ 5338 at the peak (published to the unit)
+    # docs/physics.md §6: Re ≈ 646 at the mean, ≈ 5338 at the peak (published to the unit)
     assert fr.reynolds(U_MEAN, R, NU) == pytest.approx(646, abs=0.5)
     assert fr.reynolds(U_PEAK, R, NU) == pytest.approx(5338, abs=0.5)
     assert fr.reynolds(-U_PEAK, R, NU) == fr.reynolds(U_PEAK, R, NU)
@@ -55,7 +55,7 @@ def test_colebrook_casadi_expression_value_and_derivative():
 
 
 def test_smooth_colebrook_matches_dacron_roughness_limit():
-    # spec §6: Dacron delta = 2.1e-9 m is hydraulically smooth (eps_r < 1e-6): f within 0.1 %
+    # physics.md §6: Dacron delta = 2.1e-9 m is hydraulically smooth (eps_r < 1e-6): f within 0.1 %
     Re = 2e4
     assert fr.colebrook(Re, 2.1e-9 / 0.03) == pytest.approx(fr.colebrook(Re, 0.0), rel=1e-3)
 

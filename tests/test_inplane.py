@@ -1,6 +1,6 @@
 """``System.from_case(case, inplane="quasi-static")``: the plate System on (w, ẇ) with u, v at
-their minimiser y*(w) (spec §1.8, von Kármán: Π quadratic in y = (u, v) for given w), against
-the full System of the same case (13-dof set of spec §3.2) and against linear algebra done here.
+their minimiser y*(w) (physics.md §1.8, von Kármán: Π quadratic in y = (u, v) for given w), against
+the full System of the same case (13-dof set of physics §3.2) and against linear algebra done here.
 
 Every claim is checked with something outside the condensation: the full System's own
 equilibria, spectra and time histories, and Π of the full model minimised over y by a linear
@@ -24,7 +24,7 @@ from casfsi.model.lagrange import (build_model, case_signals, inplane_condensati
                                    potential_derivatives)
 
 H = 0.002
-#: 13-dof set of spec §3.2 (w11 w21 w31; u21 u41 u61 u81; v12 v14 v16 v18 v22 v34), plus a
+#: 13-dof set of physics.md §3.2 (w11 w21 w31; u21 u41 u61 u81; v12 v14 v16 v18 v22 v34), plus a
 #: uniform pressure pulsation a_p (a forced orbit at U = 0), without the gradient load
 OVERRIDES = {"basis.w": [{"m": [1, 2, 3], "n": [1]}],
              "basis.u": [{"m": [2, 4, 6, 8], "n": [1]}],
@@ -95,7 +95,7 @@ def test_term_not_quadratic_in_uv_is_refused_by_name():
 
 
 def test_static_state_under_p_mean_equals_full(pair):
-    """p̄ = 200 Pa at U = 0 (membrane-dominated: w ≈ 2 h): the static state (spec §8.1,
+    """p̄ = 200 Pa at U = 0 (membrane-dominated: w ≈ 2 h): the static state (docs/physics.md §8.1,
     continuation in the load factor, then Newton here) of the reduced System is the full
     System's, w and u, v = y*(w)."""
     _, full, red = pair
@@ -212,7 +212,7 @@ def test_forced_orbit_amplitude_equals_full_integration(pair):
     reduced one, same grid, after 20 periods.
 
     Estimate of the neglected in-plane dynamics: y* oscillates at 2Ω (quadratic in w); its
-    inertia and its modal damping C_yy = 2ζ ω_j M_yy (spec §9, ω_j ≥ ω_y,min ≈ 3.3e4 rad/s)
+    inertia and its modal damping C_yy = 2ζ ω_j M_yy (physics.md §9, ω_j ≥ ω_y,min ≈ 3.3e4 rad/s)
     shift y relative to y* by ε = (2Ω/ω_y)² + 2ζ(2Ω/ω_y) ≈ 4e-7 + 8e-5; the w response
     changes by at most this fraction (the membrane force is part of the restoring force).
     """
@@ -243,7 +243,7 @@ def test_forced_orbit_amplitude_equals_full_integration(pair):
 
 
 def test_follower_pressure_is_condensed_with_time_dependent_ystar():
-    """The follower work −p_s w (u,x + v,y) (spec §5.3) is linear in y: allowed, and then y*
+    """The follower work −p_s w (u,x + v,y) (physics.md §5.3) is linear in y: allowed, and then y*
     depends on t through p_s(t) = p̄ + a_p cos Ωt: y* = y_w(w) + p_s(t) y_f(w), so
     ẏ* at ẇ = 0 is ṗ_s(t) (y*(t_a) − y*(t_b))/(p_s(t_a) − p_s(t_b)) exactly."""
     ov = dict(OVERRIDES, **{"pressure.follower": True})

@@ -1,4 +1,4 @@
-"""Plane-stress laws of spec §2 and the Moens–Korteweg speed of §7.1."""
+"""Plane-stress laws of docs/physics.md §2 and the Moens–Korteweg speed of §7.1."""
 import math
 
 import numpy as np
@@ -38,7 +38,7 @@ def test_laws_differ_by_the_common_factor():
     for r, s in zip(rec[:3], sym[:3]):
         assert s / r == pytest.approx(factor, rel=1e-13)   # symmetric-nu = reciprocal × factor
     assert rec[3] == sym[3] == 3.5e6
-    assert factor == pytest.approx(1.09, abs=0.005)        # spec §2: "≈ 1.09 for the Dacron data"
+    assert factor == pytest.approx(1.09, abs=0.005)        # physics §2: "≈ 1.09 for Dacron"
 
 
 @pytest.mark.parametrize("law", mat.LAWS)
@@ -61,7 +61,7 @@ def test_isotropic_Q_closed_form_and_plate_bending_stiffness():
 
 def test_positive_definiteness_is_checked():
     mat.check_positive_definite(mat.orthotropic_Q(G=3.5e6, law="reciprocal", **DACRON))
-    # nu_xt = 0.3 taken as nu_tx: nu_tx = 0.3 * 12/0.87 = 4.14 -> Delta < 0 (spec §2)
+    # nu_xt = 0.3 taken as nu_tx: nu_tx = 0.3 * 12/0.87 = 4.14 -> Delta < 0 (docs/physics.md §2)
     bad = mat.orthotropic_Q(0.87e6, 12.0e6, 0.3 * 12.0 / 0.87, 3.5e6, "reciprocal")
     with pytest.raises(ValueError, match="positive definite"):
         mat.check_positive_definite(bad)

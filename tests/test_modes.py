@@ -1,4 +1,4 @@
-"""Static state by continuation and natural modes (spec §8) on the 29-dof plate case."""
+"""Static state by continuation and natural modes (docs/physics.md §8) on the 29-dof plate case."""
 import json
 import math
 
@@ -134,7 +134,7 @@ def test_mean_flow_modes_see_the_mean_velocity_not_u_at_t0():
 
     The gyroscopic matrix is taken at t = 0; without zeroing the harmonics it would see
     U(0) ≠ Ū (a 0.03 % shift on the Dacron graft, larger here). Reference: the same case with
-    the harmonics removed, and the closed-form antisymmetry of G (spec §4.2).
+    the harmonics removed, and the closed-form antisymmetry of G (docs/physics.md §4.2).
     """
     from casfsi.case import load_case
     from casfsi.model.modes import gyroscopic_matrix

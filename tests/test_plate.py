@@ -1,4 +1,4 @@
-"""Von Kármán plate in channel flow: closed forms of spec §3.2, §4.2, §4.3 and conservation.
+"""Von Kármán plate in channel flow: closed forms of physics.md §3.2, §4.2, §4.3 and conservation.
 
 Small bases are built directly from the physics terms (no case file); the full 29-dof case
 only where the acceptance asks for it (M, compiled vs in-memory).
@@ -79,7 +79,7 @@ def test_mass_matrix_equals_closed_form():
 
 
 def _A1(coords):
-    """A^(n)_jp / U of spec §4.2 written independently (two-sum form)."""
+    """A^(n)_jp / U of docs/physics.md §4.2 written independently (two-sum form)."""
     N = len(coords)
     A1 = np.zeros((N, N))
     for i, (fi, j, n) in enumerate(coords):

@@ -1,8 +1,8 @@
-"""Pulse-wave propagation (spec §7): the "Verify by" checks on reduced bases.
+"""Pulse-wave propagation (docs/physics.md §7): the "Verify by" checks on reduced bases.
 
 Independent references: scipy.integrate.quad and scipy.special.iv/ivp (not the scaled Bessel
 ratios nor the Gauss rule of the implementation), numpy evaluations of the travelling series
-(casfsi.physics.waveforms), the uniform-U closed forms of spec §4.1, and the §4–§6 System
+(casfsi.physics.waveforms), the uniform-U closed forms of docs/physics.md §4.1, and the §4–§6 System
 (wave_speed = "infinite").
 """
 import dataclasses
@@ -133,7 +133,7 @@ def _with_speed(terms, c0):
 
 
 def test_every_addition_vanishes_identically_for_infinite_speed(wave_model):
-    """spec §7 Verify: c0 = ∞ makes every §7 term exactly 0 (values, not tolerances)."""
+    """docs/physics.md §7 Verify: c0 = ∞ makes every §7 term exactly 0 (values, not tolerances)."""
     m = wave_model
     terms = [t for _, t in m.direct] + list(m.forces)
     names = {type(t).__name__ for t in terms}
@@ -346,7 +346,7 @@ def test_radial_response_lags_by_the_wave_travel_time():
 
 def test_heart_rate_conversions():
     assert pw.bpm(2 * math.pi) == pytest.approx(60.0, rel=1e-15)
-    assert pw.omega_from_bpm(62.8) == pytest.approx(6.5764, abs=1e-4)   # spec §10 Ω₀
+    assert pw.omega_from_bpm(62.8) == pytest.approx(6.5764, abs=1e-4)   # docs/physics.md §10 Ω₀
     assert np.allclose(pw.bpm(pw.omega_from_bpm(np.array([55.0, 200.0]))), [55.0, 200.0])
 
 

@@ -1,6 +1,6 @@
-"""QLV of woven Dacron (spec §11): relaxation, dynamic moduli, elastic law, histories, damping.
+"""QLV of woven Dacron (physics §11): relaxation, dynamic moduli, elastic law, histories, damping.
 
-Checks against closed forms written here (E1 integrals, the spec's explicit stresses and free
+Checks against closed forms written here (E1 integrals, the explicit stresses of physics §11.2 and free
 strains), a numerical Fourier transform of G (scipy quad, QAWO), an independent scipy quad of
 the first (un-integrated) form of the hereditary law, and the damping of a built System.
 """
@@ -52,7 +52,7 @@ def test_G_limits_monotone_and_derivative(d):
 @pytest.mark.parametrize("d", ["theta", "x"])
 def test_dynamic_moduli_against_numerical_fourier_transform(d):
     # G* = G(∞) + iω ∫₀^∞ (G − G(∞)) e^{−iωt} dt:
-    # G' = G∞ + ω ∫ (G − G∞) sin ωt dt, G'' = ω ∫ (G − G∞) cos ωt dt  (spec §11.6 Verify)
+    # G' = G∞ + ω ∫ (G − G∞) sin ωt dt, G'' = ω ∫ (G − G∞) cos ωt dt  (docs/physics.md §11.6 Verify)
     tau1, tau2, a = PUB[d]
     G = rel(d)
     N = 1 + a * math.log(tau2 / tau1)
@@ -156,7 +156,7 @@ def test_linear_ramp_and_hold_closed_form(d):
 
 
 def test_nonlinear_ramp_against_quadrature_of_the_first_form():
-    # axial test: σ = γ ∫₀^{min(t,t0)} G(t − τ) σ̃'(γτ) dτ, σ̃' from the spec's closed forms
+    # axial test: σ = γ ∫₀^{min(t,t0)} G(t − τ) σ̃'(γτ) dτ, σ̃' from the closed forms of physics §11.5
     G, (gamma, t0) = rel("x"), RAMP["x"]
     k = -C12 / (2 * C1)                       # ε_θθ = k ε_xx on the axial path
 
@@ -265,7 +265,7 @@ def test_qlv_modal_damping_of_a_built_system(omega_ref):
     assert not any(k.startswith("damping") for k in s.param_names)
 
 
-# ---------------------------------------------------------------- fitting (spec §11.5)
+# ---------------------------------------------------------------- fitting (docs/physics.md §11.5)
 from casfsi.viscoelastic import fit as F                     # noqa: E402
 from casfsi.viscoelastic.hyperelastic import TABLE_6_1      # noqa: E402
 

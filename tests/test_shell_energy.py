@@ -1,4 +1,4 @@
-"""Shell energies (spec §1.3–1.7) integrated over a modal basis vs brute-force quadrature.
+"""Shell energies (physics.md §1.3–1.7) integrated over a modal basis vs brute-force quadrature.
 
 The reference written here shares no code with casfsi: numpy mode shapes, strains from the
 metric vectors of the deformed middle surface, changes of curvature as printed in §1.2,
@@ -71,7 +71,7 @@ def ref_fields(coords, q, qd, x, th, w0_terms=()):
 
 
 def ref_uhat(coords, q, x, th, w0_terms=()):
-    """û, û_x, û_θ of spec §1.7 from Λ_e computed on the same θ values."""
+    """û, û_x, û_θ of docs/physics.md §1.7 from Λ_e computed on the same θ values."""
     out = []
     for xe in (0.0, L):
         xe_arr = np.full_like(th, xe)
@@ -232,7 +232,7 @@ def test_strain_energy_with_axial_correction_vs_bruteforce():
 
 
 def test_imperfection_alone_energy_and_gradient_vanish():
-    """q = 0 with w0 is the stress-free state: U_S = 0 and ∇U_S = 0 (spec §1.1)."""
+    """q = 0 with w0 is the stress-free state: U_S = 0 and ∇U_S = 0 (docs/physics.md §1.1)."""
     basis = _basis(COORDS, W0)
     poly = integrate(shell.ShellStrainEnergy(R, h, Q_ISO), basis, {})
     z = ca.SX.sym("z", 2 * len(COORDS))
@@ -317,7 +317,7 @@ def test_isotropic_limit_of_orthotropic_Q_gives_same_energy():
 
 def test_reciprocal_law_hoop_stress_gives_nu_theta_x_contraction():
     """Linear membrane regime of the density: with σ_x = ∂U/∂ε_x = 0 at imposed ε_θ = w/R,
-    ε_x/ε_θ = −ν_θx for the reciprocal orthotropic law (spec §2)."""
+    ε_x/ε_θ = −ν_θx for the reciprocal orthotropic law (docs/physics.md §2)."""
     Q = orthotropic_Q(0.53e6, 7.15e6, 0.3, 0.9e6, "reciprocal")
     ux, w = ca.SX.sym("ux"), ca.SX.sym("w")
     U = shell.strain_energy_density({"u_x": ux, "w": w}, R, h, Q)

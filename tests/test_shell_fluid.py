@@ -1,4 +1,4 @@
-"""Interior potential flow (spec §4.1, §4.3): closed forms vs quadrature of the potential.
+"""Interior potential flow (physics.md §4.1, §4.3): closed forms vs quadrature of the potential.
 
 The reference builds Φ on the wall from scipy.special.iv / ivp directly (not the scaled
 Bessel functions of the implementation) and integrates ½ρ_F Φ (ẇ + U w,x) over one span with
@@ -41,7 +41,7 @@ def _grid(nx=48, nth=32):
 
 
 def _wall_fields(q, qd, qdd, U, X, TH):
-    """Φ, Φ_t, Φ_x on r = R and ẇ, w,x (spec §4.1 potential), numpy."""
+    """Φ, Φ_t, Φ_x on r = R and ẇ, w,x (docs/physics.md §4.1 potential), numpy."""
     Phi = np.zeros_like(X)
     Phi_t = np.zeros_like(X)
     Phi_x = np.zeros_like(X)
@@ -179,7 +179,7 @@ def test_modal_terms_carry_symbolic_U():
 
 
 def test_gyroscopic_energy_does_no_work_on_nonlinear_trajectories():
-    """Constant U, no damping or loads: T + V (shell + fluid) is conserved (spec §4.3)."""
+    """Constant U, no damping or loads: T + V (shell + fluid) is conserved (physics.md §4.3)."""
     from scipy.integrate import solve_ivp
     from casfsi.model.energy import Role
     from casfsi.model.lagrange import build_model, equations
@@ -212,7 +212,7 @@ def test_gyroscopic_energy_does_no_work_on_nonlinear_trajectories():
 
 
 def test_time_dependent_U_gives_the_pulsatile_gyroscopic_terms():
-    """U(t) symbolic: the Lagrange equations carry −[2A(U)q̇ + A(U̇)q] (spec §4.3)."""
+    """U(t) symbolic: the Lagrange equations carry −[2A(U)q̇ + A(U̇)q] (docs/physics.md §4.3)."""
     from casfsi.model.lagrange import build_model, equations
     coords = (C("w", 1, 0, None), C("w", 2, 0, None), C("w", 3, 0, None))
     terms = [cls(coords, R, L, rho) for cls in (sf.FluidKinetic, sf.FluidGyroscopic)]

@@ -1,7 +1,7 @@
 """Linear in-vacuo vibration of one (m, n) triple (u, v, w) vs a hand-written closed form.
 
 Simply supported shell, u = A cos λx cos nθ, v = B sin λx sin nθ, w = C sin λx cos nθ.
-By hand (Novozhilov/Love linear strains of spec §1.1–1.2):
+By hand (Novozhilov/Love linear strains of docs/physics.md §1.1–1.2):
   ε_x = −λA sc,  ε_θ = (nB + C)/R sc,  γ_xθ = (λB − nA/R) cs,
   k_x = λ²C sc,  k_θ = (nB + n²C)/R² sc,  k_xθ = 2λ(B + nC)/R cs,
 with sc = sin λx cos nθ, cs = cos λx sin nθ; ∫∫ sc² = ∫∫ cs² = πL/2 (n ≥ 1), so

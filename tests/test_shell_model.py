@@ -1,4 +1,4 @@
-"""Shell loads (spec §5.2, §6), û in its two forms (§1.7), symmetry, and the reference cases."""
+"""Shell loads (physics §5.2, §6), û in its two forms (§1.7), symmetry, and the reference cases."""
 from collections import namedtuple
 
 import casadi as ca
@@ -142,7 +142,7 @@ def test_uhat_auxiliary_modes_equal_quadratic_field_terms():
 
 
 def test_uhat_amplitudes_give_minus_half_lambda_at_the_ends():
-    """u,x(x_e, θ) = -½ Λ_e(θ) with the û modes (cos basis: u,x = 0 there) (spec §1.7)."""
+    """u,x(x_e, θ) = -½ Λ_e(θ) with the û modes (cos basis: u,x = 0 there) (physics.md §1.7)."""
     coords = (C("u", 2, 2, "c"), C("v", 1, 2, "c"), C("v", 2, 2, "s"), C("w", 1, 0, None),
               C("w", 2, 2, "c"), C("w", 3, 4, "s"))
     w0 = (W0T(5, 2, 1e-4, "c"),)
@@ -234,7 +234,7 @@ def test_dacron_modal_builds_and_reaches_the_pressurized_state():
     assert np.max(np.abs(g0)) < 1e-12
     # loaded: Newton residual at machine level relative to the load scale p R L
     assert np.linalg.norm(g) < 1e-10 * 13332.2 * 0.0145 * 0.14
-    # measured (1,0), (2,0): 36.48, 69.74 Hz (spec §8.4); model values reported (35.2, 69.2)
+    # measured (1,0), (2,0): 36.48, 69.74 Hz (physics.md §8.4); model values reported (35.2, 69.2)
     # are checked here only against a loose physical band, not as a regression value
     assert 25.0 < f_hz[0] < 50.0
 
@@ -276,7 +276,7 @@ def _fields_grid(coords, q, X, TH):
 
 def test_follower_work_is_p_times_volume_change_to_second_order():
     """W_follower/p = ΔV − πR²[ū(L) − ū(0)] + O(q³), ΔV the exact enclosed-volume change
-    (flux of F = (0, y, z)/2 through the deformed lateral surface) (spec §5.3)."""
+    (flux of F = (0, y, z)/2 through the deformed lateral surface) (docs/physics.md §5.3)."""
     basis = shell_basis(L, COORDS)
     pm = 1.0
     term = shell_loads.TransmuralPressure(R, pm, follower=True)

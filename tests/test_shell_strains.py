@@ -1,4 +1,4 @@
-"""Shell strains (spec §1.1, §1.7) against the metric of the deformed middle surface.
+"""Shell strains (docs/physics.md §1.1, §1.7) against the metric of the deformed middle surface.
 
 The reference is built here independently: the Cartesian position of the deformed surface
 r = (x+u) e_x + (R+w) e_r + v e_θ with explicit smooth displacement functions, differentiated
@@ -63,7 +63,7 @@ def test_strains_equal_metric_strains(with_w0):
 
 def test_bare_terms_switch_removes_only_w0_over_R_terms():
     """Without the bare-w0/R terms the strains differ from the metric ones by exactly
-    (v,θ + w) w0/R² in ε_θ0 and v,x w0/R in γ_xθ0 (spec §1.1, braces)."""
+    (v,θ + w) w0/R² in ε_θ0 and v,x w0/R in γ_xθ0 (docs/physics.md §1.1, braces)."""
     x, th = ca.SX.sym("x"), ca.SX.sym("th")
     u, v, w, w0 = _displacements(x, th, seed=5)
     f = _field_values(u, v, w, w0, x, th)
@@ -77,7 +77,7 @@ def test_bare_terms_switch_removes_only_w0_over_R_terms():
 
 
 def test_w0_alone_gives_zero_strain():
-    """q = 0 with an imperfection: the stress-free state (spec §1.1)."""
+    """q = 0 with an imperfection: the stress-free state (docs/physics.md §1.1)."""
     f = {"w0": 1e-3, "w0_x": 0.4, "w0_th": -2e-3}
     assert all(float(e) == 0.0 for e in shell.membrane_strains(f, R))
 

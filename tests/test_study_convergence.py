@@ -1,9 +1,9 @@
 """studies/convergence: results vs basis size, against closed forms and second routes.
 
 One quick run is shared by the module. The plate frequencies and divergence speeds are checked
-against closed forms written here (spec §4.2: g_mn, β_pr, the galerkin projection), the shell
+against closed forms written here (physics.md §4.2: g_mn, β_pr, the galerkin projection), the shell
 levels against the decoupling of n = 2 from other n at an axisymmetric static state and the
-spec §3.4 claims, the fold against the shape of its own branch and a CVODES integration of the
+physics.md §3.4 claims, the fold against the shape of its own branch and a CVODES integration of the
 full System on both sides of it.
 """
 import json
@@ -63,7 +63,7 @@ def test_plate_frequencies_exact_at_every_truncation(out):
 
 def _galerkin_pencil_U(M):
     """Closed form: K0 = (ab/4) D diag(μ_p1⁴), V_F = −½ρ_f U² (ab/4) Σ_r g_r1 (2 Σ_p α_p β_pr
-    w_p)² (spec §4.2, M_Φ = M): U_div² = the smallest eigenvalue of (K0, K1)."""
+    w_p)² (docs/physics.md §4.2, M_Φ = M): U_div² = the smallest eigenvalue of (K0, K1)."""
     mu4 = np.array([(math.pi * math.hypot(p / A, 1 / B)) ** 4 for p in range(1, M + 1)])
     K0 = A * B / 4 * D * np.diag(mu4)
     K1 = np.zeros((M, M))
@@ -92,7 +92,7 @@ def test_divergence_speeds_against_closed_forms(out):
         assert row["U_div"] == pytest.approx(U_ex, rel=1e-9)
     gal = [r["U_div"] for r in dv["galerkin"]["rows"] if r["U_div"] is not None]
     assert all(a > b for a, b in zip(gal, gal[1:]))          # decreasing with M
-    # ... to a limit well above the exact speed (spec §4.2: does not converge to exact)
+    # ... to a limit well above the exact speed (docs/physics.md §4.2: does not converge to exact)
     lim = dv["galerkin"]["richardson"]["limit"]
     assert lim < gal[-1] and lim / U_ex > 1.3
     assert dv["case_M3_over_exact"] == pytest.approx(_galerkin_pencil_U(3) / U_ex, rel=1e-9)
@@ -182,7 +182,7 @@ def test_fold_against_time_integration(out):
 
 
 def test_frequencies_by_label_prefers_the_mode_the_label_dominates():
-    """A u-dominated mode labelled w by the w preference of spec §8.3 (w share ≥ 10 % of the
+    """A u-dominated mode labelled w by the w preference of physics.md §8.3 (w share ≥ 10 % of the
     largest weight) does not take the label from the true w mode above it."""
     from casfsi.model.convergence import frequencies_by_label
     modes = [{"omega": 1.0, "dominant": "w1,0", "participation": {"w1,0": 0.99}},

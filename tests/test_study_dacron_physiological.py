@@ -93,7 +93,7 @@ def test_rest_and_exercise_waveforms_and_responses(out):
     stand = wf.stand_in()
     U = wf.fourier(t, stand["U_mean"], stand["a_v"], stand["b_v"], 2 * np.pi)
     assert rest["U_peak"] == pytest.approx(U.max(), abs=1e-8)           # case = stand-in
-    assert ex["U_peak"] == pytest.approx(2.31, rel=1e-9)                # spec §10 exercise
+    assert ex["U_peak"] == pytest.approx(2.31, rel=1e-9)                # physics.md §10 exercise
     assert ex["U_mean"] == pytest.approx(stand["U_mean"] * 2.31 / U.max(), rel=1e-7)
     assert (rest["bpm"], ex["bpm"]) == (60.0, 180.0)
     for r in (rest, ex):

@@ -3,7 +3,7 @@
 One quick run is shared by the module. Its numbers are checked against: the measured values
 read here from the case file's comment block, ``casfsi modes`` run separately through the CLI
 (with ``--set`` for a sweep point), the closed 2×2 eigenproblem of each m for the unloaded
-perfect tube (written here from the energies of spec §1.3, §1.4, §4.1), and consistency between
+perfect tube (written here from the energies of physics §1.3, §1.4, §4.1), and consistency between
 the study's own independent routes (sweep slopes vs central differences).
 """
 import json
@@ -66,7 +66,7 @@ def test_summary_schema_and_files(out):
 
 def test_measured_values_are_those_of_the_case_file(out):
     """The measurements the study uses (casfsi/data/dacron_modal_measured.toml) are those of
-    the case file's comment block "(1,0) 36.48, 4.79 ; ..." (spec §8.4)."""
+    the case file's comment block "(1,0) 36.48, 4.79 ; ..." (docs/physics.md §8.4)."""
     text = (ROOT / "casfsi" / "cases" / "dacron_modal.toml").read_text()
     found = {f"({m},{n})": (float(f), float(z)) for m, n, f, z in
              re.findall(r"\((\d+),(\d+)\)\s+([\d.]+),\s+([\d.]+)", text)}
@@ -110,7 +110,7 @@ def _unloaded_tube_2x2(m):
     fluid-filled tube decouples from the other m (∫ sin λ_m x sin λ_k x = 0; added mass
     diagonal). Energies per coordinate over x ∈ [0, L], θ ∈ [0, 2π]: the factor πRL times
     K = [[h Q11 λ², −h Q12 λ/R − h³ Q11 λ³/(12R)],
-         [.,  h Q22/R² + h³ Q11 λ⁴/12 + h³ Q12 λ²/(6R²)]]        (spec §1.3, k_x = −w,xx)
+         [.,  h Q22/R² + h³ Q11 λ⁴/12 + h³ Q12 λ²/(6R²)]]        (docs/physics.md §1.3, k_x = −w,xx)
     M = ρh [[1, 0], [0, 1]] + [[0, 0], [0, ρ_F I0(λR)/(λ I1(λR))]]      (§1.4, §4.1)
     Returns (f_low, f_high) in Hz and which of them is w-dominated (mass-weighted)."""
     nu_xth = NU_THX * EX / ETH
@@ -167,7 +167,7 @@ def test_normalized_sensitivity_matches_sweep_slope(out):
         f90, f100, f110 = (rows[v]["f_hz"][lab] for v in (90.0, 100.0, 110.0))
         slope = (f110 - f90) / 20.0 * 100.0 / f100
         assert out["sensitivity"]["normalized"]["pressure"][lab] == pytest.approx(slope, rel=0.02)
-    # the pre-load stiffens the axial mode most (prestress on u,x², spec §1.6)
+    # the pre-load stiffens the axial mode most (prestress on u,x², docs/physics.md §1.6)
     pre = out["sensitivity"]["normalized"]["preload"]
     assert pre["u1,0"] > 10 * max(pre["w1,0"], pre["w2,0"], pre["w3,0"])
 

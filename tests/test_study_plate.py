@@ -1,6 +1,6 @@
 """studies/plate_pulsatile: the flagship plate study against closed forms and second methods.
 
-One quick run (13-dof basis of spec §3.2) is shared by the module; every number it reports is
+One quick run (13-dof basis of physics.md §3.2) is shared by the module; every number it reports is
 checked against something computed here without the study's code path: hand-written closed
 forms, eigenvalues of the System's own linear matrices by numpy/scipy, Floquet multipliers by
 scipy integration of the linearized equations, and a CVODES integration of the full System.
@@ -79,7 +79,7 @@ def test_quiescent_frequencies_closed_form(out):
 
 
 def test_divergence_speed_is_lowest_root_of_det_K(out, system):
-    """K(U) = K0 − U² K1 at q = 0 (V_F ∝ U², spec §4.2): U_div² = smallest positive
+    """K(U) = K0 − U² K1 at q = 0 (V_F ∝ U², docs/physics.md §4.2): U_div² = smallest positive
     eigenvalue of the pencil (K0, K1), from the System's Jacobian by numpy/scipy."""
     s = system
     N = s.n_states // 2
@@ -432,7 +432,7 @@ def test_internal_resonance_spectral_lines(out):
 
 def test_slow_pulsation_quasi_static_response(out, system):
     """Step 7 (Ω = 0.01 ω11, gradient load on): below divergence the response is the
-    quasi-static deflection under the gradient load W_II of spec §5.1, written here from its
+    quasi-static deflection under the gradient load W_II of physics.md §5.1, written here from its
     closed form Q_mn = (2a²bρ_f ŪχΩ/π²)(−1)^m/(mn) (n odd) × cos Ωt: at the lowest Ū, max |w1,1|
     over the period equals the static equilibrium of the System at U = Ū under the constant
     generalized force Q (plain Newton from the linear solution K⁻¹Q); and it grows with χ."""

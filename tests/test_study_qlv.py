@@ -1,7 +1,7 @@
 """studies/qlv_dacron: the QLV study checked against closed forms and an independent eigensolve.
 
 One quick run is shared by the module. Relaxation and dynamic moduli against the formulas of
-spec §11.3/§11.5 written here; the fit against the known truth of its synthetic data; the modal
+physics §11.3/§11.5 written here; the fit against the known truth of its synthetic data; the modal
 damping against a quadratic eigenproblem assembled here from the System's M and K with
 ζ_j = ½ tan δ(ω_j) computed here.
 """

@@ -82,7 +82,7 @@ def test_frequencies_are_eigenvalues_of_the_jacobian(out, model):
     tol0 = 1e-9 if model == "quiescent" else 1e-4
     assert np.max(np.abs(rel[~n0])) < 1e-9
     # flowing, n = 0: the linearized viscous loads (pressure drop, wall traction, n = 0 only)
-    # enter the static system of spec §8 with the waveform's mean loads and this Jacobian
+    # enter the static system of docs/physics.md §8 with the waveform's mean loads and this Jacobian
     # with U = Ū: measured 1.6e-5 (with the coefficients 0 in both they agree to 1e-15, below)
     assert np.max(np.abs(rel[n0])) < tol0
     assert out["frequencies"][model]["static_max_w_over_h"] == pytest.approx(

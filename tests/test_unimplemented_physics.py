@@ -1,5 +1,5 @@
 """No silent omission: inputs the model builder does not represent are reported; pulse-wave
-propagation (spec §7) is represented now (casfsi.physics.pulse_wave), so nothing is."""
+propagation (docs/physics.md §7) is represented now (casfsi.physics.pulse_wave), so nothing is."""
 import pytest
 
 from casfsi import load_case

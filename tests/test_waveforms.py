@@ -1,4 +1,4 @@
-"""Physiological waveforms of spec §10: resynthesis, rescaling, DFT fit, Windkessel."""
+"""Physiological waveforms of docs/physics.md §10: resynthesis, rescaling, DFT fit, Windkessel."""
 import math
 from pathlib import Path
 
@@ -31,7 +31,7 @@ def test_packaged_stand_in_is_the_spec_table():
 
 def test_series_extremes_of_the_stand_in():
     ymin, tmin, ymax, tmax = wf.series_extrema(STAND["a_v"], STAND["b_v"], OMEGA0)
-    # spec §10, stated to 3 decimals: spans −0.178 to +0.585 m/s, max at t ≈ 0.117 s
+    # docs/physics.md §10, stated to 3 decimals: spans −0.178 to +0.585 m/s, max at t ≈ 0.117 s
     assert ymin == pytest.approx(-0.178, abs=5e-4)
     assert ymax == pytest.approx(0.585, abs=5e-4)
     assert tmax == pytest.approx(0.117, abs=5e-4)
@@ -45,7 +45,7 @@ def test_series_extremes_of_the_stand_in():
 
 def test_rest_rescaling_factor_and_peak():
     s = wf.peak_scale(0.07387, STAND["a_v"], STAND["b_v"], 0.61)
-    assert s == pytest.approx(0.9164, abs=5e-5)        # spec §10: s_v = 0.9164 (4 decimals)
+    assert s == pytest.approx(0.9164, abs=5e-5)        # physics.md §10: s_v = 0.9164 (4 decimals)
     mean, a, b = wf.rescale_to_peak(0.07387, STAND["a_v"], STAND["b_v"], 0.61)
     peak = mean + wf.series_max(a, b, OMEGA0)
     assert peak == pytest.approx(0.61, rel=1e-12)      # exact by construction, up to round-off
@@ -76,7 +76,7 @@ def test_windkessel_from_the_dft_reproduces_the_pressure_table():
     assert fit["U_mean"] == pytest.approx(0.1458, abs=5e-5)
     amp = np.hypot(STAND["a_p"], STAND["b_p"])
     err = np.hypot(ap - STAND["a_p"], bp - STAND["b_p"])
-    assert np.all(err <= 0.005 * amp)                   # spec §10: within 0.5 % per harmonic
+    assert np.all(err <= 0.005 * amp)                   # physics.md §10: within 0.5 % per harmonic
 
 
 def test_windkessel_harmonics_match_time_integration():
@@ -155,7 +155,7 @@ def test_stand_in_truncation_errors_and_tolerance_n():
     tail = lambda N: math.sqrt(np.sum(np.abs(c[N + 1:]) ** 2) / np.sum(np.abs(c[1:]) ** 2))
     fit8 = wf.fit_waveform(t, U, 0.955, n_harmonics=8)
     assert fit8.rel_error == pytest.approx(tail(8), rel=1e-10)
-    assert fit8.rel_error == pytest.approx(0.07, abs=0.005)     # spec §10: "about 7 %"
+    assert fit8.rel_error == pytest.approx(0.07, abs=0.005)     # docs/physics.md §10: "about 7 %"
     np.testing.assert_allclose(fit8.a, 2 * c[1:9].real, atol=1e-12)
     np.testing.assert_allclose(fit8.b, -2 * c[1:9].imag, atol=1e-12)
     # the smallest N with error <= tol, checked against the FFT tail

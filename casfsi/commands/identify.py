@@ -10,7 +10,7 @@ coordinate is not in the basis are skipped and listed). The summary adds
 and null directions), the independent check (continuation + eigensolver at the fit) and the
 IPOPT history. ``--plot`` draws measured vs fitted frequencies and the design history.
 
-Example (the modal-test graft, spec §8.4, measured data packaged with casfsi)::
+Example (the modal-test graft, docs/physics.md §8.4, measured data packaged with casfsi)::
 
     casfsi identify dacron-modal --data casfsi/data/dacron_modal_measured.toml \\
         --design material.E_x=1e5:5e6 --design material.E_theta=1e6:3e7 \\

@@ -1,4 +1,4 @@
-"""Static state under the mean loads, then the natural frequencies (spec §8).
+"""Static state under the mean loads, then the natural frequencies (docs/physics.md §8).
 
 ``casfsi modes CASE [--set NAME=VALUE ...] [--flow quiescent|mean] [--n N]``: the nonlinear
 static equilibrium under the case's mean loads is reached by pseudo-arclength continuation in

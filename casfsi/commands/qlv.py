@@ -1,4 +1,4 @@
-"""Quasi-linear viscoelasticity of woven Dacron: loss tangent, relaxation, fits (spec §11).
+"""Quasi-linear viscoelasticity of woven Dacron: loss tangent, relaxation, fits (physics.md §11).
 
 ``casfsi qlv tan-delta --a A --tau1 T1 --tau2 T2 --omega W [W ...] [--json PATH] [--plot PNG]``
 writes ``{"omega", "tan_delta", "storage", "G_inf"}`` (storage: the reduced storage modulus G',

@@ -1,7 +1,7 @@
 """Equilibrium branch in one runtime parameter, with LP/BP/HB points.
 
 ``casfsi static CASE --param NAME --to VALUE [--ds DS] [--max-steps K]``: starts from the
-loaded static state of spec §8.1 at the case's parameter values (continuation in the load
+loaded static state of docs/physics.md §8.1 at the case's parameter values (continuation in the load
 factor from q = 0), then follows the equilibria of the full first-order System in NAME from
 its current value to VALUE with :class:`casfsi.continuation.equilibria.EquilibriumProblem`
 and :func:`casfsi.continuation.core.continue_branch` (pseudo-arclength, LP/BP/HB detection).

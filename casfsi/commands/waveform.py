@@ -1,4 +1,4 @@
-"""Fit Fourier series to sampled waveforms; print the packaged stand-in waveforms (spec §10).
+"""Fit Fourier series to sampled waveforms; print the packaged stand-in waveforms (physics.md §10).
 
 ``casfsi waveform fit FILE [--harmonics N | --tol T] [--period T] [--radius R]
 [--windkessel R1,R2,C] [--json PATH] [--plot PATH]``: FILE has two columns, time (s) and the

@@ -1,4 +1,4 @@
-"""Modal bases and the vocabulary of field values (spec §3).
+"""Modal bases and the vocabulary of field values (docs/physics.md §3).
 
 Every displacement field is a sum over generalized coordinates, ``u(x, y, t) = Σ_k q_k(t)
 X_k(x) Y_k(y)`` with X, Y :class:`~casfsi.model.quadrature.Profile` (sines and cosines, exact
@@ -9,22 +9,22 @@ named by this grammar::
 
 * ``base``: ``u``, ``v``, ``w`` (displacements, m), ``w0`` (the stress-free imperfection, a
   field with fixed coefficients), ``x`` (the axial coordinate itself, m: for loads varying along
-  x such as the pressure gradient of spec §5.1).
+  x such as the pressure gradient of docs/physics.md §5.1).
 * ``_dot``: the velocity (q̇ replaces q), e.g. ``w_dot``; the axial correction û is excluded
-  from velocities (spec §1.4).
+  from velocities (docs/physics.md §1.4).
 * a final ``_A``: only the terms with nonzero wave number along the second axis (``u_A``, the
-  n != 0 part of u at a shell end, spec §1.5).
+  n != 0 part of u at a shell end, docs/physics.md §1.5).
 * weighted fields registered by :meth:`ModalBasis.with_weighted_field` (``psi``, the fluid
-  field of spec §4.1) take the same suffixes.
+  field of docs/physics.md §4.1) take the same suffixes.
 * derivatives: a string of ``x`` and the second-axis letter, ``y`` for plates, ``th`` for shells
-  (∂/∂θ, not divided by R; spec §0), e.g. ``w_xx``, ``w_xy``, ``w_xth``, ``w_thth``, ``u_th``.
+  (∂/∂θ, not divided by R; physics.md §0), e.g. ``w_xx``, ``w_xy``, ``w_xth``, ``w_thth``, ``u_th``.
 
 The module constants :data:`PLATE_FIELDS` and :data:`SHELL_FIELDS` list the usual ones; any
 name of the grammar works.
 
 Each field value is a list of :class:`FieldTerm` ``coef * Π z[index] * X(x) * Y(y)`` where
 ``z = (q_0..q_{N-1}, q̇_0..q̇_{N-1})``: a term is linear in z (one index), constant (no index:
-``w0``, ``x``) or quadratic (two indices: the axial correction û of spec §1.7, added by
+``w0``, ``x``) or quadratic (two indices: the axial correction û of docs/physics.md §1.7, added by
 :meth:`ModalBasis.with_field_terms` with x-polynomial profiles). All go through the same exact
 integration.
 
@@ -43,10 +43,10 @@ import numpy as np
 
 from .quadrature import Profile
 
-#: Field values used by the von Kármán plate, channel flow and plate loads (spec §1.8, §4.2, §5.1).
+#: Field values of the von Kármán plate, channel flow and plate loads (physics §1.8, §4.2, §5.1).
 PLATE_FIELDS = ("u", "u_x", "u_y", "v", "v_x", "v_y", "w", "w_x", "w_y", "w_xx", "w_xy", "w_yy",
                 "u_dot", "v_dot", "w_dot", "w0", "w0_x", "w0_y", "x")
-#: Field values of the Novozhilov shell (spec §1.1-1.7); ``_th`` is ∂/∂θ (not divided by R).
+#: Field values of the Novozhilov shell (physics.md §1.1-1.7); ``_th`` is ∂/∂θ (not divided by R).
 SHELL_FIELDS = ("u", "u_x", "u_th", "v", "v_x", "v_th", "w", "w_x", "w_th", "w_xx", "w_xth",
                 "w_thth", "u_dot", "v_dot", "w_dot", "w0", "w0_x", "w0_th", "x")
 
@@ -83,16 +83,16 @@ class ModalBasis:
     ----------
     kind : "plate" (second axis y, ly = b) or "shell" (second axis θ, ly = 2π)
     lx, ly : float, axis lengths (m; rad for θ)
-    labels : tuple of str, coordinate labels in order (spec §0)
+    labels : tuple of str, coordinate labels in order (docs/physics.md §0)
     shapes : tuple of Shape, one per coordinate
-    imperfection : tuple of (amplitude m, Shape), the fixed field w0 (spec §1.1, §1.8)
+    imperfection : tuple of (amplitude m, Shape), the fixed field w0 (docs/physics.md §1.1, §1.8)
     extra : tuple of (base field, FieldTerm), additional (e.g. quadratic) displacement terms
-        such as û of spec §1.7; not part of the velocities
+        such as û of docs/physics.md §1.7; not part of the velocities
     aux : tuple of Shape, *auxiliary* coordinates a_j (z index 2N + j): displacement terms
         a_j X_j(x) Y_j(y) whose amplitudes are given functions a_j(q) (the û modes of the
-        shell, spec §1.7); position fields only, never velocities
+        shell, docs/physics.md §1.7); position fields only, never velocities
     weighted : tuple of (name, source field, weights): a field ``name`` = Σ_k weights[k] q_k
-        φ_k over the coordinates of ``source`` (the fluid field ψ of spec §4.1)
+        φ_k over the coordinates of ``source`` (the fluid field ψ of docs/physics.md §4.1)
     waves : tuple of (field, m, n, family) per coordinate (for modal closed forms)
     """
     kind: str
@@ -146,7 +146,7 @@ class ModalBasis:
 
     def with_weighted_field(self, name: str, source: str, weights) -> "ModalBasis":
         """Copy with field ``name`` = Σ_k weights[k] q_k φ_k (k over coordinates of
-        ``source``), its velocity ``name_dot`` and derivatives (e.g. ψ of spec §4.1)."""
+        ``source``), its velocity ``name_dot`` and derivatives (e.g. ψ of docs/physics.md §4.1)."""
         w = tuple(float(v) for v in weights)
         if len(w) != self.n:
             raise ValueError(f"with_weighted_field: {len(w)} weights for N={self.n}")
@@ -230,7 +230,7 @@ def parse_field(name: str, axis2: str, bases=("u", "v", "w", "w0", "x"), full=Fa
     """Split a field name into (base, is_velocity, x-derivative order, axis2-derivative order).
 
     A final ``_A`` token selects the part with nonzero wave number along the second axis
-    (``u_A``: the n != 0 part of u, spec §1.5); ``full=True`` also returns that flag.
+    (``u_A``: the n != 0 part of u, docs/physics.md §1.5); ``full=True`` also returns that flag.
 
     >>> parse_field("w_xth", "th")
     ('w', False, 1, 1)
@@ -262,19 +262,19 @@ def parse_field(name: str, axis2: str, bases=("u", "v", "w", "w0", "x"), full=Fa
 
 
 def coordinate_label(field_name: str, m: int, n: int, family: str | None = None) -> str:
-    """Label of a coordinate (spec §0): ``w1,2,c``, ``u3,0``, plates ``w1,1``.
+    """Label of a coordinate (docs/physics.md §0): ``w1,2,c``, ``u3,0``, plates ``w1,1``.
 
     Uses ``casfsi.case.label`` when available so the two never disagree.
     """
     try:
         from casfsi.case import Coordinate, label  # noqa: PLC0415
         return label(Coordinate(field_name, m, n, family))
-    except Exception:  # case.py absent or a different signature: the spec's format
+    except Exception:  # case.py absent or a different signature: the documented label format
         return f"{field_name}{m},{n}" + (f",{family}" if family and n != 0 else "")
 
 
 def plate_basis(a: float, b: float, coords, imperfection=()) -> ModalBasis:
-    """Plate basis of spec §3.2: u, v, w all ∝ sin(mπx/a) sin(nπy/b).
+    """Plate basis of docs/physics.md §3.2: u, v, w all ∝ sin(mπx/a) sin(nπy/b).
 
     Parameters
     ----------
@@ -295,7 +295,7 @@ def plate_basis(a: float, b: float, coords, imperfection=()) -> ModalBasis:
 
 
 def shell_basis(length: float, coords, imperfection=(), u_axial: str = "cos") -> ModalBasis:
-    """Shell basis of spec §3.1 on [0, L] × [0, 2π].
+    """Shell basis of docs/physics.md §3.1 on [0, L] × [0, 2π].
 
     u: C_m(x) Θ_n(θ) (C_m = cos λ_m x, or sin with ``u_axial="sin"``), v: sin λ_m x Ψ_n(θ),
     w: sin λ_m x Θ_n(θ); family c: Θ = cos nθ, Ψ = sin nθ; family s: Θ = sin nθ, Ψ = cos nθ;

@@ -1,4 +1,4 @@
-"""Refined-basis rebuild study: how frequencies and static deflections move (spec §3.4).
+"""Refined-basis rebuild study: how frequencies and static deflections move (docs/physics.md §3.4).
 
 :func:`refine_case` extends the m-lists of selected basis groups, keeping their parity
 pattern: the leading arithmetic run of each m-list (``1, 2, 3`` step 1; ``1, 3, 5`` step 2;
@@ -102,7 +102,7 @@ def convergence_study(case, factors=(1, 2), fields=("u", "v", "w"), n_modes: int
 def frequencies_by_label(modes) -> dict:
     """{label: ω} from a ``modes_summary`` list: for each dominant label, the mode in which
     that label's participation is largest (a mode dominated by another field but labelled by
-    the w preference of spec §8.3 does not take the label of the true w mode); labels in
+    the w preference of docs/physics.md §8.3 does not take the label of the true w mode); labels in
     order of first appearance (ascending ω)."""
     best = {}
     for m in modes:

@@ -1,7 +1,7 @@
-"""Energy terms and the exact integration engine (DESIGN.md, "One way for the model builder to scale").
+"""Energy terms and the exact integration engine (docs/architecture.md, "Model builder").
 
 Two kinds of terms, both frozen dataclasses with a ``role`` (:class:`Role`: kinetic, gyroscopic,
-potential or work; the Lagrangian is ``L = T + E_G - V + W``, spec §0):
+potential or work; the Lagrangian is ``L = T + E_G - V + W``, docs/physics.md §0):
 
 * **density terms** implement ``expr(fields, p) -> ca.SX``: the energy per unit area as a
   CasADi expression of field values ``fields["w_x"]`` (vocabulary in :mod:`casfsi.model.basis`)
@@ -11,7 +11,7 @@ potential or work; the Lagrangian is ``L = T + E_G - V + W``, spec §0):
   of ``p``. The integral over the domain is ``∫∫ density dx dy`` (shells: include the area
   factor R of ``dx R dθ`` in the density).
 * **modal terms** implement ``modal(basis, p) -> iterable of (coef SX, {z-monomial: value})``:
-  closed forms given directly on the coordinates (the fluid energies of spec §4, Rayleigh
+  closed forms given directly on the coordinates (the fluid energies of docs/physics.md §4, Rayleigh
   damping). A z-monomial is a sorted tuple of indices into z = (q_0..q_{N-1}, q̇_0..q̇_{N-1}).
 
 The engine (:func:`integrate`) turns a density into a :class:`Polynomial` in z:
@@ -27,7 +27,7 @@ The engine (:func:`integrate`) turns a density into a :class:`Polynomial` in z:
    ``N_x^s``) share one group, so runtime parameters stay symbolic and multiply precomputed
    tables.
 
-**Quadratic field terms (for û, spec §1.7).** ``ModalBasis.with_field_terms("u", terms)`` adds
+**Quadratic field terms (for û, physics.md §1.7).** ``ModalBasis.with_field_terms("u", terms)`` adds
 terms with ``index=(k, l)`` and x-polynomial × trig profiles (``Profile.from_terms`` with
 ``power`` > 0, e.g. g0(x) = x - x²/(2L) - L/3 as ``Profile.polynomial([-L/3, 1, -1/(2L)])``
 times the θ-profile). They enter ``u``, ``u_x``, ``u_th`` ... exactly like the linear terms; the
@@ -67,7 +67,7 @@ from .quadrature import integrate_product
 
 
 class Role(enum.Enum):
-    """Place of a term in the Lagrangian L = T + E_G - V + W (spec §0)."""
+    """Place of a term in the Lagrangian L = T + E_G - V + W (docs/physics.md §0)."""
     KINETIC = "kinetic"
     GYROSCOPIC = "gyroscopic"
     POTENTIAL = "potential"
@@ -216,7 +216,7 @@ def integrate_density(density, basis, p, max_degree=8, name="density",
     """Integrate ``density(fields, p)`` over the basis domain into a Polynomial in z.
 
     With ``x_end`` (m) the density is integrated along the second axis only, at x = x_end
-    (end springs of spec §1.5).
+    (end springs of docs/physics.md §1.5).
     """
     from .basis import parse_field
     fields = FieldSymbols(valid=lambda n: parse_field(n, basis.axis2, basis.bases))

@@ -1,4 +1,4 @@
-"""Standalone C export of a System and an AUTO-07p equations file (DESIGN.md "export").
+"""Standalone C export of a System and an AUTO-07p equations file (docs/architecture.md, "export").
 
 :func:`export_c` writes, for any :class:`~casfsi.System`:
 

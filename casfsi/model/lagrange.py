@@ -1,13 +1,13 @@
-"""Lagrange's equations from the energies, and the System of a case (spec §0, §4.3, §9).
+"""Lagrange's equations from the energies, and the System of a case (docs/physics.md §0, §4.3, §9).
 
 L = T + E_G − V + W (terms by :class:`~casfsi.model.energy.Role`), all polynomials in
 z = (q, q̇[, a(q)]) built once by the exact engine of :mod:`casfsi.model.energy`.
 By AD, with t an explicit symbol in the signals U(t), U̇(t), p(t)::
 
     g = ∂L/∂q̇,   M = ∂g/∂q̇ (constant, checked),
-    M q̈ = ∂L/∂q − (∂g/∂q) q̇ − ∂g/∂t − C q̇,     C = M diag(2 ζ_j ω_j)   (spec §9)
+    M q̈ = ∂L/∂q − (∂g/∂q) q̇ − ∂g/∂t − C q̇,     C = M diag(2 ζ_j ω_j)   (docs/physics.md §9)
 
-so the U̇ terms of spec §4.3 come out of the differentiation. The first-order system is
+so the U̇ terms of docs/physics.md §4.3 come out of the differentiation. The first-order system is
 x = (q, q̇), ẋ = (q̇, M⁻¹[...]) with M⁻¹ precomputed numerically.
 
 **Scaling.** The quadratic terms (T, E_G, modal expressions) are differentiated by AD as above.
@@ -44,10 +44,10 @@ and ``system.inplane.lift(t, x, p)`` gives back the full state.
 ``"U"`` U(t) (m/s), ``"U_dot"`` U̇(t) (m/s²), ``"p_s"`` plate pressure p_s(t) (Pa),
 ``"p_m"`` shell transmural pressure p_m(t) (Pa), ``"t"`` the time itself (s: the pulse-wave
 terms of :mod:`casfsi.physics.pulse_wave` build U(x, t) from it). With a finite wave speed U(t),
-p_m(t) are the inlet values U(0, t), p_m(0, t), and the pulse-wave terms add the rest (spec §7).
+p_m(t) are the inlet values U(0, t), p_m(0, t), and the pulse-wave terms add the rest (physics §7).
 
 **Generalized forces.** Terms with ``domain = "force"`` and ``force(coords, q, qd, P)`` give
-right-hand-side forces that derive from no energy (the open-volume flux terms of spec §7.5);
+right-hand-side forces that derive from no energy (the open-volume flux terms of physics.md §7.5);
 they are added to M q̈ = F before the Jacobian is taken.
 """
 from __future__ import annotations
@@ -113,7 +113,7 @@ class Model:
     design: tuple = ()
 
     def rest_parameters(self) -> np.ndarray:
-        """Parameter vector of the rest state (spec §9): 0, design variables at their defaults."""
+        """Parameter vector of the rest state (physics §9): 0, design variables at defaults."""
         return np.array([v if nm in self.design else 0.0
                          for nm, v in zip(self.param_names, self.defaults)], float)
     forces: list = field(default_factory=list)
@@ -241,7 +241,7 @@ def equations(model: Model, signals_fn, damping=None, backend: str = "sx",
     """Lagrange's equations of ``model`` and their Jacobian.
 
     The small terms (T, E_G, modal expressions: quadratic) go through AD of the Lagrangian,
-    t explicit (spec §0, §4.3); the large polynomial potential Π = V − W through
+    t explicit (docs/physics.md §0, §4.3); the large polynomial potential Π = V − W through
     :func:`potential_derivatives` (gradient and Hessian assembled explicitly, chain rule
     through the auxiliary coordinates a(q)), so the Jacobian does not replicate the graph.
 
@@ -250,7 +250,7 @@ def equations(model: Model, signals_fn, damping=None, backend: str = "sx",
     signals_fn : callable (t, P) -> dict of signal expressions (U, U_dot, p_s, p_m), where
         P maps parameter names to entries of the parameter vector
     damping : None, or (omega_ref, zeta(j, P, omega_j) -> SX or float) for modal damping
-        (spec §9; omega_j the reference ω of coordinate j, rad/s, for ζ(ω) such as "qlv")
+        (docs/physics.md §9; omega_j the reference ω of coordinate j, rad/s, for ζ(ω) such as "qlv")
     backend : "sx" (scalar graph, unrolled C: small models) or "mx" (the potential evaluated
         from its coefficient tables by gathers, products and sparse scatters: C loops over
         data arrays, compact for large models such as the 51-dof shell)
@@ -631,7 +631,7 @@ def _summed(nrow, ncol, rows, cols, vals) -> ca.DM:
 def potential_derivatives(model: Model, q, p, signals, roles=(Role.POTENTIAL, Role.WORK)):
     """Π = −Σ_roles sign·E (default V − W), ∇_q Π and ∇²_q Π as SX in q, p, t.
 
-    With auxiliary coordinates a(q) (quadratic in q, spec §1.7): Π(q, a) is differentiated
+    With auxiliary coordinates a(q) (quadratic in q, physics.md §1.7): Π(q, a) is differentiated
     with a free (g = ∂Π/∂(q, a), H = ∂g/∂(q, a), cheap: each monomial has ≤ 4 variables),
     then ``∇Π = g_q + J_aᵀ g_a`` and
     ``∇²Π = H_qq + H_qa J_a + J_aᵀ H_aq + J_aᵀ H_aa J_a + Σ_k g_a,k ∇²a_k`` with a = a(q).
@@ -684,7 +684,7 @@ def _potential_tables(model, roles):
 def rest_stiffness(model: Model) -> np.ndarray:
     """K = ∂²V/∂q² at q = 0 with every parameter and signal 0 (U = 0, no pressure, no
     pre-load; design variables at their defaults): the reference stiffness of modal damping
-    (spec §9)."""
+    (docs/physics.md §9)."""
     N = model.n
     q = ca.SX.sym("q", N)
     p0 = ca.DM(model.rest_parameters())
@@ -705,7 +705,7 @@ INPLANE_OPTIONS = ("dynamic", "quasi-static")
 class Condensation:
     """Quasi-static in-plane coordinates y = (u, v) of a plate (``inplane="quasi-static"``).
 
-    For the von Kármán plate (spec §1.8) Π = V − W is quadratic in y for given w,
+    For the von Kármán plate (docs/physics.md §1.8) Π = V − W is quadratic in y for given w,
     Π = ½ yᵀ K_yy y + yᵀ g(w, t) + Π_w(w, t) with K_yy constant, so ∂Π/∂y = 0 gives
     y*(w, t) = −K_yy⁻¹ g(w, t) exactly; the reduced Lagrangian is L(w, ẇ, y*(w, t)) with T
     without u̇, v̇ (their inertia and damping are neglected: relative error of order
@@ -779,7 +779,7 @@ def inplane_condensation(model: Model, terms=None) -> Condensation:
     terms the model was built from — are given): T and E_G do not involve u, v, and u̇, v̇
     only through Σ c_ij u̇_i u̇_j (dropped); V − W is at most quadratic in y = (u, v), its
     yy-part with constant coefficients (so loads linear in y, e.g. the follower pressure of
-    spec §5.3, ``−p_s w (u,x + v,y)``, are allowed: y* then depends on t).
+    docs/physics.md §5.3, ``−p_s w (u,x + v,y)``, are allowed: y* then depends on t).
     """
     N = model.n
     labels = tuple(model.basis.labels)
@@ -945,7 +945,7 @@ def system_from_case(case, *, compile: bool = True, observables=None, name=None,
     design : design variables kept symbolic (appended to the parameters, defaults the case
         values): None for the case's ``[design]`` table, or names / a mapping name -> bounds
         (:func:`casfsi.optimize.variables.design_variables`; ``system.design`` lists them).
-        Modal damping keeps the reference ω_j of the nominal design (spec §9): a design
+        Modal damping keeps the reference ω_j of the nominal design (docs/physics.md §9): a design
         change moves the stiffness, not the damping coefficients.
 
     The model (:class:`Model`), the equations (:class:`Equations`) and the basis are attached
@@ -955,7 +955,7 @@ def system_from_case(case, *, compile: bool = True, observables=None, name=None,
     **Why quasi-static.** The plate's u, v modes have ω ≈ 3e4–4e5 rad/s against ω₁ ≈ 10 rad/s
     for w: they make the equations stiff, and collocation cannot resolve them (Gauss
     collocation is not L-stable: their Floquet multipliers come out near the unit circle
-    instead of ≈ 0). Shells are refused: in Novozhilov's strains (spec §1.1) u, v enter
+    instead of ≈ 0). Shells are refused: in Novozhilov's strains (docs/physics.md §1.1) u, v enter
     nonlinearly (v², v w,θ, u,x², ...), so the potential is not quadratic in (u, v) and has
     no closed-form minimiser.
     """
@@ -969,7 +969,7 @@ def system_from_case(case, *, compile: bool = True, observables=None, name=None,
     if inplane == "quasi-static" and case.structure.kind != "plate":
         raise NotImplementedError(
             f"inplane='quasi-static' is implemented for plates only, not for "
-            f"structure.kind = {case.structure.kind!r}: in the Novozhilov shell strains (spec "
+            f"structure.kind = {case.structure.kind!r}: in the Novozhilov shell strains (physics "
             f"§1.1) u, v enter nonlinearly (v², v w,θ, u,x², and the û correction), so the "
             f"potential is not quadratic in (u, v) and y*(w) has no closed form")
     notes = unimplemented_physics(case)
@@ -985,7 +985,7 @@ def system_from_case(case, *, compile: bool = True, observables=None, name=None,
     t1 = time.perf_counter()
     if backend == "auto":
         nt = sum(p.n_terms for r, p in model.polys.items() if r in (Role.POTENTIAL, Role.WORK))
-        # expression/force terms (pulse waves, spec §7): their node tables unroll in SX
+        # expression/force terms (pulse waves, docs/physics.md §7): their node tables unroll in SX
         # (11-dof graft: 7 MB of C); MX keeps them as matrix products
         backend = "mx" if nt > MX_ABOVE_TERMS or model.direct or model.forces else "sx"
     eqs = equations(model, lambda t, P: case_signals(case, t, P), _case_damping(case, model),
@@ -1003,7 +1003,7 @@ def system_from_case(case, *, compile: bool = True, observables=None, name=None,
             "n_coordinates": len(qlabels), "polynomial_terms": model.n_terms(),
             "integration_s": round(model.build_s, 3), "equations_s": round(t2 - t1, 3),
             "backend": backend, "inplane": inplane, "warnings": notes}
-    if case.damping.qlv:        # ζ_j = ½ tan δ(ω_j), constants of the System (spec §9)
+    if case.damping.qlv:        # ζ_j = ½ tan δ(ω_j), constants of the System (docs/physics.md §9)
         zeta = _case_damping(case, model)[1]
         keep = range(model.n) if cond is None else cond.W
         meta["qlv_zeta"] = {model.basis.labels[k]: float(zeta(k, None, eqs.omegas[i]))
@@ -1034,7 +1034,7 @@ def unimplemented_physics(case) -> list[str]:
     """Messages for case inputs the model builder does not represent (no silent omission).
 
     Empty for every input the schema accepts today: a finite ``flow.wave_speed`` is modelled
-    by :mod:`casfsi.physics.pulse_wave` (spec §7; its unsupported combinations raise
+    by :mod:`casfsi.physics.pulse_wave` (docs/physics.md §7; its unsupported combinations raise
     NotImplementedError there). Kept as the one place such notes are collected; they are
     warned about and recorded in ``system.meta["warnings"]``.
     """
@@ -1080,9 +1080,9 @@ def model_from_case(case, design=()) -> Model:
 def case_signals(case, t, P, mean: bool = False) -> dict:
     """Signals U(t), U̇(t), p_s(t) / p_m(t) of a case as expressions of t and parameters P.
 
-    ``mean=True`` gives the mean loads (U = Ū, U̇ = 0, p = p̄; spec §8.1).
+    ``mean=True`` gives the mean loads (U = Ū, U̇ = 0, p = p̄; docs/physics.md §8.1).
     Harmonic flow: U = Ū (1 + χ sin Ωt); Fourier: U = Ū + Σ a_k cos kΩt + b_k sin kΩt (§10).
-    With a finite wave speed these are the inlet values U(0, t), p_m(0, t) (spec §7.1); the
+    With a finite wave speed these are the inlet values U(0, t), p_m(0, t) (physics.md §7.1); the
     signal ``"t"`` (0 for the mean loads) lets the pulse-wave terms build U(x, t).
     """
     fl, pr = case.flow, case.pressure
@@ -1120,7 +1120,7 @@ def _as_type(X, v):
 
 
 def _case_damping(case, model):
-    """(omega_ref, zeta(j, P, ω_j)) of the case; "qlv": ζ_j = ½ tan δ(ω_j) (spec §9, §11.5)."""
+    """(omega_ref, zeta(j, P, ω_j)) of the case; "qlv": ζ_j = ½ tan δ(ω_j) (physics §9, §11.5)."""
     d = case.damping
     labels = model.basis.labels
     if d.qlv:

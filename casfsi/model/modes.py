@@ -1,4 +1,4 @@
-"""Loaded static state and natural frequencies (spec §8).
+"""Loaded static state and natural frequencies (docs/physics.md §8).
 
 1. **Static state** (§8.1): Π(q) = V − W under the mean loads (U = Ū or 0, U̇ = 0, p = p̄);
    solve ∇Π(q) = 0 by continuation in a load factor s from q = 0 at s = 0 (exact: the
@@ -123,7 +123,7 @@ def static_system(system, compile: bool = False):
 
 def static_state(system, p=None, flow: str | None = None, ds: float = 0.1,
                  tol: float = 1e-10, static=None) -> StaticState:
-    """Loaded static state of spec §8.1 by continuation from q = 0 (see module docstring).
+    """Loaded static state of physics.md §8.1 by continuation from q = 0 (see module docstring).
 
     Parameters
     ----------
@@ -218,7 +218,7 @@ def tangent_stiffness(system, q, p=None, flow_factor=0.0, static=None) -> np.nda
 
 
 def natural_modes(system, q, p=None, flow: str = "quiescent", static=None) -> Modes:
-    """Modes at static state q (spec §8.2): ``eigh(K_T, M)``; with mean flow the undamped
+    """Modes at static state q (docs/physics.md §8.2): ``eigh(K_T, M)``; with mean flow the undamped
     gyroscopic state matrix (ω = positive imaginary parts; divergence flagged)."""
     eqs = system.equations
     M = eqs.M
@@ -252,7 +252,7 @@ def gyroscopic_matrix(system, q, p=None) -> np.ndarray:
     """G = −M ∂q̈/∂q̇ at (q, q̇ = 0) under the MEAN flow, damping removed: M q̈ + G q̇ + ... (N × N).
 
     The Jacobian is taken at t = 0 with the parameters of :data:`MEAN_FLOW_ZEROED` set to 0,
-    so a Fourier waveform contributes its mean Ū only (spec §8.2: modes about the mean state).
+    so a Fourier waveform contributes its mean Ū only (physics.md §8.2: modes about the mean state).
     """
     N = _n(system)
     pv = system.params({k: 0.0 for k in system.param_names if k.startswith(MEAN_FLOW_ZEROED)},
@@ -264,7 +264,7 @@ def gyroscopic_matrix(system, q, p=None) -> np.ndarray:
 
 # ------------------------------------------------------------------ reporting
 def dominant(phi, M, labels, prefer="w", threshold=0.1):
-    """(label, participation dict) of one mode vector (spec §8.3)."""
+    """(label, participation dict) of one mode vector (docs/physics.md §8.3)."""
     wts = np.abs(phi) * np.sqrt(np.diag(M))
     part = wts ** 2 / np.sum(wts ** 2)
     k = int(np.argmax(wts))
@@ -278,7 +278,7 @@ def dominant(phi, M, labels, prefer="w", threshold=0.1):
 
 
 def static_summary(system, st: StaticState) -> dict:
-    """The ``"static"`` block of the JSON summary (DESIGN.md, spec §8.3)."""
+    """The ``"static"`` block of the JSON summary (docs/architecture.md, docs/physics.md §8.3)."""
     basis, case = system.model.basis, system.case
     h = case.structure.h
     labels = system.labels[:_n(system)]

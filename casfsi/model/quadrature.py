@@ -1,11 +1,11 @@
-"""Exact integrals of products of modal functions on one axis (spec §1.3, §3, §4).
+"""Exact integrals of products of modal functions on one axis (docs/physics.md §1.3, §3, §4).
 
 A one-dimensional modal function is a :class:`Profile`: a finite sum of terms
 ``coef * s**power * trig(J * pi * s / length)`` with ``trig`` = cos or sin and ``J`` an integer
 (plates: ``sin(m pi x / a)`` is J = m on [0, a]; shells: ``cos(n theta)`` is J = 2n on
-[0, 2 pi]). Polynomial factors ``s**power`` cover the axial correction û of spec §1.7
+[0, 2 pi]). Polynomial factors ``s**power`` cover the axial correction û of docs/physics.md §1.7
 (g0(x) = x - x²/(2L) - L/3, gL(x) = x²/(2L) - L/6) and the explicit coordinate ``x`` of the
-pressure-gradient load (spec §5.1).
+pressure-gradient load (docs/physics.md §5.1).
 
 Products are expanded by the product-to-sum rules (``sin a sin b = ½[cos(a-b) - cos(a+b)]`` ...)
 and each ``s**p cos/sin(kappa s)`` is integrated over [0, length] in closed form by the

@@ -4,13 +4,13 @@ One IPOPT problem (exact derivatives by CasADi's AD) whose unknowns are the desi
 d, the loaded static state q* and, per measured mode j, the mode shape φ_j and λ_j = ω_j²::
 
     min  ½ Σ_j ((√λ_j − ω_j^meas) / σ_j)²  + ½ μ Σ_k ((d_k − d_k⁰)/s_k)²
-    s.t. ∇Π(q*; d) = 0                        static state under the mean loads (spec §8.1)
+    s.t. ∇Π(q*; d) = 0                        static state under the mean loads (physics.md §8.1)
          (K_T(q*; d) − λ_j M) φ_j = 0         K_T = ∇²Π(q*; d), M with the added mass (§8.2)
          φ_j[dom_j] = 1                       normalization at the dominant coordinate
 
 **Mode matching by dominant coordinate**: measured mode j names a coordinate (``"w2,0"``; for
 shells n ≥ 1 the family may be left out, ``"w1,2"``); the start is the model mode at the start
-design whose dominant label (spec §8.3) is that coordinate, and the normalization φ_j[dom_j] = 1
+design whose dominant label (physics §8.3) is that coordinate, and the normalization φ_j[dom_j] = 1
 keeps following it. Measured modes whose coordinate is not in the basis are skipped and
 listed. At the solution the static state is recomputed by continuation and the modes by the
 eigensolver (``casfsi.model.modes``), an independent check that reports the matched dominant

@@ -1,6 +1,6 @@
 """Static state, natural modes and compliance as NLP blocks (casfsi.optimize).
 
-The loaded static state q* (spec §8.1) and the quiescent modes (§8.2) of a case System enter
+The loaded static state q* (physics.md §8.1) and the quiescent modes (§8.2) of a case System enter
 the identification and design NLPs as unknowns with equality constraints, built from the
 static system q' = −∇Π(q; p, s, s_U) of :func:`casfsi.model.modes.static_system` (load factor
 s = 1, flow factor 0: quiescent mean loads):

@@ -1,4 +1,4 @@
-"""Potential flow in a channel above a plate: closed-form modal energies (spec §4.2, §4.3).
+"""Potential flow in a channel above a plate: closed-form modal energies (physics.md §4.2, §4.3).
 
 μ_mn = π√((m/a)² + (n/b)²), g_mn = coth(μ_mn H)/μ_mn, α_m = mπ/a,
 β_pr = r[1 − (−1)^{p+r}]/(π(r² − p²)) (β_rr = 0). Per bay:
@@ -12,7 +12,7 @@
   :class:`ChannelGyroscopic`).
 
 U is the instantaneous speed U(t) (``p["U"]``), so Lagrange's equations by AD give
-2A(U) q̇ + A(U̇) q (spec §4.3). These are modal terms (``modal(basis, p)``), integrated by no
+2A(U) q̇ + A(U̇) q (physics.md §4.3). These are modal terms (``modal(basis, p)``), integrated by no
 quadrature at all.
 """
 from __future__ import annotations
@@ -55,7 +55,7 @@ def _w_coords(basis):
 
 @dataclass(frozen=True)
 class ChannelAddedMass:
-    """T_f = ½ Σ M_f,mn ẇ_mn², M_f,mn = ρ_f (ab/4) g_mn (spec §4.2), J.
+    """T_f = ½ Σ M_f,mn ẇ_mn², M_f,mn = ρ_f (ab/4) g_mn (docs/physics.md §4.2), J.
 
     Attributes
     ----------
@@ -74,7 +74,7 @@ class ChannelAddedMass:
 
 @dataclass(frozen=True)
 class ChannelFlowStiffness:
-    """V_f (≤ 0) of spec §4.2 with U(t)² symbolic, J; ``potential`` "galerkin" | "exact".
+    """V_f (≤ 0) of docs/physics.md §4.2 with U(t)² symbolic, J; ``potential`` "galerkin" | "exact".
 
     Attributes
     ----------
@@ -119,11 +119,11 @@ class ChannelFlowStiffness:
 
 @dataclass(frozen=True)
 class ChannelGyroscopic:
-    """E_g = U(t) Σ_n Σ_{j,p} A1_jp ẇ_jn w_pn (spec §4.2), J; ``form`` "two-sum" | "projected".
+    """E_g = U(t) Σ_n Σ_{j,p} A1_jp ẇ_jn w_pn (physics §4.2), J; ``form`` "two-sum" | "projected".
 
     * ``"two-sum"`` (published, Eq. 2.21b): A_jp = (ρ_f b U/4)(g_jn + g_pn) j p [1−(−1)^{j+p}]/(j² − p²),
       antisymmetric. It is the energy cross term of the exact potential.
-    * ``"projected"`` (spec open point 13): the cross term of the Galerkin energy
+    * ``"projected"`` (docs/physics.md, open point 13): the cross term of the Galerkin energy
       E_f = ½ ρ_f (ab/4) Σ_n Σ_{r≤M_Φ} g_rn k_rn², k_rn = ẇ_rn + 2U Σ_p α_p β_pr w_pn, i.e.
       P_rp = ρ_f (ab/2) g_rn α_p β_pr. Its antisymmetric part equals A; the symmetric part
       (ρ_f b U/4)(g_rn − g_pn) r p [1−(−1)^{r+p}]/(r² − p²) acts only through U̇ (d/dt of U P q).

@@ -1,4 +1,4 @@
-"""Modal (Rayleigh) damping in state space (spec §9).
+"""Modal (Rayleigh) damping in state space (docs/physics.md §9).
 
 M⁻¹C = diag(2 ζ_j ω_j), i.e. C = M diag(2 ζ_j ω_j) and the damping force −C q̇ adds
 −2 ζ_j ω_j q̇_j to q̈_j. ω_j by ``damping.omega_ref``:
@@ -38,7 +38,7 @@ def eigen_omegas(M, K) -> np.ndarray:
 
 
 def reference_omegas(M, K, omega_ref: str = "diagonal") -> np.ndarray:
-    """ω_j of spec §9 for ``omega_ref`` "diagonal" or "eigen", rad/s."""
+    """ω_j of docs/physics.md §9 for ``omega_ref`` "diagonal" or "eigen", rad/s."""
     if omega_ref == "diagonal":
         return diagonal_omegas(M, K)
     if omega_ref == "eigen":

@@ -1,4 +1,4 @@
-"""Darcy friction factor rules of the hybrid viscous model (spec §6).
+"""Darcy friction factor rules of the hybrid viscous model (docs/physics.md §6).
 
 Every rule is written once and works on numbers, numpy arrays and CasADi expressions (so a
 model may keep f a differentiable expression of the runtime parameters); only
@@ -15,10 +15,10 @@ import casadi as ca
 import numpy as np
 
 RULES = ("laminar", "blasius", "colebrook", "mean-peak-average")
-LAMINAR_RE_MAX = 2300.0          # spec §6: f = 64/Re for Re < 2300
-BLASIUS_RE_RANGE = (4.0e3, 1.0e5)  # spec §6: smooth turbulent, ~4e3 - 1e5
+LAMINAR_RE_MAX = 2300.0          # docs/physics.md §6: f = 64/Re for Re < 2300
+BLASIUS_RE_RANGE = (4.0e3, 1.0e5)  # docs/physics.md §6: smooth turbulent, ~4e3 - 1e5
 COLEBROOK_RE_MIN = 4.0e3         # turbulent formula
-COLEBROOK_ITERATIONS = 12        # spec §6: 12 fixed-point iterations from Blasius
+COLEBROOK_ITERATIONS = 12        # docs/physics.md §6: 12 fixed-point iterations from Blasius
 
 
 class FrictionWarning(UserWarning):
@@ -77,7 +77,7 @@ def colebrook(Re, rel_roughness=0.0, iterations: int = COLEBROOK_ITERATIONS):
     """Colebrook–White Darcy factor by fixed-point iteration on x = 1/√f.
 
     x ← −2 log10(ε_r/3.7 + 2.51 x / Re), started from the Blasius value, ``iterations`` times
-    (spec §6). Works on numbers, arrays and CasADi expressions (then the result is a
+    (docs/physics.md §6). Works on numbers, arrays and CasADi expressions (then the result is a
     differentiable expression of Re and ε_r).
 
     Parameters
@@ -96,7 +96,7 @@ def colebrook(Re, rel_roughness=0.0, iterations: int = COLEBROOK_ITERATIONS):
 
 
 def mean_peak_average(Re_mean, Re_peak):
-    """½ [laminar at Re(Ū) + Blasius at Re(U_peak)] (spec §6, the reference's f = 0.068).
+    """½ [laminar at Re(Ū) + Blasius at Re(U_peak)] (docs/physics.md §6, the reference's f = 0.068).
 
     >>> round(mean_peak_average(646.4, 5338.0), 3)
     0.068
@@ -106,7 +106,7 @@ def mean_peak_average(Re_mean, Re_peak):
 
 def friction_factor(rule: str, U_mean: float, U_peak: float, R: float, nu: float,
                     roughness: float = 0.0, warn: bool = True) -> float:
-    """Resolve a friction-factor rule to a number, warning outside its range (spec §6).
+    """Resolve a friction-factor rule to a number, warning outside its range (docs/physics.md §6).
 
     Parameters
     ----------

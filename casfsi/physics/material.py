@@ -14,7 +14,7 @@ LAWS = ("reciprocal", "symmetric-nu")
 
 
 def isotropic_Q(E: float, nu: float) -> tuple[float, float, float, float]:
-    """Plane-stress stiffness of an isotropic layer (spec §2).
+    """Plane-stress stiffness of an isotropic layer (docs/physics.md §2).
 
     Parameters
     ----------
@@ -44,7 +44,7 @@ def nu_x_theta(E_x: float, E_theta: float, nu_theta_x: float) -> float:
 
 
 def huber_G(E_x: float, E_theta: float, nu_theta_x: float) -> float:
-    """Huber's shear modulus G = √(E_x E_θ) / (2 (1 + √(ν_xθ ν_θx))), Pa (spec §2).
+    """Huber's shear modulus G = √(E_x E_θ) / (2 (1 + √(ν_xθ ν_θx))), Pa (docs/physics.md §2).
 
     ν_xθ follows from reciprocity whatever the law, so that switching the law changes only
     Q11, Q22, Q12. Equals E/(2(1 + ν)) when E_x = E_θ. Symbolic (CasADi) inputs give the
@@ -65,7 +65,7 @@ def huber_G(E_x: float, E_theta: float, nu_theta_x: float) -> float:
 
 def orthotropic_Q(E_x: float, E_theta: float, nu_theta_x: float, G: float,
                   law: str = "reciprocal") -> tuple[float, float, float, float]:
-    """Plane-stress stiffness of an orthotropic layer with axes (x, θ) (spec §2).
+    """Plane-stress stiffness of an orthotropic layer with axes (x, θ) (docs/physics.md §2).
 
     Parameters
     ----------
@@ -113,7 +113,7 @@ def check_positive_definite(Q) -> None:
 
 
 def moens_korteweg(E_theta: float, h: float, rho_F: float, R: float) -> float:
-    """Moens–Korteweg pulse-wave speed c0 = √(E_θ h / (2 ρ_F R)), m/s (spec §7.1).
+    """Moens–Korteweg pulse-wave speed c0 = √(E_θ h / (2 ρ_F R)), m/s (docs/physics.md §7.1).
 
     Parameters
     ----------

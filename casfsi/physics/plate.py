@@ -13,7 +13,7 @@ from ..model.energy import Role
 
 
 def membrane_strains(f):
-    """(ε_x0, ε_y0, γ0) of spec §1.8, with the stress-free imperfection w0.
+    """(ε_x0, ε_y0, γ0) of docs/physics.md §1.8, with the stress-free imperfection w0.
 
     ε_x0 = u,x + ½ w,x² + w,x w0,x;  ε_y0 = v,y + ½ w,y² + w,y w0,y;
     γ0 = u,y + v,x + w,x w,y + w,x w0,y + w0,x w,y  (dimensionless).
@@ -25,13 +25,13 @@ def membrane_strains(f):
 
 
 def curvatures(f):
-    """(k_x, k_y, k_xy) = (−w,xx, −w,yy, −2 w,xy), 1/m (spec §1.8)."""
+    """(k_x, k_y, k_xy) = (−w,xx, −w,yy, −2 w,xy), 1/m (docs/physics.md §1.8)."""
     return -f["w_xx"], -f["w_yy"], -2.0 * f["w_xy"]
 
 
 @dataclass(frozen=True)
 class VonKarmanStrainEnergy:
-    """U_p density, J/m² (spec §1.8)::
+    """U_p density, J/m² (docs/physics.md §1.8)::
 
         Eh/(2(1−ν²)) [ε_x0² + ε_y0² + 2ν ε_x0 ε_y0 + ½(1−ν) γ0²]
         + D/2 [k_x² + k_y² + 2ν k_x k_y + ½(1−ν) k_xy²],   D = Eh³/(12(1−ν²))
@@ -73,7 +73,7 @@ class VonKarmanStrainEnergy:
 
 @dataclass(frozen=True)
 class PlateKineticEnergy:
-    """T_p density ½ ρ_s h (u̇² + v̇² + ẇ²), J/m² (spec §1.4).
+    """T_p density ½ ρ_s h (u̇² + v̇² + ẇ²), J/m² (docs/physics.md §1.4).
 
     Attributes
     ----------
@@ -89,16 +89,16 @@ class PlateKineticEnergy:
 
 
 def plate_basis_of_case(case):
-    """The :class:`~casfsi.model.basis.ModalBasis` of a plate case (spec §3.2)."""
+    """The :class:`~casfsi.model.basis.ModalBasis` of a plate case (docs/physics.md §3.2)."""
     from ..model.basis import plate_basis
     s = case.structure
     return plate_basis(s.a, s.b, case.basis.coordinates, case.imperfection.w0)
 
 
 def plate_terms(case) -> list:
-    """All energy terms of a plate case: structure, channel fluid, loads (spec §1.8, §4.2, §5.1).
+    """All energy terms of a plate case: structure, channel fluid, loads (physics §1.8, §4.2, §5.1).
 
-    Damping (spec §9) is not an energy term; it is added by ``casfsi.model.lagrange``.
+    Damping (docs/physics.md §9) is not an energy term; it is added by ``casfsi.model.lagrange``.
     """
     from . import channel_flow, plate_loads
     s, mat = case.structure, case.material

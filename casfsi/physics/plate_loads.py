@@ -1,4 +1,4 @@
-"""Pressure loads on the plate (spec §5.1): uniform p_s(t) and the pulsatile gradient p̃.
+"""Pressure loads on the plate (docs/physics.md §5.1): uniform p_s(t) and the pulsatile gradient p̃.
 
 W = −∫₀^a∫₀^b p(x, y, t) w dx dy, p = p_s(t) + p̃(x, t) (positive p pushes toward −z),
 p̃ = −ρ_f U̇ (x − x_ref), x_ref = 0 ("inlet", reference) or a/2 ("mid"). Closed forms
@@ -17,7 +17,7 @@ from ..model.energy import Role
 class UniformPressureWork:
     """W_I density −p_s(t) w, J/m²; p_s from ``p["p_s"]`` (Pa).
 
-    ``follower=True``: the displacement-dependent work −p_s w (1 + u,x + v,y) (spec §5.3).
+    ``follower=True``: the displacement-dependent work −p_s w (1 + u,x + v,y) (physics.md §5.3).
     """
     follower: bool = False
     role: ClassVar[Role] = Role.WORK
@@ -30,7 +30,7 @@ class UniformPressureWork:
 
 @dataclass(frozen=True)
 class PressureGradientWork:
-    """W_II density −p̃ w = ρ_f U̇ (x − x_ref) w, J/m² (spec §5.1); U̇ from ``p["U_dot"]``.
+    """W_II density −p̃ w = ρ_f U̇ (x − x_ref) w, J/m² (physics.md §5.1); U̇ from ``p["U_dot"]``.
 
     Attributes
     ----------

@@ -1,4 +1,4 @@
-"""Pulse-wave propagation in a shell conveying pulsatile flow (spec §7).
+"""Pulse-wave propagation in a shell conveying pulsatile flow (docs/physics.md §7).
 
 Travelling waves (§7.1), t referred to the inlet x = 0::
 
@@ -63,7 +63,7 @@ RADIAL_NODES = 64
 
 # ------------------------------------------------------------------ travelling waves
 def delta_series(x, t, c0, a, b, Omega):
-    """ΔU(x, t) = y(x, t) − y(0, t) of a travelling series (spec §7.1), difference form.
+    """ΔU(x, t) = y(x, t) − y(0, t) of a travelling series (docs/physics.md §7.1), difference form.
 
     Σ_n 2 sin(nΩx/(2c0)) [a_n sin nΩ(t − x/(2c0)) − b_n cos nΩ(t − x/(2c0))]: exactly 0 for
     c0 = ∞ (a float), without cancellation for large c0. Units of a, b; x in m, t in s, c0 in
@@ -88,7 +88,7 @@ def _delta_function(n: int) -> ca.Function:
 
 
 def flow_series(case, P):
-    """(Ū, [a_v,n], [b_v,n]) of the case's U series from the parameter map P (spec §5.1, §10),
+    """(Ū, [a_v,n], [b_v,n]) of the case's U series from the parameter map P (physics.md §5.1, §10),
     times ``flow.velocity_scale`` when the case has that runtime parameter."""
     fl = case.flow
     s = P["flow.velocity_scale"] if "flow.velocity_scale" in P else 1.0
@@ -102,7 +102,7 @@ def flow_series(case, P):
 
 
 def pressure_series(case, P):
-    """(p̄_m, [a_p,n], [b_p,n]) of the case's transmural pressure from P (spec §5.2)."""
+    """(p̄_m, [a_p,n], [b_p,n]) of the case's transmural pressure from P (docs/physics.md §5.2)."""
     n = len(case.pressure.a_p)
     return (P["pressure.p_mean"], [P[f"pressure.a_p[{k}]"] for k in range(1, n + 1)],
             [P[f"pressure.b_p[{k}]"] for k in range(1, n + 1)])
@@ -231,7 +231,7 @@ class WallBlock:
 
 
 def wall_blocks(coords, x, rho_F: float, L: float, R: float) -> tuple:
-    """One :class:`WallBlock` per (n, family) of the w coordinates (spec §4.1, §7.2)."""
+    """One :class:`WallBlock` per (n, family) of the w coordinates (docs/physics.md §4.1, §7.2)."""
     lam = _wave_numbers(coords, L)
     groups: dict = {}
     for i, c in enumerate(coords):
@@ -251,7 +251,7 @@ def wall_blocks(coords, x, rho_F: float, L: float, R: float) -> tuple:
 class TravellingWallFluid:
     """§7.2 additions: ΔE_G − ΔV_F with U(x, t) = U(0, t) + ΔU(x, t) under the x-integral.
 
-    The wall density of spec §4.1 at the Gauss nodes, per (n, family) block:
+    The wall density of docs/physics.md §4.1 at the Gauss nodes, per (n, family) block:
     ΔE_G = Σ_g w_g ΔU_g ½ρ_F c_n R (ψ̇ w,x + ẇ ψ,x)(x_g),
     ΔV_F = −Σ_g w_g (U_g² − U_0²) ½ρ_F c_n R ψ,x w,x (x_g),
     i.e. E_G = q̇ᵀ B q and K_F of :func:`wall_node_matrices` minus their uniform parts U_0 A1,
@@ -297,7 +297,7 @@ def lommel_matrix(coords, L: float, R: float) -> tuple:
     """S_kl = ∫₀^R Ĩ_k(r) Ĩ_l(r) r dr (m²) for w coordinates of the same n and family (§7.3).
 
     Lommel: S_kl = R (λ_k Ĩ_l − λ_l Ĩ_k)/(λ_k² − λ_l²) (k ≠ l, Ĩ = Ĩ(R)) and
-    S_kk = (R²/2)[(1 + n²/(λR)²) Ĩ_k² − 1] (from the spec's formulas divided by I_n'(λR)²).
+    S_kk = (R²/2)[(1 + n²/(λR)²) Ĩ_k² − 1] (docs/physics.md §7.3 formulas divided by I_n'(λR)²).
     Returns (pairs, values).
     """
     lam = _wave_numbers(coords, L)
@@ -336,7 +336,7 @@ def _outlet_signs(coords, pairs, outlet):
 
 @dataclass(frozen=True, eq=False)
 class InletOutletGyroscopic:
-    """E_G,io = ½ ρ_F Σ c_n S_kl w_k ẇ_l [s_kl U(x_o, t) − U(0, t)] (spec §7.3), J.
+    """E_G,io = ½ ρ_F Σ c_n S_kl w_k ẇ_l [s_kl U(x_o, t) − U(0, t)] (docs/physics.md §7.3), J.
 
     x_o = 2L (default, s_kl = 1: ΔU_io = ΔU(2L, t), zero without waves) or L
     (``pulse_wave.outlet = "L"``, s_kl = (−1)^(m_k+m_l)). Symmetric in (k, l): contributes
@@ -374,7 +374,7 @@ class InletOutletGyroscopic:
 @dataclass(frozen=True, eq=False)
 class PulseWaveLoads:
     """Q^pw_(m,0) = −ρ_F (2πR/λ_m) ∫ U U,x cos λ_m x dx + ρ_F (2πR/λ_m²) ∫ U,xt sin λ_m x dx
-    on the n = 0 w coordinates (spec §7.4), as the work W = Σ Q_j q_j (N · m). Role WORK."""
+    on the n = 0 w coordinates (physics.md §7.4), as the work W = Σ Q_j q_j (N · m). Role WORK."""
     source: WaveSource
     x: np.ndarray
     rows: tuple               # coordinate indices (n = 0 w)
@@ -425,7 +425,7 @@ def axisymmetric_shapes(basis, field: str, x: np.ndarray, R: float) -> np.ndarra
 @dataclass(frozen=True, eq=False)
 class TravellingPressure:
     """Addition of the travelling transmural pressure: ∫∫ [p_m(x, t) − p_m(0, t)] w R dx dθ
-    (spec §5.2, §7.1), J. Role WORK."""
+    (docs/physics.md §5.2, §7.1), J. Role WORK."""
     source: WaveSource
     x: np.ndarray
     Wg: np.ndarray            # (N, G): w_g R ∫ φ_k dθ of the w shapes
@@ -451,7 +451,7 @@ def _sabs(v):
 
 @dataclass(frozen=True, eq=False)
 class TravellingViscousLoads:
-    """Viscous loads of spec §6 with U(x, t) (wave case), addition over the uniform-U term.
+    """Viscous loads of physics.md §6 with U(x, t) (wave case), addition over the uniform-U term.
 
     With g(x, t) = f U|U|/(4R) + U,t (pointwise U(x, t)) and g_0 its value with U(0, t):
     pointwise form P = ρ_F g (L/2 − x); integral form P = ρ_F ∫_x^{L/2} g dξ, whose work on a
@@ -537,7 +537,7 @@ def pressure_drop_kernel(basis, x, w, R, form: str) -> np.ndarray:
 
 # ------------------------------------------------------------------ §7.5 flux terms
 def _end_values(source, L, P):
-    """(ΔU, Δ(U U,x), Δ(U²)) between x = 2L and x = 0 (spec §7.5)."""
+    """(ΔU, Δ(U U,x), Δ(U²)) between x = 2L and x = 0 (docs/physics.md §7.5)."""
     dU, _, Ux, _ = source.at([0.0, 2.0 * L], P)
     U0 = P["U"]
     U2 = U0 + dU[1]
@@ -546,7 +546,7 @@ def _end_values(source, L, P):
 
 @dataclass(frozen=True, eq=False)
 class FluxPotential:
-    """F1: V_F,io = −½ ρ_F Δ(U U,x) Σ c_n S_kl w_k w_l (spec §7.5, proposal), J. Role POTENTIAL."""
+    """F1: V_F,io = −½ ρ_F Δ(U U,x) Σ c_n S_kl w_k w_l (physics §7.5, proposal), J; POTENTIAL."""
     source: WaveSource
     L: float
     pairs: tuple
@@ -567,7 +567,7 @@ class FluxPotential:
 
 @dataclass(frozen=True, eq=False)
 class FluxForces:
-    """F2 (a, b) and F3 of spec §7.5 (proposal): left-hand-side terms Φ^flux(q, q̇, t), returned
+    """F2 (a, b) and F3 of physics §7.5 (proposal): left-hand-side terms Φ^flux(q, q̇, t), returned
     with the right-hand-side sign (−Φ) by :meth:`force`, N. ``domain = "force"``.
 
     F2a (w_k): ρ_F Σ_l c_n S_kl [ΔU ẇ_l + Δ(UU,x) w_l] − ρ_F ΔU c_n J_k Σ_i u̇_i;
@@ -664,7 +664,7 @@ def pulse_wave_terms(case, basis, aux=None, phase_max: float = PHASE_MAX) -> lis
                                   "follower work of a travelling p_m(x, t) is not implemented")
     if pw.flux_terms and pw.outlet != "2L":
         raise NotImplementedError("pulse_wave.flux_terms are formulated for the end sections "
-                                  "x = 0, 2L (spec §7.5); use pulse_wave.outlet = '2L'")
+                                  "x = 0, 2L (docs/physics.md §7.5); use pulse_wave.outlet = '2L'")
     coords = tuple(case.basis.coordinates)
     L, R, rho = float(s.L), float(s.R), float(case.fluid.rho)
     x, w = quadrature_of_case(case, phase_max)

@@ -37,12 +37,12 @@ import numpy as np
 
 from ..model.energy import Role
 
-#: field-value names read by the shell densities (spec §1.1–1.5)
+#: field-value names read by the shell densities (docs/physics.md §1.1–1.5)
 FIELDS = ("u", "u_x", "u_th", "v", "v_x", "v_th", "w", "w_x", "w_th",
           "w_xx", "w_xth", "w_thth", "u_dot", "v_dot", "w_dot")
-#: imperfection field values (stress-free radial imperfection w0, spec §1.1)
+#: imperfection field values (stress-free radial imperfection w0, docs/physics.md §1.1)
 IMPERFECTION_FIELDS = ("w0", "w0_x", "w0_th")
-#: preload variants (spec §1.6)
+#: preload variants (docs/physics.md §1.6)
 PRELOAD_FORMS = ("prestress", "full", "w-only")
 
 
@@ -60,7 +60,7 @@ def _param(p: Mapping | None, name: str, default):
 
 # ---------------------------------------------------------------------------- strains
 def membrane_strains(fields: Mapping, R: float, bare_w0_terms: bool = True):
-    """Green-Lagrange middle-surface strains with stress-free imperfection (spec §1.1).
+    """Green-Lagrange middle-surface strains with stress-free imperfection (docs/physics.md §1.1).
 
     Parameters
     ----------
@@ -93,7 +93,7 @@ def membrane_strains(fields: Mapping, R: float, bare_w0_terms: bool = True):
 
 
 def curvatures(fields: Mapping, R: float):
-    """Novozhilov/Love changes of curvature and twist, linear (spec §1.2).
+    """Novozhilov/Love changes of curvature and twist, linear (docs/physics.md §1.2).
 
     Returns
     -------
@@ -117,7 +117,7 @@ def _quad_form(a, Q, b):
 
 def strain_energy_density(fields: Mapping, R: float, h: float, Q, thickness_coupling=True,
                           bare_w0_terms=True):
-    """Strain energy per unit middle-surface area, thickness-integrated (spec §1.3), J/m².
+    """Strain energy per unit middle-surface area, thickness-integrated (physics.md §1.3), J/m².
 
     ½[h ε0ᵀQε0 + (h³/(6R)) ε0ᵀQκ + (h³/12) κᵀQκ]
 
@@ -139,7 +139,7 @@ def strain_energy_density(fields: Mapping, R: float, h: float, Q, thickness_coup
 
 
 def kinetic_density(fields: Mapping, rho: float, h: float):
-    """Kinetic energy per unit area, rotary inertia neglected (spec §1.4), J/m².
+    """Kinetic energy per unit area, rotary inertia neglected (docs/physics.md §1.4), J/m².
 
     ½ ρ_S h (u̇² + v̇² + ẇ²); the û correction is not included (§1.4).
     """
@@ -148,7 +148,7 @@ def kinetic_density(fields: Mapping, rho: float, h: float):
 
 
 def preload_density(fields: Mapping, Nx, form: str = "prestress"):
-    """Energy of the uniform axial pre-load N_x^s per unit area (spec §1.6), J/m².
+    """Energy of the uniform axial pre-load N_x^s per unit area (docs/physics.md §1.6), J/m².
 
     form "prestress": N_x^s [ε_x0 - u,x] = N_x^s [½(u,x² + v,x² + w,x²) + w,x w0,x];
     "full": N_x^s ε_x0; "w-only": ½ N_x^s w,x². u (and u,x) include û.
@@ -170,7 +170,7 @@ def preload_density(fields: Mapping, Nx, form: str = "prestress"):
 
 
 def end_spring_density(fields: Mapping, k_a: float, k_r: float):
-    """End-spring energy per unit end-circle length at one end (spec §1.5), J/m.
+    """End-spring energy per unit end-circle length at one end (docs/physics.md §1.5), J/m.
 
     ½ [k_a u_A² + k_r w,x²], u_A = n != 0 part of u (û included), w,x the slope (w0 excluded).
 
@@ -183,14 +183,14 @@ def end_spring_density(fields: Mapping, k_a: float, k_r: float):
 
 
 def end_penalty_density(fields: Mapping, k_pen: float):
-    """Axial end penalty ½ k_pen u² per unit end-circle length, all n (spec §1.5), J/m."""
+    """Axial end penalty ½ k_pen u² per unit end-circle length, all n (physics.md §1.5), J/m."""
     return 0.5 * k_pen * _f(fields, "u")**2
 
 
 # ---------------------------------------------------------------------------- terms
 @dataclass(frozen=True)
 class ShellStrainEnergy:
-    """U_S integrand per dx dθ: R · :func:`strain_energy_density` (spec §1.3), J/rad/m.
+    """U_S integrand per dx dθ: R · :func:`strain_energy_density` (docs/physics.md §1.3), J/rad/m.
 
     Attributes
     ----------
@@ -219,7 +219,7 @@ class ShellStrainEnergy:
 
 @dataclass(frozen=True)
 class ShellKineticEnergy:
-    """T_S integrand per dx dθ: R ½ ρ_S h (u̇² + v̇² + ẇ²) (spec §1.4).
+    """T_S integrand per dx dθ: R ½ ρ_S h (u̇² + v̇² + ẇ²) (docs/physics.md §1.4).
 
     Attributes
     ----------
@@ -239,7 +239,7 @@ class ShellKineticEnergy:
 
 @dataclass(frozen=True)
 class ShellPreload:
-    """U_pre integrand per dx dθ: R · :func:`preload_density` (spec §1.6).
+    """U_pre integrand per dx dθ: R · :func:`preload_density` (docs/physics.md §1.6).
 
     Attributes
     ----------
@@ -304,7 +304,7 @@ def end_square_table(basis, name: str, x_end: float, subtract_mean: bool = False
 
 @dataclass(frozen=True)
 class ShellEndSprings:
-    """U_spring at x = x_end: ½ R ∫₀^{2π} [k_a u_A² + k_r w,x²] dθ (spec §1.5), J.
+    """U_spring at x = x_end: ½ R ∫₀^{2π} [k_a u_A² + k_r w,x²] dθ (docs/physics.md §1.5), J.
 
     ``modal(basis, p)`` integrates exactly over θ (u includes the û extras of the basis);
     ``expr(fields)`` is the pointwise integrand per dθ.
@@ -338,7 +338,7 @@ class ShellEndSprings:
 
 @dataclass(frozen=True)
 class ShellEndPenalty:
-    """Axial end penalty ½ k_pen R ∫ u(x_end, θ)² dθ, all n (spec §1.5, "penalty"), J.
+    """Axial end penalty ½ k_pen R ∫ u(x_end, θ)² dθ, all n (docs/physics.md §1.5, "penalty"), J.
 
     Attributes
     ----------
@@ -364,12 +364,12 @@ class ShellEndPenalty:
 
 # ---------------------------------------------------------------------------- û (§1.7)
 def g0(x, L: float):
-    """g0(x) = x - x²/(2L) - L/3 (g0'(0) = 1, g0'(L) = 0, zero mean on [0, L]), m (spec §1.7)."""
+    """g0(x) = x - x²/(2L) - L/3 (g0'(0) = 1, g0'(L) = 0, zero mean on [0, L]), m (physics §1.7)."""
     return x - x**2 / (2.0 * L) - L / 3.0
 
 
 def gL(x, L: float):
-    """gL(x) = x²/(2L) - L/6 (gL'(0) = 0, gL'(L) = 1, zero mean on [0, L]), m (spec §1.7)."""
+    """gL(x) = x²/(2L) - L/6 (gL'(0) = 0, gL'(L) = 1, zero mean on [0, L]), m (physics.md §1.7)."""
     return x**2 / (2.0 * L) - L / 6.0
 
 
@@ -384,7 +384,7 @@ def gL_poly(L: float) -> tuple:
 
 
 def end_stretch(end_fields: Mapping):
-    """Λ_e = w,x² + v,x² + 2 w,x w0,x at one end (spec §1.7); dimensionless.
+    """Λ_e = w,x² + v,x² + 2 w,x w0,x at one end (docs/physics.md §1.7); dimensionless.
 
     ``end_fields`` holds "w_x", "v_x", "w0_x" evaluated at x = x_e (functions of θ).
     """
@@ -401,7 +401,7 @@ def end_stretch_th(end_fields: Mapping):
 
 
 def add_axial_correction(fields: Mapping, x, L: float, end0: Mapping, endL: Mapping) -> dict:
-    """Fields with û added to u, u,x, u,θ (spec §1.7), pointwise form.
+    """Fields with û added to u, u,x, u,θ (docs/physics.md §1.7), pointwise form.
 
     û = -½[g0(x) Λ0(θ) + gL(x) ΛL(θ)]; ``end0``/``endL`` hold the end field values needed by
     :func:`end_stretch` and :func:`end_stretch_th` at the same θ. "u_dot" is left unchanged.
@@ -420,7 +420,7 @@ def add_axial_correction(fields: Mapping, x, L: float, end0: Mapping, endL: Mapp
 
 
 def axial_correction_terms(basis) -> tuple:
-    """û of spec §1.7 as quadratic (and, with w0, linear) field terms of ``u``.
+    """û of docs/physics.md §1.7 as quadratic (and, with w0, linear) field terms of ``u``.
 
     û = -½[g0(x) Λ0(θ) + gL(x) ΛL(θ)], Λe = [w,x² + v,x² + 2 w,x w0,x](x_e, θ): each product of
     two end values gives one :class:`casfsi.model.basis.FieldTerm` with index (k, l), x-profile
@@ -470,7 +470,7 @@ class CorrectionMode:
 
 
 def _coord_theta(family, n, is_v=False):
-    """(kind, n) of the θ function: Θ_n^f for u, w; Ψ_n^f for v (spec §3.1)."""
+    """(kind, n) of the θ function: Θ_n^f for u, w; Ψ_n^f for v (docs/physics.md §3.1)."""
     if n == 0:
         return ("c", 0)
     if family == "c":
@@ -497,7 +497,7 @@ def _end_slope_terms(coords, L: float, x_end: float):
 
 
 def axial_correction_modes(coords, imperfection=()) -> tuple:
-    """The û modes needed for a basis (spec §1.7).
+    """The û modes needed for a basis (docs/physics.md §1.7).
 
     Λ_e(θ) is quadratic in the w and v coordinates (harmonics |n_i ± n_j|) plus, with an
     imperfection, linear (harmonics |n_i ± n0|).
@@ -535,7 +535,7 @@ def _theta_fun(kind, n, th):
 
 
 def axial_correction_amplitudes(coords, q, L: float, modes, imperfection=()):
-    """Amplitudes of the û modes as CasADi expressions of q (spec §1.7).
+    """Amplitudes of the û modes as CasADi expressions of q (docs/physics.md §1.7).
 
     a(mode) = -½ (1/c_k) ∫₀^{2π} Λ_e(θ) Θ_k(θ) dθ, computed exactly by a uniform θ rule.
 
@@ -586,7 +586,7 @@ def axial_correction_amplitudes(coords, q, L: float, modes, imperfection=()):
 
 # ---------------------------------------------------------------------------- from a case
 def material_Q(case) -> tuple:
-    """(Q11, Q12, Q22, Q66) in Pa from ``case.material.Q`` (spec §2)."""
+    """(Q11, Q12, Q22, Q66) in Pa from ``case.material.Q`` (docs/physics.md §2)."""
     Q = tuple(float(v) for v in case.material.Q)
     if len(Q) != 4:
         raise ValueError(f"material.Q: expected (Q11, Q12, Q22, Q66), got {Q}")
@@ -627,7 +627,7 @@ def uses_axial_correction(case) -> bool:
 
 
 def shell_energy_terms(case) -> list:
-    """Structural energy terms of a shell case (spec §1.3–1.6).
+    """Structural energy terms of a shell case (docs/physics.md §1.3–1.6).
 
     Returns
     -------

@@ -1,4 +1,4 @@
-"""Interior potential flow in a circular cylindrical shell (spec §4.1, §4.3).
+"""Interior potential flow in a circular cylindrical shell (docs/physics.md §4.1, §4.3).
 
 Φ = Σ_k (1/λ_m) Ĩ_k(r) Θ_k(θ) [ẇ_k sin λ_m x + U w_k λ_m cos λ_m x], Ĩ_k(r) = I_n(λ_m r)/I_n'(λ_m R),
 so that on the wall Φ|_R = ψ̇ + U ψ,x with the *fluid-weighted* field
@@ -34,12 +34,12 @@ U_KEY, U_DOT_KEY = "U", "U_dot"
 
 
 def c_n(n: int) -> float:
-    """c_n = ∫₀^{2π} Θ_n² dθ: 2π for n = 0, π for n >= 1 (spec §0)."""
+    """c_n = ∫₀^{2π} Θ_n² dθ: 2π for n = 0, π for n >= 1 (docs/physics.md §0)."""
     return 2.0 * np.pi if n == 0 else np.pi
 
 
 def bessel_ratio(n: int, lam: float, R: float, r=None):
-    """Ĩ(r) = I_n(λ r) / I_n'(λ R), dimensionless (spec §4.1; I_0' = I_1).
+    """Ĩ(r) = I_n(λ r) / I_n'(λ R), dimensionless (docs/physics.md §4.1; I_0' = I_1).
 
     Computed with exponentially scaled Bessel functions, so it is finite for large λR
     (m = 372 on a 14 cm graft gives λR ≈ 121).
@@ -76,14 +76,14 @@ def fluid_weights(coords, L: float, R: float) -> np.ndarray:
 
 
 def added_mass(coords, rho_F: float, L: float, R: float) -> np.ndarray:
-    """Fluid added mass M_F (diagonal, kg): ½ ρ_F L R c_n Ĩ_k/λ_j on w coordinates (spec §4.1)."""
+    """Fluid added mass M_F (diagonal, kg): ½ ρ_F L R c_n Ĩ_k/λ_j on w coordinates (physics §4.1)"""
     d = [0.5 * rho_F * L * R * c_n(c.n) * bessel_ratio(c.n, _lam(c, L), R) / _lam(c, L)
          if _is_w(c) else 0.0 for c in coords]
     return np.diag(d)
 
 
 def flow_stiffness(coords, rho_F: float, L: float, R: float) -> np.ndarray:
-    """K1 with K_F = U² K1 (diagonal, kg/m = (N/m)/(m/s)²): -½ ρ_F L R c_n λ_j Ĩ_k (spec §4.1)."""
+    """K1 with K_F = U² K1 (diagonal, kg/m = (N/m)/(m/s)²): -½ ρ_F L R c_n λ_j Ĩ_k, physics §4.1"""
     d = [-0.5 * rho_F * L * R * c_n(c.n) * _lam(c, L) * bessel_ratio(c.n, _lam(c, L), R)
          if _is_w(c) else 0.0 for c in coords]
     return np.diag(d)
@@ -95,7 +95,7 @@ def _same_mode_shape_theta(a, b) -> bool:
 
 
 def gyroscopic_matrix(coords, rho_F: float, L: float, R: float) -> np.ndarray:
-    """A1 with E_G = U Σ_kl A1_kl ẇ_k w_l (antisymmetric, kg/s per m/s) (spec §4.1).
+    """A1 with E_G = U Σ_kl A1_kl ẇ_k w_l (antisymmetric, kg/s per m/s) (docs/physics.md §4.1).
 
     A_kl = (ρ_F U R L c_n/π)(p Ĩ_k + j Ĩ_l)/(j² - p²) for j + p odd, same n and family;
     0 otherwise (k = (j, n, f), l = (p, n, f)).
@@ -116,7 +116,7 @@ def gyroscopic_matrix(coords, rho_F: float, L: float, R: float) -> np.ndarray:
 
 
 def fluid_energies(coords, q, qd, U, rho_F: float, L: float, R: float):
-    """(T_F, E_G, V_F) for uniform U (closed forms of spec §4.1), J.
+    """(T_F, E_G, V_F) for uniform U (closed forms of docs/physics.md §4.1), J.
 
     Parameters
     ----------
@@ -154,7 +154,7 @@ def _flow_speed(fields: Mapping, p: Mapping | None, default: float):
 
 
 def fluid_lagrangian_density(fields: Mapping, rho_F: float, U):
-    """E_F density per unit wall area: ½ ρ_F (ψ̇ + U ψ,x)(ẇ + U w,x), J/m² (spec §4.1).
+    """E_F density per unit wall area: ½ ρ_F (ψ̇ + U ψ,x)(ẇ + U w,x), J/m² (docs/physics.md §4.1).
 
     = T_F + E_G − V_F densities: ½ρ ψ̇ ẇ + ½ρU(ψ̇ w,x + ψ,x ẇ) + ½ρU² ψ,x w,x.
     """
@@ -165,7 +165,7 @@ def fluid_lagrangian_density(fields: Mapping, rho_F: float, U):
 
 @dataclass(frozen=True)
 class InteriorPotentialFlow:
-    """E_F integrand per dx dθ: R ½ ρ_F (ψ̇ + U ψ,x)(ẇ + U w,x) (spec §4.1), role "E".
+    """E_F integrand per dx dθ: R ½ ρ_F (ψ̇ + U ψ,x)(ẇ + U w,x) (docs/physics.md §4.1), role "E".
 
     ψ = Σ_k (Ĩ_k/λ_k) w_k φ_k (weights :func:`fluid_weights`). U: ``fields["U"]`` (pointwise,
     U(x, t)), else ``p["U"]`` (U(t)), else ``p["flow.U"]``, else ``U_default``.
@@ -198,7 +198,7 @@ def _diag_table(d, offset: int) -> dict:
 
 @dataclass(frozen=True)
 class _ModalFluid:
-    """Common data of the closed-form fluid terms (uniform U, spec §4.1).
+    """Common data of the closed-form fluid terms (uniform U, docs/physics.md §4.1).
 
     Attributes
     ----------
@@ -220,7 +220,7 @@ class _ModalFluid:
 
 @dataclass(frozen=True)
 class FluidKinetic(_ModalFluid):
-    """T_F = ½ q̇ᵀ M_F q̇ (spec §4.1), role KINETIC; ``modal(basis, p)`` tables over z = (q, q̇)."""
+    """T_F = ½ q̇ᵀ M_F q̇ (physics §4.1), role KINETIC; ``modal(basis, p)`` tables over (q, q̇)."""
     role: ClassVar[Role] = Role.KINETIC
 
     def modal(self, basis, p=None):
@@ -231,7 +231,7 @@ class FluidKinetic(_ModalFluid):
 
 @dataclass(frozen=True)
 class FluidGyroscopic(_ModalFluid):
-    """E_G = U Σ A1_kl ẇ_k w_l (spec §4.1), role GYROSCOPIC; U = ``p["U"]`` (U(t)) or
+    """E_G = U Σ A1_kl ẇ_k w_l (docs/physics.md §4.1), role GYROSCOPIC; U = ``p["U"]`` (U(t)) or
     ``p["flow.U"]``, so AD yields 2A(U)q̇ + A(U̇)q (§4.3)."""
     role: ClassVar[Role] = Role.GYROSCOPIC
 
@@ -245,7 +245,7 @@ class FluidGyroscopic(_ModalFluid):
 
 @dataclass(frozen=True)
 class FluidFlowStiffness(_ModalFluid):
-    """V_F = ½ U² qᵀ K1 q (≤ 0, spec §4.1), role POTENTIAL; U as in :class:`FluidGyroscopic`."""
+    """V_F = ½ U² qᵀ K1 q (≤ 0, physics §4.1), role POTENTIAL; U as in :class:`FluidGyroscopic`."""
     role: ClassVar[Role] = Role.POTENTIAL
 
     def modal(self, basis, p=None):

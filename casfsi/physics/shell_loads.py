@@ -1,4 +1,4 @@
-"""Loads on a shell: transmural pressure (spec §5.2, §5.3) and the hybrid viscous model (§6).
+"""Loads on a shell: transmural pressure (physics.md §5.2, §5.3) and the hybrid viscous model (§6).
 
 Work densities, plain CasADi expressions of field values (as in :mod:`casfsi.physics.shell`);
 terms return the integrand per dx dθ (R included), role WORK (L = T + E_G − V + W).
@@ -48,7 +48,7 @@ def _absval(x):
 
 # ---------------------------------------------------------------------------- pressure
 def pressure_work_density(fields: Mapping, p_m, R: float, follower: bool = False):
-    """Work of the transmural pressure per unit wall area (spec §5.2, §5.3), J/m².
+    """Work of the transmural pressure per unit wall area (docs/physics.md §5.2, §5.3), J/m².
 
     p_m w (lateral wall only), or with ``follower``
     p_m [w + (w² + v² − 2 v w,θ)/(2R) + w u,x].
@@ -67,7 +67,7 @@ def pressure_work_density(fields: Mapping, p_m, R: float, follower: bool = False
 
 @dataclass(frozen=True)
 class TransmuralPressure:
-    """W_p integrand per dx dθ: R p_m w (or the follower form) (spec §5.2, §5.3).
+    """W_p integrand per dx dθ: R p_m w (or the follower form) (docs/physics.md §5.2, §5.3).
 
     p_m: ``fields["p_m"]`` (p_m(x, t)), else ``p["p_m"]`` (p_m(t)), else
     ``p["pressure.p_mean"]``, else ``p_mean``.
@@ -91,7 +91,7 @@ class TransmuralPressure:
 
 # ---------------------------------------------------------------------------- viscous
 def pressure_gradient_factor(U, U_dot, f, R: float, rho_F: float):
-    """ρ_F [f U|U|/(4R) + U̇], the (negative) axial pressure gradient, Pa/m (spec §6).
+    """ρ_F [f U|U|/(4R) + U̇], the (negative) axial pressure gradient, Pa/m (docs/physics.md §6).
 
     Parameters
     ----------
@@ -102,7 +102,7 @@ def pressure_gradient_factor(U, U_dot, f, R: float, rho_F: float):
 
 
 def viscous_pressure(x, U, U_dot, f, R: float, L: float, rho_F: float):
-    """P(x, t) = ρ_F [f U|U|/(4R) + U̇] (L/2 − x), Pa (spec §6; P(L/2) = 0, added to p_m)."""
+    """P(x, t) = ρ_F [f U|U|/(4R) + U̇] (L/2 − x), Pa (physics.md §6; P(L/2) = 0, added to p_m)."""
     return pressure_gradient_factor(U, U_dot, f, R, rho_F) * (0.5 * L - x)
 
 
@@ -118,13 +118,13 @@ def wall_traction(U, U_dot, f, R: float, rho_F: float, acceleration: bool = True
 
 
 def viscous_work_density(fields: Mapping, P, tau_x):
-    """P w + τ_x u per unit wall area, J/m² (spec §6; u includes û)."""
+    """P w + τ_x u per unit wall area, J/m² (docs/physics.md §6; u includes û)."""
     return P * fields.get("w", 0.0) + tau_x * fields.get("u", 0.0)
 
 
 @dataclass(frozen=True)
 class ViscousLoads:
-    """W_v integrand per dx dθ: R [P(x, t) w + τ_x u] (spec §6).
+    """W_v integrand per dx dθ: R [P(x, t) w + τ_x u] (docs/physics.md §6).
 
     Reads the axial position ``fields["x"]`` (m), U and U̇ (see module docstring) and f from
     ``p["viscous.friction_factor"]`` (else ``f``).
@@ -161,13 +161,13 @@ class ViscousLoads:
 
 def resolve_friction_factor(case) -> float:
     """The Darcy factor of the case: ``case.viscous.friction_factor``, already resolved to a
-    number by casfsi.case (rules of spec §6 in casfsi.physics.friction)."""
+    number by casfsi.case (rules of docs/physics.md §6 in casfsi.physics.friction)."""
     return float(case.viscous.friction_factor)
 
 
 def shell_load_terms(case) -> list:
     """Load terms of a shell case: transmural pressure (always, so "pressure.p_mean" stays a
-    runtime parameter) and, with ``[viscous]`` present, the viscous loads (spec §5.2, §6)."""
+    runtime parameter) and, with ``[viscous]`` present, the viscous loads (physics.md §5.2, §6)."""
     s = case.structure
     R, L = float(s.R), float(s.L)
     pr = getattr(case, "pressure", None)

@@ -1,9 +1,9 @@
-"""The parts of a shell model for casfsi.model.lagrange (spec §1, §3.1, §4.1, §5.2, §6).
+"""The parts of a shell model for casfsi.model.lagrange (docs/physics.md §1, §3.1, §4.1, §5.2, §6).
 
 :func:`shell_model_parts` returns the modal basis (with the û auxiliary coordinates when the
 axial correction is on), the energy terms of :mod:`shell`, :mod:`shell_fluid` and
 :mod:`shell_loads` (plus the pulse-wave additions of :mod:`pulse_wave` for a finite wave
-speed, spec §7), and the callable a(q) giving the û amplitudes (z indices 2N + j).
+speed, docs/physics.md §7), and the callable a(q) giving the û amplitudes (z indices 2N + j).
 """
 from __future__ import annotations
 
@@ -29,7 +29,7 @@ def axial_correction_shapes(modes, L: float) -> tuple:
 
 
 def shell_basis_of_case(case):
-    """The modal basis of a shell case, without û (spec §3.1)."""
+    """The modal basis of a shell case, without û (docs/physics.md §3.1)."""
     s = case.structure
     u_axial = "sin" if s.axial_end == "sine" else "cos"
     return shell_basis(float(s.L), case.basis.coordinates, imperfection=case.imperfection.w0,

@@ -1,4 +1,4 @@
-"""Figures of fitted waveforms: samples against the Fourier fit (spec §10).
+"""Figures of fitted waveforms: samples against the Fourier fit (docs/physics.md §10).
 
 Kept apart from :mod:`casfsi.physics.waveforms` so that the physics imports no plotting
 library. Functions draw on a fresh matplotlib ``Figure`` (Agg, no pyplot state).

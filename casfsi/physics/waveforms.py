@@ -1,7 +1,7 @@
-"""Physiological waveforms: Fourier series, rescalings, fitting, Windkessel (spec §10).
+"""Physiological waveforms: Fourier series, rescalings, fitting, Windkessel (docs/physics.md §10).
 
-Convention (spec §10): y(t) = ȳ + Σ_{n=1}^N [a_n cos nΩt + b_n sin nΩt], Ω the heart rate in
-rad/s, t = 0 the onset of systole; travelling forms replace t by t − x/c0 (spec §7.1). The
+Convention (physics.md §10): y(t) = ȳ + Σ_{n=1}^N [a_n cos nΩt + b_n sin nΩt], Ω the heart rate in
+rad/s, t = 0 the onset of systole; travelling forms replace t by t − x/c0 (physics.md §7.1). The
 coefficient lists are 1-based in the formula and 0-based in Python (``a[0]`` is a_1).
 
 Numeric functions take numbers or numpy arrays; the ``*_expr`` functions take CasADi
@@ -97,7 +97,7 @@ def fourier_dt_expr(t, a, b, Omega, order: int = 1):
 def travelling(t, x, c0, mean, a, b, Omega, d_t: int = 0, d_x: int = 0):
     """y(x, t) = f(t − x/c0) and its derivatives ∂^{d_t+d_x} y/∂t^{d_t}∂x^{d_x}, numpy.
 
-    Travelling form of spec §7.1 (waves travel downstream, +x; t referred to the inlet x = 0):
+    Travelling form of physics.md §7.1 (waves travel downstream, +x; t referred to the inlet x = 0):
     ∂y/∂t = f'(τ), ∂y/∂x = −f'(τ)/c0, ∂²y/∂x∂t = −f''(τ)/c0 with τ = t − x/c0; in general
     (−1/c0)^{d_x} f^{(d_t+d_x)}(τ). ``c0 = math.inf`` gives y(t) (spatial derivatives 0).
     t and x broadcast against each other.
@@ -121,7 +121,7 @@ def travelling(t, x, c0, mean, a, b, Omega, d_t: int = 0, d_x: int = 0):
 
 
 def travelling_expr(t, x, c0, mean, a, b, Omega, d_t: int = 0, d_x: int = 0):
-    """y(x, t) = series at t − x/c0 (spec §7.1) and its derivatives, as a CasADi expression.
+    """y(x, t) = series at t − x/c0 (physics.md §7.1) and its derivatives, as a CasADi expression.
 
     Same conventions as :func:`travelling`; ``c0 = math.inf`` gives y(t).
 
@@ -200,7 +200,7 @@ def series_max(a, b, Omega) -> float:
 
 
 def peak_scale(mean, a, b, U_peak) -> float:
-    """s_v = (U_peak − Ū) / max_t Σ(…), the rest rescaling of the coefficients (spec §10).
+    """s_v = (U_peak − Ū) / max_t Σ(…), the rest rescaling of the coefficients (physics.md §10).
 
     >>> round(peak_scale(0.0, [3.0], [4.0], 10.0), 9)
     2.0
@@ -212,7 +212,7 @@ def peak_scale(mean, a, b, U_peak) -> float:
 
 
 def rescale_to_peak(mean, a, b, U_peak):
-    """Keep the mean, scale the coefficients by :func:`peak_scale` (spec §10).
+    """Keep the mean, scale the coefficients by :func:`peak_scale` (docs/physics.md §10).
 
     Returns
     -------
@@ -224,7 +224,7 @@ def rescale_to_peak(mean, a, b, U_peak):
 def rescale_to_mean_and_peak(a, b, mean, peak):
     """Set the mean to ``mean`` and scale the coefficients so that the maximum is ``peak``.
 
-    The coefficients are multiplied by s = (peak − mean)/max_t Σ(…) (spec §10: the JSV 2016
+    The coefficients are multiplied by s = (peak − mean)/max_t Σ(…) (physics.md §10: the JSV 2016
     rest rescaling is mean 0.07387 m/s, peak 0.61 m/s); the shape in phase is kept.
 
     Returns
@@ -240,27 +240,27 @@ def rescale_to_mean_and_peak(a, b, mean, peak):
 
 
 def scale_waveform(mean, a, b, factor):
-    """Multiply mean and coefficients by ``factor`` (the exercise rescaling of spec §10)."""
+    """Multiply mean and coefficients by ``factor`` (the exercise rescaling of physics.md §10)."""
     return (float(mean) * factor, tuple(factor * float(v) for v in a),
             tuple(factor * float(v) for v in b))
 
 
 def rescale_radius(mean, a, b, R, R_ref: float = 0.015):
-    """Velocities at equal flow rate in a tube of radius R: factor (R_ref/R)² (spec §10).
+    """Velocities at equal flow rate in a tube of radius R: factor (R_ref/R)² (docs/physics.md §10).
 
     R, R_ref : radii, m (the stand-in is given at R_ref = 15 mm).
     """
     return scale_waveform(mean, a, b, (R_ref / R) ** 2)
 
 
-REST_MEAN = 0.07387      # m/s, JSV 2016 rest mean velocity (spec §10)
-REST_PEAK = 0.61         # m/s, JSV 2016 rest peak velocity (spec §10)
-EXERCISE_PEAK = 2.31     # m/s, exercise peak velocity (spec §10)
+REST_MEAN = 0.07387      # m/s, JSV 2016 rest mean velocity (docs/physics.md §10)
+REST_PEAK = 0.61         # m/s, JSV 2016 rest peak velocity (docs/physics.md §10)
+EXERCISE_PEAK = 2.31     # m/s, exercise peak velocity (docs/physics.md §10)
 
 
 def rest_waveform(wave: dict | None = None, mean: float = REST_MEAN,
                   peak: float = REST_PEAK) -> dict:
-    """The rest variant of spec §10 (JSV 2016 style): Ū → ``mean``, a_v, b_v × s_v.
+    """The rest variant of docs/physics.md §10 (JSV 2016 style): Ū → ``mean``, a_v, b_v × s_v.
 
     s_v = (peak − Ū)/max_t Σ(…) (0.9164 for the stand-in). ``wave`` is a dict with the keys of
     :func:`stand_in` (default: the stand-in); the pressure and the period are kept.
@@ -274,7 +274,7 @@ def rest_waveform(wave: dict | None = None, mean: float = REST_MEAN,
 
 
 def exercise_waveform(rest: dict, peak: float = EXERCISE_PEAK) -> dict:
-    """The exercise variant of spec §10: mean and coefficients of the rest waveform in use
+    """The exercise variant of physics.md §10: mean and coefficients of the rest waveform in use
     multiplied by ``peak`` / (its maximum Ū + max_t Σ(…)); the heart rate is set separately.
 
     ``rest`` is a dict with the keys of :func:`stand_in` (e.g. the stand-in itself, the Dacron
@@ -303,7 +303,7 @@ def flow_overrides(wave: dict) -> dict:
 
 # ---------------------------------------------------------------- fitting
 def fit_fourier(t, y, n_harmonics: int, period: float):
-    """Fourier coefficients of periodic samples by linear least squares (spec §10).
+    """Fourier coefficients of periodic samples by linear least squares (docs/physics.md §10).
 
     Minimizes Σ_k [y_k − ȳ − Σ_n (a_n cos nΩt_k + b_n sin nΩt_k)]², Ω = 2π/T
     (``scipy.linalg.lstsq``); the samples may be non-uniform and need not lie in one period.
@@ -348,7 +348,7 @@ def truncation_error(t, y, mean, a, b, period) -> float:
     """Relative L2 error of a series at the samples: ‖y − y_N‖ / ‖y − ȳ_samples‖.
 
     Relative to the pulsatile part of the data (its fluctuation about the sample mean), the
-    measure of spec §10 (about 7 % for the stand-in velocity with N = 8, 5 % for the pressure).
+    measure of physics §10 (about 7 % for the stand-in velocity with N = 8, 5 % for the pressure).
     """
     t, y = _periodic_samples(t, y, period)
     scale = np.linalg.norm(y - y.mean())
@@ -460,7 +460,7 @@ def _design_matrix(t, n_harmonics, Omega):
 
 # ---------------------------------------------------------------- Windkessel
 def windkessel_pressure(Q_mean, a_Q, b_Q, Omega, R1, R2, C):
-    """Periodic pressure of a 3-element Windkessel, harmonic by harmonic (spec §10).
+    """Periodic pressure of a 3-element Windkessel, harmonic by harmonic (docs/physics.md §10).
 
     P = R1 Q + P_c, C dP_c/dt = Q − P_c/R2. With y = Re(ŷ e^{inΩt}), ŷ = a − i b:
     P̂_n = [R1 + R2/(1 + i nΩ R2 C)] Q̂_n, P̄ = (R1 + R2) Q̄.
@@ -490,7 +490,7 @@ def windkessel_pressure(Q_mean, a_Q, b_Q, Omega, R1, R2, C):
 
 def stand_in_from_record(t, Q, n_harmonics: int = 8, period: float = 0.955, R: float = 0.015,
                          R1: float = 1.1752e7, R2: float = 1.1167e8, C: float = 1.0163e-8) -> dict:
-    """The stand-in waveform of spec §10 from a flow-rate record (the openBF ``uta`` inflow).
+    """The stand-in waveform of physics.md §10 from a flow-rate record (the openBF ``uta`` inflow).
 
     Velocity U = Q/(πR²) by DFT (:func:`fit_fourier`); pressure from the 3-element Windkessel
     applied to the DFT of Q (:func:`windkessel_pressure`). Same keys as :func:`stand_in`.
@@ -513,7 +513,7 @@ def stand_in_from_record(t, Q, n_harmonics: int = 8, period: float = 0.955, R: f
 
 # ---------------------------------------------------------------- packaged stand-ins
 def stand_in() -> dict:
-    """The packaged stand-in waveform of spec §10 (coefficients fitted from the openBF record).
+    """The packaged stand-in waveform of physics §10 (coefficients fitted from the openBF record).
 
     Keys: ``period`` (s), ``Omega`` (rad/s), ``R`` (m), ``U_mean`` (m/s), ``a_v``, ``b_v``
     (m/s), ``p_mean``, ``a_p``, ``b_p`` (Pa), ``windkessel`` (R1, R2 in Pa·s/m³, C in m³/Pa),

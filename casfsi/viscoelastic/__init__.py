@@ -1,4 +1,4 @@
-"""Quasi-linear viscoelasticity (QLV) of woven Dacron (spec §11).
+"""Quasi-linear viscoelasticity (QLV) of woven Dacron (docs/physics.md §11).
 
 - :mod:`.relaxation`: Fung's reduced relaxation function G(t), tan δ, G', G'' (§11.3, §11.5);
 - :mod:`.hyperelastic`: the exponential strain energy, stresses by AD, uniaxial tests (§11.2);

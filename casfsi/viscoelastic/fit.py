@@ -1,4 +1,4 @@
-"""Fitting the QLV model of woven Dacron to uniaxial tests (spec §11.5, published procedure).
+"""Fitting the QLV model of woven Dacron to uniaxial tests (physics.md §11.5, published procedure).
 
 Step 1 (hyperelastic): C and the monomials c_ij from extension curves (strain, stress) of both
 directions together, min Σ_x (σ̃_xx(ε_i) − σ_i)² + Σ_θ (σ̃_θθ(ε_i) − σ_i)² with the free-direction
@@ -357,7 +357,7 @@ def fit_relaxation_common_k(tests, law: ExponentialLaw, initial: dict, k0: float
 
 def fit_relaxation(data: UniaxialData, history: RampHold, law: ExponentialLaw,
                    initial: ReducedRelaxation, k0: float = 1.0):
-    """Step 2 for one strip: k, a, τ1, τ2 from its ramp-and-hold history (spec §11.5)."""
+    """Step 2 for one strip: k, a, τ1, τ2 from its ramp-and-hold history (docs/physics.md §11.5)."""
     return fit_relaxation_common_k({data.direction: (data, history)}, law,
                                    {data.direction: initial}, k0)
 
@@ -432,7 +432,7 @@ def joint_intervals(extension, relaxation_tests, law: ExponentialLaw, k: float, 
 
 
 def two_step_fit(extension, relaxation_tests, initial_law: ExponentialLaw, initial_rel: dict):
-    """The published two-step procedure (spec §11.5); returns a dict of results.
+    """The published two-step procedure (docs/physics.md §11.5); returns a dict of results.
 
     extension : UniaxialData of both directions (step 1); relaxation_tests : {direction:
     (UniaxialData, RampHold)}; initial_rel : {direction: ReducedRelaxation}.
@@ -457,9 +457,9 @@ def two_step_fit(extension, relaxation_tests, initial_law: ExponentialLaw, initi
 
 # ---------------------------------------------------------------------- synthetic data
 PUBLISHED_RAMPS = {"theta": RampHold(rate=0.01869, t0=1.841), "x": RampHold(rate=0.06187, t0=5.688)}
-"""Ramp-and-hold inputs of the reference (spec §11.5): γ (1/s), t0 (s)."""
+"""Ramp-and-hold inputs of the reference (docs/physics.md §11.5): γ (1/s), t0 (s)."""
 PUBLISHED_EXTENSION_RATES = {"theta": 1.246e-4, "x": 1.547e-4}
-"""Low-rate extension tests of the reference (spec §11.5), 1/s."""
+"""Low-rate extension tests of the reference (docs/physics.md §11.5), 1/s."""
 
 
 def ramp_hold_times(history: RampHold, hold: float = 1000.0, n_ramp: int = 40,
@@ -485,7 +485,7 @@ def synthetic_extension(law: ExponentialLaw, direction: str, max_strain: float,
 def synthetic_relaxation(law: ExponentialLaw, direction: str, rel: ReducedRelaxation,
                          history: RampHold, noise: float = 0.01, hold: float = 1000.0,
                          rng=None) -> UniaxialData:
-    """QLV ramp-and-hold history (spec §11.4) with additive Gaussian noise of standard
+    """QLV ramp-and-hold history (docs/physics.md §11.4) with additive Gaussian noise of standard
     deviation ``noise`` × (peak stress); sampled by :func:`ramp_hold_times`."""
     rng = np.random.default_rng(rng)
     t = ramp_hold_times(history, hold)

@@ -1,8 +1,8 @@
-"""Hereditary (QLV) stress of uniaxial test histories (spec §11.4, §11.5).
+"""Hereditary (QLV) stress of uniaxial test histories (docs/physics.md §11.4, §11.5).
 
 Direction-wise law (no summation), Green strain ε(τ), elastic stress σ̃ along the uniaxial path:
 
-    σ(t) = σ̃[ε(t)] + ∫₀^t σ̃[ε(t − s)] dG/ds ds                       (spec §11.4, 2nd form)
+    σ(t) = σ̃[ε(t)] + ∫₀^t σ̃[ε(t − s)] dG/ds ds                       (physics.md §11.4, 2nd form)
 
 which equals γ ∫₀^{min(t,t0)} G(t − τ) σ̃'(γτ) dτ for the ramp-and-hold history
 ε(τ) = γ min(τ, t0) (the 1st form, integrated by parts) but needs σ̃ only, not σ̃' (which is
@@ -87,7 +87,7 @@ def _panels(t: float, t0: float, tau1: float) -> np.ndarray:
 
 
 def hereditary_stress(times, history: RampHold, elastic, relaxation: ReducedRelaxation):
-    """QLV stress σ(t) of a uniaxial history (spec §11.4), Pa.
+    """QLV stress σ(t) of a uniaxial history (docs/physics.md §11.4), Pa.
 
     times : t ≥ 0, s; history : :class:`RampHold`; elastic : callable ε → σ̃(ε) along the
     uniaxial path (e.g. :func:`elastic_path`); relaxation : G of the loaded direction.

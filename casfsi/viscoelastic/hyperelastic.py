@@ -1,10 +1,10 @@
-"""Anisotropic exponential strain energy of woven Dacron and its uniaxial tests (spec §11.2, §11.5).
+"""Anisotropic exponential strain energy of woven Dacron, its uniaxial tests (physics §11.2, §11.5).
 
 W = C [exp(Q) − 1],  Q = Σ c_ij ε_xx^i ε_θθ^j over the seven monomials of the general law
 (Yeoman et al.): (2,0), (0,2) quadratic, (1,1) the product, (3,0), (0,3), (2,1), (1,2) cubic.
 Green strains ε (dimensionless), C in Pa, W in J/m³ (= Pa), second Piola–Kirchhoff stresses
 σ̃_xx = ∂W/∂ε_xx, σ̃_θθ = ∂W/∂ε_θθ in Pa (plane stress, no shear), by CasADi AD.
-The reference law (spec §11.2) keeps c1 → (0,2), c12 → (1,1), c4 → (3,0) [convention].
+The reference law (docs/physics.md §11.2) keeps c1 → (0,2), c12 → (1,1), c4 → (3,0) [convention].
 
 Uniaxial tests: in the axial test ("x") σ̃_θθ = 0 fixes ε_θθ(ε_xx); in the circumferential test
 ("theta") σ̃_xx = 0 fixes ε_xx(ε_θθ). Both are solved by Newton's method along the loading path,
@@ -25,9 +25,9 @@ MONOMIALS = ((2, 0), (0, 2), (1, 1), (3, 0), (0, 3), (2, 1), (1, 2))
 """Exponents (i, j) of ε_xx^i ε_θθ^j in Q, in the order of the coefficient vector."""
 DIRECTIONS = ("x", "theta")
 TABLE_6_1 = {"C": 0.1641e6, "c": {"0,2": 630.0, "1,1": -45.0, "3,0": 15.0}}
-"""Hyperelastic law from the low-rate extension tests (spec §11.6, Table 6.1; C in Pa)."""
+"""Hyperelastic law from the low-rate extension tests (physics.md §11.6, Table 6.1; C in Pa)."""
 TABLE_6_2 = {"C": 0.1641e6, "c": {"0,2": 799.2, "1,1": -54.15, "3,0": 25.21}}
-"""Instantaneous response from the relaxation tests (spec §11.6, Table 6.2; C in Pa)."""
+"""Instantaneous response from the relaxation tests (docs/physics.md §11.6, Table 6.2; C in Pa)."""
 
 
 def monomial_key(ij) -> str:
@@ -48,7 +48,7 @@ def _parse_monomial(key) -> tuple[int, int]:
 
 @dataclass(frozen=True)
 class ExponentialLaw:
-    """W = C [exp(Σ c_ij ε_xx^i ε_θθ^j) − 1] (spec §11.2).
+    """W = C [exp(Σ c_ij ε_xx^i ε_θθ^j) − 1] (docs/physics.md §11.2).
 
     C : Pa (> 0); c : {"i,j": value} for any of the seven :data:`MONOMIALS` (missing → 0).
     """
@@ -79,7 +79,7 @@ class ExponentialLaw:
         return self._coef.copy()
 
     def scaled(self, k: float) -> "ExponentialLaw":
-        """The law with every c_ij multiplied by k (C fixed; the fit's step 2, spec §11.5)."""
+        """The law with every c_ij multiplied by k (C fixed; the fit's step 2, physics.md §11.5)."""
         return ExponentialLaw(self.C, {key: k * v for key, v in self.c.items()})
 
     # ------------------------------------------------------------------ evaluation
@@ -106,7 +106,7 @@ class ExponentialLaw:
 
     # ------------------------------------------------------------------ uniaxial tests
     def uniaxial(self, direction: str, strain):
-        """Uniaxial test in ``direction`` ("x" or "theta"), free stress zero (spec §11.5).
+        """Uniaxial test in ``direction`` ("x" or "theta"), free stress zero (physics.md §11.5).
 
         strain : the loaded Green strain(s) ε_dir ≥ 0 (any order).
         Returns dict of arrays: ``free`` (the free-direction strain), ``stress`` σ̃_dir (Pa),
@@ -220,7 +220,7 @@ class ExponentialLaw:
 
     # ------------------------------------------------------------------ convexity
     def convexity(self, e_xx, e_tt) -> dict:
-        """Convexity checks of W (spec §11.2; Holzapfel-type conditions).
+        """Convexity checks of W (docs/physics.md §11.2; Holzapfel-type conditions).
 
         ``quadratic_part``: the necessary conditions for W convex at ε = 0, c20 ≥ 0, c02 ≥ 0,
         4 c20 c02 − c11² ≥ 0 (each True/False); ``sign_conditions``: the published

@@ -1,6 +1,6 @@
-"""The ``[qlv]`` case section as objects, and modal damping from the loss tangent (spec §9, §11).
+"""The ``[qlv]`` case section as objects, and modal damping from the loss tangent (physics §9, §11).
 
-Schema (spec "Schema notes", [qlv] row)::
+Schema (docs/cases.md, [qlv])::
 
     [qlv]
     C = 0.1641e6                       # Pa (optional; needed for stresses and fits)
@@ -27,7 +27,7 @@ from .relaxation import ReducedRelaxation
 SECTION_KEYS = ("C", "c", "theta", "x")
 DIRECTION_KEYS = ("tau1", "tau2", "a", "t0", "rate")
 FIELD_DIRECTION = {"w": "theta", "v": "theta", "u": "x"}
-"""Relaxation function used for the modal damping of each field (spec §9 convention)."""
+"""Relaxation function used for the modal damping of each field (docs/physics.md §9 convention)."""
 
 
 @dataclass(frozen=True)
@@ -88,7 +88,7 @@ class QLVParameters:
         return d.relaxation
 
     def modal_zeta(self, field: str, omega: float) -> float:
-        """ζ_j = ½ tan δ(ω_j) with the direction of ``field`` (w, v: θ; u: x), spec §9."""
+        """ζ_j = ½ tan δ(ω_j) with the direction of ``field`` (w, v: θ; u: x), physics.md §9."""
         if field not in FIELD_DIRECTION:
             raise ValueError(f"field: must be one of {sorted(FIELD_DIRECTION)}, got {field!r}")
         return float(self.relaxation(FIELD_DIRECTION[field]).modal_damping_ratio(omega))

@@ -1,4 +1,4 @@
-"""Figures of the QLV model (spec §11): relaxation functions, fits over data, dynamic moduli.
+"""Figures of the QLV model (physics.md §11): relaxation functions, fits over data, dynamic moduli.
 
 Functions draw on a fresh matplotlib ``Figure`` (no pyplot state), save it to ``path`` (PNG,
 SVG or PDF by suffix) and return the path. Directions are labelled "circumferential (θ)" and
@@ -13,7 +13,7 @@ from matplotlib.figure import Figure
 
 from ..dynamics import plots as _dplots
 
-PHYSIOLOGICAL_BAND = (6.28, 18.8)          # rad/s, spec §11.5
+PHYSIOLOGICAL_BAND = (6.28, 18.8)          # rad/s, docs/physics.md §11.5
 DIRECTION_LABEL = {"theta": "circumferential (θ)", "x": "axial (x)"}
 DIRECTION_COLOR = {"theta": "tab:red", "x": "tab:blue"}
 

@@ -1,4 +1,4 @@
-"""Fung's reduced relaxation function with a continuous spectrum and its dynamic moduli (spec §11.3, §11.5).
+"""Fung's reduced relaxation function with a continuous spectrum and its dynamic moduli (docs/physics.md §11.3, §11.5).
 
 G(t) = [1 + a (E1(t/τ2) − E1(t/τ1))] / [1 + a ln(τ2/τ1)],  E1(s) = ∫_s^∞ e^{−x}/x dx,
 G(0) = 1, G(∞) = 1/(1 + a ln(τ2/τ1)); t and τ in s, G dimensionless (reduced: G(0) = 1).
@@ -17,13 +17,13 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.special import exp1
 
-# Table 6.3 of the reference (spec §11.6): (tau1 s, tau2 s, a) per direction
+# Table 6.3 of the reference (docs/physics.md §11.6): (tau1 s, tau2 s, a) per direction
 PUBLISHED_TABLE_6_3 = {"theta": (0.005, 300.0, 0.0437), "x": (0.007, 400.0, 0.0301)}
 
 
 @dataclass(frozen=True)
 class ReducedRelaxation:
-    """Fung's reduced relaxation function of one direction (spec §11.3).
+    """Fung's reduced relaxation function of one direction (docs/physics.md §11.3).
 
     a : spectrum amplitude (≥ 0, dimensionless); tau1 < tau2 : spectrum bounds, s.
     """
@@ -114,7 +114,7 @@ class ReducedRelaxation:
         return self.storage(omega) + 1j * self.loss(omega)
 
     def modal_damping_ratio(self, omega):
-        """ζ = ½ tan δ(ω) (spec §9: at resonance 2ζ_j = tan δ(ω_j))."""
+        """ζ = ½ tan δ(ω) (docs/physics.md §9: at resonance 2ζ_j = tan δ(ω_j))."""
         return 0.5 * self.tan_delta(omega)
 
 
