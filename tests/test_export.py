@@ -73,7 +73,7 @@ def test_c_export_matches_system(plate, tmp_path):
 
 def test_auto_wrapper_is_the_autonomous_system(plate, tmp_path):
     """casfsi_auto_func(u, PAR) on the oscillator orbit equals f(t, x, p) at t = atan2(s,c)/Ω."""
-    files = export_auto(plate, tmp_path, "plate")
+    files = export_auto(plate, tmp_path, "plate", start_orbit=False)   # wrapper only
     f90 = files["f90"].read_text()
     for sub in ("SUBROUTINE FUNC", "SUBROUTINE STPNT", "SUBROUTINE BCND", "SUBROUTINE ICND",
                 "SUBROUTINE FOPT", "SUBROUTINE PVLS", "BIND(C, NAME='casfsi_auto_func')"):

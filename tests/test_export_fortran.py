@@ -34,7 +34,7 @@ END PROGRAM DRIVE
 
 def test_auto_fortran_func_equals_the_system(tmp_path):
     plate = system_from_case("plate-pulsatile", compile=False)
-    files = export_auto(plate, tmp_path, "plate")
+    files = export_auto(plate, tmp_path, "plate", start_orbit=False)   # FUNC only
     nx, npar = plate.n_states, plate.n_params
     ndim = nx + 2
     (tmp_path / "drive.f90").write_text(DRIVER.format(ndim=ndim, npar=npar))

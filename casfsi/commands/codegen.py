@@ -1,34 +1,69 @@
-"""Write standalone C for a case's System (and, with --auto, an AUTO-07p equations file).
+"""Write standalone C for a case's System (and, with --auto, the AUTO-07p files).
 
-``casfsi codegen CASE --out DIR [--auto] [--name NAME]``: ``DIR/NAME.c``, ``NAME.h`` (CasADi
-generated f and ∂f/∂x, no CasADi needed to build), ``NAME_model.h`` (states, parameters and
-defaults, calling convention); with ``--auto``: ``NAME_auto.c`` (autonomous form + a plain
+``casfsi codegen CASE --out DIR [--auto] [--name NAME] [--inplane dynamic|quasi-static]
+[--case-set KEY=VALUE] [--set NAME=VALUE] [--ntst N] [--ncol M]``: ``DIR/NAME.c``, ``NAME.h``
+(CasADi generated f and ∂f/∂x, no CasADi needed to build), ``NAME_model.h`` (states, parameters
+and defaults, calling convention); with ``--auto``: ``NAME_auto.c`` (autonomous form + a plain
 wrapper), ``NAME.f90`` (AUTO-07p FUNC/STPNT/BCND/ICND/FOPT/PVLS, FUNC calling the C through
-ISO_C_BINDING) and ``c.NAME``. See :mod:`casfsi.model.export`.
+ISO_C_BINDING), ``c.NAME`` and, for a forced system, ``NAME.dat``: the forced periodic orbit at
+the ``--set`` parameters (Ω > 0) by collocation on the ``--ntst`` × ``--ncol`` mesh, the start
+from which ``c.NAME`` continues the orbit in Ω (``ICP = [PAR index of Ω, 11]``). The model is
+built as by ``casfsi frc`` (``--inplane quasi-static``: plates without in-plane inertia;
+``--case-set`` for build-time keys). Running AUTO-07p on the result: ``docs/auto07p.md`` and
+:mod:`casfsi.model.export`.
 """
 from __future__ import annotations
 
-from .common import Stopwatch, system_from_args, timing
+from .common import CommandError, Stopwatch, timing
 
 
 def add_arguments(parser):
     parser.add_argument("--out", required=True, help="output directory")
-    parser.add_argument("--auto", action="store_true", help="also write the AUTO-07p files")
+    parser.add_argument("--auto", action="store_true",
+                        help="also write the AUTO-07p files (forced systems: with the start "
+                             "orbit at the --set parameters, flow.Omega > 0)")
     parser.add_argument("--name", default=None, help="base name of the files (default: case)")
+    parser.add_argument("--inplane", choices=("dynamic", "quasi-static"), default="dynamic",
+                        help="in-plane coordinates of a plate: 'dynamic' (with inertia) or "
+                             "'quasi-static' (condensed exactly, w coordinates only)")
+    parser.add_argument("--case-set", action="append", metavar="KEY=VALUE", default=None,
+                        help="override a build-time key of the case file, VALUE a TOML "
+                             "literal (e.g. pressure.gradient_load=false); repeatable")
+    parser.add_argument("--ntst", type=int, default=40,
+                        help="collocation mesh intervals of the AUTO start orbit and NTST (40)")
+    parser.add_argument("--ncol", type=int, default=4,
+                        help="collocation points per interval, and NCOL (4)")
+    parser.add_argument("--amplitude-param", default=None,
+                        help="forcing amplitude ramped from 0 to its value to reach the start "
+                             "orbit (default flow.ratio, or F; as casfsi frc)")
 
 
 def run(args) -> dict:
     from ..model.export import export_auto, export_c
+    from .frc import _amplitude_param, _rest_state, _system
     with Stopwatch() as sw_build:
-        case, system, p = system_from_args(args)
+        case, system, p = _system(args)
     with Stopwatch() as sw:
         files = export_c(system, args.out, args.name)
         if args.auto:
-            files.update(export_auto(system, args.out, args.name))
+            amp = None
+            if system.is_forced:
+                try:
+                    amp = _amplitude_param(args, system)
+                except CommandError:
+                    if args.amplitude_param is not None:
+                        raise
+            x_rest = _rest_state(system, p, amp) if system.is_forced else None
+            try:
+                files.update(export_auto(system, args.out, args.name, p, ntst=args.ntst,
+                                         ncol=args.ncol, x_rest=x_rest, amplitude_param=amp))
+            except ValueError as err:
+                raise CommandError(f"codegen --auto: {err}") from None
     for k, v in files.items():
-        print(f"  {k:10s} {v}")
+        print(f"  {k:12s} {v}")
     return {"case": case.name, "parameters": dict(zip(system.param_names, map(float, p))),
             "n_states": system.n_states, "files": {k: str(v) for k, v in files.items()},
+            "inplane": system.meta.get("inplane", args.inplane),
             "timing": timing(build_s=system.meta.get("build_s", sw_build.wall_s),
                              wall_s=sw.wall_s, cpu_s=sw.cpu_s),
             "special_points": []}

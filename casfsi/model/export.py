@@ -18,9 +18,23 @@ gives ``{nrow, ncol, colind[ncol+1], row[nnz]}``.
 *autonomous* right-hand side and its Jacobians, plus a plain wrapper
 ``casfsi_auto_func(u, par, ijac, f, dfdu, dfdp)`` mapping AUTO's ``PAR`` array), and
 ``<name>.f90`` with ``FUNC`` calling that wrapper through ``ISO_C_BINDING`` (so the Fortran
-and the C of ``casfsi codegen`` evaluate the same generated expressions), ``STPNT`` (rest state
-q = 0 at the default parameters, period in PAR(11)), and stubs ``BCND``, ``ICND``, ``FOPT``,
-``PVLS``; and a ``c.<name>`` constants file. **Choice**: Fortran calls the C through
+and the C of ``casfsi codegen`` evaluate the same generated expressions), ``STPNT`` (the start
+parameters, period 2π/Ω in PAR(11); rest state q = 0), and stubs ``BCND``, ``ICND``, ``FOPT``,
+``PVLS``; and a ``c.<name>`` constants file. For a forced system also ``<name>.dat``: the
+forced periodic orbit at the start parameters, solved by casfsi's collocation (the same NTST,
+NCOL as the constants), in AUTO's data-file format (one row per mesh node: t in s from 0 to
+T = 2π/Ω, then U(1..NDIM), the oscillator included); the constants continue it in Ω
+(``ICP = [PAR index of Ω, 11]``, ``dat = '<name>.dat'``, ``THL = {11: 0}``, folds and
+Floquet bifurcations detected). Run it (AUTO-07p's Python CLUI, in the output folder)::
+
+    casfsi codegen CASE --out gen --auto --set flow.Omega=... [--inplane quasi-static]
+    cd gen && cc -O2 -c NAME_auto.c && gfortran -O2 -c NAME.f90 && \
+        gfortran NAME.o NAME_auto.o $AUTO_DIR/lib/*.o -lm -o NAME.exe && @r NAME
+
+(AUTO's ``@r NAME`` finds ``NAME.exe`` up to date and runs it with ``c.NAME``; see
+``docs/auto07p.md``.)
+
+**Choice**: Fortran calls the C through
 ISO_C_BINDING instead of printing the SX graph as Fortran (one generated code, no second
 printer to keep right). Build with AUTO: ``@@R <name>`` after adding ``<name>_auto.o`` to the
 link line (the header of the .f90 says how).
@@ -130,11 +144,70 @@ def autonomous_rhs(system):
     return u, p, fu, tuple(system.labels) + ("osc_s", "osc_c"), dfdu, dfdp
 
 
-def export_auto(system, out_dir, name: str | None = None) -> dict:
-    """Write ``<name>_auto.c``, ``<name>.f90`` and ``c.<name>`` (see module docstring)."""
+def auto_start_orbit(system, p=None, ntst: int = 40, ncol: int = 4, x_rest=None,
+                     amplitude_param: str | None = None, compile: bool = True):
+    """The forced periodic orbit at parameters ``p`` (default: the defaults) by collocation:
+    ``(t, X, T)`` with t the ``ntst·ncol + 1`` node times in s on [0, T], T = 2π/Ω, and X the
+    states there, shape (len(t), n_states). From the constant orbit ``x_rest`` (the rest
+    state, zeros by default): with ``amplitude_param`` the forcing amplitude is continued from
+    0 to its value in ``p`` at fixed Ω (the ramp of
+    :func:`~casfsi.continuation.periodic.frequency_response`), else one Newton solve.
+    ValueError naming a remedy when Ω = 0 or the orbit is not reached."""
+    from ..continuation.collocation import PeriodicProblem, newton
+    from ..continuation.core import ContinuationSettings
+    from ..continuation.periodic import frequency_response, orbit_from_rest
+    if not system.is_forced:
+        raise ValueError(f"system {system.name!r} has no forcing parameter: no forced orbit")
+    p = np.array(system.defaults if p is None else p, float)
+    T = system.period(p)                    # raises with the --set remedy when Ω = 0
+    om_name = system.forcing_parameter
+    lam = float(p[system.param_index(om_name)])
+    remedy = (f"start off resonance (--set {om_name}=...), with a smaller forcing amplitude, "
+              f"or on a finer mesh (--ntst)")
+    if amplitude_param is not None:
+        # the ramp ends at Ω = lam: the first point of the Ω branch (one step, a range of
+        # 1e-6·Ω only to make it valid) is the start orbit
+        fr = frequency_response(system, lam, lam * (1 + 1e-6), amplitude_param=amplitude_param,
+                                x_rest=x_rest, ntst=ntst, ncol=ncol, params=p,
+                                settings=ContinuationSettings(max_steps=1), compile=compile)
+        if fr.branch is None:
+            raise ValueError(f"start orbit for AUTO: the ramp of {amplitude_param} at "
+                             f"{om_name} = {lam:g} stopped ({fr.ramp.status}); {remedy}")
+        prob, u = fr.problem, fr.branch.points[0].u
+    else:
+        prob = PeriodicProblem(system, om_name, ntst=ntst, ncol=ncol, params=p,
+                               compile=compile)
+        u, ok, _ = newton(prob, orbit_from_rest(prob, x_rest), lam, max_iter=30)
+        res = float(np.max(np.abs(prob.residual(u, lam))))
+        if not ok or not np.isfinite(res):
+            raise ValueError(f"start orbit for AUTO: Newton did not converge at {om_name} = "
+                             f"{lam:g} (max residual {res:.3g}); {remedy}")
+    return prob.node_times() * T, prob.states(u), T
+
+
+def write_auto_data(path, t, X, omega) -> Path:
+    """AUTO data file: rows ``t U(1..n) sin(Ωt) cos(Ωt)`` (t in s; the oscillator states of the
+    autonomous form appended), full precision, plain whitespace."""
+    t = np.asarray(t, float)
+    rows = np.column_stack([t, np.asarray(X, float), np.sin(omega * t), np.cos(omega * t)])
+    path = Path(path)
+    np.savetxt(path, rows, fmt="%.17g")
+    return path
+
+
+def export_auto(system, out_dir, name: str | None = None, p=None, *, ntst: int = 40,
+                ncol: int = 4, x_rest=None, amplitude_param: str | None = None,
+                compile: bool = True, start_orbit: bool = True) -> dict:
+    """Write ``<name>_auto.c``, ``<name>.f90``, ``c.<name>`` and, for a forced system, the
+    start orbit ``<name>.dat`` at parameters ``p`` (default: the defaults; Ω must be > 0)
+    on an ``ntst`` × ``ncol`` collocation mesh (see the module docstring).
+    ``start_orbit=False`` writes no ``.dat`` (AUTO then starts from STPNT's rest state)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     name = _c_name(name or system.name)
+    p0 = np.array(system.defaults if p is None else p, float)
+    orbit = (auto_start_orbit(system, p0, ntst, ncol, x_rest, amplitude_param, compile)
+             if system.is_forced and start_orbit else None)
     u, p, fu, labels, dfdu, dfdp = autonomous_rhs(system)
     ndim, npar = u.numel(), p.numel()
     funs = [ca.Function("auto_rhs", [u, p], [fu], ["u", "p"], ["f"]),
@@ -148,12 +221,16 @@ def export_auto(system, out_dir, name: str | None = None) -> dict:
     path_c = out / cname
     with open(path_c, "a") as fh:
         fh.write(_auto_wrapper(ndim, npar))
-    p0 = np.array(system.defaults, float)
     path_f = out / f"{name}.f90"
     path_f.write_text(_fortran(system, name, ndim, npar, labels, p0))
+    files = {"auto_c": path_c, "f90": path_f}
+    if orbit is not None:
+        om = float(p0[system.param_index(system.forcing_parameter)])
+        files["start_orbit"] = write_auto_data(out / f"{name}.dat", orbit[0], orbit[1], om)
     path_k = out / f"c.{name}"
-    path_k.write_text(_constants(system, ndim, npar))
-    return {"auto_c": path_c, "f90": path_f, "constants": path_k}
+    path_k.write_text(_constants(system, name, ndim, npar, p0, ntst, ncol, orbit is not None))
+    files["constants"] = path_k
+    return files
 
 
 def _auto_wrapper(ndim, npar) -> str:
@@ -197,7 +274,7 @@ def _fortran(system, name, ndim, npar, labels, p0) -> str:
              "! States U(k):"]
     lines += [f"!   U({k + 1}) = {lab}" for k, lab in enumerate(labels)]
     lines += ["! Parameters (PAR(11) is AUTO's period):"]
-    lines += [f"!   PAR({auto_par_index(i)}) = {nm} (default {v:.10g})"
+    lines += [f"!   PAR({auto_par_index(i)}) = {nm} (start value {v:.10g})"
               for i, (nm, v) in enumerate(zip(system.param_names, p0))]
     lines += ["", "SUBROUTINE FUNC(NDIM, U, ICP, PAR, IJAC, F, DFDU, DFDP)",
               "  USE ISO_C_BINDING",
@@ -234,8 +311,8 @@ def _fortran(system, name, ndim, npar, labels, p0) -> str:
         om = p0[system.param_index(system.forcing_parameter)]
         lines += [f"  U({ndim - 1}) = SIN(6.283185307179586D0 * T)",
                   f"  U({ndim}) = COS(6.283185307179586D0 * T)"]
-        if om > 0:
-            lines.append(f"  PAR(11) = {2 * np.pi / om:.17g}D0")
+        if om != 0:
+            lines.append(f"  PAR(11) = {2 * np.pi / abs(om):.17g}D0")
     for i, v in enumerate(p0):
         lines.append(f"  PAR({auto_par_index(i)}) = {v:.17g}D0")
     lines += ["END SUBROUTINE STPNT", ""]
@@ -247,12 +324,33 @@ def _fortran(system, name, ndim, npar, labels, p0) -> str:
     return "\n".join(lines)
 
 
-def _constants(system, ndim, npar) -> str:
-    ips = 2 if system.is_forced else 1
-    return "\n".join([
-        f"# AUTO-07p constants for {system.name} (generated by casfsi; adjust ICP, NMX, ...)",
-        f"NDIM = {ndim}, IPS = {ips}, IRS = 0, ILP = 1",
-        "ICP = [1" + (", 11]" if ips == 2 else "]"),
-        f"NPAR = {max(auto_par_index(npar - 1) if npar else 1, 11 if ips == 2 else 1)}",
-        "NTST = 40, NCOL = 4, IAD = 3, ISP = 2, ISW = 1, IPLT = 0, NBC = 0, NINT = 0",
-        "NMX = 200, DS = 0.01, DSMIN = 1e-6, DSMAX = 0.1", ""])
+def _constants(system, name, ndim, npar, p0, ntst, ncol, with_orbit: bool) -> str:
+    """AUTO-07p constants: forced systems continue the orbit of ``<name>.dat`` in Ω."""
+    npar_auto = max(auto_par_index(npar - 1) if npar else 1, 11)
+    head = [f"# AUTO-07p constants for {system.name} (generated by casfsi codegen --auto)"]
+    if not system.is_forced:
+        return "\n".join(head + [
+            "# autonomous system: equilibria in PAR(1) from STPNT (adjust ICP, NMX, ...)",
+            f"NDIM = {ndim}, IPS = 1, IRS = 0, ILP = 1", "ICP = [1]", f"NPAR = {npar_auto}",
+            f"NTST = {ntst}, NCOL = {ncol}, IAD = 3, ISP = 2, ISW = 1, IPLT = 0, NBC = 0, "
+            "NINT = 0", "NMX = 200, DS = 0.01, DSMIN = 1e-6, DSMAX = 0.1", ""])
+    iom = system.param_index(system.forcing_parameter)
+    k, om = auto_par_index(iom), float(p0[iom])
+    om_scale = abs(om) or 1.0
+    start = ([f"# from the collocation orbit of {name}.dat at the parameters of STPNT",
+              f"dat = '{name}.dat'"] if with_orbit else
+             ["# from STPNT's rest state (valid only without forcing: export with the start "
+              "orbit otherwise)"])
+    par = [f"PAR = {{{k}: {om!r}, 11: {2 * np.pi / abs(om)!r}}}"] if om else \
+        [f"# PAR({k}) = 0: set the start frequency (and PAR(11) = 2pi/PAR({k}))"]
+    return "\n".join(head + [
+        f"# the forced periodic orbit continued in {system.forcing_parameter} = PAR({k}) "
+        f"(rad/s) and the period PAR(11) = 2pi/PAR({k}),"] + start + [
+        f"NDIM = {ndim}, IPS = 2, IRS = 0, ILP = 1",
+        f"ICP = [{k}, 11]",
+        f"NPAR = {npar_auto}"] + par + [
+        "THL = {11: 0.0}",
+        f"NTST = {ntst}, NCOL = {ncol}, IAD = 3, ISP = 2, ISW = 1, IPLT = 0, NBC = 0, NINT = 0",
+        f"NMX = 500, DS = {1e-3 * om_scale:.6g}, DSMIN = {1e-8 * om_scale:.6g}, "
+        f"DSMAX = {2e-2 * om_scale:.6g}",
+        f"RL0 = {0.25 * om_scale:.6g}, RL1 = {4 * om_scale:.6g}", ""])
