@@ -567,7 +567,7 @@ def poincare_diagrams(models: Models, freq: dict, st: StudySettings, out_dir: Pa
 # ====================================================================== step 6
 def ablation(models: Models, frs: FrequencyResponses, freq: dict, st: StudySettings,
              out_dir: Path, files: list, frc: dict | None = None) -> dict:
-    """Spec §7.5: static state, frequencies, response peaks and special points with
+    """docs/physics.md §7.5: static state, frequencies, response peaks and special points with
     ``pulse_wave.flux_terms`` off and on (c0 = Moens–Korteweg, near ω1,0 and 2ω1,0). When the
     case has the flux terms off and the step-3 branches ``frc`` at the same ζ cover a window,
     those branches are the flux-off side (no second continuation of the same System)."""

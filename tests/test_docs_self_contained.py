@@ -44,7 +44,7 @@ def test_no_pointer_outside_the_repository():
     hits = [f"{p.relative_to(ROOT)}:{i}: {line.strip()}"
             for p in _files() if p.name != Path(__file__).name
             for i, line in enumerate(p.read_text(errors="replace").splitlines(), 1)
-            if any(s in line for s in FORBIDDEN)]
+            if any(s.lower() in line.lower() for s in FORBIDDEN)]
     assert not hits, "pointers outside the repository:\n" + "\n".join(hits)
 
 

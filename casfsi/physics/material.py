@@ -1,6 +1,6 @@
 """Plane-stress stiffness of the wall materials and the Moens–Korteweg wave speed.
 
-Spec §2 (isotropic and orthotropic laws, Huber shear modulus) and §7.1 (c0). Pure input
+docs/physics.md §2 (isotropic and orthotropic laws, Huber shear modulus) and §7.1 (c0). Pure input
 processing: numbers in, numbers out; no CasADi, no solver.
 
 Notation: ν_ij is the contraction along j under stress along i, so ν_ij/E_i = ν_ji/E_j; the

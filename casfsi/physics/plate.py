@@ -1,6 +1,6 @@
 """Von Kármán plate: strain and kinetic energy densities, and the plate model of a case.
 
-Spec §1.8 (strains, energy), §1.4 (kinetic energy), §3.2 (basis). Densities are plain CasADi
+physics.md §1.8 (strains, energy), §1.4 (kinetic energy), §3.2 (basis). Densities are plain CasADi
 expressions of field values (vocabulary :data:`casfsi.model.basis.PLATE_FIELDS`); the exact
 integration over the bay [0, a] × [0, b] is done by :mod:`casfsi.model.energy`.
 """

@@ -1,6 +1,6 @@
 """Novozhilov circular cylindrical shell: strains, energy densities, end springs, pre-load, û.
 
-Spec §1.1–1.7. Everything here is a *density*: a plain CasADi expression of a mapping
+docs/physics.md §1.1–1.7. Everything here is a *density*: a plain CasADi expression of a mapping
 ``fields`` {field-value name: ca.SX} plus constants, independent of how the densities are
 integrated over the modal basis.
 
