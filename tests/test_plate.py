@@ -100,7 +100,7 @@ def test_gyroscopic_matrix_antisymmetric_and_closed_form():
 
 
 def test_pulsatile_flow_gives_the_Udot_term():
-    """Spec §4.3: the linear stiffness at time t is K_s + U(t)² K1 + U̇(t) A1 (AD with t explicit)."""
+    """physics §4.3: the linear stiffness at time t is K_s + U(t)² K1 + U̇(t) A1 (AD with t explicit)."""
     coords = W9
     model, eqs = make(coords, signals=harmonic)
     _, eq_s = make(coords)
@@ -189,7 +189,7 @@ def test_observable_and_labels():
 
 
 def test_modal_damping_rates():
-    """Spec §9: with ζ, q̈_j gets −2ζ ω_j q̇_j, ω_j = √(K_jj/M_jj) at rest."""
+    """docs/physics.md §9: with ζ, q̈_j gets −2ζ ω_j q̇_j, ω_j = √(K_jj/M_jj) at rest."""
     s = system_from_case("plate-pulsatile", compile=False)
     N = 29
     J = s.dfdx(0.0, np.zeros(2 * N), s.params({"damping.zeta": 0.05}))
@@ -280,7 +280,7 @@ def test_mx_tensor_backend_equals_sx():
 
 
 def test_modal_damping_log_decrement(tmp_path):
-    """Spec §9: free decay of one coordinate has log decrement δ = 2πζ/√(1−ζ²)."""
+    """docs/physics.md §9: free decay of one coordinate has log decrement δ = 2πζ/√(1−ζ²)."""
     text = STEADY_CASE.replace('w = [ { m = [1, 2], n = [1] } ]', 'w = [ { m = [1], n = [1] } ]')
     text = text.replace('u = [ { m = [2], n = [1] } ]\n', '').replace('v = [ { m = [1], n = [2] } ]\n', '')
     text = text.replace('[imperfection]\nw0 = [ { m = 1, n = 1, amplitude = 0.001 } ]\n', '')

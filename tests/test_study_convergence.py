@@ -99,7 +99,7 @@ def test_divergence_speeds_against_closed_forms(out):
 
 
 def test_shell_levels_first_is_case_and_n2_decouples(out):
-    """Spec §3.4: the first level is the case's m-lists (24 dof of the n = 0 + n = 2 part);
+    """physics.md §3.4: the first level is the case's m-lists (24 dof of the n = 0 + n = 2 part);
     adding an n = 4 group leaves the n = 2 frequencies unchanged (at the axisymmetric static
     state the quadratic form couples n = 2 only with n = 2: ∫ cos 2θ cos 4θ dθ = 0)."""
     from casfsi.model.convergence import frequencies_by_label

@@ -238,7 +238,7 @@ def test_classification_intervals_cover_the_sweep(out):
 
 
 def test_ablation_flux_off_is_the_default_model(out):
-    """Spec §7.5 ablation: the flux-off side is the default model (the case has the flux terms
+    """physics.md §7.5 ablation: the flux-off side is the default model (the case has the flux terms
     off, so step 3's branch is reused, not continued twice); the flux-off System, built with
     the explicit override, has the default's static state; the report carries both static
     states, frequencies and special points."""

@@ -147,7 +147,7 @@ def test_unloaded_perfect_tube_closed_form(out):
 
 
 def test_shear_modulus_enters_n2_modes_only(out):
-    """Spec §2: n = 0 modes do not depend on G (Q66 multiplies γ_xθ, zero for axisymmetric
+    """physics.md §2: n = 0 modes do not depend on G (Q66 multiplies γ_xθ, zero for axisymmetric
     motion), n ≥ 1 modes do, weakly."""
     sp = out["sensitivity"]["shear_modulus"]["spread_percent"]
     for lab in study.TRACKED:
@@ -173,8 +173,8 @@ def test_normalized_sensitivity_matches_sweep_slope(out):
 
 
 def test_basis_refinement_and_order(out):
-    """Spec §3.4: the first level is the case-file result; the pressurized n = 0 modes move
-    < 1e-4 (relative) from 22 to 32 dof. Spec §8.4: 90–110 mmHg keep the order."""
+    """physics.md §3.4: the first level is the case-file result; the pressurized n = 0 modes move
+    < 1e-4 (relative) from 22 to 32 dof. docs/physics.md §8.4: 90–110 mmHg keep the order."""
     rows = out["sensitivity"]["basis"]
     assert [r["n_dof"] for r in rows] == [22, 32]
     assert rows[0]["f_hz"]["w1,0"] == out["table"][0]["f_model_hz"]

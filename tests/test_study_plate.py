@@ -108,7 +108,7 @@ def test_divergence_speed_is_lowest_root_of_det_K(out, system):
 
 
 def test_exact_potential_divergence_single_mode_closed_form(out):
-    """Spec §4.2: with the exact potential V_F is diagonal (each term keeps its own decay), so
+    """physics.md §4.2: with the exact potential V_F is diagonal (each term keeps its own decay), so
     U_div is the single-mode root for w1,1, U² = D μ⁴ / (ρ_f g_11 α_1²); galerkin is higher."""
     other = out["divergence"]["other_potential"]
     assert other["potential"] == "exact"
