@@ -161,7 +161,8 @@ class System:
         p = self.defaults if p is None else np.asarray(p, float)
         omega = float(p[self.param_index(self.forcing_parameter)])
         if omega == 0.0:
-            raise ValueError(f"{self.forcing_parameter} = 0: the forcing period is infinite")
+            raise ValueError(f"{self.forcing_parameter} = 0: the forcing period is infinite; give "
+                             f"it a value in rad/s (CLI: --set {self.forcing_parameter}=VALUE)")
         return 2.0 * np.pi / abs(omega)
 
     # ------------------------------------------------------------------ evaluation

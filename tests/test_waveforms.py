@@ -10,15 +10,14 @@ from scipy.integrate import solve_ivp
 from casfsi.case import load_case
 from casfsi.physics import waveforms as wf
 
-DATA = Path(__file__).resolve().parent / ".." / ".." / "shared" / "data" / "uta_inlet_flow.dat"
+#: the openBF aortic inflow record, packaged (casfsi/data/README.md gives its provenance)
+DATA = Path(__file__).resolve().parent.parent / "casfsi" / "data" / "uta_inlet_flow.dat"
 STAND = wf.stand_in()
 OMEGA0 = 2 * math.pi / 0.955
 R_STANDIN = 0.015
 
 
 def _samples():
-    if not DATA.is_file():
-        pytest.skip("../shared/data/uta_inlet_flow.dat not available")
     d = np.loadtxt(DATA)
     return d[:, 0], d[:, 1]
 
@@ -269,7 +268,6 @@ def test_radius_and_exercise_rescalings():
 def test_cli_waveform_fit_reproduces_the_shipped_coefficients(tmp_path, capsys):
     import json
     from casfsi import cli
-    _samples()                                           # skip when the data is absent
     js, png = tmp_path / "fit.json", tmp_path / "fit.png"
     rc = cli.main(["waveform", "fit", str(DATA), "--harmonics", "8", "--radius", "0.015",
                    "--windkessel", "1.1752e7,1.1167e8,1.0163e-8", "--json", str(js),
@@ -299,7 +297,7 @@ def test_cli_waveform_errors_and_stand_in(tmp_path, capsys):
     assert cli.main(["waveform", "fit", str(bad)]) == 2
     assert "two columns" in capsys.readouterr().err
     assert cli.main(["waveform", "fit", str(tmp_path / "none.dat")]) == 2
-    assert "cannot read" in capsys.readouterr().err
+    assert "not a file nor packaged data" in capsys.readouterr().err
     rec = tmp_path / "rec.dat"
     t = np.arange(20) * 0.05
     np.savetxt(rec, np.c_[t, np.sin(2 * np.pi * t)])   # open record: period must be given
@@ -311,3 +309,17 @@ def test_cli_waveform_errors_and_stand_in(tmp_path, capsys):
     js = tmp_path / "ex.json"
     assert cli.main(["waveform", "stand-in", "--variant", "exercise", "--json", str(js)]) == 0
     assert json.loads(js.read_text())["U_peak"] == pytest.approx(2.31, rel=1e-9)
+
+
+def test_cli_waveform_fit_takes_the_packaged_record_by_name(tmp_path, monkeypatch, capsys):
+    """`casfsi waveform fit uta_inlet_flow` from any directory: the packaged openBF record,
+    whose 8-harmonic velocity fit is the published stand-in table (physics §10)."""
+    import json
+    from casfsi import cli
+    monkeypatch.chdir(tmp_path)
+    js = tmp_path / "fit.json"
+    assert cli.main(["waveform", "fit", "uta_inlet_flow", "--harmonics", "8", "--radius",
+                     "0.015", "--json", str(js)]) == 0
+    s = json.loads(js.read_text())
+    np.testing.assert_allclose(s["a"], STAND["a_v"], atol=5e-6)
+    assert s["mean"] == pytest.approx(0.1458, abs=5e-5)

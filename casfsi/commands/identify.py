@@ -12,7 +12,7 @@ IPOPT history. ``--plot`` draws measured vs fitted frequencies and the design hi
 
 Example (the modal-test graft, docs/physics.md §8.4, measured data packaged with casfsi)::
 
-    casfsi identify dacron-modal --data casfsi/data/dacron_modal_measured.toml \\
+    casfsi identify dacron-modal --data dacron_modal_measured \\
         --design material.E_x=1e5:5e6 --design material.E_theta=1e6:3e7 \\
         --design material.G=5e4:1e7 --design structure.preload_Nx=0:200 --json id.json
 """
@@ -25,7 +25,8 @@ def add_arguments(parser):
     from ..optimize.cli_support import add_design_arguments
     parser.add_argument("--data", required=True, metavar="FILE",
                         help="measured modes (TOML or JSON: [[mode]] label, f_hz, zeta, sigma_hz;"
-                             " sigma_rel)")
+                             " sigma_rel), a file or packaged data by name "
+                             "(dacron_modal_measured)")
     parser.add_argument("--regularization", type=float, default=1e-10,
                         help="weight of the pull towards the start design (1e-10)")
     add_design_arguments(parser)
@@ -33,8 +34,9 @@ def add_arguments(parser):
 
 def run(args) -> dict:
     from ..optimize.cli_support import command_summary, plot_identification, system_for
+    from ..data import data_path
     from ..optimize.identify import Identification, load_modal_data
-    data = load_modal_data(args.data)
+    data = load_modal_data(data_path(args.data))
     with Stopwatch() as sw_build:
         case, system, p = system_for(args)
     with Stopwatch() as sw:

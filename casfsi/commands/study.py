@@ -1,8 +1,14 @@
 """Run a reference study from studies/ (``python -m studies.<name>`` does the same).
 
-``casfsi study NAME [--quick] [--out-dir DIR]`` imports ``studies.<NAME>``, calls its
+``casfsi study NAME [--full] [--out-dir DIR]`` imports ``studies.<NAME>``, calls its
 ``run(quick=..., out_dir=...)`` and writes the returned summary to ``--json PATH`` or, by
 default, ``DIR/<NAME>.json``. ``casfsi study --list`` lists the available studies.
+
+The default is the study's quick run (reduced bases, coarse settings: minutes; what the test
+suite checks); ``--full`` runs the complete reproduction (the reference bases and settings:
+tens of minutes to hours, the page of each study in ``docs/studies/`` gives its timing).
+``--quick`` is accepted and is the default. ``python -m studies.<NAME>`` keeps its own
+convention (complete run unless ``--quick``).
 """
 from __future__ import annotations
 
@@ -17,7 +23,12 @@ CASE_ARGUMENT = "none"
 
 def add_arguments(parser):
     parser.add_argument("name", metavar="NAME", nargs="?", help="study module in studies/")
-    parser.add_argument("--quick", action="store_true", help="small, fast version of the study")
+    size = parser.add_mutually_exclusive_group()
+    size.add_argument("--quick", action="store_true",
+                      help="small, fast version of the study (the default)")
+    size.add_argument("--full", action="store_true",
+                      help="complete reproduction: reference bases and settings (slow; the "
+                           "study's page in docs/studies/ gives its timing)")
     parser.add_argument("--out-dir", default="out/studies", metavar="DIR",
                         help="folder for the study's outputs (default: out/studies)")
     parser.add_argument("--list", action="store_true", help="list the available studies")
@@ -52,7 +63,10 @@ def run(args) -> dict:
         raise CommandError(f"study {args.name!r}: studies.{name} has no run(quick, out_dir)")
     out_dir = Path(args.out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    summary = module.run(quick=args.quick, out_dir=out_dir)
+    quick = not args.full
+    print(f"study {name}: " + ("quick run (reduced bases, coarse settings; --full for the "
+                               "complete reproduction)" if quick else "complete reproduction"))
+    summary = module.run(quick=quick, out_dir=out_dir)
     if args.json is None:
         path = write_json(out_dir / f"{name}.json", summary)
         print(f"study {name}: summary written to {path}")

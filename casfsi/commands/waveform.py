@@ -1,8 +1,9 @@
 """Fit Fourier series to sampled waveforms; print the packaged stand-in waveforms (physics.md §10).
 
-``casfsi waveform fit FILE [--harmonics N | --tol T] [--period T] [--radius R]
+``casfsi waveform fit FILE|NAME [--harmonics N | --tol T] [--period T] [--radius R]
 [--windkessel R1,R2,C] [--json PATH] [--plot PATH]``: FILE has two columns, time (s) and the
-quantity (``#`` comments allowed). N harmonics by periodic least squares, N given or the
+quantity (``#`` comments allowed), or packaged data by name
+(``uta_inlet_flow``: the aortic inflow record of docs/physics.md §10, flow rate in m³/s). N harmonics by periodic least squares, N given or the
 smallest whose relative L2 truncation error is ≤ T (default: --tol 0.01). The period defaults
 to the record's span t_last − t_first (a closed record, whose last sample repeats the first
 phase, as the openBF files); give --period for an open record. With --radius R the second
@@ -20,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..data import data_path
 from ..physics import waveforms as wf
 from .common import CommandError
 
@@ -31,7 +33,8 @@ def add_arguments(parser):
     parser.add_argument("action", choices=("fit", "stand-in"),
                         help="fit: fit a sampled record; stand-in: print packaged coefficients")
     parser.add_argument("file", metavar="FILE", nargs="?",
-                        help="two-column record (time in s, quantity) for 'fit'")
+                        help="two-column record (time in s, quantity) for 'fit': a file, or "
+                             "packaged data by name (uta_inlet_flow: aortic flow rate, m³/s)")
     group = parser.add_mutually_exclusive_group()
     group.add_argument("--harmonics", type=int, metavar="N", help="number of harmonics")
     group.add_argument("--tol", type=float, metavar="T",
@@ -72,7 +75,7 @@ def _stand_in(args) -> dict:
 def _fit(args) -> dict:
     if not args.file:
         raise CommandError("waveform fit: give the FILE to fit")
-    t, y = _read_record(args.file)
+    t, y = _read_record(data_path(args.file))
     period = args.period if args.period is not None else float(t[-1] - t[0])
     if args.period is None:
         _warn_if_open(t, y)
