@@ -278,7 +278,8 @@ def test_autonomous_orbits_reproduce_forced_pd_point():
     assert pd_aut[0] == pytest.approx(pd_forced[0], rel=1e-8)
     for pt in br.points[1:]:
         assert pt.u[-1] == pytest.approx(2 * np.pi / pt.lam, rel=1e-9)   # T = 2π/Ω
-        assert not pt.stability.warnings                                  # trivial μ = 1
+        # trivial μ = 1 (a neutral-multiplier note at the PD point itself is not a doubt)
+        assert not [w for w in pt.stability.warnings if "neutral" not in w]
     # switching at the autonomous PD: the free period doubles, the orbit is not T/2-periodic
     pd = [sp for sp in br.special if sp.kind is PointKind.PD][0]
     new = switch_period_doubling(br, pd, dataclasses.replace(st, max_steps=8), problem=prob)

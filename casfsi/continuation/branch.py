@@ -40,7 +40,8 @@ class Stability:
     ----------
     values : complex ndarray, eigenvalues (1/s) or Floquet multipliers (dimensionless)
     kind : ``"eigenvalues"`` or ``"multipliers"``
-    n_unstable : number of eigenvalues with Re > 0 (multipliers with |μ| > 1)
+    n_unstable : number of eigenvalues with Re > 0 (multipliers with |μ| > 1 beyond the
+        accuracy estimate: ||μ| − 1| within it counts as neutral, see ``floquet.classify``)
     stable : True when ``n_unstable == 0``
     warnings : doubtful checks (e.g. a Floquet self-check failing), never silently dropped
     """

@@ -237,17 +237,30 @@ def classify(mu, autonomous: bool, tol: float = 1e-6, info: dict | None = None) 
     """Stability record: multipliers, count outside the unit circle, self-check warnings.
 
     An autonomous orbit whose multiplier closest to 1 is farther than ``tol`` gets a warning
-    (refine the mesh); the count excludes that trivial multiplier.
+    (refine the mesh); the count excludes that trivial multiplier. A multiplier with
+    ||μ| − 1| within the accuracy estimate (``tol``; for autonomous orbits at least the
+    trivial multiplier's offset from 1) is neutral — at a fold, PD or torus point it is on the
+    unit circle by definition — and is not counted unstable; when that decides the count
+    (|μ| > 1 by less than the estimate) the record says so in its warnings.
     """
     mu = np.asarray(mu, complex)
     warns = list((info or {}).get("warnings", []))
+    accuracy = float(tol)
     if autonomous:
         d = abs(mu[trivial_index(mu)] - 1.0)
+        accuracy = max(accuracy, d)
         if d > tol:
             warns.append(f"trivial Floquet multiplier off by {d:.2e} > {tol:.0e}: "
                          f"increase ntst")
     rest = nontrivial(mu, autonomous)
-    n_unstable = int(np.sum(np.abs(rest) > 1.0))
+    excess = np.abs(rest) - 1.0
+    neutral = (excess > 0.0) & (excess <= accuracy)
+    if np.any(neutral):
+        warns.append(f"{int(np.sum(neutral))} multiplier(s) with |μ| − 1 = "
+                     f"{', '.join(f'{e:.1e}' for e in excess[neutral])} within the accuracy "
+                     f"estimate {accuracy:.1e}: counted as neutral (on the unit circle), "
+                     f"not unstable")
+    n_unstable = int(np.sum(excess > accuracy))
     return Stability(values=mu, kind="multipliers", n_unstable=n_unstable,
                      stable=n_unstable == 0, warnings=tuple(warns))
 
