@@ -305,6 +305,7 @@ def frequency_response(system, omega_from: float, omega_to: float, *, amplitude_
     if target >= 0:
         ramp_settings = dataclasses.replace(ramp_settings, lam_max=target)
     u0 = orbit_from_rest(ramp_prob, x_rest)
+    _warn_if_unstable_rest(system, ramp_prob.states(u0)[0], ramp_prob.params(0.0))
     ramp = continue_branch(ramp_prob, u0, 0.0, ramp_settings) if target != 0 else None
     if ramp is not None and ramp.status not in ("left_range",):
         return FrequencyResponse(ramp, None, ramp_prob, build_s)
@@ -317,6 +318,26 @@ def frequency_response(system, omega_from: float, omega_to: float, *, amplitude_
     s2 = dataclasses.replace(settings, direction=direction, lam_min=lo, lam_max=hi)
     branch = continue_branch(prob, u_start, omega_from, s2)
     return FrequencyResponse(ramp, branch, prob, build_s)
+
+
+def _warn_if_unstable_rest(system, x_rest, p, max_dense: int = 400):
+    """Warn (RuntimeWarning) when the start of a forced response at zero forcing is an unstable
+    equilibrium (e.g. the twin well's saddle x = 0 when ``x_rest`` is forgotten): the branch
+    would then follow orbits around it without a word. Dense eigenvalues of ∂f/∂x at x_rest
+    (``eigen_stability``), systems up to ``max_dense`` states."""
+    import warnings
+
+    from .equilibria import eigen_stability
+    if system.n_states > max_dense:
+        return
+    st = eigen_stability(np.linalg.eigvals(np.asarray(system.dfdx(0.0, x_rest, p), float)))
+    if st.n_unstable:
+        lead = st.values[np.argmax(st.values.real)]
+        warnings.warn(f"frequency_response: the rest state x_rest (zero forcing) is an unstable "
+                      f"equilibrium ({st.n_unstable} eigenvalue(s) with Re > 0, largest "
+                      f"{lead.real:.3g} 1/s): the branch starts from orbits around it; give "
+                      f"x_rest= a stable equilibrium (the twin well: x = ±1)", RuntimeWarning,
+                      stacklevel=3)
 
 
 def _point_at(problem, ramp, target):
