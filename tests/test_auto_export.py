@@ -129,10 +129,12 @@ def test_auto07p_continues_the_exported_orbit_through_the_folds(tmp_path):
     k = c["ICP"][0]
     pars = system.params({})
 
+    ndim = c["NDIM"]
+
     def func(state, par):
         q = pars.copy()
         q[system.param_index("Omega")] = par[k - 1]
-        return list(np.asarray(fun(state, q)).ravel())
+        return [float(v) for v in np.asarray(fun([state[i] for i in range(ndim)], q)).ravel()]
 
     tau = (d[:, 0] - d[0, 0]) / (d[-1, 0] - d[0, 0])
 
@@ -142,7 +144,7 @@ def test_auto07p_continues_the_exported_orbit_through_the_folds(tmp_path):
         par[k - 1], par[10] = c["PAR"][k], c["PAR"][11]
 
     settings = dict(ips=c["IPS"], ndim=c["NDIM"], npar=c["NPAR"], nmx=c["NMX"], ntst=c["NTST"],
-                    ncol=c["NCOL"], iad=c["IAD"], ilp=c["ILP"], isp=c["ISP"], isw=c["ISW"],
+                    ncol=c["NCOL"], iad=c["IAD"], ilp=c["ILP"], isp=c["ISP"],
                     ds=c["DS"], dsmin=c["DSMIN"], dsmax=c["DSMAX"], rl0=c["RL0"], rl1=c["RL1"],
                     a0=-1e300, a1=1e300, iads=1, itmx=9, itnw=5, nwtn=3, jac=0,
                     epsl=1e-7, epsu=1e-7, epss=1e-5)
@@ -152,6 +154,6 @@ def test_auto07p_continues_the_exported_orbit_through_the_folds(tmp_path):
     fr = frequency_response(system, OMEGA, 2.0, amplitude_param="F", ntst=40, ncol=4,
                             params=system.params({}), compile=False,
                             settings=ContinuationSettings(ds=0.01, ds_max=0.05, max_steps=2000))
-    ours = sorted(sp.lam for sp in fr.branch.special_points if sp.kind.name == "LP")
+    ours = sorted(sp.lam for sp in fr.branch.special if sp.kind.name == "LP")
     assert len(ours) == 2 and len(folds) == 2
     np.testing.assert_allclose(folds, ours, rtol=1e-4)
