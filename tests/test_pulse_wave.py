@@ -1,4 +1,4 @@
-"""Pulse-wave propagation (docs/physics.md §7): the "Verify by" checks on reduced bases.
+"""Pulse-wave propagation (docs/physics.md §7): the checks listed there, on reduced bases.
 
 Independent references: scipy.integrate.quad and scipy.special.iv/ivp (not the scaled Bessel
 ratios nor the Gauss rule of the implementation), numpy evaluations of the travelling series
@@ -133,7 +133,7 @@ def _with_speed(terms, c0):
 
 
 def test_every_addition_vanishes_identically_for_infinite_speed(wave_model):
-    """docs/physics.md §7 Verify: c0 = ∞ makes every §7 term exactly 0 (values, not tolerances)."""
+    """docs/physics.md §7 checks: c0 = ∞ makes every §7 term exactly 0 (values, not tolerances)."""
     m = wave_model
     terms = [t for _, t in m.direct] + list(m.forces)
     names = {type(t).__name__ for t in terms}

@@ -52,7 +52,7 @@ def test_G_limits_monotone_and_derivative(d):
 @pytest.mark.parametrize("d", ["theta", "x"])
 def test_dynamic_moduli_against_numerical_fourier_transform(d):
     # G* = G(∞) + iω ∫₀^∞ (G − G(∞)) e^{−iωt} dt:
-    # G' = G∞ + ω ∫ (G − G∞) sin ωt dt, G'' = ω ∫ (G − G∞) cos ωt dt  (docs/physics.md §11.6 Verify)
+    # G' = G∞ + ω ∫ (G − G∞) sin ωt dt, G'' = ω ∫ (G − G∞) cos ωt dt  (docs/physics.md §11.6 checks)
     tau1, tau2, a = PUB[d]
     G = rel(d)
     N = 1 + a * math.log(tau2 / tau1)
