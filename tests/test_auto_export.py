@@ -112,10 +112,12 @@ def test_codegen_takes_the_model_build_options(tmp_path, capsys):
     assert "--set flow.Omega=VALUE" in capsys.readouterr().err         # packaged Ω = 0
 
 
+@pytest.mark.slow     # AUTO calls the model through Python callbacks: ~3 min of CPU
 def test_auto07p_continues_the_exported_orbit_through_the_folds(tmp_path):
     """AUTO-07p (bifpy) from casfsi's start orbit and constants finds the two folds of the
     hardening Duffing response that casfsi's own continuation finds."""
-    auto = pytest.importorskip("bifpy").auto
+    pytest.importorskip("bifpy")
+    from bifpy import auto
     from casfsi.continuation import ContinuationSettings
     from casfsi.continuation.periodic import frequency_response
     from casfsi.model.export import autonomous_rhs
