@@ -29,7 +29,7 @@ Floquet bifurcations detected). Run it (AUTO-07p's Python CLUI, in the output fo
 
     casfsi codegen CASE --out gen --auto --set flow.Omega=... [--inplane quasi-static]
     cd gen && cc -O2 -c NAME_auto.c && gfortran -O2 -c NAME.f90 && \
-        gfortran NAME.o NAME_auto.o $AUTO_DIR/lib/*.o -lm -o NAME.exe && @r NAME
+        gfortran -fopenmp NAME.o NAME_auto.o $AUTO_DIR/lib/*.o -lm -o NAME.exe && @r NAME
 
 (AUTO's ``@r NAME`` finds ``NAME.exe`` up to date and runs it with ``c.NAME``; see
 ``docs/auto07p.md``.)
