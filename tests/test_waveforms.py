@@ -1,4 +1,4 @@
-"""Physiological waveforms of spec §10: resynthesis, rescaling, DFT fit, Windkessel."""
+"""Physiological waveforms of docs/physics.md §10: resynthesis, rescaling, DFT fit, Windkessel."""
 import math
 from pathlib import Path
 
@@ -10,15 +10,14 @@ from scipy.integrate import solve_ivp
 from casfsi.case import load_case
 from casfsi.physics import waveforms as wf
 
-DATA = Path(__file__).resolve().parent / ".." / ".." / "shared" / "data" / "uta_inlet_flow.dat"
+#: the openBF aortic inflow record, packaged (casfsi/data/README.md gives its provenance)
+DATA = Path(__file__).resolve().parent.parent / "casfsi" / "data" / "uta_inlet_flow.dat"
 STAND = wf.stand_in()
 OMEGA0 = 2 * math.pi / 0.955
 R_STANDIN = 0.015
 
 
 def _samples():
-    if not DATA.is_file():
-        pytest.skip("../shared/data/uta_inlet_flow.dat not available")
     d = np.loadtxt(DATA)
     return d[:, 0], d[:, 1]
 
@@ -31,7 +30,7 @@ def test_packaged_stand_in_is_the_spec_table():
 
 def test_series_extremes_of_the_stand_in():
     ymin, tmin, ymax, tmax = wf.series_extrema(STAND["a_v"], STAND["b_v"], OMEGA0)
-    # spec §10, stated to 3 decimals: spans −0.178 to +0.585 m/s, max at t ≈ 0.117 s
+    # docs/physics.md §10, stated to 3 decimals: spans −0.178 to +0.585 m/s, max at t ≈ 0.117 s
     assert ymin == pytest.approx(-0.178, abs=5e-4)
     assert ymax == pytest.approx(0.585, abs=5e-4)
     assert tmax == pytest.approx(0.117, abs=5e-4)
@@ -45,7 +44,7 @@ def test_series_extremes_of_the_stand_in():
 
 def test_rest_rescaling_factor_and_peak():
     s = wf.peak_scale(0.07387, STAND["a_v"], STAND["b_v"], 0.61)
-    assert s == pytest.approx(0.9164, abs=5e-5)        # spec §10: s_v = 0.9164 (4 decimals)
+    assert s == pytest.approx(0.9164, abs=5e-5)        # physics.md §10: s_v = 0.9164 (4 decimals)
     mean, a, b = wf.rescale_to_peak(0.07387, STAND["a_v"], STAND["b_v"], 0.61)
     peak = mean + wf.series_max(a, b, OMEGA0)
     assert peak == pytest.approx(0.61, rel=1e-12)      # exact by construction, up to round-off
@@ -76,7 +75,7 @@ def test_windkessel_from_the_dft_reproduces_the_pressure_table():
     assert fit["U_mean"] == pytest.approx(0.1458, abs=5e-5)
     amp = np.hypot(STAND["a_p"], STAND["b_p"])
     err = np.hypot(ap - STAND["a_p"], bp - STAND["b_p"])
-    assert np.all(err <= 0.005 * amp)                   # spec §10: within 0.5 % per harmonic
+    assert np.all(err <= 0.005 * amp)                   # physics.md §10: within 0.5 % per harmonic
 
 
 def test_windkessel_harmonics_match_time_integration():
@@ -155,7 +154,7 @@ def test_stand_in_truncation_errors_and_tolerance_n():
     tail = lambda N: math.sqrt(np.sum(np.abs(c[N + 1:]) ** 2) / np.sum(np.abs(c[1:]) ** 2))
     fit8 = wf.fit_waveform(t, U, 0.955, n_harmonics=8)
     assert fit8.rel_error == pytest.approx(tail(8), rel=1e-10)
-    assert fit8.rel_error == pytest.approx(0.07, abs=0.005)     # spec §10: "about 7 %"
+    assert fit8.rel_error == pytest.approx(0.07, abs=0.005)     # docs/physics.md §10: "about 7 %"
     np.testing.assert_allclose(fit8.a, 2 * c[1:9].real, atol=1e-12)
     np.testing.assert_allclose(fit8.b, -2 * c[1:9].imag, atol=1e-12)
     # the smallest N with error <= tol, checked against the FFT tail
@@ -269,7 +268,6 @@ def test_radius_and_exercise_rescalings():
 def test_cli_waveform_fit_reproduces_the_shipped_coefficients(tmp_path, capsys):
     import json
     from casfsi import cli
-    _samples()                                           # skip when the data is absent
     js, png = tmp_path / "fit.json", tmp_path / "fit.png"
     rc = cli.main(["waveform", "fit", str(DATA), "--harmonics", "8", "--radius", "0.015",
                    "--windkessel", "1.1752e7,1.1167e8,1.0163e-8", "--json", str(js),
@@ -299,7 +297,7 @@ def test_cli_waveform_errors_and_stand_in(tmp_path, capsys):
     assert cli.main(["waveform", "fit", str(bad)]) == 2
     assert "two columns" in capsys.readouterr().err
     assert cli.main(["waveform", "fit", str(tmp_path / "none.dat")]) == 2
-    assert "cannot read" in capsys.readouterr().err
+    assert "not a file nor packaged data" in capsys.readouterr().err
     rec = tmp_path / "rec.dat"
     t = np.arange(20) * 0.05
     np.savetxt(rec, np.c_[t, np.sin(2 * np.pi * t)])   # open record: period must be given
@@ -311,3 +309,17 @@ def test_cli_waveform_errors_and_stand_in(tmp_path, capsys):
     js = tmp_path / "ex.json"
     assert cli.main(["waveform", "stand-in", "--variant", "exercise", "--json", str(js)]) == 0
     assert json.loads(js.read_text())["U_peak"] == pytest.approx(2.31, rel=1e-9)
+
+
+def test_cli_waveform_fit_takes_the_packaged_record_by_name(tmp_path, monkeypatch, capsys):
+    """`casfsi waveform fit uta_inlet_flow` from any directory: the packaged openBF record,
+    whose 8-harmonic velocity fit is the published stand-in table (physics §10)."""
+    import json
+    from casfsi import cli
+    monkeypatch.chdir(tmp_path)
+    js = tmp_path / "fit.json"
+    assert cli.main(["waveform", "fit", "uta_inlet_flow", "--harmonics", "8", "--radius",
+                     "0.015", "--json", str(js)]) == 0
+    s = json.loads(js.read_text())
+    np.testing.assert_allclose(s["a"], STAND["a_v"], atol=5e-6)
+    assert s["mean"] == pytest.approx(0.1458, abs=5e-5)

@@ -1,14 +1,19 @@
 """Run a reference study from studies/ (``python -m studies.<name>`` does the same).
 
-``casfsi study NAME [--quick] [--out-dir DIR]`` imports ``studies.<NAME>``, calls its
+``casfsi study NAME [--full] [--out-dir DIR]`` imports ``studies.<NAME>``, calls its
 ``run(quick=..., out_dir=...)`` and writes the returned summary to ``--json PATH`` or, by
 default, ``DIR/<NAME>.json``. ``casfsi study --list`` lists the available studies.
+
+The default is the study's quick run (reduced bases, coarse settings: minutes; what the test
+suite checks); ``--full`` runs the complete reproduction (the reference bases and settings:
+tens of minutes to hours, the page of each study in ``docs/studies/`` gives its timing).
+``--quick`` is accepted and is the default. ``python -m studies.<NAME>`` keeps its own
+convention (complete run unless ``--quick``).
 """
 from __future__ import annotations
 
 import importlib
 import pkgutil
-from pathlib import Path
 
 from .common import CommandError, check_output_dir, write_json
 
@@ -18,7 +23,12 @@ FIGURE = False  # a study writes its own figures into --out-dir
 
 def add_arguments(parser):
     parser.add_argument("name", metavar="NAME", nargs="?", help="study module in studies/")
-    parser.add_argument("--quick", action="store_true", help="small, fast version of the study")
+    size = parser.add_mutually_exclusive_group()
+    size.add_argument("--quick", action="store_true",
+                      help="small, fast version of the study (the default)")
+    size.add_argument("--full", action="store_true",
+                      help="complete reproduction: reference bases and settings (slow; the "
+                           "study's page in docs/studies/ gives its timing)")
     parser.add_argument("--out-dir", default="out/studies", metavar="DIR",
                         help="folder for the study's outputs (default: out/studies)")
     parser.add_argument("--list", action="store_true", help="list the available studies")
@@ -55,7 +65,10 @@ def run(args) -> dict:
     if args.json is None:  # the default summary path, checked before the run
         from .common import check_output_file
         check_output_file(out_dir / f"{name}.json", "--out-dir")
-    summary = module.run(quick=args.quick, out_dir=out_dir)
+    quick = not args.full
+    print(f"study {name}: " + ("quick run (reduced bases, coarse settings; --full for the "
+                               "complete reproduction)" if quick else "complete reproduction"))
+    summary = module.run(quick=quick, out_dir=out_dir)
     if args.json is None:
         path = write_json(out_dir / f"{name}.json", summary)
         print(f"study {name}: summary written to {path}")
