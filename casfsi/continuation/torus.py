@@ -1,0 +1,781 @@
+"""Quasi-periodic tori born at a Neimark–Sacker (TR) point of a forced periodic-orbit branch.
+
+A forced system ẋ = f(t, x, p) with period T = 2π/Ω has the stroboscopic (period) map
+P: x(0) ↦ x(kT) (k = ``period_multiple`` of the orbit branch, 1 usually). At a TR point of a
+branch of T-periodic orbits, P has a fixed point x* with multipliers μ = e^{±2πiρ0}; the
+bifurcating 2-torus of the flow is an invariant circle of P, followed here in the branch's
+continuation parameter λ (Ω on a frequency response).
+
+Method, and why
+---------------
+The circle is u(θ) = c0 + Σ_{k=1..K} (a_k cos kθ + b_k sin kθ), θ ∈ [0, 2π), collocated at the
+N = 2K+1 points θ_j = 2πj/N, with the invariance equation
+
+    P(u(θ_j)) = u(θ_j + 2πρ),   j = 0..N−1,
+
+ρ the rotation number (turns per k forcing periods) as an unknown, closed by the phase
+condition Σ_j ⟨u_ref'(θ_j), u(θ_j) − u_ref(θ_j)⟩ = 0 (u_ref the previous circle: fixes the
+origin of θ). Unknowns: the n(2K+1) Fourier coefficients and ρ; λ is the continuation
+parameter. This Fourier/stroboscopic-map formulation (rather than the torus PDE collocated in
+two angles) because
+
+* a forced system's flow between stroboscopic instants is computed exactly by CVODES, so the
+  only discretization is the circle itself, and for an analytic circle the error decays
+  exponentially with K: a dozen harmonics give 1e-8; the size of the last harmonics measures
+  that error as the branch goes (the loss-of-smoothness stop);
+* the unknowns are n(2K+1) + 1 (≈ 100 for a 4-state model) instead of n·N_θ·N_t for the
+  two-angle PDE, and the Jacobian is dense but small; stiff structural modes are handled by
+  the integrator (BDF), not by the torus mesh;
+* ρ appears explicitly, so phase locking shows up as the failure of the conjugacy to a rigid
+  rotation (no convergence with ρ near p/q), which is exactly what it is.
+
+The map and its exact Jacobian come from the project's CVODES integrator
+(:func:`casfsi.dynamics.integrate.integrator_for` with variational equations, the same one
+:func:`casfsi.dynamics.lyapunov.monodromy` uses) applied to the system rescaled to unit time
+and augmented by λ as a constant state (dx/dσ = T(λ) f(σT(λ), x, p(λ)), dλ/dσ = 0), so that
+the variational equations give ∂P/∂x and ∂P/∂λ together, with no finite differences; the N
+collocation points are mapped in one call (``integrator.map(N)``).
+
+Continuation uses the project's one predictor–corrector
+(:func:`casfsi.continuation.core.continue_branch`) through :class:`TorusProblem`, a
+:class:`~casfsi.continuation.core.ContinuationProblem` whose ``adapt`` hook moves the phase
+reference to the accepted circle (as autonomous orbits do) and ends the run with the status
+``lost_smoothness`` when the Fourier tail grows; Newton corrector only (the map is a CVODES
+call, not a symbolic graph for IPOPT).
+
+Start: at the TR point the circle x* + ε(Re v cos θ − Im v sin θ) (v the Floquet
+eigenvector of μ = e^{2πiρ0}) is corrected with λ free on the hyperplane that fixes its
+first-harmonic amplitude along v (the branch tangent there), so neither the side of the
+bifurcation nor the normal-form coefficient is needed: a supercritical torus appears on the
+side where the orbit is unstable, with amplitude ∝ √|λ − λ_TR|.
+
+Stability of a circle: the normal Lyapunov multipliers of the linearized map along the
+circle, i.e. of the cocycle DP(u(θ)) over θ ↦ θ + 2πρ restricted to the quotient by the
+invariant tangent direction u'(θ) (QR iteration along the rotation, DP interpolated
+trigonometrically from the N collocation points). The circle is stable when all n − 1 normal
+multipliers have modulus < 1. The exponents are weighted Birkhoff averages along the
+rotation (``stability_iterations`` steps), which converge faster than any power of
+1/iterations for a smooth circle; close to the TR point the radial multiplier is
+1 − O(|λ − λ_TR|), so the stability of the very first circles (|λ − λ_TR| ≲ 1e-8) rests on
+the last digits of that average.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from dataclasses import dataclass, field
+from fractions import Fraction
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+import scipy.sparse as sp
+
+from .branch import PointKind, Stability, _json_clean
+from .core import ContinuationProblem, ContinuationSettings, Corrector, continue_branch
+
+__all__ = ["Torus", "TorusBranch", "TorusProblem", "StroboscopicMap", "continue_torus",
+           "torus_summary", "fourier_basis", "TORUS_STATUSES"]
+
+#: statuses of a TorusBranch (those of a Branch that apply, plus the two torus ends)
+TORUS_STATUSES = ("done", "left_range", "max_steps", "min_step", "lost_smoothness",
+                  "phase_locked", "no_convergence")
+
+#: default CVODES settings of the map: its accuracy bounds the attainable Newton tolerance
+_MAP_RTOL, _MAP_ATOL = 1e-11, 1e-13
+
+
+# ====================================================================== Fourier circle
+def fourier_basis(theta, K: int, derivative: bool = False) -> np.ndarray:
+    """Rows [1, cos θ, sin θ, ..., cos Kθ, sin Kθ] (or their θ-derivatives) at ``theta``:
+    array (2K+1, len(theta))."""
+    theta = np.atleast_1d(np.asarray(theta, float))
+    k = np.arange(1, K + 1)[:, None]
+    c, s = np.cos(k * theta), np.sin(k * theta)
+    out = np.empty((2 * K + 1, theta.size))
+    if derivative:
+        out[0] = 0.0
+        out[1::2], out[2::2] = -k * s, k * c
+    else:
+        out[0] = 1.0
+        out[1::2], out[2::2] = c, s
+    return out
+
+
+def circle(C, theta) -> np.ndarray:
+    """u(θ) of coefficients C (n, 2K+1) at ``theta``: array (len(theta), n)."""
+    C = np.asarray(C, float)
+    return (C @ fourier_basis(theta, (C.shape[1] - 1) // 2)).T
+
+
+def _tail_ratio(C) -> float:
+    """|last harmonic| / |first harmonic| (Euclidean over states and cos/sin)."""
+    first = np.linalg.norm(C[:, 1:3])
+    last = np.linalg.norm(C[:, -2:])
+    return float(last / first) if first > 0 else math.inf
+
+
+# ====================================================================== the map
+class StroboscopicMap:
+    """P: x(0) ↦ x(kT), T = 2π/Ω, with ∂P/∂x and ∂P/∂λ, for many points at once.
+
+    The system is rescaled to unit time σ = t/(kT) and augmented by λ as a constant state,
+    then integrated by the project's CVODES :class:`~casfsi.dynamics.integrate.Integrator`
+    with n + 1 variational directions (exact ∂P/∂(x, λ)).
+
+    Parameters
+    ----------
+    system : forced casfsi.System
+    param : str, the continuation parameter λ (any parameter; Ω changes T too)
+    params : full parameter vector (λ's entry is replaced by the value passed to calls)
+    period_multiple : int k (the map over k forcing periods)
+    settings : IntegratorSettings (default BDF, rtol 1e-11, atol 1e-13)
+    """
+
+    def __init__(self, system, param: str, params, period_multiple: int = 1, settings=None):
+        from ..dynamics.integrate import IntegratorSettings, integrator_for
+        if not system.is_forced:
+            raise ValueError(f"system {system.name!r} is autonomous: the stroboscopic map "
+                             f"needs a forcing parameter")
+        self.system = system
+        self.param, self.iparam = param, system.param_index(param)
+        self.params = np.asarray(params, float).copy()
+        self.k = int(period_multiple)
+        self.n = system.n_states
+        self.settings = settings or IntegratorSettings(rtol=_MAP_RTOL, atol=_MAP_ATOL)
+        self.augmented = _augmented_system(system, self.iparam, self.k)
+        self._integ = integrator_for(self.augmented, self.settings, n_var=self.n + 1)
+        self._mapped: dict = {}
+
+    def _function(self, npts: int):
+        fn = self._mapped.get(npts)
+        if fn is None:
+            # one CVODES call per point, all points in one CasADi call
+            fn = self._integ._function((1.0,)).map(npts)
+            self._mapped[npts] = fn
+        return fn
+
+    def __call__(self, X, lam):
+        """Map the columns of X (n, N) at λ = ``lam``.
+
+        Returns
+        -------
+        Y : (n, N) images;  DX : (N, n, n) ∂P/∂x at each point;  Dlam : (n, N) ∂P/∂λ.
+        Raises IntegrationError when CVODES fails.
+        """
+        from ..dynamics.integrate import IntegrationError
+        X = np.asarray(X, float)
+        n, npts = X.shape
+        m = n + 1
+        Z0 = np.zeros((m * (m + 1), npts))
+        Z0[:n] = X
+        Z0[n] = float(lam)
+        Z0[m:] = np.eye(m).reshape(-1, 1, order="F")
+        pp = np.concatenate([self.params, [0.0, 1.0]])
+        try:
+            Z = np.asarray(self._function(npts)(x0=Z0, p=pp)["xf"])
+        except RuntimeError as err:
+            raise IntegrationError(str(err).splitlines()[-1][:300]) from None
+        Phi = Z[m:].T.reshape(npts, m, m, order="F")  # Phi[j] = ∂z(1)/∂z(0) at point j
+        return Z[:n], Phi[:, :n, :n].copy(), Phi[:, :n, n].T.copy()
+
+
+def _augmented_system(system, iparam: int, k: int):
+    """dx/dσ = T f(σT, x, p(λ)), dλ/dσ = 0 on σ ∈ [0, 1], T = k·2π/|Ω(λ)|: a System of n+1
+    states whose unit-time flow is the k-period map with λ carried along."""
+    from ..system import System
+    sym = ca.MX.sym if isinstance(system.f_expr, ca.MX) else ca.SX.sym
+    lam, sigma = sym("lam_state"), sym("sigma")
+    p = system.p
+    p_sub = ca.vertcat(*[lam if i == iparam else p[i] for i in range(p.numel())])
+    om = p_sub[system.param_index(system.forcing_parameter)]
+    T = k * 2 * np.pi / ca.fabs(om)
+    f = ca.substitute([system.f_expr], [system.t, p], [sigma * T, p_sub])[0]
+    x = ca.vertcat(system.x, lam)
+    return System.from_expr(ca.vertcat(T * f, 0), x, p, sigma,
+                            param_names=list(system.param_names), defaults=system.defaults,
+                            labels=list(system.labels) + ["lambda"], forcing_parameter=None,
+                            name=f"{system.name}_strobe{k}_{system.param_names[iparam]}",
+                            compile=bool(getattr(system, "compiled", True)))
+
+
+# ====================================================================== the problem
+class _TorusEnd(ValueError):
+    """Raised by TorusProblem.adapt to end the run with a torus status."""
+
+    def __init__(self, status: str, message: str):
+        super().__init__(message)
+        self.status = status
+
+
+class TorusProblem(ContinuationProblem):
+    """Invariant circle of the stroboscopic map as a ContinuationProblem in λ.
+
+    Unknowns u = [c0, a1, b1, ..., aK, bK, ρ] (coefficients of all n states per harmonic,
+    ``coefficients(u)`` gives the (n, 2K+1) array); residual: the n(2K+1) invariance
+    equations at θ_j (point by point), then the phase condition.
+    """
+
+    def __init__(self, strobe: StroboscopicMap, harmonics: int, *, smooth_tol: float = 1e-4,
+                 stability_iterations: int = 2000, amplitude_label: str | None = None):
+        if int(harmonics) < 1:
+            raise ValueError(f"harmonics must be >= 1, got {harmonics}")
+        self.map = strobe
+        self.system = strobe.system
+        self.param = strobe.param
+        self.K = int(harmonics)
+        self.N = 2 * self.K + 1
+        self.nx = strobe.n
+        self.n = self.nx * self.N + 1
+        self.smooth_tol = float(smooth_tol)
+        self.stability_iterations = int(stability_iterations)
+        labels = list(self.system.labels)
+        self.amplitude_label = amplitude_label or labels[0]
+        self.iamp = self.system.state_index(self.amplitude_label)
+        self.theta = 2 * np.pi * np.arange(self.N) / self.N
+        self.B = fourier_basis(self.theta, self.K)          # (N coef, N points)
+        self._Binv = np.linalg.inv(self.B.T)                # point values -> coefficients
+        self._ref = None
+        self._g = None
+        self._cache = None
+
+    # ------------------------------------------------------------------ layout
+    def coefficients(self, u) -> np.ndarray:
+        """Fourier coefficients (n, 2K+1) of u."""
+        return np.asarray(u, float)[:-1].reshape(self.N, self.nx).T
+
+    def pack(self, C, rho) -> np.ndarray:
+        return np.append(np.asarray(C, float).T.ravel(), float(rho))
+
+    def set_reference(self, u):
+        """Phase condition reference: the circle of u (its θ-derivative at the θ_j)."""
+        C = self.coefficients(u)
+        self._ref = np.asarray(u, float)[:-1].copy()
+        dU = C @ fourier_basis(self.theta, self.K, derivative=True)     # (n, N)
+        # g·c = Σ_j ⟨u_ref'(θ_j), u(θ_j)⟩, as a functional of the coefficient vector
+        g = np.einsum("aj,mj->ma", dU, self.B).ravel()
+        self._g = g / max(np.linalg.norm(g), 1e-300)
+
+    def params(self, lam) -> np.ndarray:
+        p = self.map.params.copy()
+        p[self.map.iparam] = float(lam)
+        return p
+
+    # ------------------------------------------------------------------ evaluation
+    def _evaluate(self, u, lam):
+        c = self._cache
+        if c is not None and c["lam"] == lam and np.array_equal(c["u"], u):
+            return c
+        from ..dynamics.integrate import IntegrationError
+        u = np.asarray(u, float)
+        if self._g is None:
+            self.set_reference(u)
+        C, rho = self.coefficients(u), float(u[-1])
+        X = C @ self.B
+        try:
+            Y, DX, Dl = self.map(X, lam)
+        except IntegrationError as err:
+            Y, DX, Dl = np.full_like(X, np.nan), None, None
+            msg = str(err)
+        else:
+            msg = ""
+        Bs = fourier_basis(self.theta + 2 * np.pi * rho, self.K)
+        dBs = 2 * np.pi * fourier_basis(self.theta + 2 * np.pi * rho, self.K, derivative=True)
+        r = np.append((Y - C @ Bs).T.ravel(), self._g @ (u[:-1] - self._ref))
+        c = {"u": u.copy(), "lam": float(lam), "r": r, "DX": DX, "Dl": Dl, "C": C,
+             "rho": rho, "Bs": Bs, "dBs": dBs, "message": msg}
+        self._cache = c
+        return c
+
+    def residual(self, u, lam) -> np.ndarray:
+        return self._evaluate(u, lam)["r"].copy()
+
+    def jacobian(self, u, lam):
+        c = self._evaluate(u, lam)
+        nx, N = self.nx, self.N
+        if c["DX"] is None:
+            raise np.linalg.LinAlgError(f"CVODES failed: {c['message']}")
+        # row (j, a), column (m, b): ∂[P(u(θ_j))]_a/∂C[b, m] = DX_j[a, b] B[m, j]
+        A = np.einsum("jab,mj->jamb", c["DX"], self.B).reshape(nx * N, nx * N)
+        A -= np.kron(c["Bs"].T, np.eye(nx))
+        col_rho = -(c["C"] @ c["dBs"]).T.ravel()
+        Fu = np.zeros((self.n, self.n))
+        Fu[:-1, :-1] = A
+        Fu[:-1, -1] = col_rho
+        Fu[-1, :-1] = self._g
+        Flam = np.append(c["Dl"].T.ravel(), 0.0)
+        return sp.csc_matrix(Fu), Flam
+
+    def casadi_residual(self):
+        raise NotImplementedError("TorusProblem: the map is a CVODES call; use the Newton "
+                                  "corrector (corrector='newton')")
+
+    def weights(self):
+        """Arclength weights: the (θ-mean of the) squared circle, |c0|² + ½Σ(|a_k|² + |b_k|²),
+        ρ and λ weighted 1."""
+        w = np.full(self.N, 0.5)
+        w[0] = 1.0
+        return np.concatenate([np.repeat(w, self.nx), [1.0, 1.0]])
+
+    # ------------------------------------------------------------------ per point
+    def stability(self, u, lam, F_u=None) -> Stability:
+        c = self._evaluate(u, lam)
+        if c["DX"] is None:
+            return Stability(np.full(self.nx - 1, np.nan), "multipliers", 0, False,
+                             (f"CVODES failed: {c['message']}",))
+        mu = normal_multipliers(c["C"], c["rho"], c["DX"], self.stability_iterations)
+        n_un = int(np.sum(mu > 1.0))
+        return Stability(mu.astype(complex), "multipliers", n_un, n_un == 0,
+                         ("normal Lyapunov multipliers of the invariant circle (moduli), "
+                          f"{self.stability_iterations} iterations",))
+
+    def test_functions(self, u, lam, F_u=None, stab=None) -> dict:
+        return {}
+
+    def record(self, u, lam) -> dict:
+        C = self.coefficients(u)
+        th = np.linspace(0.0, 2 * np.pi, 8 * self.N, endpoint=False)
+        U = circle(C, th)
+        dev = U - C[:, 0]
+        amp = np.max(np.abs(dev), axis=0)
+        rho = float(u[-1]) % 1.0
+        return {"amplitude": {lab: float(a) for lab, a in zip(self.system.labels, amp)},
+                "max": {lab: float(v) for lab, v in zip(self.system.labels, U.max(axis=0))},
+                "min": {lab: float(v) for lab, v in zip(self.system.labels, U.min(axis=0))},
+                "norm": float(np.sqrt(np.mean(np.sum(dev ** 2, axis=1)))),
+                "rotation_number": min(rho, 1.0 - rho), "rho_unknown": float(u[-1]),
+                "tail": _tail_ratio(C), "harmonics": self.K}
+
+    def adapt(self, u, lam):
+        """Move the phase reference to the accepted circle; stop on a growing Fourier tail."""
+        tail = _tail_ratio(self.coefficients(u))
+        if tail > self.smooth_tol:
+            raise _TorusEnd("lost_smoothness",
+                            f"Fourier tail |last harmonic|/|first| = {tail:.2e} > smooth_tol="
+                            f"{self.smooth_tol:g} at {self.param}={lam:.10g}: the circle is "
+                            f"losing smoothness (or resolution): raise harmonics (now "
+                            f"{self.K}) or smooth_tol")
+        self.set_reference(u)
+        return None
+
+    def describe(self) -> dict:
+        return {"class": "TorusProblem", "param": self.param, "n": int(self.n),
+                "harmonics": self.K, "period_multiple": self.map.k,
+                "smooth_tol": self.smooth_tol, "amplitude_label": self.amplitude_label,
+                "base_params": self.map.params.tolist()}
+
+
+def normal_multipliers(C, rho: float, DX, iterations: int = 2000) -> np.ndarray:
+    """Normal Lyapunov multipliers (moduli, descending, n − 1 of them) of the circle C.
+
+    The cocycle DP(u(θ)) over θ ↦ θ + 2πρ (DP interpolated trigonometrically from its values
+    DX (N, n, n) at θ_j = 2πj/N) on the quotient by the invariant tangent u'(θ): at every step
+    the tangent of the image point is projected out and the remaining n − 1 directions
+    re-orthonormalised (QR); the multipliers are exp of the weighted Birkhoff average of
+    log |R_ii| over ``iterations`` steps after a warm-up of a quarter of them. The ordering of
+    the QR columns is kept along the orbit, so the i-th average converges to the i-th normal
+    exponent once the frame has aligned with the invariant splitting (fast when the normal
+    multipliers are well separated; two of equal modulus, a complex pair, share their mean).
+    """
+    C = np.asarray(C, float)
+    n, N = C.shape
+    K = (N - 1) // 2
+    if n < 2:
+        return np.zeros(0)
+    theta_j = 2 * np.pi * np.arange(N) / N
+    Dc = np.linalg.solve(fourier_basis(theta_j, K).T, np.asarray(DX).reshape(N, n * n))
+    warm = max(1, iterations // 4)
+    M = warm + int(iterations)
+    th = 2 * np.pi * rho * np.arange(M + 1)
+    DP = (fourier_basis(th, K).T @ Dc).reshape(M + 1, n, n)
+    tng = (C @ fourier_basis(th, K, derivative=True)).T
+    tng /= np.linalg.norm(tng, axis=1, keepdims=True)
+    W = np.linalg.qr(np.column_stack([tng[0], np.eye(n)]))[0][:, 1:n]
+    logs = np.zeros((M, n - 1))
+    for i in range(M):
+        V = DP[i] @ W
+        V -= np.outer(tng[i + 1], tng[i + 1] @ V)
+        W, R = np.linalg.qr(V)
+        logs[i] = np.log(np.abs(np.diag(R)))
+    # weighted Birkhoff average (Das, Saiki, Sander & Yorke 2017): on a quasi-periodic orbit
+    # with a smooth observable it converges faster than any power of 1/iterations
+    s = (np.arange(iterations) + 0.5) / iterations
+    w = np.exp(-1.0 / (s * (1.0 - s)))
+    lyap = (w / w.sum()) @ logs[warm:]
+    return np.sort(np.exp(lyap))[::-1]
+
+
+# ====================================================================== results
+@dataclass
+class Torus:
+    """One invariant circle of the stroboscopic map (one 2-torus of the flow).
+
+    Attributes
+    ----------
+    Omega : float, forcing frequency Ω (rad per unit time of the system, period 2π/Ω)
+    params : dict, full parameter vector
+    coefficients : array (n, 2K+1), [c0, a1, b1, ..., aK, bK] per state (state units): the
+        circle u(θ) of states at the stroboscopic instants t = 0 mod kT
+    rotation_number : float in [0, 0.5], turns per k forcing periods (k = period_multiple)
+    amplitude : float, max over θ of |u_i(θ) − c0_i| for i = the amplitude label (its units)
+    stable : bool, all normal multipliers inside the unit circle
+    normal_multipliers : array (n−1,), moduli (per k forcing periods)
+    tail : float, |last harmonic| / |first harmonic|
+    lam : float, value of the continuation parameter
+    """
+    Omega: float
+    params: dict
+    coefficients: np.ndarray
+    rotation_number: float
+    amplitude: float
+    stable: bool
+    normal_multipliers: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    tail: float = float("nan")
+    lam: float = float("nan")
+
+    def points(self, n_points: int = 64) -> np.ndarray:
+        """The circle at ``n_points`` equally spaced θ: states (n_points, n)."""
+        return circle(self.coefficients,
+                      np.linspace(0.0, 2 * np.pi, int(n_points), endpoint=False))
+
+    def distance(self, x, refine: int = 16) -> np.ndarray:
+        """Euclidean distance of states x (m, n) to the circle (sampling, then Newton in θ)."""
+        x = np.atleast_2d(np.asarray(x, float))
+        C = self.coefficients
+        K = (C.shape[1] - 1) // 2
+        th = np.linspace(0.0, 2 * np.pi, refine * (2 * K + 1), endpoint=False)
+        U = circle(C, th)
+        t = th[np.argmin(((x[:, None, :] - U[None]) ** 2).sum(-1), axis=1)]
+        for _ in range(8):  # minimise |x − u(θ)|² in θ
+            u = circle(C, t)
+            d1 = (C @ fourier_basis(t, K, derivative=True)).T
+            d2 = -(C[:, 1:] @ (fourier_basis(t, K)[1:] * np.repeat(np.arange(1, K + 1), 2)[:, None]
+                               ** 2)).T
+            r = u - x
+            g, h = np.sum(r * d1, 1), np.sum(d1 * d1 + r * d2, 1)
+            t = t - np.where(h > 0, g / np.where(h > 0, h, 1.0), 0.0)
+        return np.linalg.norm(circle(C, t) - x, axis=1)
+
+
+@dataclass
+class TorusBranch:
+    """A continued family of invariant circles.
+
+    Attributes
+    ----------
+    tori : list of Torus, in continuation order
+    status : one of ``TORUS_STATUSES``; message : the reason, naming an option that helps
+    start : dict of the TR point: kind, param, lam, Omega, params, multiplier [re, im],
+        rotation_number, x0 (state at t = 0)
+    param : continuation parameter; labels : state labels; amplitude_label
+    harmonics : K; period_multiple : k
+    special_points : list of dicts (kind, index, params) located on the torus branch (folds)
+    timing, warnings, settings (dict)
+    branch : the underlying Branch of the run (not saved; None after load)
+    """
+    tori: list
+    status: str
+    message: str
+    start: dict
+    param: str = "Omega"
+    labels: tuple = ()
+    amplitude_label: str = ""
+    harmonics: int = 0
+    period_multiple: int = 1
+    special_points: list = field(default_factory=list)
+    timing: dict = field(default_factory=dict)
+    warnings: list = field(default_factory=list)
+    settings: dict = field(default_factory=dict)
+    branch: object = field(default=None, repr=False, compare=False)
+
+    def __len__(self):
+        return len(self.tori)
+
+    @property
+    def rotation_number(self) -> np.ndarray:
+        """Rotation numbers (turns per k forcing periods, in [0, 0.5])."""
+        return np.array([t.rotation_number for t in self.tori])
+
+    @property
+    def Omega(self) -> np.ndarray:
+        return np.array([t.Omega for t in self.tori])
+
+    @property
+    def lam(self) -> np.ndarray:
+        return np.array([t.lam for t in self.tori])
+
+    @property
+    def amplitude(self) -> np.ndarray:
+        return np.array([t.amplitude for t in self.tori])
+
+    @property
+    def stable(self) -> np.ndarray:
+        return np.array([bool(t.stable) for t in self.tori])
+
+    def summary(self) -> dict:
+        """One entry of the benchmark JSON ``"tori"`` list (see :func:`torus_summary`)."""
+        return torus_summary(self)
+
+    def save(self, path) -> Path:
+        """Write the branch as JSON (exact floats), atomically; returns the path."""
+        from ..commands.common import write_json
+        path = Path(path)
+        if path.suffix != ".json":
+            path = path.with_name(path.name + ".json")
+        d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
+             if f.name not in ("tori", "branch")}
+        d["tori"] = [{f.name: getattr(t, f.name) for f in dataclasses.fields(t)}
+                     for t in self.tori]
+        d["format"] = "casfsi.TorusBranch/1"
+        return write_json(path, _finite_safe(d))
+
+    @classmethod
+    def load(cls, path) -> "TorusBranch":
+        """Read a branch written by :meth:`save`."""
+        with open(path) as fh:
+            d = json.load(fh)
+        if d.pop("format", None) != "casfsi.TorusBranch/1":
+            raise ValueError(f"{path}: not a saved TorusBranch")
+        d = _finite_restore(d)
+        tori = [Torus(**{**t, "coefficients": np.asarray(t["coefficients"], float),
+                         "normal_multipliers": np.asarray(t["normal_multipliers"], float)})
+                for t in d.pop("tori")]
+        d["labels"] = tuple(d.get("labels", ()))
+        return cls(tori=tori, **d)
+
+
+def _finite_safe(obj):
+    """Non-finite floats as tagged strings (write_json would turn them into null)."""
+    if isinstance(obj, dict):
+        return {k: _finite_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite_safe(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _finite_safe(obj.tolist())
+    if isinstance(obj, (float, np.floating)) and not np.isfinite(obj):
+        return {"__float__": repr(float(obj))}
+    return obj
+
+
+def _finite_restore(obj):
+    if isinstance(obj, dict):
+        if set(obj) == {"__float__"}:
+            return float(obj["__float__"])
+        return {k: _finite_restore(v) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [_finite_restore(v) for v in obj]
+    return obj
+
+
+def torus_summary(torus_branch: TorusBranch, n_points: int = 64) -> dict:
+    """One entry of the benchmark ``"tori"`` list.
+
+    ``{"start": {"Omega", ...}, "params": {"Omega": [...], <param>: [...]}, "rotation_number":
+    [...] (turns per forcing period, [0, 0.5]), "amplitude": [...] (max_θ |u_i − c0_i| of
+    ``amplitude_label``), "stable": [...], "status", "message", "circles": [{"Omega",
+    "points": [[state...], ...]}]}``; circles: ``n_points`` states at t = 0 mod T on the
+    first, middle and last circle.
+    """
+    tb = torus_branch
+    tori = tb.tori
+    params = {"Omega": [t.Omega for t in tori]}
+    if tb.param != "Omega":
+        params[tb.param] = [t.lam for t in tori]
+    picks = sorted({0, len(tori) // 2, len(tori) - 1}) if tori else []
+    out = {"start": dict(tb.start), "params": params,
+           "rotation_number": [t.rotation_number for t in tori],
+           "amplitude": [t.amplitude for t in tori],
+           "stable": [bool(t.stable) for t in tori],
+           "status": tb.status, "message": tb.message,
+           "circles": [{"Omega": tori[i].Omega, "index": i,
+                        "points": tori[i].points(n_points).tolist()} for i in picks],
+           "amplitude_label": tb.amplitude_label, "harmonics": tb.harmonics,
+           "period_multiple": tb.period_multiple,
+           "normal_multipliers": [list(t.normal_multipliers) for t in tori],
+           "tail": [t.tail for t in tori],
+           "special_points": list(tb.special_points), "timing": dict(tb.timing),
+           "warnings": list(tb.warnings)}
+    return _json_clean(out)
+
+
+# ====================================================================== entry point
+def continue_torus(branch, special_point, settings: ContinuationSettings | None = None, *,
+                   harmonics: int = 12, amplitude0: float | None = None,
+                   smooth_tol: float = 1e-4, max_denominator: int = 12,
+                   locking_tol: float = 2e-3, stability_iterations: int = 2000,
+                   amplitude_label: str | None = None, integrator=None,
+                   system=None) -> TorusBranch:
+    """Continue the invariant circle (quasi-periodic torus) born at a TR point.
+
+    Parameters
+    ----------
+    branch : Branch of forced periodic orbits (a PeriodicProblem run) holding ``special_point``
+    special_point : its SpecialPoint of kind TR (a complex pair e^{±2πiρ0} on the unit circle)
+    settings : ContinuationSettings of the torus run in the branch's parameter; default: the
+        parent's λ bounds and max_steps 100, ds = ``amplitude0``, ds_max = 50·amplitude0,
+        newton_tol 1e-8 (the map's CVODES accuracy, rtol 1e-11, bounds it). Arclength is
+        measured in the RMS of the circle (state units) plus ρ and λ. Only the Newton
+        corrector applies; events: folds (LP) of the torus branch.
+    harmonics : K, the circle has 2K+1 Fourier coefficients per state (and 2K+1 mapped points)
+    amplitude0 : first-harmonic amplitude of the first circle along the Floquet eigenvector,
+        state units (default 1e-3 × max |x| of the orbit at the TR point)
+    smooth_tol : stop with ``"lost_smoothness"`` when |last harmonic|/|first| exceeds it
+    max_denominator, locking_tol : a Newton/step failure with ρ within ``locking_tol`` of p/q,
+        q ≤ ``max_denominator``, ends with ``"phase_locked"``
+    stability_iterations : iterations of the normal-multiplier estimate per circle
+    amplitude_label : state whose amplitude is recorded (default the first state)
+    integrator : IntegratorSettings of the map (default BDF, rtol 1e-11, atol 1e-13)
+    system : the System, when ``branch`` was loaded from disk (``branch.problem`` is None)
+
+    Returns
+    -------
+    TorusBranch with status ``done``, ``left_range``, ``max_steps``, ``min_step``,
+    ``lost_smoothness``, ``phase_locked`` or ``no_convergence``.
+    """
+    kind = getattr(special_point, "kind", None)
+    lam_tr = float(special_point.point.lam)
+    where = f"{branch.param}={lam_tr:.10g} (special point index {special_point.index})"
+    if kind is not PointKind.TR:
+        name = getattr(kind, "value", kind)
+        raise ValueError(f"continue_torus: the {name} point at {where} is a real-multiplier "
+                         f"crossing, not a TR (Neimark-Sacker) point: no torus bifurcates there")
+    problem = getattr(branch, "problem", None)
+    system = system if system is not None else getattr(problem, "system", None)
+    if system is None:
+        raise ValueError("continue_torus: branch.problem is None (branch loaded from disk): "
+                         "pass system=")
+    if not system.is_forced:
+        raise ValueError(f"continue_torus: system {system.name!r} is autonomous; tori of "
+                         f"autonomous systems (Poincaré section) are not implemented")
+    pt = special_point.point
+    params = system.params(pt.params)
+    k = int((branch.problem_description or {}).get("period_multiple", 1))
+    strobe = StroboscopicMap(system, branch.param, params, k, integrator)
+    n = system.n_states
+    x_star, M = _fixed_point(strobe, np.asarray(pt.u, float)[:n], lam_tr)
+    mu_all, vecs = np.linalg.eig(M)
+    target = special_point.data.get("multiplier")
+    cand = np.flatnonzero(mu_all.imag > 1e-6)
+    if cand.size == 0:
+        raise ValueError(f"continue_torus: the TR point at {where} has no complex multiplier "
+                         f"pair on the stroboscopic map (multipliers {np.round(mu_all, 6)})")
+    ref = complex(target) if target is not None else 1.0
+    score = np.abs(mu_all[cand] - ref) if target is not None else \
+        np.abs(np.abs(mu_all[cand]) - 1.0)
+    i = cand[np.argmin(score)]
+    mu, v = mu_all[i], vecs[:, i]
+    # real basis of the eigenplane along its principal axes, max-norm 1
+    th = np.linspace(0, 2 * np.pi, 256, endpoint=False)
+    ring = np.real(np.exp(1j * th)[:, None] * v[None, :])
+    v = v * np.exp(1j * th[np.argmax(np.linalg.norm(ring, axis=1))])
+    v = v / np.max(np.abs(np.real(np.exp(1j * th)[:, None] * v[None, :])))
+    rho0 = float(np.angle(mu)) / (2 * np.pi)
+    amp_scale = max(np.max(np.abs(list(pt.record.get("amplitude", {}).values()) or [0.0])),
+                    np.max(np.abs(x_star)), 1e-300)
+    eps = float(amplitude0) if amplitude0 is not None else 1e-3 * amp_scale
+    if not eps > 0:
+        raise ValueError(f"amplitude0 must be > 0, got {amplitude0}")
+    tp = TorusProblem(strobe, harmonics, smooth_tol=smooth_tol,
+                      stability_iterations=stability_iterations, amplitude_label=amplitude_label)
+    C0 = np.zeros((n, tp.N))
+    C0[:, 0], C0[:, 1], C0[:, 2] = x_star, eps * v.real, -eps * v.imag
+    u0 = tp.pack(C0, rho0)
+    dC = np.zeros_like(C0)
+    dC[:, 1], dC[:, 2] = v.real, -v.imag
+    tangent = np.append(tp.pack(dC, 0.0), 0.0)
+    tp.set_reference(u0)
+    settings = _torus_settings(branch, settings, eps)
+    run = continue_branch(tp, u0, lam_tr, settings, tangent=tangent)
+    start = {"kind": "TR", "param": branch.param, "lam": lam_tr,
+             "Omega": float(params[system.param_index(system.forcing_parameter)]),
+             "params": dict(pt.params), "multiplier": [float(mu.real), float(mu.imag)],
+             "rotation_number": min(rho0 % 1.0, 1 - rho0 % 1.0), "x0": x_star.tolist(),
+             "amplitude0": eps}
+    return _torus_branch(tp, run, start, settings, max_denominator, locking_tol)
+
+
+def _fixed_point(strobe: StroboscopicMap, x0, lam, tol: float = 1e-11, max_iter: int = 12):
+    """Newton on P(x) = x from the collocation orbit's x(0): (x*, ∂P/∂x at x*)."""
+    x = np.asarray(x0, float).copy()
+    for _ in range(max_iter):
+        Y, DX, _ = strobe(x[:, None], lam)
+        r = Y[:, 0] - x
+        dx = np.linalg.solve(DX[0] - np.eye(x.size), -r)
+        x += dx
+        if np.max(np.abs(dx)) < tol * (1 + np.max(np.abs(x))):
+            break
+    Y, DX, _ = strobe(x[:, None], lam)
+    return x, DX[0]
+
+
+def _torus_settings(branch, settings, eps) -> ContinuationSettings:
+    if settings is None:
+        parent = getattr(branch, "settings", None)
+        lo = getattr(parent, "lam_min", -math.inf)
+        hi = getattr(parent, "lam_max", math.inf)
+        settings = ContinuationSettings(ds=eps, ds_min=1e-4 * eps, ds_max=50 * eps,
+                                        max_steps=100, newton_tol=1e-8, newton_max_iter=12,
+                                        lam_min=lo, lam_max=hi, locate_tol=1e-8)
+    if not isinstance(settings, ContinuationSettings):
+        raise ValueError(f"settings must be a ContinuationSettings, got "
+                         f"{type(settings).__name__}")
+    return dataclasses.replace(settings, corrector=Corrector.NEWTON,
+                               detect=frozenset({PointKind.LP}), stop_at=frozenset(),
+                               checkpoint=None)
+
+
+def _settings_dict(settings) -> dict:
+    out = {}
+    for f in dataclasses.fields(settings):
+        v = getattr(settings, f.name)
+        if isinstance(v, frozenset):
+            v = sorted(getattr(k, "value", k) for k in v)
+        out[f.name] = v
+    return _json_clean(out)
+
+
+def _torus_branch(tp: TorusProblem, run, start, settings, max_denominator, locking_tol):
+    system = tp.system
+    iom = system.param_index(system.forcing_parameter)
+    tori = []
+    for p in run.points:
+        C = tp.coefficients(p.u)
+        rec = p.record
+        mu = np.real(p.stability.values) if p.stability is not None else np.zeros(0)
+        tori.append(Torus(Omega=float(p.params[system.param_names[iom]]), params=dict(p.params),
+                          coefficients=C, rotation_number=float(rec["rotation_number"]),
+                          amplitude=float(rec["amplitude"][tp.amplitude_label]),
+                          stable=bool(p.stability.stable) if p.stability is not None else False,
+                          normal_multipliers=mu, tail=float(rec["tail"]), lam=float(p.lam)))
+    status, message = run.status, run.message
+    if status == "adapt_failed" and "smooth_tol" in message:
+        status = "lost_smoothness"
+        message = message.split("_TorusEnd: ", 1)[-1]
+        if len(tori) > 1:  # the last point is past the tolerance: not kept
+            tori = tori[:-1]
+            message += f"; last kept circle at {tp.param}={tori[-1].lam:.10g}"
+    elif status in ("min_step", "no_convergence") and tori:
+        rho = tori[-1].rotation_number
+        frac = Fraction(rho).limit_denominator(max_denominator)
+        if abs(rho - float(frac)) < locking_tol:
+            status = "phase_locked"
+            message = (f"rotation number {rho:.6f} ≈ {frac.numerator}/{frac.denominator} at "
+                       f"{tp.param}={tori[-1].lam:.10g} and the corrector fails: phase locking "
+                       f"(a {frac.numerator}:{frac.denominator} resonance tongue; the circle is "
+                       f"no longer conjugate to a rotation); continue the locked orbits with "
+                       f"PeriodicProblem(period_multiple={frac.denominator}), or lower "
+                       f"locking_tol/max_denominator to report it as {run.status}. "
+                       f"[{run.message}]")
+    elif status not in TORUS_STATUSES:
+        message = f"{status}: {message}"
+        status = "no_convergence"
+    special = [{"kind": s.kind.value, "index": int(s.index), "status": s.status,
+                "params": dict(s.point.params)} for s in run.special
+               if s.index < len(tori)]
+    return TorusBranch(tori=tori, status=status, message=message, start=start,
+                       param=tp.param, labels=tuple(system.labels),
+                       amplitude_label=tp.amplitude_label, harmonics=tp.K,
+                       period_multiple=tp.map.k, special_points=special,
+                       timing=dict(run.timing), warnings=list(run.warnings),
+                       settings=_settings_dict(settings), branch=run)
