@@ -25,6 +25,13 @@ def parser():
                      omega_to=2.5, ntst=20, ncol=4, ds_max=0.05)
     ap.add_argument("--N", type=int, default=2, help="number of masses")
     ap.add_argument("--k", type=float, default=0.5, help="coupling stiffness k")
+    # --- invariant tori (casfsi.continuation.torus) ---
+    ap.add_argument("--torus", action="store_true",
+                    help="continue the quasi-periodic torus from each TR point of the Ω branch")
+    ap.add_argument("--torus-harmonics", type=int, default=12,
+                    help="Fourier harmonics K of the invariant circle (with --torus)")
+    ap.add_argument("--torus-steps", type=int, default=100,
+                    help="continuation steps per torus branch (with --torus)")
     return ap
 
 
@@ -42,7 +49,35 @@ def run(args) -> dict:
                   build_sys + fr.build_s, timer, steps_of(fr.branch, fr.ramp))
     out["timing"]["build_system_s"] = build_sys
     out["timing"]["build_collocation_s"] = fr.build_s
+    if args.torus:
+        out["tori"] = tori_from_tr_points(fr.branch, args)
     return out
+
+
+def tori_from_tr_points(branch, args) -> list:
+    """The benchmark ``"tori"`` list: one torus branch per TR point of ``branch``
+    (:func:`casfsi.continuation.torus.continue_torus`, the branch's Ω bounds)."""
+    import dataclasses
+
+    from casfsi.continuation.torus import continue_torus, torus_summary
+    entries = []
+    for sp in branch.of_kind("TR"):
+        eps = 1e-3 * max(max(sp.point.record.get("amplitude", {}).values(), default=0.0), 1e-3)
+        settings = dataclasses.replace(
+            settings_from_args(args, ds=eps, ds_min=1e-4 * eps, ds_max=args.ds_max,
+                               max_steps=args.torus_steps, newton_tol=max(args.tol, 1e-8),
+                               newton_max_iter=12, progress=False),
+            lam_min=args.omega_from, lam_max=args.omega_to)
+        with Stopwatch() as timer:
+            tb = continue_torus(branch, sp, settings, harmonics=args.torus_harmonics,
+                                amplitude0=eps)
+        entry = torus_summary(tb)
+        entry["timing"].update(wall_s=timer.wall_s, cpu_s=timer.cpu_s)
+        entries.append(entry)
+        if not args.quiet:
+            print(f"torus from TR at Omega={sp.lam:.6g}: {len(tb)} circles, {tb.status}: "
+                  f"{tb.message}", flush=True)
+    return entries
 
 
 def main(argv=None):

@@ -1,0 +1,108 @@
+"""Figures of invariant tori (:class:`casfsi.continuation.torus.TorusBranch`), matplotlib.
+
+``plot_torus`` draws invariant circles of the stroboscopic map in a projection onto two state
+coordinates, with brute-force stroboscopic points (CVODES) overlaid: stable circles solid,
+unstable dashed. ``plot_torus_branch`` draws amplitude and rotation number against the
+continuation parameter.
+
+>>> import matplotlib; matplotlib.use("Agg")
+>>> # ax = plot_torus(tb, "x1", "v1", system=system); ax.figure.savefig("torus.png")
+"""
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["plot_torus", "plot_torus_branch", "stroboscopic_points"]
+
+
+def stroboscopic_points(system, torus, periods: int = 300, transient: float = 100.0,
+                        settings=None) -> np.ndarray:
+    """Brute-force stroboscopic points (periods, n) of ``system`` at the torus' parameters,
+    started on the circle (:func:`casfsi.dynamics.poincare.stroboscopic`)."""
+    from .dynamics.poincare import stroboscopic
+    x0 = torus.points(4)[0]
+    tr = stroboscopic(system, x0, torus.params, periods=int(periods), transient=transient,
+                      settings=settings)
+    return np.asarray(tr.x)
+
+
+def _axis_label(label: str, units) -> str:
+    unit = (units or {}).get(label) if isinstance(units, dict) else units
+    return f"{label} ({unit})" if unit else f"{label} (state units)"
+
+
+def plot_torus(torus_branch, x: str, y: str, *, indices=None, system=None, points=None,
+               periods: int = 300, transient: float = 100.0, units=None, ax=None):
+    """Invariant circles in the (x, y) projection, stroboscopic points overlaid.
+
+    Parameters
+    ----------
+    torus_branch : TorusBranch
+    x, y : state labels of the projection
+    indices : circles to draw (default first, middle and last)
+    system : System; with it, brute-force stroboscopic points are simulated at each drawn
+        circle (``periods`` after ``transient`` forcing periods, started on the circle)
+    points : dict index -> array (m, n) of stroboscopic points instead of simulating
+    units : unit of the coordinates (str, or dict label -> unit) for the axis labels,
+        e.g. "m" or "dimensionless"
+    ax : matplotlib Axes (default a new figure)
+    """
+    import matplotlib.pyplot as plt
+    tb = torus_branch
+    labels = list(tb.labels)
+    for lab in (x, y):
+        if lab not in labels:
+            raise ValueError(f"unknown state {lab!r}; valid: {labels}")
+    ix, iy = labels.index(x), labels.index(y)
+    if not tb.tori:
+        raise ValueError("plot_torus: the torus branch has no circles")
+    if indices is None:
+        indices = sorted({0, len(tb) // 2, len(tb) - 1})
+    if ax is None:
+        ax = plt.subplots(figsize=(6.0, 5.0))[1]
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for c, i in enumerate(indices):
+        t = tb.tori[i]
+        U = t.points(400)
+        U = np.vstack([U, U[:1]])
+        col = colors[c % len(colors)]
+        ax.plot(U[:, ix], U[:, iy], "-" if t.stable else "--", color=col, lw=1.4,
+                label=f"{tb.param} = {t.lam:.6g}, ρ = {t.rotation_number:.5f}"
+                      f" ({'stable' if t.stable else 'unstable'})")
+        P = None
+        if points is not None and i in points:
+            P = np.asarray(points[i])
+        elif system is not None:
+            P = stroboscopic_points(system, t, periods, transient)
+        if P is not None:
+            ax.plot(P[:, ix], P[:, iy], ".", ms=3, color=col, alpha=0.8)
+    x0 = tb.start.get("x0")
+    if x0 is not None:
+        ax.plot([x0[ix]], [x0[iy]], "v", color="tab:brown", label="TR orbit x*(0)")
+    ax.set_xlabel(_axis_label(x, units))
+    ax.set_ylabel(_axis_label(y, units))
+    ax.set_title("invariant circles at t = 0 mod T (lines), CVODES stroboscopic points (dots)",
+                 fontsize=9)
+    ax.legend(fontsize=7, loc="best")
+    return ax
+
+
+def plot_torus_branch(torus_branch, *, units=None, axes=None):
+    """Amplitude (top) and rotation number (bottom) against the continuation parameter;
+    stable solid, unstable dashed. Returns the two Axes."""
+    import matplotlib.pyplot as plt
+    tb = torus_branch
+    if axes is None:
+        axes = plt.subplots(2, 1, sharex=True, figsize=(6.0, 5.5))[1]
+    lam, amp, rho, st = tb.lam, tb.amplitude, tb.rotation_number, tb.stable
+    for k in range(len(tb) - 1):
+        style = "-" if (st[k] and st[k + 1]) else "--"
+        axes[0].plot(lam[k:k + 2], amp[k:k + 2], style, color="tab:blue")
+        axes[1].plot(lam[k:k + 2], rho[k:k + 2], style, color="tab:blue")
+    axes[0].plot([tb.start["lam"]], [0.0], "v", color="tab:brown", label="TR")
+    axes[0].set_ylabel(f"torus amplitude max|{tb.amplitude_label} − c0| "
+                       f"({(units or 'state units') if not isinstance(units, dict) else units.get(tb.amplitude_label, 'state units')})")
+    axes[1].set_ylabel("rotation number (turns per forcing period)")
+    axes[1].set_xlabel(f"{tb.param} (rad/s)" if tb.param == "Omega" else tb.param)
+    axes[0].legend(fontsize=8)
+    return axes
