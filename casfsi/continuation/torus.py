@@ -767,6 +767,10 @@ def _torus_branch(tp: TorusProblem, run, start, settings, max_denominator, locki
                        f"PeriodicProblem(period_multiple={frac.denominator}), or lower "
                        f"locking_tol/max_denominator to report it as {run.status}. "
                        f"[{run.message}]")
+    elif status == "no_convergence" and not tori:
+        message = (f"the first circle (amplitude0={start['amplitude0']:.3g} along the Floquet "
+                   f"eigenvector) did not converge: lower amplitude0, or raise harmonics or "
+                   f"newton_max_iter [{run.message}]")
     elif status not in TORUS_STATUSES:
         message = f"{status}: {message}"
         status = "no_convergence"
