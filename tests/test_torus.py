@@ -174,3 +174,45 @@ def test_plot_torus_projection_with_stroboscopic_points(response, tori, tmp_path
     ax.figure.savefig(tmp_path / "torus.png")
     axes = plot_torus_branch(tori, units="dimensionless")
     assert "rotation number" in axes[1].get_ylabel()
+
+
+def _forced_van_der_pol():
+    import casadi as ca
+    from casfsi import System
+    x, v, t = ca.SX.sym("x"), ca.SX.sym("v"), ca.SX.sym("t")
+    p = ca.SX.sym("p", 3)
+    f = ca.vertcat(v, p[0] * (1 - x ** 2) * v - x + p[1] * ca.cos(p[2] * t))
+    return System.from_expr(f, ca.vertcat(x, v), p, t, param_names=["mu", "F", "Omega"],
+                            defaults=[0.2, 0.5, 1.0], labels=["x", "v"],
+                            forcing_parameter="Omega", name="vdp_forced")
+
+
+@pytest.mark.slow
+def test_torus_running_into_the_1_2_resonance_is_phase_locked():
+    """Forced van der Pol x'' − 0.2(1 − x²)x' + x = 0.5 cos Ωt: the torus born at the upper
+    entrainment boundary (TR, Ω ≈ 1.1545) has ρ rising to 1/2 as Ω → 2 (free oscillation at
+    about half the forcing frequency); there the circle's conjugacy to a rotation breaks down.
+    Independent check: the brute-force stroboscopic points at the last Ω have the computed
+    rotation number to 1e-4 (from the slow drift of their even iterates)."""
+    system = _forced_van_der_pol()
+    fr = frequency_response(system, 0.6, 2.0, amplitude=0.5, ntst=20, ncol=4,
+                            settings=ContinuationSettings(ds=0.01, ds_max=0.05, max_steps=800,
+                                                          newton_tol=1e-10))
+    tr = max(fr.branch.of_kind("TR"), key=lambda s: s.lam)
+    assert abs(tr.lam - 1.1545) < 1e-3
+    settings = ContinuationSettings(ds=1e-3, ds_min=1e-7, ds_max=0.02, max_steps=300,
+                                    newton_tol=1e-8, newton_max_iter=12, lam_max=2.05)
+    tb = continue_torus(fr.branch, tr, settings, harmonics=10)
+    assert tb.status == "phase_locked", (tb.status, tb.message)
+    assert "1:2" in tb.message and "period_multiple=2" in tb.message
+    last = tb.tori[-1]
+    assert abs(last.rotation_number - 0.5) < 1e-3 and 1.98 < last.Omega < 2.0
+    sim = stroboscopic(system, last.points(4)[0], last.params, periods=400, transient=400,
+                       settings=IntegratorSettings(rtol=1e-11, atol=1e-13))
+    z = sim.x - sim.x.mean(0)
+    z = z @ np.linalg.svd(z, full_matrices=False)[2][:2].T
+    even = z[::2]
+    turns2 = np.diff(np.unwrap(np.arctan2(even[:, 1], even[:, 0]))).mean() / (2 * np.pi)
+    assert abs(0.5 - abs(turns2) / 2 - last.rotation_number) < 1e-4
+    # the last circle is at the edge of smoothness: its error is of the order tail × amplitude
+    assert np.max(last.distance(sim.x)) < 10 * last.tail * last.amplitude

@@ -602,8 +602,8 @@ def torus_summary(torus_branch: TorusBranch, n_points: int = 64) -> dict:
 # ====================================================================== entry point
 def continue_torus(branch, special_point, settings: ContinuationSettings | None = None, *,
                    harmonics: int = 12, amplitude0: float | None = None,
-                   smooth_tol: float = 1e-4, max_denominator: int = 12,
-                   locking_tol: float = 2e-3, stability_iterations: int = 2000,
+                   smooth_tol: float = 1e-4, max_denominator: int = 8,
+                   locking_tol: float = 1e-3, stability_iterations: int = 2000,
                    amplitude_label: str | None = None, integrator=None,
                    system=None) -> TorusBranch:
     """Continue the invariant circle (quasi-periodic torus) born at a TR point.
@@ -621,8 +621,10 @@ def continue_torus(branch, special_point, settings: ContinuationSettings | None 
     amplitude0 : first-harmonic amplitude of the first circle along the Floquet eigenvector,
         state units (default 1e-3 × max |x| of the orbit at the TR point)
     smooth_tol : stop with ``"lost_smoothness"`` when |last harmonic|/|first| exceeds it
-    max_denominator, locking_tol : a Newton/step failure with ρ within ``locking_tol`` of p/q,
-        q ≤ ``max_denominator``, ends with ``"phase_locked"``
+        (measured: the circle's error is about that ratio times the amplitude)
+    max_denominator, locking_tol : a Newton/step failure or a growing Fourier tail with ρ
+        within ``locking_tol`` of p/q, q ≤ ``max_denominator``, ends with ``"phase_locked"``
+        (the torus runs into the p:q resonance)
     stability_iterations : iterations of the normal-multiplier estimate per circle
     amplitude_label : state whose amplitude is recorded (default the first state)
     integrator : IntegratorSettings of the map (default BDF, rtol 1e-11, atol 1e-13)
@@ -725,6 +727,16 @@ def _torus_settings(branch, settings, eps) -> ContinuationSettings:
                                checkpoint=None)
 
 
+def _resonance(rho: float, max_denominator: int, tol: float):
+    """The fraction p/q (q ≤ max_denominator) within ``tol`` of ρ, or None."""
+    frac = Fraction(float(rho)).limit_denominator(int(max_denominator))
+    return frac if abs(float(rho) - float(frac)) < tol else None
+
+
+def _ratio(frac) -> str:
+    return f"{frac.numerator}:{frac.denominator}"
+
+
 def _settings_dict(settings) -> dict:
     out = {}
     for f in dataclasses.fields(settings):
@@ -749,24 +761,30 @@ def _torus_branch(tp: TorusProblem, run, start, settings, max_denominator, locki
                           stable=bool(p.stability.stable) if p.stability is not None else False,
                           normal_multipliers=mu, tail=float(rec["tail"]), lam=float(p.lam)))
     status, message = run.status, run.message
+    end = tori[-1] if tori else None
+    locked = _resonance(end.rotation_number, max_denominator, locking_tol) if end else None
     if status == "adapt_failed" and "smooth_tol" in message:
         status = "lost_smoothness"
         message = message.split("_TorusEnd: ", 1)[-1]
         if len(tori) > 1:  # the last point is past the tolerance: not kept
             tori = tori[:-1]
             message += f"; last kept circle at {tp.param}={tori[-1].lam:.10g}"
-    elif status in ("min_step", "no_convergence") and tori:
-        rho = tori[-1].rotation_number
-        frac = Fraction(rho).limit_denominator(max_denominator)
-        if abs(rho - float(frac)) < locking_tol:
+        if locked is not None:
             status = "phase_locked"
-            message = (f"rotation number {rho:.6f} ≈ {frac.numerator}/{frac.denominator} at "
-                       f"{tp.param}={tori[-1].lam:.10g} and the corrector fails: phase locking "
-                       f"(a {frac.numerator}:{frac.denominator} resonance tongue; the circle is "
-                       f"no longer conjugate to a rotation); continue the locked orbits with "
-                       f"PeriodicProblem(period_multiple={frac.denominator}), or lower "
-                       f"locking_tol/max_denominator to report it as {run.status}. "
-                       f"[{run.message}]")
+            message = (f"rotation number {end.rotation_number:.6f} ≈ {locked} with a growing "
+                       f"Fourier tail: the torus runs into the {_ratio(locked)} resonance "
+                       f"(phase locking: the circle stops being conjugate to a rotation). "
+                       f"{message}. Continue the locked orbits with PeriodicProblem("
+                       f"period_multiple={locked.denominator}); lower locking_tol or "
+                       f"max_denominator to report this as lost_smoothness")
+    elif status in ("min_step", "no_convergence") and locked is not None:
+        status = "phase_locked"
+        message = (f"rotation number {end.rotation_number:.6f} ≈ {locked} at "
+                   f"{tp.param}={end.lam:.10g} and the corrector fails: phase locking (the "
+                   f"{_ratio(locked)} resonance tongue; the circle is no longer conjugate to a "
+                   f"rotation); continue the locked orbits with PeriodicProblem("
+                   f"period_multiple={locked.denominator}), or lower locking_tol or "
+                   f"max_denominator to report it as {run.status} [{run.message}]")
     elif status == "no_convergence" and not tori:
         message = (f"the first circle (amplitude0={start['amplitude0']:.3g} along the Floquet "
                    f"eigenvector) did not converge: lower amplitude0, or raise harmonics or "
