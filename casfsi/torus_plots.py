@@ -100,8 +100,9 @@ def plot_torus_branch(torus_branch, *, units=None, axes=None):
         axes[0].plot(lam[k:k + 2], amp[k:k + 2], style, color="tab:blue")
         axes[1].plot(lam[k:k + 2], rho[k:k + 2], style, color="tab:blue")
     axes[0].plot([tb.start["lam"]], [0.0], "v", color="tab:brown", label="TR")
+    unit = units.get(tb.amplitude_label) if isinstance(units, dict) else units
     axes[0].set_ylabel(f"torus amplitude max|{tb.amplitude_label} − c0| "
-                       f"({(units or 'state units') if not isinstance(units, dict) else units.get(tb.amplitude_label, 'state units')})")
+                       f"({unit or 'state units'})")
     axes[1].set_ylabel("rotation number (turns per forcing period)")
     axes[1].set_xlabel(f"{tb.param} (rad/s)" if tb.param == "Omega" else tb.param)
     axes[0].legend(fontsize=8)
