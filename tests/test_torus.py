@@ -216,3 +216,30 @@ def test_torus_running_into_the_1_2_resonance_is_phase_locked():
     assert abs(0.5 - abs(turns2) / 2 - last.rotation_number) < 1e-4
     # the last circle is at the edge of smoothness: its error is of the order tail × amplitude
     assert np.max(last.distance(sim.x)) < 10 * last.tail * last.amplitude
+
+
+def test_subcritical_torus_is_unstable_and_repels_trajectories(response):
+    """TR at Ω ≈ 1.7286: the orbit is stable above it and the torus grows into that side
+    (subcritical), so it must be a saddle. Independent check of its leading normal
+    multiplier: the growth per period of the distance of a CVODES trajectory started 1e-6 off
+    the circle."""
+    system, branch, _ = response
+    tr = min(branch.of_kind("TR"), key=lambda s: abs(s.lam - 1.7286))
+    below, above = branch.points[tr.index - 1], branch.points[tr.index + 1]
+    assert not below.stability.stable and above.stability.stable
+    settings = ContinuationSettings(ds=2e-3, ds_min=1e-7, ds_max=0.05, max_steps=11,
+                                    newton_tol=1e-8, newton_max_iter=12)
+    tb = continue_torus(branch, tr, settings, harmonics=6, amplitude0=2e-3)
+    assert tb.status == "max_steps" and np.all(tb.Omega > tr.lam)
+    torus = tb.tori[-1]
+    assert not torus.stable and torus.normal_multipliers[0] > 1.0
+    start = torus.points(8)[0]
+    sim = stroboscopic(system, start + 1e-6, torus.params, periods=300, transient=0,
+                       settings=IntegratorSettings(rtol=1e-11, atol=1e-13))
+    d = torus.distance(sim.x)
+    # past the decay of the stable normal directions (|μ| ≈ 0.7), the distance grows by the
+    # radial normal multiplier per period
+    k = np.arange(d.size)
+    growth = np.exp(np.polyfit(k[60:], np.log(d[60:]), 1)[0])
+    assert d[-1] > 50 * d[60]
+    assert abs(growth - torus.normal_multipliers[0]) < 2e-3
