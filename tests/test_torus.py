@@ -243,3 +243,18 @@ def test_subcritical_torus_is_unstable_and_repels_trajectories(response):
     growth = np.exp(np.polyfit(k[60:], np.log(d[60:]), 1)[0])
     assert d[-1] > 50 * d[60]
     assert abs(growth - torus.normal_multipliers[0]) < 2e-3
+
+
+def test_torus_from_a_branch_loaded_from_disk(response, tori, tmp_path):
+    from casfsi.continuation import Branch
+    system, branch, tr = response
+    loaded = Branch.load(branch.save(tmp_path / "frc"))
+    sp = next(s for s in loaded.special if s.kind is tr.kind and s.index == tr.index)
+    with pytest.raises(ValueError, match="system="):
+        continue_torus(loaded, sp)
+    settings = ContinuationSettings(ds=5e-4, ds_min=1e-7, ds_max=0.05, max_steps=1,
+                                    newton_tol=1e-8, newton_max_iter=12)
+    again = continue_torus(loaded, sp, settings, harmonics=8, amplitude0=5e-4, system=system)
+    assert again.status == "max_steps" and len(again) == 2
+    # the same first circle as from the live branch
+    assert np.allclose(again.tori[0].coefficients, tori.tori[0].coefficients, atol=1e-9)
