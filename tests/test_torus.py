@@ -258,3 +258,20 @@ def test_torus_from_a_branch_loaded_from_disk(response, tori, tmp_path):
     assert again.status == "max_steps" and len(again) == 2
     # the same first circle as from the live branch
     assert np.allclose(again.tori[0].coefficients, tori.tori[0].coefficients, atol=1e-9)
+
+
+@pytest.mark.slow
+def test_chain_benchmark_torus_option_writes_the_tori_key(tmp_path):
+    from studies.benchmarks import chain as bench
+    out = bench.main(["--N", "2", "--F", "0.5", "--omega-from", "1.0", "--omega-to", "2.0",
+                      "--torus", "--torus-steps", "2", "--torus-harmonics", "6", "--quiet",
+                      "--json", str(tmp_path / "chain2.json")])
+    data = json.loads((tmp_path / "chain2.json").read_text())
+    n_tr = sum(sp["kind"] == "TR" for sp in out["special_points"])
+    assert n_tr == 5 and len(data["tori"]) == n_tr
+    for entry, sp in zip(data["tori"], [s for s in out["special_points"] if s["kind"] == "TR"]):
+        assert entry["start"]["Omega"] == pytest.approx(sp["Omega"], abs=1e-12)
+        assert len(entry["params"]["Omega"]) == len(entry["rotation_number"]) == 3
+        assert entry["status"] == "max_steps" and entry["circles"]
+        assert all(abs(r - entry["start"]["rotation_number"]) < 1e-3
+                   for r in entry["rotation_number"])
