@@ -57,17 +57,15 @@ def run(args) -> dict:
 def tori_from_tr_points(branch, args) -> list:
     """The benchmark ``"tori"`` list: one torus branch per TR point of ``branch``
     (:func:`casfsi.continuation.torus.continue_torus`, the branch's Ω bounds)."""
-    import dataclasses
-
     from casfsi.continuation.torus import continue_torus, torus_summary
     entries = []
+    lo, hi = sorted((args.omega_from, args.omega_to))
     for sp in branch.of_kind("TR"):
         eps = 1e-3 * max(max(sp.point.record.get("amplitude", {}).values(), default=0.0), 1e-3)
-        settings = dataclasses.replace(
-            settings_from_args(args, ds=eps, ds_min=1e-4 * eps, ds_max=args.ds_max,
-                               max_steps=args.torus_steps, newton_tol=max(args.tol, 1e-8),
-                               newton_max_iter=12, progress=False),
-            lam_min=args.omega_from, lam_max=args.omega_to)
+        settings = settings_from_args(args, ds=eps, ds_min=1e-4 * eps, ds_max=args.ds_max,
+                                      max_steps=args.torus_steps,
+                                      newton_tol=max(args.tol, 1e-8), newton_max_iter=12,
+                                      progress=False, lam_min=lo, lam_max=hi)
         with Stopwatch() as timer:
             tb = continue_torus(branch, sp, settings, harmonics=args.torus_harmonics,
                                 amplitude0=eps)
