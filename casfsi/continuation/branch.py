@@ -17,6 +17,8 @@ from typing import Any
 
 import numpy as np
 
+from ..atomic import atomic_write
+
 
 class PointKind(enum.Enum):
     """Kinds of special points: fold (limit point), branch point, Hopf, period doubling,
@@ -223,14 +225,16 @@ class Branch:
 
     # ------------------------------------------------------------------ save / load
     def save(self, path) -> Path:
-        """Write the branch to ``path`` (``.npz``: arrays + a JSON header); lossless."""
+        """Write the branch to ``path`` (``.npz``: arrays + a JSON header), atomically (an
+        interrupted save leaves the previous file); lossless."""
         path = Path(path)
         if path.suffix != ".npz":
             path = path.with_name(path.name + ".npz")
         arrays: dict = {}
         header = _encode(self, arrays)
-        np.savez(path, __header__=np.array(json.dumps(header)), **arrays)
-        return path
+        header = np.array(json.dumps(header))
+        return atomic_write(path, lambda tmp: np.savez(tmp, __header__=header, **arrays),
+                            suffix=".tmp.npz")
 
     @classmethod
     def load(cls, path) -> "Branch":

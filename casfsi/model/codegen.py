@@ -8,10 +8,20 @@ unchanged model is compiled once. Writes are atomic (compile into a temporary na
 ``os.replace``), so two processes building the same model at once both end with a valid
 library. Without a C compiler (or with ``CASFSI_NO_COMPILE=1``) the in-memory CasADi Functions
 are returned unchanged, with a warning: results are identical, evaluation is slower.
+
+The cache is not trusted by file name. Next to each ``NAME.so`` a ``NAME.json`` integrity
+record is written (atomically, after a successful compile): the SHA-256 and size of the
+library, the SHA-256 of the C it was compiled from, the cache key, and each Function's name and
+input/output sparsity sizes. Before a cached library is loaded (``dlopen``), its bytes and the
+record are checked against the Functions being built; after loading, every Function is probed
+at a fixed random point against the in-memory symbolic Function. A truncated, empty, garbage
+or foreign library (or a missing record: libraries of older versions) is never loaded: it is
+rebuilt, with a one-line warning.
 """
 from __future__ import annotations
 
 import hashlib
+import json
 import os
 import shutil
 import subprocess
@@ -22,6 +32,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import casadi as ca
+import numpy as np
+
+from ..atomic import atomic_write_text
 
 #: Default optimisation flags; ``-O1`` compiles large generated files much faster than ``-O2``
 #: at nearly the same speed for CasADi's straight-line code.
@@ -35,6 +48,11 @@ O1_ABOVE_INSTRUCTIONS = 100_000
 #: size of one function (2.2 M SX instructions, 63 MB of C, exceeded 7 GB at -O0); the
 #: in-memory CasADi Functions are returned instead, with a warning (same results, slower).
 MAX_INSTRUCTIONS = 400_000
+#: Version of the integrity record (``NAME.json`` next to ``NAME.so``).
+RECORD_FORMAT = 1
+#: Tolerance of the probe evaluation (compiled vs in-memory Function, same point): relative to
+#: the largest |output| (at least 1); C and CasADi's virtual machine agree to rounding.
+PROBE_RTOL = 1e-8
 
 
 def cache_dir() -> Path:
@@ -114,18 +132,131 @@ def compile_functions(functions: list[ca.Function], prefix: str = "casfsi",
     key = content_hash(functions, flags)
     lib = cache_dir() / f"{prefix}_{key}.so"
     t0 = time.perf_counter()
-    hit = lib.exists()
-    if not hit:
-        flags = _flags_for_size(_instructions(functions), flags)
-        if flags is None:
-            return CompiledSet(mem, False, None, time.perf_counter() - t0, False)
-        _build(functions, lib, cc, flags, key)
-    loaded = {n: ca.external(n, str(lib)) for n in names}
-    return CompiledSet(loaded, True, lib, 0.0 if hit else time.perf_counter() - t0, hit)
+    problem = _check_cached(lib, key, functions)
+    hit = problem is None
+    if problem is not None and problem != "absent":
+        _warn_rebuild(lib, problem)
+    for attempt in range(2):
+        if not hit:
+            build_flags = _flags_for_size(_instructions(functions), flags)
+            if build_flags is None:
+                return CompiledSet(mem, False, None, time.perf_counter() - t0, False)
+            _build(functions, lib, cc, build_flags, key)
+        loaded = {n: ca.external(n, str(lib)) for n in names}
+        problem = _probe(loaded, mem)
+        if problem is None:
+            return CompiledSet(loaded, True, lib, 0.0 if hit else time.perf_counter() - t0, hit)
+        del loaded
+        _remove(lib)
+        if attempt == 0 and hit:
+            _warn_rebuild(lib, problem)
+            hit = False
+            continue
+        break
+    warnings.warn(f"casfsi: compiled library {lib.name} disagrees with its model ({problem}); "
+                  f"using CasADi's in-memory virtual machine: same results, slower evaluation",
+                  RuntimeWarning, stacklevel=2)
+    return CompiledSet(mem, False, None, time.perf_counter() - t0, False)
+
+
+def record_path(lib: Path) -> Path:
+    """Integrity record (JSON) of the compiled library ``lib``."""
+    return Path(lib).with_suffix(".json")
+
+
+def _file_sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _signature(functions) -> list[dict]:
+    """Names and input/output sparsity sizes (rows, columns, nonzeros) of ``functions``."""
+    def sizes(sp):
+        return [int(sp.size1()), int(sp.size2()), int(sp.nnz())]
+    return [{"name": f.name(),
+             "in": [sizes(f.sparsity_in(i)) for i in range(f.n_in())],
+             "out": [sizes(f.sparsity_out(i)) for i in range(f.n_out())]} for f in functions]
+
+
+def _check_cached(lib: Path, key: str, functions) -> str | None:
+    """Why the cached ``lib`` must not be loaded (``"absent"`` when there is none), or None
+    when its bytes match its integrity record and the record matches ``functions``. Reads the
+    files only: nothing is loaded before this check passes."""
+    rec_path = record_path(lib)
+    if not lib.exists():
+        return "absent"
+    if not rec_path.exists():
+        return "no integrity record"
+    try:
+        rec = json.loads(rec_path.read_text(encoding="utf-8"))
+        if not isinstance(rec, dict):
+            raise ValueError("not a JSON object")
+    except (OSError, ValueError) as err:
+        return f"unreadable integrity record: {err}"
+    if rec.get("format") != RECORD_FORMAT:
+        return f"integrity record format {rec.get('format')!r}, expected {RECORD_FORMAT}"
+    if rec.get("key") != key or rec.get("library") != lib.name:
+        return "integrity record of another model"
+    if rec.get("functions") != _signature(functions):
+        return "function names or sizes differ from the model"
+    size = lib.stat().st_size
+    if size != rec.get("size"):
+        return f"size {size} B, recorded {rec.get('size')} B (truncated or replaced)"
+    if _file_sha256(lib) != rec.get("sha256"):
+        return "SHA-256 of the library differs from its record (damaged or replaced)"
+    return None
+
+
+def _probe(loaded: dict, mem: dict) -> str | None:
+    """Compare each loaded Function with the in-memory one at a fixed random point: None when
+    all agree to :data:`PROBE_RTOL`, else a one-line description of the first disagreement."""
+    rng = np.random.default_rng(20240611)
+    for name, ref in mem.items():
+        fun = loaded[name]
+        if fun.n_in() != ref.n_in() or fun.n_out() != ref.n_out():
+            return f"{name}: {fun.n_in()} inputs/{fun.n_out()} outputs, expected " \
+                   f"{ref.n_in()}/{ref.n_out()}"
+        args = []
+        for i in range(ref.n_in()):
+            sp = ref.sparsity_in(i)
+            if fun.sparsity_in(i) != sp:
+                return f"{name}: input {i} sparsity differs"
+            args.append(ca.DM(sp, rng.uniform(0.1, 0.9, sp.nnz())))
+        try:
+            got, want = fun.call(args), ref.call(args)
+        except RuntimeError as err:
+            return f"{name}: evaluation failed ({str(err).splitlines()[0][:120]})"
+        for k, (g, w) in enumerate(zip(got, want)):
+            if g.sparsity() != w.sparsity():
+                return f"{name}: output {k} sparsity differs"
+            g, w = np.asarray(g.nonzeros(), float), np.asarray(w.nonzeros(), float)
+            scale = max(1.0, float(np.max(np.abs(w[np.isfinite(w)]), initial=0.0)))
+            if not np.allclose(g, w, rtol=0.0, atol=PROBE_RTOL * scale, equal_nan=True):
+                err = float(np.nanmax(np.abs(g - w)))
+                return f"{name}: output {k} differs from the symbolic Function by {err:.3g}"
+    return None
+
+
+def _remove(lib: Path) -> None:
+    for path in (lib, record_path(lib)):
+        try:
+            path.unlink()
+        except FileNotFoundError:
+            pass
+
+
+def _warn_rebuild(lib: Path, reason: str) -> None:
+    warnings.warn(f"casfsi: cached library {lib} rejected ({reason}); rebuilding",
+                  RuntimeWarning, stacklevel=3)
 
 
 def _build(functions, lib: Path, cc: str, flags, key: str) -> None:
-    """Write C for ``functions`` and compile it to ``lib`` atomically."""
+    """Write C for ``functions``, compile it to ``lib`` and write its integrity record, each
+    atomically. The compiler runs in the build folder on relative names, so the library bytes
+    do not depend on the temporary folder's name."""
     work = Path(tempfile.mkdtemp(prefix=f"build_{key}_", dir=cache_dir()))
     try:
         cname = f"casfsi_{key}.c"
@@ -134,12 +265,17 @@ def _build(functions, lib: Path, cc: str, flags, key: str) -> None:
         for fun in functions:
             gen.add(fun)
         gen.generate(str(work) + os.sep)
-        tmp_lib = work / lib.name
-        cmd = [cc, *flags, str(work / cname), "-o", str(tmp_lib), "-lm"]
-        res = subprocess.run(cmd, capture_output=True, text=True)
+        cmd = [cc, *flags, cname, "-o", lib.name, "-lm"]
+        res = subprocess.run(cmd, capture_output=True, text=True, cwd=work)
         if res.returncode != 0:
             raise RuntimeError(f"C compilation failed ({' '.join(cmd)}):\n{res.stderr[-4000:]}")
+        tmp_lib = work / lib.name
+        record = {"format": RECORD_FORMAT, "key": key, "library": lib.name,
+                  "size": tmp_lib.stat().st_size, "sha256": _file_sha256(tmp_lib),
+                  "c_sha256": _file_sha256(work / cname), "casadi": ca.__version__,
+                  "flags": list(flags), "functions": _signature(functions)}
         os.replace(tmp_lib, lib)  # atomic on one file system
+        atomic_write_text(record_path(lib), json.dumps(record, indent=1) + "\n")
     finally:
         shutil.rmtree(work, ignore_errors=True)
 
