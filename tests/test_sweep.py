@@ -117,9 +117,9 @@ def test_killed_sweep_resumes_missing_steps_only(tmp_path):
     proc = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True,
                           text=True, timeout=300)
     assert proc.returncode == 3, proc.stderr  # killed in the middle of item 3
-    assert sorted(p.name for p in ck.glob("step_*.pkl")) == [
-        "step_000000.pkl", "step_000001.pkl", "step_000002.pkl"]
-    assert not list(ck.glob(".tmp_*"))  # atomic writes leave no partial files
+    assert sorted(p.name for p in ck.glob("step_*.npz")) == [
+        "step_000000.npz", "step_000001.npz", "step_000002.npz"]
+    assert not list(ck.glob(".*"))  # atomic writes leave no partial files
     res = run_sweep(CountingJob(str(marks)), items,
                     SweepSettings(scheduler="serial", checkpoint_dir=str(ck), progress=False))
     assert res.ok and res.loaded == [0, 1, 2] and res.computed == [3, 4]

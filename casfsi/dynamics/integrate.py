@@ -21,7 +21,9 @@ use ``jac_x`` for f_x Φ and a block-diagonal Newton matrix (see ``_scaled_ode_m
 from __future__ import annotations
 
 import enum
+import signal
 import sys
+import threading
 import time
 import weakref
 from dataclasses import asdict, dataclass
@@ -198,10 +200,7 @@ class Integrator:
             grid = tuple(float(g) for g in grid)
         fn = self._function(grid)
         pp = np.concatenate([np.asarray(p, float).reshape(-1), [float(t0), float(h)]])
-        try:
-            res = fn(x0=np.asarray(x0, float).reshape(-1), p=pp)
-        except RuntimeError as err:
-            raise IntegrationError(_short(err)) from None
+        res = call_interruptible(fn, x0=np.asarray(x0, float).reshape(-1), p=pp)
         stats = fn.stats()
         out = {v: int(stats.get(k, 0)) for k, v in _STAT_KEYS.items()}
         return np.asarray(res["xf"]).T.reshape(len(grid), self.nx), out
@@ -376,6 +375,42 @@ def _params(system, p) -> np.ndarray:
     if p.size != system.n_params:
         raise ValueError(f"p has {p.size} entries, the system has {system.n_params} parameters")
     return p
+
+
+def call_interruptible(fn: ca.Function, **inputs) -> dict:
+    """``fn(**inputs)`` for a CasADi Function running a solver (CVODES): Ctrl-C raises
+    :class:`KeyboardInterrupt`, any other solver failure :class:`IntegrationError`.
+
+    CasADi polls Python's signal handlers during a solve; the KeyboardInterrupt raised there is
+    caught by CasADi and turned into a solver failure (``rhs failed: KeyboardInterrupt``,
+    ``CV_RHSFUNC_FAIL``), indistinguishable from a numerical one. During the call SIGINT is
+    recorded by a handler that then runs the previous one (which raises KeyboardInterrupt and so
+    still stops CVODES at once); a failure after a recorded SIGINT is re-raised as the
+    interrupt, so that no caller stores an interrupted run as a result. Signals only reach the
+    main thread: in other threads the call is plain.
+    """
+    prev = signal.getsignal(signal.SIGINT) \
+        if threading.current_thread() is threading.main_thread() else None
+    if not callable(prev):    # a worker thread, or SIGINT ignored / default (no Python handler)
+        try:
+            return fn(**inputs)
+        except RuntimeError as err:
+            raise IntegrationError(_short(err)) from None
+    received = []
+
+    def record(signum, frame):
+        received.append(signum)
+        prev(signum, frame)
+
+    signal.signal(signal.SIGINT, record)
+    try:
+        return fn(**inputs)
+    except RuntimeError as err:
+        if received:
+            raise KeyboardInterrupt from None
+        raise IntegrationError(_short(err)) from None
+    finally:
+        signal.signal(signal.SIGINT, prev)
 
 
 def _short(err) -> str:
