@@ -245,3 +245,95 @@ def test_poincare_interrupted_and_resumed_equals_uninterrupted(tmp_path):
     assert np.array_equal(a.finals, b.finals)
     sa, sb = (json.loads((tmp_path / n).read_text()) for n in ("a.json", "b.json"))
     assert sa["sweeps"][0]["periods"] == sb["sweeps"][0]["periods"]
+
+
+# ---------------------------------------------------------------------- static and frc
+STATIC = ("static", "plate-pulsatile", "--param", "flow.U", "--to", "12", "--set", "flow.U=0",
+          "--checkpoint-every", "3")
+
+
+def branch_arrays(path):
+    from casfsi.continuation.branch import Branch
+    b = Branch.load(path)
+    return b, np.array([pt.z for pt in b.points]), [(sp.kind.value, sp.lam) for sp in b.special]
+
+
+def without_timing(summary):
+    return {k: v for k, v in summary.items() if k != "timing"}
+
+
+def test_static_interrupted_and_resumed_equals_uninterrupted(tmp_path, monkeypatch, capsys):
+    """Ctrl-C in the middle of a chunk (simulated: KeyboardInterrupt from the 27th stability
+    evaluation): exit 130, the checkpoint holds only the finished chunks; --resume gives the
+    branch and JSON of the uninterrupted run bit for bit, and its special points agree with
+    a plain run (no checkpoints) to 1e-12."""
+    from casfsi import cli
+    from casfsi.continuation.equilibria import EquilibriumProblem
+    ck, ref = tmp_path / "ck.npz", tmp_path / "ref.npz"
+    assert cli.main([*STATIC, "--checkpoint", str(ref), "--json", str(tmp_path / "ref.json")]) \
+        == 0
+    assert cli.main([*STATIC[:-2], "--json", str(tmp_path / "plain.json")]) == 0
+    real, calls = EquilibriumProblem.stability, []
+
+    def interrupted(self, *a, **k):
+        calls.append(1)
+        if len(calls) == 27:
+            raise KeyboardInterrupt
+        return real(self, *a, **k)
+
+    monkeypatch.setattr(EquilibriumProblem, "stability", interrupted)
+    rc = cli.main([*STATIC, "--checkpoint", str(ck), "--json", str(tmp_path / "a.json")])
+    assert rc == 130 and not (tmp_path / "a.json").exists()
+    saved, z_saved, _ = branch_arrays(ck)
+    assert saved.status == "checkpoint" and saved.timing["steps"] == 9
+    monkeypatch.setattr(EquilibriumProblem, "stability", real)
+    assert cli.main([*STATIC, "--resume", str(ck), "--checkpoint", str(ck),
+                     "--json", str(tmp_path / "a.json")]) == 0
+    (b, z, sp), (b_ref, z_ref, sp_ref) = branch_arrays(ck), branch_arrays(ref)
+    assert b.status == b_ref.status == "left_range" and sp == sp_ref
+    assert np.array_equal(z[:len(z_saved)], z_saved) and np.array_equal(z, z_ref)
+    a, r, plain = (json.loads((tmp_path / f"{n}.json").read_text())
+                   for n in ("a", "ref", "plain"))
+    assert without_timing(a) == without_timing(r)
+    lam = [s["params"]["flow.U"] for s in a["special_points"]]
+    lam_plain = [s["params"]["flow.U"] for s in plain["special_points"]]
+    np.testing.assert_allclose(lam, lam_plain, rtol=1e-12)
+
+
+def test_resume_of_another_run_is_a_clean_error(tmp_path):
+    from casfsi import cli
+    ck = tmp_path / "ck.npz"
+    assert cli.main([*STATIC, "--checkpoint", str(ck)]) == 0
+    args = ["static", "plate-pulsatile", "--param", "pressure.p_mean",
+            "--to", "100", "--resume", str(ck)]
+    assert cli.main(args) == 2
+    (tmp_path / "bad.npz").write_bytes(b"not a zip")
+    assert cli.main([*STATIC, "--resume", str(tmp_path / "bad.npz")]) == 2
+
+
+FRC = ("frc", "plate-pulsatile", "--inplane", "quasi-static", "--case-set",
+       "pressure.gradient_load=false", "--set", "flow.U=6.806", "--set", "flow.ratio=0.03",
+       "--param", "flow.Omega", "--from", "8.3", "--to", "6.6", "--ntst", "40",
+       "--checkpoint-every", "3")
+
+
+def test_frc_killed_by_sigint_and_resumed_equals_uninterrupted(tmp_path):
+    """A real SIGINT once the first checkpoint exists: exit 130, the checkpoint keeps the
+    finished chunks (status "checkpoint"); the resumed run reproduces the uninterrupted
+    run's branch bit for bit (PD at Ω = 7.309 rad/s included)."""
+    ck, ref = tmp_path / "ck.npz", tmp_path / "ref.npz"
+    proc = cli(*FRC, "--checkpoint", ck, "--json", tmp_path / "a.json", cwd=tmp_path)
+    rc, err = interrupt_when(proc, str(ck))
+    assert rc == 130, err[-3000:]
+    assert not (tmp_path / "a.json").exists()
+    saved, z_saved, _ = branch_arrays(ck)
+    assert saved.status == "checkpoint"
+    finish(cli(*FRC, "--checkpoint", ck, "--resume", ck, "--json", tmp_path / "a.json",
+               cwd=tmp_path))
+    finish(cli(*FRC, "--checkpoint", ref, "--json", tmp_path / "r.json", cwd=tmp_path))
+    (b, z, sp), (b_ref, z_ref, sp_ref) = branch_arrays(ck), branch_arrays(ref)
+    assert b.status == b_ref.status == "left_range"
+    assert np.array_equal(z[:len(z_saved)], z_saved) and np.array_equal(z, z_ref)
+    assert sp == sp_ref and any(k == "PD" and abs(lam - 7.3092) < 1e-3 for k, lam in sp)
+    a, r = (json.loads((tmp_path / n).read_text()) for n in ("a.json", "r.json"))
+    assert a["special_points"] == r["special_points"] and a["branch"] == r["branch"]

@@ -42,11 +42,14 @@ here) and unreliable.
 from __future__ import annotations
 
 import dataclasses
+import sys
+import time
 
 import numpy as np
 
 from .common import (CommandError, Stopwatch, load_case_from_args, parse_set,
                      system_from_args, timing)
+from .static import check_checkpoint_every, continue_checkpointed, load_checkpoint
 
 _SWITCHABLE = ("PD", "BP")
 
@@ -76,6 +79,8 @@ def add_arguments(parser):
                         help="override any dotted key of the case file before the model is "
                              "built, VALUE a TOML literal (e.g. pressure.gradient_load=false); "
                              "repeatable")
+    from .static import add_checkpoint_arguments
+    add_checkpoint_arguments(parser)
 
 
 def _pulsation(name: str) -> bool:
@@ -150,6 +155,56 @@ def _system(args):
     return case, system, system.params(values)
 
 
+def _ramp_settings(settings, target):
+    """The amplitude ramp's settings, as :func:`frequency_response` derives them from the
+    command's settings (given explicitly when the main branch runs in checkpoint chunks)."""
+    return dataclasses.replace(
+        settings, detect=frozenset(), lam_min=-abs(target) - 1.0,
+        lam_max=target if target >= 0 else settings.lam_max,
+        direction=1 if target >= 0 else -1, ds=min(abs(settings.ds), abs(target) / 4 or 0.01),
+        stop_at=frozenset(), max_steps=max(200, settings.max_steps))
+
+
+def _main_settings(args, settings):
+    """Settings of the main branch, as :func:`frequency_response` derives them."""
+    lo, hi = sorted([args.lam_from, args.lam_to])
+    return dataclasses.replace(settings, direction=1 if args.lam_to >= args.lam_from else -1,
+                               lam_min=lo, lam_max=hi)
+
+
+def _resumed(args, system, p, amp, settings):
+    """``--resume``: the main branch continued from its checkpoint (the amplitude ramp is
+    done: the problem is rebuilt from the checkpoint's mesh and parameters), as a
+    FrequencyResponse without ramp; None when the checkpoint holds the interrupted ramp
+    (then the command starts afresh)."""
+    from ..continuation.branch import Branch
+    from ..continuation.collocation import PeriodicProblem
+    from ..continuation.periodic import FrequencyResponse
+    try:
+        saved = Branch.load(args.resume)
+    except (OSError, ValueError, KeyError, TypeError) as err:
+        raise CommandError(f"--resume {args.resume}: not a readable checkpoint ({err})") \
+            from None
+    param = args.param
+    if saved.param == amp and saved.param != param:
+        print(f"--resume {args.resume}: interrupted during the {amp} ramp; starting afresh",
+              file=sys.stderr)
+        return None
+    desc = saved.problem_description or {}
+    try:
+        problem = PeriodicProblem(system, param, args.ntst, args.ncol,
+                                  params=np.asarray(desc["base_params"], float),
+                                  mesh=np.asarray(desc["mesh"], float))
+    except (KeyError, ValueError) as err:
+        raise CommandError(f"--resume {args.resume}: not a checkpoint of this frc run "
+                           f"({err}); give the options of the interrupted run") from None
+    t0 = time.perf_counter()
+    branch = continue_checkpointed(problem, None, None, _main_settings(args, settings),
+                                   checkpoint=args.checkpoint, every=args.checkpoint_every,
+                                   resume=load_checkpoint(args.resume, problem))
+    return FrequencyResponse(None, branch, problem, time.perf_counter() - t0)
+
+
 def resolution_report(problem, branches, condensed: bool = False) -> dict:
     """How well the mesh resolves the fastest modes of ``problem`` over ``branches``.
 
@@ -202,13 +257,25 @@ def run(args) -> dict:
     amp = _amplitude_param(args, system)
     settings = ContinuationSettings(ds=min(0.01, args.ds_max), ds_max=args.ds_max,
                                     max_steps=args.max_steps, progress=args.progress)
+    check_checkpoint_every(args)
     with Stopwatch() as sw:
-        x_rest = _rest_state(system, p, amp)
-        fr = frequency_response(system, args.lam_from, args.lam_to, amplitude_param=amp,
-                                x_rest=x_rest, ntst=args.ntst, ncol=args.ncol,
-                                settings=settings, params=p,
-                                param=None if args.param == system.forcing_parameter
-                                else args.param)
+        fr = _resumed(args, system, p, amp, settings) if args.resume else None
+        if fr is None:
+            x_rest = _rest_state(system, p, amp)
+            first, ramp = settings, None
+            if args.checkpoint:   # the main branch in chunks; the ramp as without checkpoints
+                first = dataclasses.replace(settings, max_steps=min(args.checkpoint_every,
+                                                                    settings.max_steps))
+                ramp = _ramp_settings(settings, float(p[system.param_index(amp)]))
+            fr = frequency_response(system, args.lam_from, args.lam_to, amplitude_param=amp,
+                                    x_rest=x_rest, ntst=args.ntst, ncol=args.ncol,
+                                    settings=first, ramp_settings=ramp, params=p,
+                                    param=None if args.param == system.forcing_parameter
+                                    else args.param)
+            if args.checkpoint and fr.branch is not None:
+                fr.branch = continue_checkpointed(
+                    fr.problem, None, None, _main_settings(args, settings), first=fr.branch,
+                    checkpoint=args.checkpoint, every=args.checkpoint_every)
         branches = {"ramp": fr.ramp, "main": fr.branch}
         if fr.branch is None:
             res = resolution_report(fr.problem, [fr.ramp],

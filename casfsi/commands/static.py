@@ -13,8 +13,15 @@ coordinates (m) count in thicknesses, of the order of the parameter's own units,
 is a fraction of a thickness or of a unit of the parameter alike. ``--switch BP`` then follows
 the branch bifurcating at the ``--switch-index``-th BP (default the first) over the same range
 with :func:`casfsi.continuation.core.switch_branch`; its summary is under ``"switched"``.
+
+``--checkpoint PATH`` saves the branch (atomically) every ``--checkpoint-every`` steps; after
+Ctrl-C or a kill, the same command with ``--resume PATH`` continues it and gives the branch of
+the uninterrupted run (see :func:`continue_checkpointed`).
 """
 from __future__ import annotations
+
+import dataclasses
+import sys
 
 import numpy as np
 
@@ -32,6 +39,21 @@ def add_arguments(parser):
                         help="also follow the branch bifurcating at a branch point")
     parser.add_argument("--switch-index", type=int, default=1,
                         help="which BP of the branch to switch at (1-based, default 1)")
+    add_checkpoint_arguments(parser)
+
+
+def add_checkpoint_arguments(parser):
+    """``--checkpoint PATH``, ``--checkpoint-every K``, ``--resume PATH`` (static and frc)."""
+    parser.add_argument("--checkpoint", metavar="PATH",
+                        help="save the branch to PATH (.npz, atomically) every "
+                             "--checkpoint-every steps and at the end")
+    parser.add_argument("--checkpoint-every", type=int, default=10, metavar="K",
+                        help="steps between checkpoints (default 10; each costs one extra "
+                             "point evaluation at the restart)")
+    parser.add_argument("--resume", metavar="PATH",
+                        help="continue the branch saved by --checkpoint in PATH (same "
+                             "options as the interrupted run); with --checkpoint the "
+                             "resumed run goes on saving")
 
 
 def run(args) -> dict:
@@ -44,6 +66,7 @@ def run(args) -> dict:
         raise CommandError(f"--param {args.param}: not a parameter; valid: "
                            f"{list(system.param_names)}")
     p = system.params({k: 0.0 for k in system.param_names if _pulsation(k)}, base=p)
+    check_checkpoint_every(args)
     with Stopwatch() as sw:
         st = static_state(system, p)
         if st.status != "converged":
@@ -61,7 +84,13 @@ def run(args) -> dict:
         x0 = np.concatenate([st.q, np.zeros(system.n_states // 2)])
         weights = state_weights(case, system.n_states)
         problem = EquilibriumProblem(system, args.param, p=p, weights=weights)
-        branch = continue_branch(problem, x0, lam0, settings)
+        if args.checkpoint or args.resume:
+            branch = continue_checkpointed(
+                problem, x0, lam0, settings, checkpoint=args.checkpoint,
+                every=args.checkpoint_every,
+                resume=load_checkpoint(args.resume, problem) if args.resume else None)
+        else:
+            branch = continue_branch(problem, x0, lam0, settings)
         switched = None
         if args.switch is not None:
             bps = branch.of_kind(args.switch)
@@ -100,6 +129,105 @@ def run(args) -> dict:
         raise CommandFailed(f"switching at {args.switch} {args.switch_index} failed: "
                             f"{switched[1].message}", out)
     return out
+
+
+def check_checkpoint_every(args) -> None:
+    if args.checkpoint_every < 1:
+        raise CommandError(f"--checkpoint-every {args.checkpoint_every}: must be >= 1")
+
+
+def load_checkpoint(path, problem):
+    """The branch saved by ``--checkpoint`` in ``path``, checked to be a branch of
+    ``problem`` (same continuation parameter, System hash, number of unknowns): else
+    :class:`CommandError` naming ``--resume``."""
+    from ..continuation.branch import Branch
+    try:
+        branch = Branch.load(path)
+    except (OSError, ValueError, KeyError, TypeError) as err:
+        raise CommandError(f"--resume {path}: not a readable checkpoint ({err})") from None
+    system = problem.system
+    if branch.param != problem.param or branch.system_hash != str(system.hash) \
+            or not branch.points or branch.points[0].u.size != problem.n:
+        raise CommandError(f"--resume {path}: a checkpoint of another run (parameter "
+                           f"{branch.param}, System hash {branch.system_hash}, expected "
+                           f"{problem.param}, {system.hash}): give the options of the "
+                           f"interrupted run")
+    branch.problem = problem
+    print(f"--resume {path}: {len(branch.points)} points, {branch.timing.get('steps')} steps, "
+          f"status {branch.status}", file=sys.stderr)
+    return branch
+
+
+def continue_checkpointed(problem, x0, lam0, settings, *, checkpoint=None, every=10,
+                          resume=None, first=None):
+    """``continue_branch(problem, x0, lam0, settings)``, checkpointed and resumable.
+
+    The run goes in chunks of ``every`` steps: after each, the whole branch is saved to
+    ``checkpoint`` (atomically, status ``"checkpoint"``) and the next chunk restarts from its
+    last point with the step the run would have taken (:func:`next_step`). ``resume`` (a
+    branch from :func:`load_checkpoint`) skips the chunks already done, so an interrupted and
+    resumed run computes exactly what the uninterrupted run with the same options computes.
+    A resumed finished branch is returned as it is. ``first``: an already computed first chunk
+    (``frc``: the start of its frequency response). The final branch (its status, the
+    settings of the run, the steps of all chunks) is saved to ``checkpoint`` too. Chunk
+    restarts cost one extra point evaluation per ``every`` steps; a closed loop is detected
+    within one chunk only.
+    """
+    from ..continuation.core import continue_branch, resume_branch
+    plain = dataclasses.replace(settings, checkpoint=None)
+    branch, total = resume, None
+    if branch is not None:
+        if branch.status != "checkpoint":
+            return branch
+        total = int(branch.timing.get("steps") or 0)
+    else:
+        branch = first if first is not None else continue_branch(
+            problem, x0, lam0, dataclasses.replace(plain, max_steps=min(every,
+                                                                       settings.max_steps)))
+        total = int(branch.timing.get("steps") or 0)
+    while branch.status == "max_steps" or branch.status == "checkpoint":
+        if total >= settings.max_steps:
+            branch.status, branch.message = "max_steps", f"reached max_steps={settings.max_steps}"
+            break
+        if checkpoint is not None and branch.status == "max_steps":
+            _save_as(branch, checkpoint, "checkpoint",
+                     f"checkpoint after {total} steps (run in progress)", total)
+        ds = next_step(branch, problem, settings)
+        new = resume_branch(branch, settings=dataclasses.replace(plain, ds=ds), problem=problem,
+                            max_steps=min(every, settings.max_steps - total))
+        total += int(new.timing.get("steps") or 0)
+        branch = new
+    branch.settings = settings
+    branch.timing = {**branch.timing, "steps": total}
+    if checkpoint is not None:
+        branch.save(checkpoint)
+    return branch
+
+
+def _save_as(branch, path, status, message, steps):
+    saved = dataclasses.replace(branch, status=status, message=message,
+                                timing={**branch.timing, "steps": steps})
+    saved.save(path)
+
+
+def next_step(branch, problem, settings) -> float:
+    """Arclength step the run that saved ``branch`` would take next: the step that reached
+    the last point (pseudo-arclength constraint w·t_a·(z_b − z_a) from the last regular point
+    a before it) adapted by the core's step control; ``settings.ds`` for a branch of one
+    point."""
+    from ..continuation.core import _angle, _next_ds, _Stepper
+    special = {sp.index for sp in branch.special}
+    b = branch.points[-1]
+    before = [pt for i, pt in enumerate(branch.points[:-1]) if i not in special]
+    if not before:
+        return abs(settings.ds)
+    a = before[-1]
+    w = _Stepper(problem, settings).w
+    ds_used = float(np.sum(w * a.tangent * (b.z - a.z)))
+    if not ds_used > 0:
+        return abs(settings.ds)
+    ds = _next_ds(ds_used, b.iterations, _angle(a.tangent, b.tangent, w), settings)
+    return min(max(ds, settings.ds_min), settings.ds_max)
 
 
 def state_weights(case, n_states) -> np.ndarray:
