@@ -9,6 +9,7 @@ import json
 import subprocess
 import sys
 import warnings
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
@@ -125,8 +126,42 @@ def test_forged_record_is_caught_by_the_probe(cache):
     rec_path = codegen.record_path(lib)
     rec = json.loads(rec_path.read_text())
     rec["size"], rec["sha256"] = lib.stat().st_size, codegen._file_sha256(lib)
+    rec["hmac"] = codegen._sign(rec)     # even with this user's key
     rec_path.write_text(json.dumps(rec))
     rebuilt_ok(cache, lib, "rhs: output 0 differs from the symbolic Function")
+
+
+def test_record_forged_without_the_users_key_is_refused_before_loading(cache, monkeypatch):
+    """Someone else's library with a matching record (digest recomputed, not signed with
+    this user's key) is never dlopened: ca.external must not be called."""
+    lib = duffing().library
+    x, p, t = ca.SX.sym("x", 2), ca.SX.sym("p", 2), ca.SX.sym("t")
+    foreign = System.from_expr(ca.vertcat(x[1], -x[0] + p[0] * ca.sin(p[1] * t)), x, p, t,
+                               param_names=["F", "Omega"], defaults=[0.3, 1.2], name="other")
+    lib.write_bytes(foreign.library.read_bytes())
+    rec_path = codegen.record_path(lib)
+    rec = json.loads(rec_path.read_text())
+    rec["size"], rec["sha256"] = lib.stat().st_size, codegen._file_sha256(lib)
+    rec["hmac"] = "0" * 64
+    rec_path.write_text(json.dumps(rec))
+    loaded = []
+    real = ca.external
+    monkeypatch.setattr(codegen.ca, "external", lambda n, path: loaded.append(
+        codegen._file_sha256(Path(path))) or real(n, path))
+    s = rebuilt_ok(cache, lib, "not signed with this user's cache key")
+    assert codegen._file_sha256(lib) not in (rec["sha256"],) and rec["sha256"] not in loaded
+    assert s.compiled
+
+
+def test_cache_key_is_private_and_replaced_when_not(cache):
+    key = cache / ".casfsi-cache-key"
+    duffing()
+    assert key.stat().st_mode & 0o777 == 0o600
+    first = key.read_bytes()
+    key.chmod(0o644)            # readable by others: no longer a secret
+    with pytest.warns(RuntimeWarning, match="not signed"):
+        duffing()
+    assert key.read_bytes() != first and key.stat().st_mode & 0o777 == 0o600
 
 
 def test_missing_or_damaged_record_is_rebuilt(cache):

@@ -12,15 +12,18 @@ are returned unchanged, with a warning: results are identical, evaluation is slo
 The cache is not trusted by file name. Next to each ``NAME.so`` a ``NAME.json`` integrity
 record is written (atomically, after a successful compile): the SHA-256 and size of the
 library, the SHA-256 of the C it was compiled from, the cache key, and each Function's name and
-input/output sparsity sizes. Before a cached library is loaded (``dlopen``), its bytes and the
-record are checked against the Functions being built; after loading, every Function is probed
-at a fixed random point against the in-memory symbolic Function. A truncated, empty, garbage
+input/output sparsity sizes, signed with HMAC-SHA256 by a per-user secret key
+(``.casfsi-cache-key`` in the cache directory, mode 0600). Before a cached library is loaded
+(``dlopen``), the signature, its bytes and the record are checked against the Functions being
+built, so a library this user did not build is never loaded; after loading, every Function is
+probed at a fixed random point against the in-memory symbolic Function. A truncated, empty, garbage
 or foreign library (or a missing record: libraries of older versions) is never loaded: it is
 rebuilt, with a one-line warning.
 """
 from __future__ import annotations
 
 import hashlib
+import hmac
 import json
 import os
 import shutil
@@ -198,6 +201,8 @@ def _check_cached(lib: Path, key: str, functions) -> str | None:
         return f"unreadable integrity record: {err}"
     if rec.get("format") != RECORD_FORMAT:
         return f"integrity record format {rec.get('format')!r}, expected {RECORD_FORMAT}"
+    if not hmac.compare_digest(str(rec.get("hmac", "")), _sign(rec)):
+        return "integrity record not signed with this user's cache key (built elsewhere)"
     if rec.get("key") != key or rec.get("library") != lib.name:
         return "integrity record of another model"
     if rec.get("functions") != _signature(functions):
@@ -208,6 +213,38 @@ def _check_cached(lib: Path, key: str, functions) -> str | None:
     if _file_sha256(lib) != rec.get("sha256"):
         return "SHA-256 of the library differs from its record (damaged or replaced)"
     return None
+
+
+def _cache_key() -> bytes:
+    """This user's secret key signing the integrity records (``.casfsi-cache-key`` in the
+    cache directory, mode 0600, created on first use). A key file owned by another user or
+    readable by others is replaced: a library is only loaded if this user built it."""
+    path = cache_dir() / ".casfsi-cache-key"
+    try:
+        st = path.stat()
+        mine = not hasattr(os, "getuid") or st.st_uid == os.getuid()
+        if mine and not st.st_mode & 0o077 and st.st_size == 64:
+            return path.read_bytes()
+        path.unlink()
+    except FileNotFoundError:
+        pass
+    secret = os.urandom(32).hex().encode()
+    fd, tmp = tempfile.mkstemp(prefix=".key.", dir=path.parent)   # mode 0600
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(secret)
+        os.link(tmp, path)       # atomic, complete, and never over another process's key
+    except FileExistsError:      # another process created it just now: use that one
+        return _cache_key()
+    finally:
+        os.unlink(tmp)
+    return secret
+
+
+def _sign(record: dict) -> str:
+    """HMAC-SHA256 (this user's cache key) of the record's fields other than ``hmac``."""
+    body = json.dumps({k: v for k, v in record.items() if k != "hmac"}, sort_keys=True)
+    return hmac.new(_cache_key(), body.encode(), hashlib.sha256).hexdigest()
 
 
 def _probe(loaded: dict, mem: dict) -> str | None:
@@ -274,6 +311,7 @@ def _build(functions, lib: Path, cc: str, flags, key: str) -> None:
                   "size": tmp_lib.stat().st_size, "sha256": _file_sha256(tmp_lib),
                   "c_sha256": _file_sha256(work / cname), "casadi": ca.__version__,
                   "flags": list(flags), "functions": _signature(functions)}
+        record["hmac"] = _sign(record)
         os.replace(tmp_lib, lib)  # atomic on one file system
         atomic_write_text(record_path(lib), json.dumps(record, indent=1) + "\n")
     finally:
