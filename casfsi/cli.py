@@ -121,8 +121,11 @@ def main(argv=None) -> int:
             write_json(args.json, err.summary)
         print(f"casfsi: failed: {err}", file=sys.stderr)
         return 1
-    except KeyboardInterrupt:
-        print("casfsi: interrupted", file=sys.stderr)
+    except KeyboardInterrupt:   # nothing interrupted is written; finished checkpoints stay
+        ck = getattr(args, "checkpoint", None)
+        print("casfsi: interrupted" + (f"; the finished steps are kept in {ck}: rerun the same "
+                                       f"command to continue (static, frc: with --resume {ck})"
+                                       if ck else ""), file=sys.stderr)
         return 130
     except BrokenPipeError:  # output piped into e.g. `head`: stop quietly
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
