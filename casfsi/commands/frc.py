@@ -2,13 +2,15 @@ r"""Periodic-orbit branch of a forced case (frequency response when NAME is Ω).
 
 ``casfsi frc CASE --param NAME --from A --to B [--amplitude-param P] [--switch KIND]
 [--ntst N] [--ncol M] [--ds-max DS] [--max-steps K] [--inplane dynamic|quasi-static]
-[--case-set KEY=VALUE]``: the static state of the mean system
+[--case-set KEY=VALUE] [--checkpoint PATH [--checkpoint-every K]] [--resume PATH]``:
+the static state of the mean system
 (pulsation amplitudes set to 0, as in ``casfsi static``) is a constant periodic orbit at
 NAME = A; the pulsation amplitude P (default ``flow.ratio``) is ramped from 0 to its case
 value by continuation, then NAME is continued from A to B with
 :class:`casfsi.continuation.collocation.PeriodicProblem` (orthogonal collocation, Floquet
 multipliers by condensation), locating LP/BP/PD/TR points. ``--switch PD|BP`` then follows
-the branch emanating from the first point of that kind.
+the branch emanating from the first point of that kind. ``--checkpoint``/``--resume`` work as
+in ``casfsi static`` for the main branch (the ramp and a switched branch are recomputed).
 
 **Resolution of fast modes.** Gauss collocation is not L-stable: a mode of eigenvalue λ with
 |λ|·h·T ≫ 1 (h·T the longest mesh step, s) gets a discrete multiplier near the unit circle
@@ -42,14 +44,14 @@ here) and unreliable.
 from __future__ import annotations
 
 import dataclasses
-import sys
 import time
 
 import numpy as np
 
 from .common import (CommandError, Stopwatch, load_case_from_args, parse_set,
                      system_from_args, timing)
-from .static import check_checkpoint_every, continue_checkpointed, load_checkpoint
+from .static import (check_checkpoint_every, check_resumable, continue_checkpointed,
+                     read_checkpoint_branch)
 
 _SWITCHABLE = ("PD", "BP")
 
@@ -159,8 +161,7 @@ def _ramp_settings(settings, target):
     """The amplitude ramp's settings, as :func:`frequency_response` derives them from the
     command's settings (given explicitly when the main branch runs in checkpoint chunks)."""
     return dataclasses.replace(
-        settings, detect=frozenset(), lam_min=-abs(target) - 1.0,
-        lam_max=target if target >= 0 else settings.lam_max,
+        settings, detect=frozenset(), lam_min=-abs(target) - 1.0, lam_max=target,
         direction=1 if target >= 0 else -1, ds=min(abs(settings.ds), abs(target) / 4 or 0.01),
         stop_at=frozenset(), max_steps=max(200, settings.max_steps))
 
@@ -172,24 +173,15 @@ def _main_settings(args, settings):
                                lam_min=lo, lam_max=hi)
 
 
-def _resumed(args, system, p, amp, settings):
-    """``--resume``: the main branch continued from its checkpoint (the amplitude ramp is
-    done: the problem is rebuilt from the checkpoint's mesh and parameters), as a
-    FrequencyResponse without ramp; None when the checkpoint holds the interrupted ramp
-    (then the command starts afresh)."""
-    from ..continuation.branch import Branch
+def _resumed(args, system, p, settings):
+    """``--resume``: the main branch continued from its checkpoint, as a FrequencyResponse
+    without ramp (the ramp is done: the problem is rebuilt from the checkpoint's mesh and
+    parameters). Only the main branch is checkpointed: a run interrupted during the ramp has
+    no checkpoint yet and is rerun without ``--resume``."""
     from ..continuation.collocation import PeriodicProblem
     from ..continuation.periodic import FrequencyResponse
-    try:
-        saved = Branch.load(args.resume)
-    except (OSError, ValueError, KeyError, TypeError) as err:
-        raise CommandError(f"--resume {args.resume}: not a readable checkpoint ({err})") \
-            from None
+    saved = read_checkpoint_branch(args.resume)
     param = args.param
-    if saved.param == amp and saved.param != param:
-        print(f"--resume {args.resume}: interrupted during the {amp} ramp; starting afresh",
-              file=sys.stderr)
-        return None
     desc = saved.problem_description or {}
     try:
         problem = PeriodicProblem(system, param, args.ntst, args.ncol,
@@ -201,7 +193,7 @@ def _resumed(args, system, p, amp, settings):
     t0 = time.perf_counter()
     branch = continue_checkpointed(problem, None, None, _main_settings(args, settings),
                                    checkpoint=args.checkpoint, every=args.checkpoint_every,
-                                   resume=load_checkpoint(args.resume, problem))
+                                   resume=check_resumable(saved, problem, args.resume))
     return FrequencyResponse(None, branch, problem, time.perf_counter() - t0)
 
 
@@ -259,8 +251,9 @@ def run(args) -> dict:
                                     max_steps=args.max_steps, progress=args.progress)
     check_checkpoint_every(args)
     with Stopwatch() as sw:
-        fr = _resumed(args, system, p, amp, settings) if args.resume else None
-        if fr is None:
+        if args.resume:
+            fr = _resumed(args, system, p, settings)
+        else:
             x_rest = _rest_state(system, p, amp)
             first, ramp = settings, None
             if args.checkpoint:   # the main branch in chunks; the ramp as without checkpoints

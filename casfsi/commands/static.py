@@ -21,6 +21,7 @@ the uninterrupted run (see :func:`continue_checkpointed`).
 from __future__ import annotations
 
 import dataclasses
+import os
 import sys
 
 import numpy as np
@@ -88,7 +89,8 @@ def run(args) -> dict:
             branch = continue_checkpointed(
                 problem, x0, lam0, settings, checkpoint=args.checkpoint,
                 every=args.checkpoint_every,
-                resume=load_checkpoint(args.resume, problem) if args.resume else None)
+                resume=check_resumable(read_checkpoint_branch(args.resume), problem,
+                                       args.resume) if args.resume else None)
         else:
             branch = continue_branch(problem, x0, lam0, settings)
         switched = None
@@ -136,15 +138,23 @@ def check_checkpoint_every(args) -> None:
         raise CommandError(f"--checkpoint-every {args.checkpoint_every}: must be >= 1")
 
 
-def load_checkpoint(path, problem):
-    """The branch saved by ``--checkpoint`` in ``path``, checked to be a branch of
-    ``problem`` (same continuation parameter, System hash, number of unknowns): else
-    :class:`CommandError` naming ``--resume``."""
+def read_checkpoint_branch(path):
+    """The Branch saved by ``--checkpoint`` in ``path``; :class:`CommandError` naming
+    ``--resume`` when there is none or it cannot be read."""
     from ..continuation.branch import Branch
+    if not os.path.exists(path):
+        raise CommandError(f"--resume {path}: no such checkpoint (a run interrupted before its "
+                           f"first checkpoint: rerun without --resume)")
     try:
-        branch = Branch.load(path)
+        return Branch.load(path)
     except (OSError, ValueError, KeyError, TypeError) as err:
         raise CommandError(f"--resume {path}: not a readable checkpoint ({err})") from None
+
+
+def check_resumable(branch, problem, path):
+    """``branch`` (read from ``path``), checked to be a branch of ``problem`` (same
+    continuation parameter, System hash, number of unknowns), with ``problem`` attached;
+    else :class:`CommandError` naming ``--resume``."""
     system = problem.system
     if branch.param != problem.param or branch.system_hash != str(system.hash) \
             or not branch.points or branch.points[0].u.size != problem.n:
@@ -165,7 +175,7 @@ def continue_checkpointed(problem, x0, lam0, settings, *, checkpoint=None, every
     The run goes in chunks of ``every`` steps: after each, the whole branch is saved to
     ``checkpoint`` (atomically, status ``"checkpoint"``) and the next chunk restarts from its
     last point with the step the run would have taken (:func:`next_step`). ``resume`` (a
-    branch from :func:`load_checkpoint`) skips the chunks already done, so an interrupted and
+    branch from :func:`check_resumable`) skips the chunks already done, so an interrupted and
     resumed run computes exactly what the uninterrupted run with the same options computes.
     A resumed finished branch is returned as it is. ``first``: an already computed first chunk
     (``frc``: the start of its frequency response). The final branch (its status, the
