@@ -2,13 +2,15 @@ r"""Periodic-orbit branch of a forced case (frequency response when NAME is Ω).
 
 ``casfsi frc CASE --param NAME --from A --to B [--amplitude-param P] [--switch KIND]
 [--ntst N] [--ncol M] [--ds-max DS] [--max-steps K] [--inplane dynamic|quasi-static]
-[--case-set KEY=VALUE]``: the static state of the mean system
+[--case-set KEY=VALUE] [--checkpoint PATH [--checkpoint-every K]] [--resume PATH]``:
+the static state of the mean system
 (pulsation amplitudes set to 0, as in ``casfsi static``) is a constant periodic orbit at
 NAME = A; the pulsation amplitude P (default ``flow.ratio``) is ramped from 0 to its case
 value by continuation, then NAME is continued from A to B with
 :class:`casfsi.continuation.collocation.PeriodicProblem` (orthogonal collocation, Floquet
 multipliers by condensation), locating LP/BP/PD/TR points. ``--switch PD|BP`` then follows
-the branch emanating from the first point of that kind.
+the branch emanating from the first point of that kind. ``--checkpoint``/``--resume`` work as
+in ``casfsi static`` for the main branch (the ramp and a switched branch are recomputed).
 
 **Resolution of fast modes.** Gauss collocation is not L-stable: a mode of eigenvalue λ with
 |λ|·h·T ≫ 1 (h·T the longest mesh step, s) gets a discrete multiplier near the unit circle
@@ -42,12 +44,15 @@ here) and unreliable.
 from __future__ import annotations
 
 import dataclasses
+import time
 
 import numpy as np
 
 from .common import (CommandError, CommandFailed, Stopwatch, continuation_settings,
                      draw_figure, finite_float, int_range, load_case_from_args, parse_set,
                      positive_float, positive_int, system_from_args, timing)
+from .static import (check_checkpoint_every, check_resumable, continue_checkpointed,
+                     read_checkpoint_branch)
 
 _SWITCHABLE = ("PD", "BP")
 
@@ -85,6 +90,8 @@ def add_arguments(parser):
                         help="override any dotted key of the case file before the model is "
                              "built, VALUE a TOML literal (e.g. pressure.gradient_load=false); "
                              "repeatable")
+    from .static import add_checkpoint_arguments
+    add_checkpoint_arguments(parser)
 
 
 def _pulsation(name: str) -> bool:
@@ -182,6 +189,46 @@ def _ramp_failed(args, case, system, fr, amp, sw_build):
                         f"{kept}{warn}", out)
 
 
+def _ramp_settings(settings, target):
+    """The amplitude ramp's settings, as :func:`frequency_response` derives them from the
+    command's settings (given explicitly when the main branch runs in checkpoint chunks)."""
+    return dataclasses.replace(
+        settings, detect=frozenset(), lam_min=-abs(target) - 1.0, lam_max=target,
+        direction=1 if target >= 0 else -1, ds=min(abs(settings.ds), abs(target) / 4 or 0.01),
+        stop_at=frozenset(), max_steps=max(200, settings.max_steps))
+
+
+def _main_settings(args, settings):
+    """Settings of the main branch, as :func:`frequency_response` derives them."""
+    lo, hi = sorted([args.lam_from, args.lam_to])
+    return dataclasses.replace(settings, direction=1 if args.lam_to >= args.lam_from else -1,
+                               lam_min=lo, lam_max=hi)
+
+
+def _resumed(args, system, p, settings):
+    """``--resume``: the main branch continued from its checkpoint, as a FrequencyResponse
+    without ramp (the ramp is done: the problem is rebuilt from the checkpoint's mesh and
+    parameters). Only the main branch is checkpointed: a run interrupted during the ramp has
+    no checkpoint yet and is rerun without ``--resume``."""
+    from ..continuation.collocation import PeriodicProblem
+    from ..continuation.periodic import FrequencyResponse
+    saved = read_checkpoint_branch(args.resume)
+    param = args.param
+    desc = saved.problem_description or {}
+    try:
+        problem = PeriodicProblem(system, param, args.ntst, args.ncol,
+                                  params=np.asarray(desc["base_params"], float),
+                                  mesh=np.asarray(desc["mesh"], float))
+    except (KeyError, ValueError) as err:
+        raise CommandError(f"--resume {args.resume}: not a checkpoint of this frc run "
+                           f"({err}); give the options of the interrupted run") from None
+    t0 = time.perf_counter()
+    branch = continue_checkpointed(problem, None, None, _main_settings(args, settings),
+                                   checkpoint=args.checkpoint, every=args.checkpoint_every,
+                                   resume=check_resumable(saved, problem, args.resume))
+    return FrequencyResponse(None, branch, problem, time.perf_counter() - t0)
+
+
 def resolution_report(problem, branches, condensed: bool = False) -> dict:
     """How well the mesh resolves the fastest modes of ``problem`` over ``branches``.
 
@@ -250,13 +297,26 @@ def run(args) -> dict:
                            f"ds_min = {ContinuationSettings.ds_min:g}")
     settings = continuation_settings(ds=min(0.01, args.ds_max), ds_max=args.ds_max,
                                      max_steps=args.max_steps, progress=args.progress)
+    check_checkpoint_every(args)
     with Stopwatch() as sw:
-        x_rest = _rest_state(system, p, amp)
-        fr = frequency_response(system, args.lam_from, args.lam_to, amplitude_param=amp,
-                                x_rest=x_rest, ntst=args.ntst, ncol=args.ncol,
-                                settings=settings, params=p,
-                                param=None if args.param == system.forcing_parameter
-                                else args.param)
+        if args.resume:
+            fr = _resumed(args, system, p, settings)
+        else:
+            x_rest = _rest_state(system, p, amp)
+            first, ramp = settings, None
+            if args.checkpoint:   # the main branch in chunks; the ramp as without checkpoints
+                first = dataclasses.replace(settings, max_steps=min(args.checkpoint_every,
+                                                                    settings.max_steps))
+                ramp = _ramp_settings(settings, float(p[system.param_index(amp)]))
+            fr = frequency_response(system, args.lam_from, args.lam_to, amplitude_param=amp,
+                                    x_rest=x_rest, ntst=args.ntst, ncol=args.ncol,
+                                    settings=first, ramp_settings=ramp, params=p,
+                                    param=None if args.param == system.forcing_parameter
+                                    else args.param)
+            if args.checkpoint and fr.branch is not None:
+                fr.branch = continue_checkpointed(
+                    fr.problem, None, None, _main_settings(args, settings), first=fr.branch,
+                    checkpoint=args.checkpoint, every=args.checkpoint_every)
         branches = {"ramp": fr.ramp, "main": fr.branch}
         if fr.branch is None:
             _ramp_failed(args, case, system, fr, amp, sw_build)
