@@ -38,18 +38,23 @@ from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
+import scipy.linalg
 import scipy.sparse as sp
+from scipy.sparse.linalg import splu
 
 from ..model.codegen import compile_functions
 from . import floquet
 
 from .branch import PointKind, Stability  # noqa: F401
-from .core import ContinuationProblem
+from .core import ContinuationProblem, _bordered, _Factor, _perm_parity
 
 
 #: Warn when max|eig(∂f/∂x)|·h·T exceeds this (the collocation stability function of a mode
 #: departs from exp(hTλ) once |hTλ| is of order one; 4 leaves margin for ncol = 4).
 STIFF_RATIO_WARN = 4.0
+#: ``linear_solver="auto"`` condenses the interval blocks (:class:`CondensedLU`) from this many
+#: states on when ∂f/∂x is dense (more than a quarter of its entries structurally nonzero)
+CONDENSE_MIN_STATES = 12
 
 
 # ---------------------------------------------------------------------------- basis
@@ -245,6 +250,160 @@ class _Kernels:
         return self.r, self.J, self.JT, self.Jp
 
 
+# ---------------------------------------------------------------------------- condensation
+class Condensation:
+    """The interval blocks of one Jacobian evaluation with their interior unknowns eliminated.
+
+    Interval j's linearised collocation equations (m·n rows, m = ncol) read
+    ``A0_j x_j + B_j w_j + E_j e = b_j`` with w_j = (y_j, x_{j+1}) the interior nodes and the
+    next mesh value, e the extra unknowns (T, λ). One LAPACK LU per interval (``getrf``, partial
+    pivoting; the intervals are independent) gives V_j = B_j⁻¹ A0_j, so that
+
+        w_j = B_j⁻¹ b_j − V_j x_j − B_j⁻¹ E_j e,
+
+    and the transfer matrices of the discretised variational equation, x_{j+1} = M_j x_j with
+    M_j = −(last n rows of V_j), the same as :func:`floquet.transfer_matrices` (the same LU).
+    The bordered Jacobian reduces to the mesh-point system (:class:`CondensedLU`).
+
+    Attributes
+    ----------
+    lu : list of (lu, piv) per interval (:func:`scipy.linalg.lu_factor`)
+    V : array (ntst, m·n, n), B_j⁻¹ A0_j
+    sign, logdet : sign and log|·| of ∏_j det B_j
+    """
+
+    def __init__(self, blocks: np.ndarray, n: int):
+        blocks = np.asarray(blocks, float)
+        self.n = int(n)
+        self.lu = []
+        sign, logdet = 1.0, 0.0
+        for b in blocks:
+            lu, piv = scipy.linalg.lu_factor(b[:, n:], check_finite=False)
+            d = np.diagonal(lu)
+            if not np.all(np.isfinite(d)) or np.any(d == 0):
+                raise np.linalg.LinAlgError("singular interval block of the collocation "
+                                            "Jacobian")
+            sign *= float(np.prod(np.sign(d))) * (-1.0 if np.count_nonzero(
+                piv != np.arange(piv.size)) % 2 else 1.0)
+            logdet += float(np.sum(np.log(np.abs(d))))
+            self.lu.append((lu, piv))
+        self.sign, self.logdet = sign, logdet
+        self.V = self.solve_intervals(blocks[:, :, :n])
+
+    def solve_intervals(self, b: np.ndarray) -> np.ndarray:
+        """B_j⁻¹ b_j for every interval: b (ntst, m·n) or (ntst, m·n, k)."""
+        return np.stack([scipy.linalg.lu_solve(f, bj, check_finite=False) for f, bj in zip(self.lu, b)])
+
+    def transfer(self) -> np.ndarray:
+        """Transfer matrices M_j (ntst, n, n), x_{j+1} = M_j x_j."""
+        return -self.V[:, -self.n:, :]
+
+
+class CondensedLU:
+    """Solver of the bordered collocation matrix [[F_u, F_λ], [rowᵀ]] by condensation.
+
+    With the interval unknowns w_j eliminated (:class:`Condensation`), what is left is the
+    mesh-point system S in (x_0, ..., x_NTST, e) (e = (T, λ) or λ): the periodicity rows,
+    ``x_{j+1} + V_j' x_j + U_j' e = β_j'`` (primes: the last n rows, U_j = B_j⁻¹ E_j,
+    β_j = B_j⁻¹ b_j) and the phase and border rows with their interior-node terms substituted.
+    S ((NTST+1)·n + len(e) unknowns, n×n blocks) is factorised by SuperLU. det of the bordered
+    matrix = ∏_j det B_j · det S (the eliminated rows and columns are matched groups of equal
+    size, so the symmetric reordering does not change the sign). ``solve(b, trans="T")`` (rare:
+    left null vectors at branch points) factorises the full bordered matrix on first use.
+    """
+
+    def __init__(self, problem: "PeriodicProblem", cond: Condensation, F_u, F_lam, row):
+        pr = problem
+        n, N, m = pr.nx, pr.ntst, pr.ncol
+        self.problem, self.cond = pr, cond
+        self.F_u, self.F_lam, self.row = F_u, np.asarray(F_lam, float), np.asarray(row, float)
+        nX, nF = pr.nX, pr.n
+        ne = nF + 1 - nX                      # extra unknowns: (T, λ) or λ
+        self.ne = ne
+        # extra columns of the bordered matrix over the F rows: T column (autonomous), F_λ
+        E = self.F_lam.reshape(-1, 1)
+        if not pr.forced:
+            E = np.hstack([F_u[:, nX:].toarray(), E])
+        r0 = n + N * m * n                    # periodicity and collocation rows
+        E_per, E_coll = E[:n], E[n:r0].reshape(N, m * n, ne)
+        # extra rows: phase (autonomous) and the border row, split into X and e parts
+        Xrows = [self.row[:nX]]
+        Hrows = [self.row[nX:]]
+        if not pr.forced:
+            ph = F_u[nF - 1, :].toarray().ravel()
+            Xrows.insert(0, ph[:nX])
+            Hrows.insert(0, np.append(ph[nX:], E[nF - 1, -1]))
+        G, H = np.array(Xrows), np.array(Hrows)   # (ne, nX), (ne, ne)
+        Gn = G.reshape(ne, pr.nnodes, n)
+        self.Gy = Gn[:, :-1].reshape(ne, N, m, n)[:, :, 1:].reshape(ne, N, (m - 1) * n)
+        Gx = np.concatenate([Gn[:, :-1].reshape(ne, N, m, n)[:, :, 0], Gn[:, -1:]], axis=1)
+        V = cond.V
+        self.U = cond.solve_intervals(E_coll)              # (N, m n, ne)
+        ny = (m - 1) * n
+        Gx[:, :N] -= np.einsum("ejk,jkn->ejn", self.Gy, V[:, :ny, :])
+        He = H - np.einsum("ejk,jkf->ef", self.Gy, self.U[:, :ny, :])
+        # the mesh-point system S, rows (periodicity, R_0', ..., R_{N-1}', extra rows),
+        # columns (x_0, ..., x_N, e)
+        nS = (N + 1) * n + ne
+        eye = np.arange(n)
+        rows, cols, vals = [eye, eye], [eye, N * n + eye], [np.ones(n), -np.ones(n)]
+        ie = (N + 1) * n + np.arange(ne)
+        rows.append(np.repeat(eye, ne)), cols.append(np.tile(ie, n)), vals.append(E_per.ravel())
+        jr = n + np.arange(N)[:, None, None] * n + eye[None, :, None]      # (N, n, 1)
+        jc = np.arange(N)[:, None, None] * n + eye[None, None, :]          # (N, 1, n)
+        rows.append(np.broadcast_to(jr, (N, n, n)).ravel())
+        cols.append(np.broadcast_to(jc, (N, n, n)).ravel())
+        vals.append(V[:, -n:, :].ravel())
+        rows.append(jr.ravel()), cols.append(jr.ravel()), vals.append(np.ones(N * n))  # x_{j+1}
+        rows.append(np.broadcast_to(jr, (N, n, ne)).ravel())
+        cols.append(np.broadcast_to(ie[None, None, :], (N, n, ne)).ravel())
+        vals.append(self.U[:, -n:, :].ravel())
+        er = (N + 1) * n + np.arange(ne)
+        rows.append(np.repeat(er, (N + 1) * n)), cols.append(np.tile(np.arange((N + 1) * n), ne))
+        vals.append(Gx.ravel())
+        rows.append(np.repeat(er, ne)), cols.append(np.tile(ie, ne)), vals.append(He.ravel())
+        S = sp.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                          shape=(nS, nS))
+        try:
+            self.lu = splu(S, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.1)
+        except RuntimeError as err:  # "Factor is exactly singular"
+            raise np.linalg.LinAlgError(str(err)) from None
+        d = self.lu.U.diagonal()
+        if not np.all(np.isfinite(d)) or np.any(d == 0):
+            raise np.linalg.LinAlgError("singular bordered Jacobian")
+        self.sign = cond.sign * float(np.prod(np.sign(d))) * _perm_parity(self.lu.perm_r) \
+            * _perm_parity(self.lu.perm_c)
+        self.logdet = cond.logdet + float(np.sum(np.log(np.abs(d))))
+        self._full = None
+
+    def solve(self, b, trans: str = "N") -> np.ndarray:
+        """Solution of the bordered system (trans "N") or of its transpose ("T")."""
+        b = np.asarray(b, float)
+        if trans != "N":
+            if self._full is None:
+                self._full = splu(_bordered(self.F_u, self.F_lam, self.row),
+                                  permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.1)
+            return self._full.solve(b, trans=trans)
+        pr, cond, ne = self.problem, self.cond, self.ne
+        n, N, m = pr.nx, pr.ntst, pr.ncol
+        vec = b.ndim == 1
+        B = b.reshape(b.shape[0], -1)
+        k = B.shape[1]
+        r0 = n + N * m * n
+        beta = cond.solve_intervals(B[n:r0].reshape(N, m * n, k))       # (N, m n, k)
+        ny = (m - 1) * n
+        rhs = np.concatenate([B[:n], beta[:, -n:, :].reshape(N * n, k),
+                              B[r0:] - np.einsum("ejk,jkl->el", self.Gy, beta[:, :ny, :])])
+        xs = self.lu.solve(rhs)
+        x = xs[:(N + 1) * n].reshape(N + 1, n, k)
+        e = xs[(N + 1) * n:]
+        w = beta - np.einsum("jrn,jnl->jrl", cond.V, x[:N]) \
+            - np.einsum("jre,el->jrl", self.U, e)
+        nodes = np.concatenate([x[:N, None], w[:, :ny].reshape(N, m - 1, n, k)], axis=1)
+        out = np.concatenate([nodes.reshape(N * m * n, k), x[N], e])
+        return out[:, 0] if vec else out
+
+
 # ---------------------------------------------------------------------------- the problem
 class PeriodicProblem(ContinuationProblem):
     """Periodic orbits of a :class:`~casfsi.System` by orthogonal collocation.
@@ -287,11 +446,18 @@ class PeriodicProblem(ContinuationProblem):
     def __init__(self, system, param: str, ntst: int = 40, ncol: int = 4, *,
                  period_multiple: int = 1, params=None, nodes: str = "equispaced", mesh=None,
                  compile: bool = True, floquet_method: str = "auto", floquet_tol: float = 1e-6,
-                 adapt_every: int = 0):
+                 adapt_every: int = 0, linear_solver: str = "auto",
+                 floquet_from: str = "point"):
         if int(ntst) < 2:
             raise ValueError(f"ntst must be >= 2, got {ntst}")
         if int(period_multiple) < 1:
             raise ValueError(f"period_multiple must be >= 1, got {period_multiple}")
+        if linear_solver not in ("auto", "sparse", "condensed"):
+            raise ValueError(f"linear_solver must be 'auto', 'sparse' or 'condensed', got "
+                             f"{linear_solver!r}")
+        if floquet_from not in ("point", "corrector"):
+            raise ValueError(f"floquet_from must be 'point' or 'corrector', got "
+                             f"{floquet_from!r}")
         if floquet_method not in ("auto", "product", "pencil", "sparse"):
             raise ValueError(f"floquet_method must be 'auto', 'product', 'pencil' or 'sparse', "
                              f"got {floquet_method!r}")
@@ -315,6 +481,7 @@ class PeriodicProblem(ContinuationProblem):
         self.nX = self.nnodes * self.nx
         self.n = self.nX + (0 if self.forced else 1)
         self.floquet_method = floquet_method
+        self.linear_solver, self.floquet_from = linear_solver, floquet_from
         self.floquet_tol = float(floquet_tol)
         self.adapt_every = int(adapt_every)
         self._adapt_calls = 0
@@ -405,6 +572,11 @@ class PeriodicProblem(ContinuationProblem):
         # the sparse path pays off for large systems with a sparse ∂f/∂x
         jx = self.system.functions["jac_x"].sparsity_out(0)
         self.sparse_floquet = nx >= 30 and jx.nnz() <= 0.25 * nx * nx
+        # condensation pays off for dense ∂f/∂x of some size (dense LU per interval); sparse
+        # models keep the global sparse LU, which exploits their sparsity
+        self.condensed = self.linear_solver == "condensed" or (
+            self.linear_solver == "auto" and nx >= CONDENSE_MIN_STATES
+            and jx.nnz() > 0.25 * nx * nx)
 
     # ------------------------------------------------------------------ parameters
     def params(self, lam) -> np.ndarray:
@@ -469,11 +641,33 @@ class PeriodicProblem(ContinuationProblem):
         Flam = np.zeros(self.n)
         ncoll = self.ntst * self.ncol * self.nx
         Flam[self.nx:self.nx + ncoll] = (c["Jp_lam"] + c["JT"] * self._dT_dlam(u, lam)).ravel()
+        if self.condensed:
+            # the continuation core factorises the bordered matrix through this hook
+            Fu.factor_bordered = lambda F_lam, row, _c=c, _F=Fu: self.factor_bordered(
+                _F, F_lam, row, _c)
+            Fu.condensation = lambda _c=c: self._condensation(_c)
         return Fu, Flam
+
+    def _condensation(self, c) -> Condensation:
+        """The condensed interval blocks of the evaluation ``c`` (computed once, cached in c)."""
+        if "condensation" not in c:
+            c["condensation"] = Condensation(self._dense_blocks(c), self.nx)
+        return c["condensation"]
+
+    def factor_bordered(self, F_u, F_lam, row, c=None):
+        """Factorisation of [[F_u, F_λ], [rowᵀ]] as the continuation core's ``_Factor``
+        (``lu.solve``, det sign and log|det|), by condensation of the interval blocks of the
+        evaluation ``c`` behind ``F_u`` (:class:`CondensedLU`)."""
+        if c is None:
+            c = self._cache
+        lu = CondensedLU(self, self._condensation(c), F_u, F_lam, row)
+        return _Factor(lu, F_u, lu.F_lam, lu.sign, lu.logdet)
 
     def blocks(self, u, lam) -> np.ndarray:
         """Dense interval Jacobians ∂R_j/∂x_block, array (ntst, ncol*n, (ncol+1)*n)."""
-        c = self._evaluate(u, lam)
+        return self._dense_blocks(self._evaluate(u, lam))
+
+    def _dense_blocks(self, c) -> np.ndarray:
         nr, nb = self.ncol * self.nx, (self.ncol + 1) * self.nx
         dense = np.zeros((self.ntst, nr * nb))
         dense[:, self._block_flat] = c["J"].reshape(self.ntst, -1)
@@ -723,7 +917,8 @@ class PeriodicProblem(ContinuationProblem):
         fine = PeriodicProblem(self.system, self.param, factor * self.ntst, self.ncol,
                                period_multiple=self.k, params=self.base_params,
                                nodes=self.nodes, compile=self._compile,
-                               floquet_method=self.floquet_method)
+                               floquet_method=self.floquet_method,
+                               linear_solver=self.linear_solver, floquet_from=self.floquet_from)
         fine.mesh = np.interp(np.linspace(0, self.ntst, factor * self.ntst + 1),
                               np.arange(self.ntst + 1), self.mesh)
         uf = self.transfer(u, fine)
@@ -754,12 +949,14 @@ class PeriodicProblem(ContinuationProblem):
                            shape=(ncoll, self.nX - self.nx))
         return C0.reshape(ncoll, self.nx), CR
 
-    def multipliers(self, u, lam, method=None):
+    def multipliers(self, u, lam, method=None, condensation=None):
         """Floquet multipliers (all n_states, trivial one included) and diagnostics.
 
         ``method``: "auto" (default: the sparse global solve for large systems with sparse
         ∂f/∂x, else the dense condensation product with the pencil fallback), "product",
-        "pencil" or "sparse".
+        "pencil" or "sparse". With the condensed linear algebra the transfer matrices are
+        those of the Newton matrix's condensation at (u, λ) (or of ``condensation``), not a
+        second solve.
         """
         method = method or self.floquet_method
         if method == "sparse" or (method == "auto" and self.sparse_floquet):
@@ -769,15 +966,26 @@ class PeriodicProblem(ContinuationProblem):
             mu = np.linalg.eigvals(mon)
             mu = mu[np.argsort(-np.abs(mu), kind="stable")]
             return mu, {"method": "sparse", "warnings": []}
+        if self.condensed or condensation is not None:
+            if condensation is None:
+                condensation = self._condensation(self._evaluate(u, lam))
+            return floquet.multipliers_from_transfer(condensation.transfer(), method)
         return floquet.multipliers(self.blocks(u, lam), self.nx, method=method)
 
     def stability(self, u, lam, F_u=None):
         """Floquet stability: multipliers, number outside the unit circle, warnings.
 
         Adds a warning when the mesh under-resolves the fastest modes (see
-        :meth:`stiffness_ratio`): their multipliers are then unreliable.
+        :meth:`stiffness_ratio`): their multipliers are then unreliable. With
+        ``floquet_from="corrector"`` and a condensed ``F_u`` from the corrector (the continuation
+        core passes the one of its last Newton iteration), the multipliers are read from that
+        condensation, as AUTO-07p does: no Jacobian or condensation at the converged point,
+        the multipliers then of the last Newton iterate (off by the last Newton step).
         """
-        mu, info = self.multipliers(u, lam)
+        cond = None
+        if self.floquet_from == "corrector" and hasattr(F_u, "condensation"):
+            cond = F_u.condensation()
+        mu, info = self.multipliers(u, lam, condensation=cond)
         ratio = self.stiffness_ratio(u, lam)
         if ratio > STIFF_RATIO_WARN:
             info = dict(info, warnings=list(info.get("warnings", [])) + [
@@ -870,7 +1078,8 @@ class PeriodicProblem(ContinuationProblem):
                                params=self.base_params if params is None else params,
                                nodes=self.nodes, compile=self._compile,
                                floquet_method=self.floquet_method, floquet_tol=self.floquet_tol,
-                               adapt_every=self.adapt_every)
+                               adapt_every=self.adapt_every, linear_solver=self.linear_solver,
+                               floquet_from=self.floquet_from)
 
     def transfer(self, u, other: "PeriodicProblem", repeat: int = 1) -> np.ndarray:
         """u interpolated onto ``other``'s mesh (the orbit traversed ``repeat`` times)."""
@@ -900,18 +1109,43 @@ def _c_name(s: str) -> str:
     return "".join(c if c.isalnum() else "_" for c in s)
 
 
+def _solver(problem, F_u, F_lam, row):
+    """``solve(b)`` of [[F_u, F_λ], [rowᵀ]]: the problem's condensation when F_u offers one
+    (:meth:`PeriodicProblem.factor_bordered`), else a sparse LU of F_u (row = e_λ) or of the
+    bordered matrix."""
+    hook = getattr(F_u, "factor_bordered", None)
+    if hook is not None:
+        return hook(F_lam, row).lu
+    row = np.asarray(row, float)
+    if not np.any(row[:-1]) and row[-1] == 1.0:  # λ fixed: F_u alone (as before)
+        lu = splu(sp.csc_matrix(F_u))
+        return _FixedLambda(lu)
+    return splu(_bordered(F_u, F_lam, row))
+
+
+class _FixedLambda:
+    """``solve`` of [[F_u, ·], [e_λᵀ]] from the LU of F_u alone (δλ = 0)."""
+
+    def __init__(self, lu):
+        self.lu = lu
+
+    def solve(self, b):
+        return np.append(self.lu.solve(np.asarray(b, float)[:-1]), 0.0)
+
+
 def newton(problem, u, lam, tol: float = 1e-10, max_iter: int = 20):
     """Plain Newton at fixed λ (for starting points and tests): returns (u, converged, iters).
 
     The step uses a sparse LU of F_u; convergence when max|F| < ``tol`` and the step is
     below ``tol`` times (1 + |u|_∞).
     """
-    from scipy.sparse.linalg import splu
     u = np.array(u, float)
+    fixed = np.zeros(problem.n + 1)
+    fixed[-1] = 1.0  # the bordered matrix [[F_u, 0], [0ᵀ, 1]]: the solve of F_u alone
     for it in range(1, max_iter + 1):
         Fu, _ = problem.jacobian(u, lam)
         r = problem.residual(u, lam)
-        du = splu(Fu).solve(-r)
+        du = _solver(problem, Fu, np.zeros(problem.n), fixed).solve(np.append(-r, 0.0))[:-1]
         u += du
         if np.max(np.abs(du)) < tol * (1 + np.max(np.abs(u))) and \
                 np.max(np.abs(problem.residual(u, lam))) < tol:
@@ -922,18 +1156,14 @@ def newton(problem, u, lam, tol: float = 1e-10, max_iter: int = 20):
 
 def newton_bordered(problem, u, lam, tangent, tol: float = 1e-11, max_iter: int = 20):
     """Newton on F(u, λ) = 0 and tangentᵀ((u, λ) − (u0, λ0)) = 0: returns (u, λ, converged)."""
-    from scipy.sparse.linalg import splu
     y0 = np.append(np.asarray(u, float), float(lam))
     y = y0.copy()
     t = np.asarray(tangent, float)
     n = problem.n
     for _ in range(max_iter):
         Fu, Fl = problem.jacobian(y[:n], y[n])
-        A = sp.bmat([[Fu, sp.csc_matrix(Fl.reshape(-1, 1))],
-                     [sp.csr_matrix(t[:n].reshape(1, -1)), sp.csr_matrix([[t[n]]])]],
-                    format="csc")
         r = np.append(problem.residual(y[:n], y[n]), t @ (y - y0))
-        dy = splu(A).solve(-r)
+        dy = _solver(problem, Fu, Fl, t).solve(-r)
         y += dy
         if np.max(np.abs(dy)) < tol * (1 + np.max(np.abs(y))) and \
                 np.max(np.abs(problem.residual(y[:n], y[n]))) < 10 * tol:

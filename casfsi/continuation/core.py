@@ -343,7 +343,13 @@ def _perm_parity(perm) -> int:
 
 
 def _factor(F_u, F_lam, row) -> _Factor:
-    """Sparse LU of the bordered matrix; raises np.linalg.LinAlgError when singular."""
+    """Sparse LU of the bordered matrix; raises np.linalg.LinAlgError when singular.
+
+    A problem with structured linear algebra attaches ``F_u.factor_bordered(F_lam, row)``
+    (returning a :class:`_Factor`) to its Jacobian, e.g. the condensed collocation matrix."""
+    hook = getattr(F_u, "factor_bordered", None)
+    if hook is not None:
+        return hook(F_lam, row)
     A = _bordered(sp.csc_matrix(F_u), F_lam, row)
     try:
         # column ordering on A + Aᵀ and a diagonal-preferring threshold: the bordered collocation

@@ -103,24 +103,40 @@ def pencil_multipliers(M: np.ndarray) -> np.ndarray:
 
 
 def multipliers(blocks: np.ndarray, n: int, method: str = "auto"):
-    """Floquet multipliers from interval Jacobians.
+    """Floquet multipliers from interval Jacobians (condensed here by :func:`transfer_matrices`;
+    see :func:`multipliers_from_transfer`).
 
     Returns
     -------
     mu : complex array (n,), sorted by decreasing modulus
     info : dict with "method" used, "error_bound" of the product and "warnings" (list of str)
     """
+    _check_method(method)
+    return multipliers_from_transfer(transfer_matrices(blocks, n), method)
+
+
+def _check_method(method):
     if method not in ("auto", "product", "pencil"):
         raise ValueError(f"method must be 'auto', 'product' or 'pencil', got {method!r}")
-    M = transfer_matrices(blocks, n)
+
+
+def multipliers_from_transfer(M: np.ndarray, method: str = "auto"):
+    """Floquet multipliers from the transfer matrices M_j (ntst, n, n) of a condensation.
+
+    "product": eigenvalues of the monodromy product, with its rounding estimate
+    (:func:`product_error`, the product formed once for both); "pencil": the block-cyclic QZ;
+    "auto": the product, the pencil when the estimate exceeds ``ERROR_LIMIT`` near the unit
+    circle. Returns (mu sorted by decreasing modulus, info) as :func:`multipliers`.
+    """
+    _check_method(method)
+    n = M.shape[1]
     info = {"method": method, "warnings": []}
     mon = None
     if method in ("auto", "product"):
-        mon = monodromy(M)
         info["method"] = "product"
         # rounding in the product, to first order: ε Σ_j ‖M_{N-1}…M_{j+1}‖ ‖M_j‖ ‖M_{j-1}…M_0‖;
         # it matters only when a multiplier near the unit circle is within reach of it
-        err = product_error(M)
+        mon, err = _monodromy_and_error(M)
         info["error_bound"] = float(err)
         if method == "auto" and err > ERROR_LIMIT:
             mu_p = np.linalg.eigvals(mon)
@@ -151,6 +167,12 @@ def product_error(M: np.ndarray) -> float:
     (measured within a factor 100 of the pencil-vs-product difference on twin-well orbits),
     unlike the bound ε ∏‖M_j‖, which overestimates by up to 1e15 on long unstable orbits.
     """
+    return _monodromy_and_error(M)[1]
+
+
+def _monodromy_and_error(M: np.ndarray):
+    """(monodromy, :func:`product_error`) from one pass: the last partial product P_N is the
+    monodromy (bit for bit :func:`monodromy`: the same products in the same order)."""
     N, n, _ = M.shape
     P = np.empty((N + 1, n, n))
     Q = np.empty((N + 1, n, n))
@@ -159,7 +181,7 @@ def product_error(M: np.ndarray) -> float:
         P[j + 1] = M[j] @ P[j]
         Q[N - 1 - j] = Q[N - j] @ M[N - 1 - j]
     terms = spectral_norms(Q[1:]) * spectral_norms(M) * spectral_norms(P[:-1])
-    return float(np.finfo(float).eps * np.sum(terms))
+    return P[N].copy(), float(np.finfo(float).eps * np.sum(terms))
 
 
 def spectral_norms(M: np.ndarray, iterations: int = 8) -> np.ndarray:
