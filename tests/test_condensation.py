@@ -167,3 +167,32 @@ def test_bad_linear_solver_raises(chain3):
         PeriodicProblem(chain3, "Omega", ntst=4, linear_solver="dense")
     with pytest.raises(ValueError, match="floquet_from"):
         PeriodicProblem(chain3, "Omega", ntst=4, floquet_from="end")
+
+
+@pytest.mark.parametrize("N,growth", [(13, 0.5), (16, 3.0)])
+def test_mesh_system_against_dense_solve(N, growth):
+    """Pairwise elimination of the mesh-point system: solution and det equal a dense numpy
+    solve, also with transfer matrices growing like 3^j (where single shooting, the product,
+    loses all accuracy)."""
+    from casfsi.continuation.collocation import MeshSystem
+    rng = np.random.default_rng(N)
+    n, ne, k = 4, 2, 3
+    A = growth * rng.standard_normal((N, n, n))
+    B = np.broadcast_to(np.eye(n), (N, n, n))
+    C, E = rng.standard_normal((N, n, ne)), rng.standard_normal((n, ne))
+    G, H = rng.standard_normal((ne, N + 1, n)), rng.standard_normal((ne, ne))
+    S = np.zeros(((N + 1) * n + ne,) * 2)
+    S[:n, :n], S[:n, N * n:(N + 1) * n], S[:n, -ne:] = np.eye(n), -np.eye(n), E
+    for j in range(N):
+        r = slice((j + 1) * n, (j + 2) * n)
+        S[r, j * n:(j + 1) * n], S[r, (j + 1) * n:(j + 2) * n], S[r, -ne:] = A[j], B[j], C[j]
+    S[-ne:, :-ne], S[-ne:, -ne:] = G.reshape(ne, -1), H
+    b = rng.standard_normal((S.shape[0], k))
+    ms = MeshSystem(A, B, C, E, G, H)
+    x, e = ms.solve(b[:n], b[n:(N + 1) * n].reshape(N, n, k), b[-ne:])
+    sol = np.concatenate([x.reshape(-1, k), e])
+    ref = np.linalg.solve(S, b)
+    np.testing.assert_allclose(sol, ref, atol=1e-10 * np.max(np.abs(ref)))
+    sign, logdet = np.linalg.slogdet(S)
+    assert ms.sign == sign
+    assert ms.logdet == pytest.approx(logdet, rel=1e-12)

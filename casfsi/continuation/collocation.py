@@ -299,6 +299,116 @@ class Condensation:
         return -self.V[:, -self.n:, :]
 
 
+def _parity(p: np.ndarray) -> np.ndarray:
+    """±1, the signs of the permutations in the rows of ``p`` (K, m) (inversion count)."""
+    inv = np.sum(np.triu(p[:, :, None] > p[:, None, :], 1), axis=(1, 2))
+    return np.where(inv % 2, -1.0, 1.0)
+
+
+class MeshSystem:
+    """The mesh-point system of the condensation, by pairwise block elimination.
+
+    Rows ``A_j x_j + B_j x_{j+1} + C_j e = β_j`` (j < NTST; n×n blocks), the periodicity
+    ``x_0 − x_NTST + E e = b`` and ``len(e)`` dense rows ``Σ_k G_k x_k + H e = b_e``. Each level
+    pairs consecutive rows and eliminates their shared mesh value by an LU with partial
+    pivoting of the stacked 2n×n column (AUTO-07p's local pivoting: stable where a product of
+    transfer matrices, single shooting, is not), halving the rows until one row in (x_0,
+    x_NTST) is left; that, the periodicity and the dense rows form a (2n + len(e)) square
+    system, LU-factorised. det S = ∏ (pivot-block det · row-permutation sign) · det(last); each
+    eliminated row group and mesh value are a matched pair, so no other sign enters.
+    """
+
+    def __init__(self, A, B, C, E, G, H):
+        N, n, _ = A.shape
+        self.n, self.N, self.ne = n, N, H.shape[0]
+        G, H = np.array(G, float), np.array(H, float)
+        nodes = np.arange(N + 1)
+        sign, logdet = 1.0, 0.0
+        self.levels = []
+        while A.shape[0] > 1:
+            K = A.shape[0]
+            P = K // 2
+            lft, rgt = slice(0, 2 * P, 2), slice(1, 2 * P, 2)
+            perm, L, U = scipy.linalg.lu(np.concatenate([B[lft], A[rgt]], axis=1),
+                                         p_indices=True)
+            d = np.diagonal(U, axis1=1, axis2=2)
+            if not np.all(np.isfinite(d)) or np.any(d == 0):
+                raise np.linalg.LinAlgError("singular mesh-point system")
+            sign *= float(np.prod(np.sign(d)) * np.prod(_parity(perm)))
+            logdet += float(np.sum(np.log(np.abs(d))))
+            q = np.argsort(perm, axis=1)                       # L U = rows q of the stack
+            Z = np.zeros_like(A[lft])
+            other = np.concatenate([np.concatenate([A[lft], Z], axis=1),
+                                    np.concatenate([Z, B[rgt]], axis=1),
+                                    np.concatenate([C[lft], C[rgt]], axis=1)], axis=2)
+            other = np.take_along_axis(other, q[:, :, None], axis=1)
+            L1, L2 = L[:, :n], L[:, n:]
+            top = scipy.linalg.solve_triangular(L1, other[:, :n], lower=True,
+                                                unit_diagonal=True)
+            bot = other[:, n:] - L2 @ top
+            left, mid, right = nodes[0:2 * P:2], nodes[1:2 * P:2], nodes[2:2 * P + 1:2]
+            # the dense rows lose x_mid: G_mid U⁻¹ times the pivot rows
+            Zm = np.swapaxes(scipy.linalg.solve_triangular(
+                np.swapaxes(U, 1, 2), np.moveaxis(G[:, mid], 0, 2), lower=True), 1, 2)
+            # Zm (P, ne, n); top rows: U x_mid + T_l x_left + T_r x_right + T_e e
+            G[:, left] -= np.einsum("pen,pnk->epk", Zm, top[:, :, :n])
+            G[:, right] -= np.einsum("pen,pnk->epk", Zm, top[:, :, n:2 * n])
+            H -= np.einsum("pen,pnk->ek", Zm, top[:, :, 2 * n:])
+            G[:, mid] = 0.0
+            self.levels.append({"q": q, "L1": L1, "L2": L2, "U": U, "top": top, "Zm": Zm,
+                                "left": left, "mid": mid, "right": right, "K": K})
+            if K % 2:  # the last row waits for the next level
+                A, B, C = (np.concatenate([bot[:, :, sl], X[-1:]], axis=0) for sl, X in
+                           ((slice(0, n), A), (slice(n, 2 * n), B), (slice(2 * n, None), C)))
+                nodes = np.append(nodes[0:K + 1:2], nodes[K])
+            else:
+                A, B, C = bot[:, :, :n], bot[:, :, n:2 * n], bot[:, :, 2 * n:]
+                nodes = nodes[0:K + 1:2]
+        self._finish(A, B, C, E, G, H, nodes, sign, logdet)
+
+    def _finish(self, A, B, C, E, G, H, nodes, sign, logdet):
+        """LU of the last system: rows (periodicity, the last row, dense rows) in (x_0, x_N, e)."""
+        n, ne = self.n, self.ne
+        eye = np.eye(n)
+        F = np.block([[eye, -eye, E], [A[0], B[0], C[0]], [G[:, 0], G[:, -1], H]])
+        self.lu = scipy.linalg.lu_factor(F, check_finite=False)
+        d = np.diagonal(self.lu[0])
+        if not np.all(np.isfinite(d)) or np.any(d == 0):
+            raise np.linalg.LinAlgError("singular mesh-point system")
+        piv = self.lu[1]
+        self.sign = sign * float(np.prod(np.sign(d))) * (
+            -1.0 if np.count_nonzero(piv != np.arange(piv.size)) % 2 else 1.0)
+        self.logdet = logdet + float(np.sum(np.log(np.abs(d))))
+
+    def solve(self, b_per, beta, b_e):
+        """(x (N+1, n, k), e (ne, k)) for right-hand sides b_per (n, k), β (N, n, k), b_e."""
+        n, N = self.n, self.N
+        b_e = np.array(b_e, float)
+        tops = []
+        for lev in self.levels:
+            P = lev["q"].shape[0]
+            K = lev["K"]
+            r = np.concatenate([beta[0:2 * P:2], beta[1:2 * P:2]], axis=1)
+            r = np.take_along_axis(r, lev["q"][:, :, None], axis=1)
+            top = scipy.linalg.solve_triangular(lev["L1"], r[:, :n], lower=True,
+                                                unit_diagonal=True)
+            bot = r[:, n:] - lev["L2"] @ top
+            b_e -= np.einsum("pen,pnk->ek", lev["Zm"], top)
+            tops.append(top)
+            beta = np.concatenate([bot, beta[-1:]], axis=0) if K % 2 else bot
+        sol = scipy.linalg.lu_solve(self.lu, np.concatenate([b_per, beta[0], b_e]),
+                                    check_finite=False)
+        k = sol.shape[1]
+        x = np.zeros((N + 1, n, k))
+        x[0], x[N], e = sol[:n], sol[n:2 * n], sol[2 * n:]
+        for lev, top in zip(reversed(self.levels), reversed(tops)):
+            T = lev["top"]
+            rhs = top - T[:, :, :n] @ x[lev["left"]] - T[:, :, n:2 * n] @ x[lev["right"]] \
+                - np.einsum("pne,ek->pnk", T[:, :, 2 * n:], e)
+            x[lev["mid"]] = scipy.linalg.solve_triangular(lev["U"], rhs, lower=False)
+        return x, e
+
+
 class CondensedLU:
     """Solver of the bordered collocation matrix [[F_u, F_λ], [rowᵀ]] by condensation.
 
@@ -306,7 +416,7 @@ class CondensedLU:
     mesh-point system S in (x_0, ..., x_NTST, e) (e = (T, λ) or λ): the periodicity rows,
     ``x_{j+1} + V_j' x_j + U_j' e = β_j'`` (primes: the last n rows, U_j = B_j⁻¹ E_j,
     β_j = B_j⁻¹ b_j) and the phase and border rows with their interior-node terms substituted.
-    S ((NTST+1)·n + len(e) unknowns, n×n blocks) is factorised by SuperLU. det of the bordered
+    S ((NTST+1)·n + len(e) unknowns, n×n blocks) is solved by :class:`MeshSystem`. det of the bordered
     matrix = ∏_j det B_j · det S (the eliminated rows and columns are matched groups of equal
     size, so the symmetric reordering does not change the sign). ``solve(b, trans="T")`` (rare:
     left null vectors at branch points) factorises the full bordered matrix on first use.
@@ -342,38 +452,12 @@ class CondensedLU:
         ny = (m - 1) * n
         Gx[:, :N] -= np.einsum("ejk,jkn->ejn", self.Gy, V[:, :ny, :])
         He = H - np.einsum("ejk,jkf->ef", self.Gy, self.U[:, :ny, :])
-        # the mesh-point system S, rows (periodicity, R_0', ..., R_{N-1}', extra rows),
+        # the mesh-point system: rows (periodicity, R_0', ..., R_{N-1}', extra rows),
         # columns (x_0, ..., x_N, e)
-        nS = (N + 1) * n + ne
-        eye = np.arange(n)
-        rows, cols, vals = [eye, eye], [eye, N * n + eye], [np.ones(n), -np.ones(n)]
-        ie = (N + 1) * n + np.arange(ne)
-        rows.append(np.repeat(eye, ne)), cols.append(np.tile(ie, n)), vals.append(E_per.ravel())
-        jr = n + np.arange(N)[:, None, None] * n + eye[None, :, None]      # (N, n, 1)
-        jc = np.arange(N)[:, None, None] * n + eye[None, None, :]          # (N, 1, n)
-        rows.append(np.broadcast_to(jr, (N, n, n)).ravel())
-        cols.append(np.broadcast_to(jc, (N, n, n)).ravel())
-        vals.append(V[:, -n:, :].ravel())
-        rows.append(jr.ravel()), cols.append(jr.ravel()), vals.append(np.ones(N * n))  # x_{j+1}
-        rows.append(np.broadcast_to(jr, (N, n, ne)).ravel())
-        cols.append(np.broadcast_to(ie[None, None, :], (N, n, ne)).ravel())
-        vals.append(self.U[:, -n:, :].ravel())
-        er = (N + 1) * n + np.arange(ne)
-        rows.append(np.repeat(er, (N + 1) * n)), cols.append(np.tile(np.arange((N + 1) * n), ne))
-        vals.append(Gx.ravel())
-        rows.append(np.repeat(er, ne)), cols.append(np.tile(ie, ne)), vals.append(He.ravel())
-        S = sp.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-                          shape=(nS, nS))
-        try:
-            self.lu = splu(S, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.1)
-        except RuntimeError as err:  # "Factor is exactly singular"
-            raise np.linalg.LinAlgError(str(err)) from None
-        d = self.lu.U.diagonal()
-        if not np.all(np.isfinite(d)) or np.any(d == 0):
-            raise np.linalg.LinAlgError("singular bordered Jacobian")
-        self.sign = cond.sign * float(np.prod(np.sign(d))) * _perm_parity(self.lu.perm_r) \
-            * _perm_parity(self.lu.perm_c)
-        self.logdet = cond.logdet + float(np.sum(np.log(np.abs(d))))
+        self.mesh = MeshSystem(V[:, -n:, :], np.broadcast_to(np.eye(n), (N, n, n)),
+                               self.U[:, -n:, :], E_per, Gx, He)
+        self.sign = cond.sign * self.mesh.sign
+        self.logdet = cond.logdet + self.mesh.logdet
         self._full = None
 
     def solve(self, b, trans: str = "N") -> np.ndarray:
@@ -392,11 +476,8 @@ class CondensedLU:
         r0 = n + N * m * n
         beta = cond.solve_intervals(B[n:r0].reshape(N, m * n, k))       # (N, m n, k)
         ny = (m - 1) * n
-        rhs = np.concatenate([B[:n], beta[:, -n:, :].reshape(N * n, k),
-                              B[r0:] - np.einsum("ejk,jkl->el", self.Gy, beta[:, :ny, :])])
-        xs = self.lu.solve(rhs)
-        x = xs[:(N + 1) * n].reshape(N + 1, n, k)
-        e = xs[(N + 1) * n:]
+        x, e = self.mesh.solve(B[:n], beta[:, -n:, :],
+                               B[r0:] - np.einsum("ejk,jkl->el", self.Gy, beta[:, :ny, :]))
         w = beta - np.einsum("jrn,jnl->jrl", cond.V, x[:N]) \
             - np.einsum("jre,el->jrl", self.U, e)
         nodes = np.concatenate([x[:N, None], w[:, :ny].reshape(N, m - 1, n, k)], axis=1)
@@ -447,7 +528,7 @@ class PeriodicProblem(ContinuationProblem):
                  period_multiple: int = 1, params=None, nodes: str = "equispaced", mesh=None,
                  compile: bool = True, floquet_method: str = "auto", floquet_tol: float = 1e-6,
                  adapt_every: int = 0, linear_solver: str = "auto",
-                 floquet_from: str = "point"):
+                 floquet_from: str = "point", refine_multipliers: str = "auto"):
         if int(ntst) < 2:
             raise ValueError(f"ntst must be >= 2, got {ntst}")
         if int(period_multiple) < 1:
@@ -458,6 +539,9 @@ class PeriodicProblem(ContinuationProblem):
         if floquet_from not in ("point", "corrector"):
             raise ValueError(f"floquet_from must be 'point' or 'corrector', got "
                              f"{floquet_from!r}")
+        if refine_multipliers not in ("auto", "doubled", "halved"):
+            raise ValueError(f"refine_multipliers must be 'auto', 'doubled' or 'halved', got "
+                             f"{refine_multipliers!r}")
         if floquet_method not in ("auto", "product", "pencil", "sparse"):
             raise ValueError(f"floquet_method must be 'auto', 'product', 'pencil' or 'sparse', "
                              f"got {floquet_method!r}")
@@ -482,6 +566,7 @@ class PeriodicProblem(ContinuationProblem):
         self.n = self.nX + (0 if self.forced else 1)
         self.floquet_method = floquet_method
         self.linear_solver, self.floquet_from = linear_solver, floquet_from
+        self.refine_multipliers = refine_multipliers
         self.floquet_tol = float(floquet_tol)
         self.adapt_every = int(adapt_every)
         self._adapt_calls = 0
@@ -875,26 +960,56 @@ class PeriodicProblem(ContinuationProblem):
     description = describe
 
     def special_data(self, kind, point, F_u=None) -> dict:
-        """Multipliers (and their accuracy on a doubled mesh); PD eigenfunction; TR angle.
+        """Multipliers with their accuracy; PD eigenfunction; TR angle.
 
-        Each special point carries ``multipliers`` and ``multipliers_refined`` (from the orbit
-        re-solved with 2·ntst intervals) with ``multiplier_error`` = max |Δμ|; a doubtful
-        value adds a warning (never a silent drop). A TR test zero without a complex pair on
-        the unit circle (a neutral saddle) is rejected (None).
+        Each special point carries ``multipliers`` and ``multiplier_error``, an estimate of
+        their discretisation error, by ``refine_multipliers``:
+
+        * "doubled": the orbit re-solved with 2·ntst intervals (``multipliers_refined``),
+          ``multiplier_error`` = max |Δμ|;
+        * "halved": the orbit re-solved on every other mesh point (``multipliers_coarse``, a
+          quarter of the doubled mesh's cost), ``multiplier_error`` = max |Δμ| / (2^(2·ncol) − 1)
+          (Richardson: Gauss collocation's mesh-point error is O(h^(2·ncol))); when that
+          estimate exceeds 1e-6, or the halved mesh fails, the doubled mesh decides;
+        * "auto" (default): "halved" for condensed (large dense) problems, where the doubled
+          mesh costs most, "doubled" otherwise.
+
+        ``multiplier_error_mesh`` says which ("doubled" or "halved"). A doubtful value adds a
+        warning (never a silent drop). A TR test zero without a complex pair on the unit
+        circle (a neutral saddle) is rejected (None).
         """
         u, lam = point.u, point.lam
         stab = point.stability if point.stability is not None else self.stability(u, lam)
         mu = np.asarray(stab.values)
         data = {"multipliers": mu, "warnings": list(stab.warnings)}
-        try:
-            mu2 = self.refined_multipliers(u, lam, tangent=getattr(point, "tangent", None))
-            err = float(np.max([np.min(np.abs(mu2 - m)) for m in mu]))
-            data.update(multipliers_refined=mu2, multiplier_error=err)
-            if err > 1e-6:
-                data["warnings"].append(f"multipliers change by {err:.1e} on a doubled mesh: "
-                                        f"increase ntst")
-        except (RuntimeError, np.linalg.LinAlgError, ValueError) as exc:
-            data["warnings"].append(f"refined multipliers failed: {exc}")
+        tangent = getattr(point, "tangent", None)
+        how = self.refine_multipliers
+        if how == "auto":
+            how = "halved" if self.condensed else "doubled"
+        if how == "halved":
+            try:
+                mu_c = self.coarse_multipliers(u, lam, tangent=tangent)
+                diff = float(np.max([np.min(np.abs(mu_c - m)) for m in mu]))
+                err = diff / (2.0 ** (2 * self.ncol) - 1.0)
+                data.update(multipliers_coarse=mu_c, multiplier_error=err,
+                            multiplier_error_mesh="halved")
+                if err > 1e-6:
+                    how = "doubled"
+            except (RuntimeError, np.linalg.LinAlgError, ValueError) as exc:
+                data["warnings"].append(f"halved-mesh multipliers failed ({exc}): used the "
+                                        f"doubled mesh")
+                how = "doubled"
+        if how == "doubled":
+            try:
+                mu2 = self.refined_multipliers(u, lam, tangent=tangent)
+                err = float(np.max([np.min(np.abs(mu2 - m)) for m in mu]))
+                data.update(multipliers_refined=mu2, multiplier_error=err,
+                            multiplier_error_mesh="doubled")
+                if err > 1e-6:
+                    data["warnings"].append(f"multipliers change by {err:.1e} on a doubled "
+                                            f"mesh: increase ntst")
+            except (RuntimeError, np.linalg.LinAlgError, ValueError) as exc:
+                data["warnings"].append(f"refined multipliers failed: {exc}")
         if kind is PointKind.PD:
             phi, m = floquet.eigenfunction(self.blocks(u, lam), self.nx, -1.0)
             data.update(eigenvector=phi.ravel(), multiplier=m)
@@ -914,13 +1029,27 @@ class PeriodicProblem(ContinuationProblem):
         With the branch ``tangent`` (n+1,) the refined point is solved on the hyperplane
         normal to it (regular at folds); otherwise at fixed λ.
         """
-        fine = PeriodicProblem(self.system, self.param, factor * self.ntst, self.ncol,
+        mesh = np.interp(np.linspace(0, self.ntst, factor * self.ntst + 1),
+                         np.arange(self.ntst + 1), self.mesh)
+        return self._resolved_multipliers(u, lam, mesh, tangent)
+
+    def coarse_multipliers(self, u, lam, tangent=None) -> np.ndarray:
+        """Multipliers of the orbit re-solved on every other mesh point (ntst/2 intervals,
+        rounded up; the nodes of the coarse intervals are nodes of the fine ones for
+        equispaced nodes), as :meth:`refined_multipliers`."""
+        mesh = self.mesh[::2] if self.ntst % 2 == 0 else np.append(self.mesh[::2], 1.0)
+        if mesh.size < 3:
+            raise ValueError(f"ntst = {self.ntst} is too small to halve")
+        return self._resolved_multipliers(u, lam, mesh, tangent)
+
+    def _resolved_multipliers(self, u, lam, mesh, tangent=None) -> np.ndarray:
+        """Multipliers of the orbit (u, λ) re-solved on ``mesh`` (same ncol and options)."""
+        fine = PeriodicProblem(self.system, self.param, mesh.size - 1, self.ncol,
                                period_multiple=self.k, params=self.base_params,
                                nodes=self.nodes, compile=self._compile,
                                floquet_method=self.floquet_method,
                                linear_solver=self.linear_solver, floquet_from=self.floquet_from)
-        fine.mesh = np.interp(np.linspace(0, self.ntst, factor * self.ntst + 1),
-                              np.arange(self.ntst + 1), self.mesh)
+        fine.mesh = np.asarray(mesh, float)
         uf = self.transfer(u, fine)
         if not self.forced:
             fine.set_reference(uf)
@@ -1079,7 +1208,8 @@ class PeriodicProblem(ContinuationProblem):
                                nodes=self.nodes, compile=self._compile,
                                floquet_method=self.floquet_method, floquet_tol=self.floquet_tol,
                                adapt_every=self.adapt_every, linear_solver=self.linear_solver,
-                               floquet_from=self.floquet_from)
+                               floquet_from=self.floquet_from,
+                               refine_multipliers=self.refine_multipliers)
 
     def transfer(self, u, other: "PeriodicProblem", repeat: int = 1) -> np.ndarray:
         """u interpolated onto ``other``'s mesh (the orbit traversed ``repeat`` times)."""
