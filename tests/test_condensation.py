@@ -196,3 +196,31 @@ def test_mesh_system_against_dense_solve(N, growth):
     sign, logdet = np.linalg.slogdet(S)
     assert ms.sign == sign
     assert ms.logdet == pytest.approx(logdet, rel=1e-12)
+
+
+@pytest.mark.parametrize("ntst", [16, 20])
+def test_halved_mesh_estimate_bounds_the_multiplier_error(ntst):
+    """refine_multipliers="halved": the estimate from the orbit re-solved on every other mesh
+    point is above the true error (against CVODES) and within a factor 100 of it."""
+    from casfsi.continuation.branch import BranchPoint, PointKind
+    s = oscillator("duffing", zeta=0.05, alpha=1.0, F=0.2, Omega=1.3)
+    prob = PeriodicProblem(s, "Omega", ntst=ntst, ncol=4, refine_multipliers="halved")
+    u, ok, _ = newton(prob, prob.harmonic_guess(1.3, {"x": 0.5}), 1.3)
+    assert ok
+    pt = BranchPoint(u=u, lam=1.3, tangent=np.append(np.zeros(prob.n), 1.0),
+                     stability=prob.stability(u, 1.3))
+    data = prob.special_data(PointKind.LP, pt)
+    assert data["multiplier_error_mesh"] == "halved" and "multipliers_refined" not in data
+    Phi, _ = floquet.monodromy_by_integration(s, prob.states(u)[0], prob.params(1.3),
+                                              2 * np.pi / 1.3)
+    true = max(np.min(np.abs(np.linalg.eigvals(Phi) - m)) for m in data["multipliers"])
+    assert true <= data["multiplier_error"] <= 100 * true
+
+
+def test_threaded_interval_kernels_equal_serial(chain3):
+    probs = [PeriodicProblem(chain3, "Omega", ntst=8, ncol=4, threads=t) for t in (1, 2)]
+    u = 0.1 * np.sin(np.arange(probs[0].n))
+    (J1, l1), (J2, l2) = (p.jacobian(u, 1.1) for p in probs)
+    np.testing.assert_array_equal(probs[1].residual(u, 1.1), probs[0].residual(u, 1.1))
+    np.testing.assert_array_equal(J2.toarray(), J1.toarray())
+    np.testing.assert_array_equal(l2, l1)

@@ -207,18 +207,22 @@ def _interval_functions_mx(system, basis: CollocationBasis):
 class _Kernels:
     """Mapped, compiled interval functions with preallocated zero-copy buffers."""
 
-    def __init__(self, jac_fun, res_fun, ntst, n, m, n_params):
+    def __init__(self, jac_fun, res_fun, ntst, n, m, n_params, threads: int = 1):
         self.ntst, self.nb, self.nr = ntst, (m + 1) * n, m * n
-        rj = [False, False, False, True, True]
-        self.map_jac = jac_fun.map(ntst, rj, [False, False, False, False])
-        self.map_res = res_fun.map(ntst, rj, [False])
+        if threads > 1:  # CasADi thread map: T and p repeated per interval
+            self.map_jac = jac_fun.map(ntst, "thread", int(threads))
+            self.map_res = res_fun.map(ntst, "thread", int(threads))
+            self.T, self.p = np.zeros(ntst), np.zeros((ntst, n_params))
+        else:
+            rj = [False, False, False, True, True]
+            self.map_jac = jac_fun.map(ntst, rj, [False, False, False, False])
+            self.map_res = res_fun.map(ntst, rj, [False])
+            self.T, self.p = np.zeros(1), np.zeros(n_params)
         self.sp_block = jac_fun.sparsity_out(1)
         self.nnz_block = self.sp_block.nnz()
         self.xb = np.zeros((ntst, self.nb))
         self.tau0 = np.zeros(ntst)
         self.h = np.zeros(ntst)
-        self.T = np.zeros(1)
-        self.p = np.zeros(n_params)
         self.r = np.zeros((ntst, self.nr))
         self.J = np.zeros(ntst * self.nnz_block)
         self.JT = np.zeros((ntst, self.nr))
@@ -238,8 +242,8 @@ class _Kernels:
         np.copyto(self.xb, blocks)
         np.copyto(self.tau0, tau0)
         np.copyto(self.h, h)
-        self.T[0] = T
-        np.copyto(self.p, p)
+        self.T[:] = T
+        self.p[...] = p
 
     def residual(self):
         self._res[1]()
@@ -503,6 +507,17 @@ class PeriodicProblem(ContinuationProblem):
     floquet_method : "auto", "product", "pencil" or "sparse" (see :meth:`multipliers`)
     floquet_tol : float, tolerance of the Floquet self-checks (|μ_trivial − 1|)
     adapt_every : int, re-distribute the mesh every this many calls of :meth:`adapt` (0: never)
+    linear_solver : "auto", "sparse" or "condensed": the Newton matrix by one global sparse LU,
+        or by condensation of the interval blocks (:class:`Condensation`, :class:`CondensedLU`;
+        the Floquet transfer matrices then come from the same factors); "auto" condenses
+        dense models from ``CONDENSE_MIN_STATES`` states on
+    floquet_from : "point" (default: the Jacobian at the converged point) or "corrector" (the
+        condensation of the corrector's last Newton iterate, as AUTO-07p: one Jacobian and one
+        condensation less per step; the multipliers then of a point one Newton step away)
+    refine_multipliers : "auto", "doubled" or "halved": how special points estimate the
+        multipliers' discretisation error (:meth:`special_data`)
+    threads : int, threads of the CasADi map over the intervals (1: serial; the CPU time is
+        the same, the wall time shorter on idle cores)
 
     Notes
     -----
@@ -528,7 +543,8 @@ class PeriodicProblem(ContinuationProblem):
                  period_multiple: int = 1, params=None, nodes: str = "equispaced", mesh=None,
                  compile: bool = True, floquet_method: str = "auto", floquet_tol: float = 1e-6,
                  adapt_every: int = 0, linear_solver: str = "auto",
-                 floquet_from: str = "point", refine_multipliers: str = "auto"):
+                 floquet_from: str = "point", refine_multipliers: str = "auto",
+                 threads: int = 1):
         if int(ntst) < 2:
             raise ValueError(f"ntst must be >= 2, got {ntst}")
         if int(period_multiple) < 1:
@@ -539,6 +555,8 @@ class PeriodicProblem(ContinuationProblem):
         if floquet_from not in ("point", "corrector"):
             raise ValueError(f"floquet_from must be 'point' or 'corrector', got "
                              f"{floquet_from!r}")
+        if int(threads) < 1:
+            raise ValueError(f"threads must be >= 1, got {threads}")
         if refine_multipliers not in ("auto", "doubled", "halved"):
             raise ValueError(f"refine_multipliers must be 'auto', 'doubled' or 'halved', got "
                              f"{refine_multipliers!r}")
@@ -578,8 +596,9 @@ class PeriodicProblem(ContinuationProblem):
                                   compile=compile)
         self.build_s = built.build_s
         self._res_fun, self._jac_fun = built.functions["coll_res"], built.functions["coll_jac"]
+        self.threads = int(threads)
         self._kernels = _Kernels(self._jac_fun, self._res_fun, self.ntst, self.nx, self.ncol,
-                                 system.n_params)
+                                 system.n_params, self.threads)
         self._index_maps()
         self._cache = None
         self._ref = None  # autonomous: reference orbit blocks for the phase condition
@@ -968,8 +987,10 @@ class PeriodicProblem(ContinuationProblem):
         * "doubled": the orbit re-solved with 2·ntst intervals (``multipliers_refined``),
           ``multiplier_error`` = max |Δμ|;
         * "halved": the orbit re-solved on every other mesh point (``multipliers_coarse``, a
-          quarter of the doubled mesh's cost), ``multiplier_error`` = max |Δμ| / (2^(2·ncol) − 1)
-          (Richardson: Gauss collocation's mesh-point error is O(h^(2·ncol))); when that
+          quarter of the doubled mesh's cost), ``multiplier_error`` = max |Δμ| / (2^(ncol+1)
+          − 1) (Richardson with the stage order ncol+1, not the superconvergent 2·ncol:
+          measured on a Duffing orbit at ntst 16 and 20 it is 7 to 22 times the error
+          against CVODES, where 2·ncol underestimates before the asymptotic range); when that
           estimate exceeds 1e-6, or the halved mesh fails, the doubled mesh decides;
         * "auto" (default): "halved" for condensed (large dense) problems, where the doubled
           mesh costs most, "doubled" otherwise.
@@ -990,7 +1011,7 @@ class PeriodicProblem(ContinuationProblem):
             try:
                 mu_c = self.coarse_multipliers(u, lam, tangent=tangent)
                 diff = float(np.max([np.min(np.abs(mu_c - m)) for m in mu]))
-                err = diff / (2.0 ** (2 * self.ncol) - 1.0)
+                err = diff / (2.0 ** (self.ncol + 1) - 1.0)
                 data.update(multipliers_coarse=mu_c, multiplier_error=err,
                             multiplier_error_mesh="halved")
                 if err > 1e-6:
@@ -1048,7 +1069,8 @@ class PeriodicProblem(ContinuationProblem):
                                period_multiple=self.k, params=self.base_params,
                                nodes=self.nodes, compile=self._compile,
                                floquet_method=self.floquet_method,
-                               linear_solver=self.linear_solver, floquet_from=self.floquet_from)
+                               linear_solver=self.linear_solver, floquet_from=self.floquet_from,
+                               threads=self.threads)
         fine.mesh = np.asarray(mesh, float)
         uf = self.transfer(u, fine)
         if not self.forced:
@@ -1209,7 +1231,7 @@ class PeriodicProblem(ContinuationProblem):
                                floquet_method=self.floquet_method, floquet_tol=self.floquet_tol,
                                adapt_every=self.adapt_every, linear_solver=self.linear_solver,
                                floquet_from=self.floquet_from,
-                               refine_multipliers=self.refine_multipliers)
+                               refine_multipliers=self.refine_multipliers, threads=self.threads)
 
     def transfer(self, u, other: "PeriodicProblem", repeat: int = 1) -> np.ndarray:
         """u interpolated onto ``other``'s mesh (the orbit traversed ``repeat`` times)."""

@@ -50,7 +50,12 @@ def parser():
     ap.add_argument("--shell-basis", choices=("case", "quick"), default="case",
                     help="the case's 48-dof basis or the 12-dof quick basis")
     ap.add_argument("--ds", type=float, default=None,
-                    help="arclength step (default: 1e-3 of the starting Ω)")
+                    help="arclength step (default: 1e-2 of the starting Ω)")
+    ap.add_argument("--linear-solver", choices=("auto", "sparse", "condensed"), default="auto",
+                    help="PeriodicProblem linear_solver (sparse: the global SuperLU route)")
+    ap.add_argument("--floquet-from", choices=("point", "corrector"), default="point",
+                    help="PeriodicProblem floquet_from (corrector: the last Newton "
+                         "iterate's condensation, as AUTO-07p)")
     ap.add_argument("--json", type=Path, default=None, help="write the JSON summary here")
     return ap
 
@@ -135,6 +140,10 @@ def time_steps(prob, u0, lam0, ds, steps: int) -> dict:
             "lam_end": float(st.z[-1])}
 
 
+def _options(args) -> dict:
+    return {"linear_solver": args.linear_solver, "floquet_from": args.floquet_from}
+
+
 def shell_case(args):
     """(problem, u0, Ω0): the quiescent shell at its heart rate, Newton-converged orbit."""
     from studies.shell_pulsatile import build, static_rest
@@ -148,7 +157,8 @@ def shell_case(args):
     om = float(p[system.param_index("flow.Omega")])
     _, x_rest = static_rest(system, p)
     t0 = time.process_time()
-    prob = PeriodicProblem(system, "flow.Omega", args.ntst, args.ncol, params=p)
+    prob = PeriodicProblem(system, "flow.Omega", args.ntst, args.ncol, params=p,
+                           **_options(args))
     kernel_s = time.process_time() - t0
     u, ok, _ = newton(prob, orbit_from_rest(prob, x_rest), om, max_iter=30)
     if not ok:
@@ -166,7 +176,7 @@ def chain_case(args):
     system = chain(args.chain_N, Omega=0.5)
     build_s = time.process_time() - t0
     t0 = time.process_time()
-    prob = PeriodicProblem(system, "Omega", args.ntst, args.ncol)
+    prob = PeriodicProblem(system, "Omega", args.ntst, args.ncol, **_options(args))
     kernel_s = time.process_time() - t0
     u, ok, _ = newton(prob, np.zeros(prob.n), 0.5)
     if not ok:
@@ -183,12 +193,16 @@ def run(args) -> dict:
         if name not in makers:
             raise SystemExit(f"--cases: unknown case {name!r}; valid: shell, chain")
         prob, u, lam, info = makers[name](args)
-        ds = args.ds if args.ds is not None else 1e-3 * lam
+        ds = args.ds if args.ds is not None else 1e-2 * lam
         res = time_steps(prob, u, lam, ds, args.steps)
-        res.update(info, load=list(os.getloadavg()), ds=ds)
+        res.update(info, load=list(os.getloadavg()), ds=ds, condensed=bool(prob.condensed),
+                   linear_solver=args.linear_solver, floquet_from=args.floquet_from,
+                   openblas_threads=os.environ.get("OPENBLAS_NUM_THREADS"))
         out["cases"][name] = res
         med = res["median"]
-        print(f"{name} ({info['n_states']} states, NTST {args.ntst}, NCOL {args.ncol}): "
+        print(f"{name} ({info['n_states']} states, NTST {args.ntst}, NCOL {args.ncol}, "
+              f"{'condensed' if prob.condensed else 'sparse LU'}, Floquet at the "
+              f"{args.floquet_from}): "
               f"{med['cpu_s']:.3f} s CPU/step (median of {args.steps}): jacobian "
               f"{med['jacobian_s']:.3f}, factor {med['factor_s']:.3f}, solve "
               f"{med['solve_s']:.3f}, floquet {med['floquet_s']:.3f}, other "
