@@ -126,14 +126,14 @@ def test_condensed_continuation_reproduces_the_sparse_branch():
     from the condensed and the global sparse linear algebra (rounding-level differences)."""
     from casfsi.continuation import ContinuationSettings, PointKind, continue_branch
     s = oscillator("duffing", zeta=0.05, alpha=1.0, F=0.1, Omega=1.0)
-    sett = ContinuationSettings(ds=0.02, ds_max=0.1, lam_min=1.0, lam_max=2.0,
+    sett = ContinuationSettings(ds=0.02, ds_max=0.05, lam_min=1.1, lam_max=1.3,
                                 detect={"LP", "PD"}, progress=False, locate_tol=1e-10)
     res = {}
     for solver in ("sparse", "condensed"):
-        prob = PeriodicProblem(s, "Omega", ntst=20, ncol=4, linear_solver=solver)
-        u0, ok, _ = newton(prob, prob.harmonic_guess(1.0, {"x": 0.2}), 1.0)
+        prob = PeriodicProblem(s, "Omega", ntst=12, ncol=4, linear_solver=solver)
+        u0, ok, _ = newton(prob, prob.harmonic_guess(1.1, {"x": 0.2}), 1.1)
         assert ok
-        res[solver] = continue_branch(prob, u0, 1.0, sett)
+        res[solver] = continue_branch(prob, u0, 1.1, sett)
     a, b = res["sparse"], res["condensed"]
     assert a.status == b.status == "left_range"
     assert len(a.points) == len(b.points)

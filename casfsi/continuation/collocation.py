@@ -38,6 +38,7 @@ from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
+import scipy
 import scipy.linalg
 import scipy.sparse as sp
 from scipy.sparse.linalg import splu
@@ -53,8 +54,10 @@ from .core import ContinuationProblem, _bordered, _Factor, _perm_parity
 #: departs from exp(hTλ) once |hTλ| is of order one; 4 leaves margin for ncol = 4).
 STIFF_RATIO_WARN = 4.0
 #: ``linear_solver="auto"`` condenses the interval blocks (:class:`CondensedLU`) from this many
-#: states on when ∂f/∂x is dense (more than a quarter of its entries structurally nonzero)
-CONDENSE_MIN_STATES = 12
+#: states on when ∂f/∂x is dense (more than a quarter of its entries structurally nonzero);
+#: measured with dense ∂f/∂x, NTST 20, single-threaded BLAS: factor + solve + multipliers 13 vs
+#: 11 ms (sparse LU) at 18 states, 20 vs 29 ms at 32, 38 vs 78 ms at 48
+CONDENSE_MIN_STATES = 24
 
 
 # ---------------------------------------------------------------------------- basis
@@ -255,6 +258,51 @@ class _Kernels:
 
 
 # ---------------------------------------------------------------------------- condensation
+#: scipy.linalg's LU and triangular solves take stacks of matrices from SciPy 1.15 on (one
+#: call instead of one per interval: a call costs ~1 ms when OpenBLAS threads wake up on a
+#: loaded machine); older versions loop here
+_BATCHED_LINALG = tuple(int(v) for v in scipy.__version__.split(".")[:2]) >= (1, 15)
+
+
+def _stacked(fun, *arrays, **kw):
+    """``fun`` over a stack of matrices (leading axis): one batched call, or a loop."""
+    if _BATCHED_LINALG:
+        return fun(*arrays, **kw)
+    out = [fun(*args, **kw) for args in zip(*arrays)]
+    if isinstance(out[0], tuple):
+        return tuple(np.stack(parts) for parts in zip(*out))
+    return np.stack(out)
+
+
+#: matrices up to this size are solved by numpy's batched ``solve`` instead of scipy's
+#: triangular solves: scipy's getrs/trtrs cost ~1 ms a call when the BLAS threads wake up on a
+#: loaded machine (measured 20× on a 2-state continuation), numpy's stacked gesv ~10 µs
+_SMALL = 64
+
+
+def _np_solve(A, b):
+    """numpy's stacked solve of A (K, m, m) with b (K, m) or (K, m, k)."""
+    if b.ndim == A.ndim - 1:
+        return np.linalg.solve(A, b[..., None])[..., 0]
+    return np.linalg.solve(A, b)
+
+
+def _tri_solve(T, b, lower: bool, unit_diagonal: bool = False):
+    """Stacked triangular solves T_j⁻¹ b_j (T with its diagonal stored, as scipy's LU gives)."""
+    if T.shape[-1] <= _SMALL:
+        return _np_solve(T, b)
+    return _stacked(scipy.linalg.solve_triangular, T, b, lower=lower,
+                    unit_diagonal=unit_diagonal)
+
+
+def _lu_solve_stacked(lu, piv, b):
+    """B_j⁻¹ b_j from stacked LU factors (lu (K, m, m), piv (K, m)), b (K, m) or (K, m, k)."""
+    if _BATCHED_LINALG:
+        return scipy.linalg.lu_solve((lu, piv), b, check_finite=False)
+    return np.stack([scipy.linalg.lu_solve((a, p), bj, check_finite=False)
+                     for a, p, bj in zip(lu, piv, b)])
+
+
 class Condensation:
     """The interval blocks of one Jacobian evaluation with their interior unknowns eliminated.
 
@@ -271,7 +319,7 @@ class Condensation:
 
     Attributes
     ----------
-    lu : list of (lu, piv) per interval (:func:`scipy.linalg.lu_factor`)
+    lu, piv : stacked LU factors of the B_j (:func:`scipy.linalg.lu_factor`)
     V : array (ntst, m·n, n), B_j⁻¹ A0_j
     sign, logdet : sign and log|·| of ∏_j det B_j
     """
@@ -279,24 +327,24 @@ class Condensation:
     def __init__(self, blocks: np.ndarray, n: int):
         blocks = np.asarray(blocks, float)
         self.n = int(n)
-        self.lu = []
-        sign, logdet = 1.0, 0.0
-        for b in blocks:
-            lu, piv = scipy.linalg.lu_factor(b[:, n:], check_finite=False)
-            d = np.diagonal(lu)
-            if not np.all(np.isfinite(d)) or np.any(d == 0):
-                raise np.linalg.LinAlgError("singular interval block of the collocation "
-                                            "Jacobian")
-            sign *= float(np.prod(np.sign(d))) * (-1.0 if np.count_nonzero(
-                piv != np.arange(piv.size)) % 2 else 1.0)
-            logdet += float(np.sum(np.log(np.abs(d))))
-            self.lu.append((lu, piv))
-        self.sign, self.logdet = sign, logdet
+        lu, piv = _stacked(scipy.linalg.lu_factor, np.ascontiguousarray(blocks[:, :, n:]),
+                           check_finite=False)
+        d = np.diagonal(lu, axis1=1, axis2=2)
+        if not np.all(np.isfinite(d)) or np.any(d == 0):
+            raise np.linalg.LinAlgError("singular interval block of the collocation Jacobian")
+        swaps = np.count_nonzero(piv != np.arange(piv.shape[1])[None, :])
+        self.sign = float(np.prod(np.sign(d))) * (-1.0 if swaps % 2 else 1.0)
+        self.logdet = float(np.sum(np.log(np.abs(d))))
+        self.lu, self.piv = lu, piv
+        small = blocks.shape[1] <= _SMALL
+        self._B = np.ascontiguousarray(blocks[:, :, n:]) if small else None
         self.V = self.solve_intervals(blocks[:, :, :n])
 
     def solve_intervals(self, b: np.ndarray) -> np.ndarray:
         """B_j⁻¹ b_j for every interval: b (ntst, m·n) or (ntst, m·n, k)."""
-        return np.stack([scipy.linalg.lu_solve(f, bj, check_finite=False) for f, bj in zip(self.lu, b)])
+        if self._B is not None:
+            return _np_solve(self._B, b)
+        return _lu_solve_stacked(self.lu, self.piv, b)
 
     def transfer(self) -> np.ndarray:
         """Transfer matrices M_j (ntst, n, n), x_{j+1} = M_j x_j."""
@@ -333,8 +381,8 @@ class MeshSystem:
             K = A.shape[0]
             P = K // 2
             lft, rgt = slice(0, 2 * P, 2), slice(1, 2 * P, 2)
-            perm, L, U = scipy.linalg.lu(np.concatenate([B[lft], A[rgt]], axis=1),
-                                         p_indices=True)
+            perm, L, U = _stacked(scipy.linalg.lu, np.concatenate([B[lft], A[rgt]], axis=1),
+                                  p_indices=True)
             d = np.diagonal(U, axis1=1, axis2=2)
             if not np.all(np.isfinite(d)) or np.any(d == 0):
                 raise np.linalg.LinAlgError("singular mesh-point system")
@@ -347,13 +395,12 @@ class MeshSystem:
                                     np.concatenate([C[lft], C[rgt]], axis=1)], axis=2)
             other = np.take_along_axis(other, q[:, :, None], axis=1)
             L1, L2 = L[:, :n], L[:, n:]
-            top = scipy.linalg.solve_triangular(L1, other[:, :n], lower=True,
-                                                unit_diagonal=True)
+            top = _tri_solve(L1, other[:, :n], lower=True, unit_diagonal=True)
             bot = other[:, n:] - L2 @ top
             left, mid, right = nodes[0:2 * P:2], nodes[1:2 * P:2], nodes[2:2 * P + 1:2]
             # the dense rows lose x_mid: G_mid U⁻¹ times the pivot rows
-            Zm = np.swapaxes(scipy.linalg.solve_triangular(
-                np.swapaxes(U, 1, 2), np.moveaxis(G[:, mid], 0, 2), lower=True), 1, 2)
+            Zm = np.swapaxes(_tri_solve(np.swapaxes(U, 1, 2), np.moveaxis(G[:, mid], 0, 2),
+                                        lower=True), 1, 2)
             # Zm (P, ne, n); top rows: U x_mid + T_l x_left + T_r x_right + T_e e
             G[:, left] -= np.einsum("pen,pnk->epk", Zm, top[:, :, :n])
             G[:, right] -= np.einsum("pen,pnk->epk", Zm, top[:, :, n:2 * n])
@@ -394,8 +441,7 @@ class MeshSystem:
             K = lev["K"]
             r = np.concatenate([beta[0:2 * P:2], beta[1:2 * P:2]], axis=1)
             r = np.take_along_axis(r, lev["q"][:, :, None], axis=1)
-            top = scipy.linalg.solve_triangular(lev["L1"], r[:, :n], lower=True,
-                                                unit_diagonal=True)
+            top = _tri_solve(lev["L1"], r[:, :n], lower=True, unit_diagonal=True)
             bot = r[:, n:] - lev["L2"] @ top
             b_e -= np.einsum("pen,pnk->ek", lev["Zm"], top)
             tops.append(top)
@@ -409,7 +455,7 @@ class MeshSystem:
             T = lev["top"]
             rhs = top - T[:, :, :n] @ x[lev["left"]] - T[:, :, n:2 * n] @ x[lev["right"]] \
                 - np.einsum("pne,ek->pnk", T[:, :, 2 * n:], e)
-            x[lev["mid"]] = scipy.linalg.solve_triangular(lev["U"], rhs, lower=False)
+            x[lev["mid"]] = _tri_solve(lev["U"], rhs, lower=False)
         return x, e
 
 
