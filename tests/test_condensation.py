@@ -224,3 +224,16 @@ def test_threaded_interval_kernels_equal_serial(chain3):
     np.testing.assert_array_equal(probs[1].residual(u, 1.1), probs[0].residual(u, 1.1))
     np.testing.assert_array_equal(J2.toarray(), J1.toarray())
     np.testing.assert_array_equal(l2, l1)
+
+
+def test_pd_eigenfunction_from_the_condensation(chain3):
+    """The PD eigenfunction from the condensation's interval solves equals the one from the
+    dense per-interval solves (same propagation, independent solve of the blocks)."""
+    prob = PeriodicProblem(chain3, "Omega", ntst=12, ncol=4, linear_solver="condensed")
+    u, ok, _ = newton(prob, np.zeros(prob.n), 1.1)
+    cond = prob._condensation(prob._evaluate(u, 1.1))
+    phi, m = floquet.eigenfunction(None, prob.nx, -1.0, Y=-cond.V)
+    phi_d, m_d = floquet.eigenfunction(prob.blocks(u, 1.1), prob.nx, -1.0)
+    assert m == pytest.approx(m_d, abs=1e-12)
+    # an eigenvector is defined up to sign (and, for a complex μ, a phase): compare |·|
+    np.testing.assert_allclose(np.abs(phi), np.abs(phi_d), atol=1e-9)

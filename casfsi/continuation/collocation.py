@@ -1078,7 +1078,11 @@ class PeriodicProblem(ContinuationProblem):
             except (RuntimeError, np.linalg.LinAlgError, ValueError) as exc:
                 data["warnings"].append(f"refined multipliers failed: {exc}")
         if kind is PointKind.PD:
-            phi, m = floquet.eigenfunction(self.blocks(u, lam), self.nx, -1.0)
+            if self.condensed:
+                cond = self._condensation(self._evaluate(u, lam))
+                phi, m = floquet.eigenfunction(None, self.nx, -1.0, Y=-cond.V)
+            else:
+                phi, m = floquet.eigenfunction(self.blocks(u, lam), self.nx, -1.0)
             data.update(eigenvector=phi.ravel(), multiplier=m)
         elif kind is PointKind.TR:
             cpx = floquet.nontrivial(mu, not self.forced)

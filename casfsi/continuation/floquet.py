@@ -376,20 +376,23 @@ def monodromy_by_integration(system, x0, p, T: float, t0: float = 0.0, tol: floa
     return zT[n:].reshape(n, n, order="F"), zT[:n]
 
 
-def eigenfunction(blocks: np.ndarray, n: int, target: complex) -> tuple[np.ndarray, complex]:
+def eigenfunction(blocks, n: int, target: complex, Y=None) -> tuple[np.ndarray, complex]:
     """Floquet eigenfunction at all collocation nodes for the multiplier closest to ``target``.
 
     The eigenvector v_0 of the monodromy is propagated through the condensed interval solves
     (interior nodes and next mesh value from the previous mesh value), so that the returned
-    nodes satisfy the linearised collocation equations and v(1) = μ v(0).
+    nodes satisfy the linearised collocation equations and v(1) = μ v(0). ``Y`` (ntst,
+    ncol*n, n), the interval solves −B_j⁻¹ A0_j of a condensation, replaces the solve from
+    ``blocks`` (then None).
 
     Returns
     -------
     nodes : array (ntst*ncol+1, n), real part of the eigenfunction, max |·| = 1
     mu : the multiplier used
     """
-    blocks = np.asarray(blocks, float)
-    Y = np.linalg.solve(blocks[:, :, n:], -blocks[:, :, :n])    # (ntst, ncol*n, n)
+    if Y is None:  # else the condensed −B_j⁻¹ A0_j (ntst, ncol*n, n) of a condensation
+        blocks = np.asarray(blocks, float)
+        Y = np.linalg.solve(blocks[:, :, n:], -blocks[:, :, :n])    # (ntst, ncol*n, n)
     M = Y[:, -n:, :]
     w, V = np.linalg.eig(monodromy(M))
     i = int(np.argmin(np.abs(w - target)))
