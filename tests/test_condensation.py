@@ -237,3 +237,25 @@ def test_pd_eigenfunction_from_the_condensation(chain3):
     assert m == pytest.approx(m_d, abs=1e-12)
     # an eigenvector is defined up to sign (and, for a complex μ, a phase): compare |·|
     np.testing.assert_allclose(np.abs(phi), np.abs(phi_d), atol=1e-9)
+
+
+def test_second_order_elimination_equals_the_full_block_lu():
+    """A 20-mass chain (40 states, blocks of 160 rows): the kinematic rows q' = v are
+    detected and eliminated first; V, the solves and det equal the full-block LU's."""
+    from casfsi.continuation.collocation import Condensation
+    s = chain(20, F=0.3, compile=False)
+    prob = PeriodicProblem(s, "Omega", ntst=6, ncol=4, linear_solver="condensed", compile=False)
+    u = 0.05 * np.cos(np.arange(prob.n))
+    blocks = prob.blocks(u, 1.1)
+    so, full = Condensation(blocks, prob.nx, prob.basis), Condensation(blocks, prob.nx)
+    assert so.second_order and not full.second_order
+    np.testing.assert_allclose(so.V, full.V, atol=1e-11 * np.max(np.abs(full.V)))
+    b = np.random.default_rng(0).standard_normal((prob.ntst, blocks.shape[1], 2))
+    np.testing.assert_allclose(so.solve_intervals(b), full.solve_intervals(b), rtol=1e-10,
+                               atol=1e-11)
+    assert so.sign == full.sign
+    assert so.logdet == pytest.approx(full.logdet, rel=1e-12)
+    # not a second-order pattern (velocities scaled): the full LU is used
+    blocks2 = blocks.copy()
+    blocks2[:, 0, :] *= 1.5
+    assert not Condensation(blocks2, prob.nx, prob.basis).second_order

@@ -303,6 +303,71 @@ def _lu_solve_stacked(lu, piv, b):
                      for a, p, bj in zip(lu, piv, b)])
 
 
+class _SecondOrder:
+    """B_j⁻¹ for first-order forms of second-order systems, x = (q, v) with q' = v exactly.
+
+    The q rows of an interval block are then D1 ⊗ I (on q_1..q_m) and −hT L1 ⊗ I (on v_1..v_m)
+    (D1, L1: the basis columns of the nodes 1..m), so q = (D1⁻¹ ⊗ I) r_q + hT (K ⊗ I) v with
+    K = D1⁻¹ L1, and only the v rows need an LU: S_v = B_vv + hT B_vq (K ⊗ I), half the size
+    (an eighth of the LU work). det B_j = det(D1)^(n/2) · det S_v (the q/v reordering is the
+    same on rows and columns). Used when every block has that pattern to 1e-12.
+    """
+
+    @staticmethod
+    def detect(blocks, n, basis):
+        N, nr, nb = blocks.shape
+        m = basis.ncol
+        if n % 2 or nr != m * n:
+            return None
+        nq = n // 2
+        Bq = blocks.reshape(N, m, n, m + 1, n)[:, :, :nq]         # q rows (N, m, nq, m+1, n)
+        hT = -Bq[:, 0, 0, 0, nq] / basis.L[0, 0]
+        E = np.zeros_like(Bq)
+        eye = np.eye(nq)
+        E[..., :nq] = basis.D[None, :, None, :, None] * eye[None, None, :, None, :]
+        E[..., nq:] = -(hT[:, None, None, None, None] * basis.L[None, :, None, :, None]) \
+            * eye[None, None, :, None, :]
+        if not np.max(np.abs(Bq - E)) <= 1e-12 * (1.0 + np.max(np.abs(Bq))):
+            return None
+        return _SecondOrder(blocks, n, basis, hT)
+
+    def __init__(self, blocks, n, basis, hT):
+        N = blocks.shape[0]
+        m, nq = basis.ncol, n // 2
+        self.m, self.nq, self.hT = m, nq, hT
+        D1, L1 = basis.D[:, 1:], basis.L[:, 1:]
+        self.Dinv = np.linalg.inv(D1)
+        self.K = self.Dinv @ L1
+        B = blocks[:, :, n:].reshape(N, m, n, m, n)              # rows (c, i), cols (k, i')
+        self.Bvq = np.ascontiguousarray(B[:, :, nq:, :, :nq]).reshape(N, m * nq, m * nq)
+        Bvv = B[:, :, nq:, :, nq:].reshape(N, m * nq, m * nq)
+        BK = np.einsum("nrai,ab->nrbi", self.Bvq.reshape(N, m * nq, m, nq), self.K)
+        Sv = Bvv + hT[:, None, None] * BK.reshape(N, m * nq, m * nq)
+        lu, piv = _stacked(scipy.linalg.lu_factor, Sv, check_finite=False)
+        d = np.diagonal(lu, axis1=1, axis2=2)
+        if not np.all(np.isfinite(d)) or np.any(d == 0):
+            raise np.linalg.LinAlgError("singular interval block of the collocation Jacobian")
+        swaps = np.count_nonzero(piv != np.arange(piv.shape[1])[None, :])
+        sd, ld = np.linalg.slogdet(D1)
+        self.sign = float(np.prod(np.sign(d))) * (-1.0 if swaps % 2 else 1.0) * \
+            float(sd) ** (N * nq)
+        self.logdet = float(np.sum(np.log(np.abs(d)))) + N * nq * float(ld)
+        self.lu, self.piv = lu, piv
+
+    def solve(self, b):
+        vec = b.ndim == 2
+        N = b.shape[0]
+        m, nq = self.m, self.nq
+        r = b.reshape(N, m, 2 * nq, -1)
+        rq, rv = r[:, :, :nq], r[:, :, nq:]
+        Dq = np.einsum("ac,ncik->naik", self.Dinv, rq)              # (D1⁻¹ ⊗ I) r_q
+        y = rv.reshape(N, m * nq, -1) - self.Bvq @ Dq.reshape(N, m * nq, -1)
+        v = _lu_solve_stacked(self.lu, self.piv, y).reshape(N, m, nq, -1)
+        q = Dq + self.hT[:, None, None, None] * np.einsum("ab,nbik->naik", self.K, v)
+        out = np.concatenate([q, v], axis=2).reshape(N, m * 2 * nq, -1)
+        return out[..., 0] if vec else out
+
+
 class Condensation:
     """The interval blocks of one Jacobian evaluation with their interior unknowns eliminated.
 
@@ -324,24 +389,38 @@ class Condensation:
     sign, logdet : sign and log|·| of ∏_j det B_j
     """
 
-    def __init__(self, blocks: np.ndarray, n: int):
+    def __init__(self, blocks: np.ndarray, n: int, basis: "CollocationBasis | None" = None):
         blocks = np.asarray(blocks, float)
         self.n = int(n)
-        lu, piv = _stacked(scipy.linalg.lu_factor, np.ascontiguousarray(blocks[:, :, n:]),
-                           check_finite=False)
-        d = np.diagonal(lu, axis1=1, axis2=2)
-        if not np.all(np.isfinite(d)) or np.any(d == 0):
-            raise np.linalg.LinAlgError("singular interval block of the collocation Jacobian")
-        swaps = np.count_nonzero(piv != np.arange(piv.shape[1])[None, :])
-        self.sign = float(np.prod(np.sign(d))) * (-1.0 if swaps % 2 else 1.0)
-        self.logdet = float(np.sum(np.log(np.abs(d))))
-        self.lu, self.piv = lu, piv
-        small = blocks.shape[1] <= _SMALL
-        self._B = np.ascontiguousarray(blocks[:, :, n:]) if small else None
+        self._B = self._so = None
+        if basis is not None and blocks.shape[1] > _SMALL:
+            self._so = _SecondOrder.detect(blocks, n, basis)
+        if self._so is not None:
+            self.sign, self.logdet = self._so.sign, self._so.logdet
+        else:
+            lu, piv = _stacked(scipy.linalg.lu_factor, np.ascontiguousarray(blocks[:, :, n:]),
+                               check_finite=False)
+            d = np.diagonal(lu, axis1=1, axis2=2)
+            if not np.all(np.isfinite(d)) or np.any(d == 0):
+                raise np.linalg.LinAlgError("singular interval block of the collocation "
+                                            "Jacobian")
+            swaps = np.count_nonzero(piv != np.arange(piv.shape[1])[None, :])
+            self.sign = float(np.prod(np.sign(d))) * (-1.0 if swaps % 2 else 1.0)
+            self.logdet = float(np.sum(np.log(np.abs(d))))
+            self.lu, self.piv = lu, piv
+            if blocks.shape[1] <= _SMALL:
+                self._B = np.ascontiguousarray(blocks[:, :, n:])
         self.V = self.solve_intervals(blocks[:, :, :n])
+
+    @property
+    def second_order(self) -> bool:
+        """True when the blocks were eliminated with the kinematic rows q' = v (halved LU)."""
+        return self._so is not None
 
     def solve_intervals(self, b: np.ndarray) -> np.ndarray:
         """B_j⁻¹ b_j for every interval: b (ntst, m·n) or (ntst, m·n, k)."""
+        if self._so is not None:
+            return self._so.solve(b)
         if self._B is not None:
             return _np_solve(self._B, b)
         return _lu_solve_stacked(self.lu, self.piv, b)
@@ -801,7 +880,7 @@ class PeriodicProblem(ContinuationProblem):
     def _condensation(self, c) -> Condensation:
         """The condensed interval blocks of the evaluation ``c`` (computed once, cached in c)."""
         if "condensation" not in c:
-            c["condensation"] = Condensation(self._dense_blocks(c), self.nx)
+            c["condensation"] = Condensation(self._dense_blocks(c), self.nx, self.basis)
         return c["condensation"]
 
     def factor_bordered(self, F_u, F_lam, row, c=None):
