@@ -545,10 +545,11 @@ class CondensedLU:
     mesh-point system S in (x_0, ..., x_NTST, e) (e = (T, λ) or λ): the periodicity rows,
     ``x_{j+1} + V_j' x_j + U_j' e = β_j'`` (primes: the last n rows, U_j = B_j⁻¹ E_j,
     β_j = B_j⁻¹ b_j) and the phase and border rows with their interior-node terms substituted.
-    S ((NTST+1)·n + len(e) unknowns, n×n blocks) is solved by :class:`MeshSystem`. det of the bordered
-    matrix = ∏_j det B_j · det S (the eliminated rows and columns are matched groups of equal
-    size, so the symmetric reordering does not change the sign). ``solve(b, trans="T")`` (rare:
-    left null vectors at branch points) factorises the full bordered matrix on first use.
+    S ((NTST+1)·n + len(e) unknowns, n×n blocks) is solved by :class:`MeshSystem`. det of the
+    bordered matrix = ∏_j det B_j · det S (the eliminated rows and columns are matched groups
+    of equal size, so the symmetric reordering does not change the sign). ``solve(b,
+    trans="T")`` (rare: left null vectors at branch points) factorises the full bordered matrix
+    on first use.
     """
 
     def __init__(self, problem: "PeriodicProblem", cond: Condensation, F_u, F_lam, row):

@@ -141,7 +141,10 @@ def time_steps(prob, u0, lam0, ds, steps: int) -> dict:
 
 
 def _options(args) -> dict:
-    return {"linear_solver": args.linear_solver, "floquet_from": args.floquet_from}
+    """PeriodicProblem options that differ from the defaults (none: any casfsi version runs)."""
+    out = {"linear_solver": args.linear_solver, "floquet_from": args.floquet_from}
+    return {k: v for k, v in out.items() if v != {"linear_solver": "auto",
+                                                   "floquet_from": "point"}[k]}
 
 
 def shell_case(args):
@@ -195,13 +198,14 @@ def run(args) -> dict:
         prob, u, lam, info = makers[name](args)
         ds = args.ds if args.ds is not None else 1e-2 * lam
         res = time_steps(prob, u, lam, ds, args.steps)
-        res.update(info, load=list(os.getloadavg()), ds=ds, condensed=bool(prob.condensed),
+        res.update(info, load=list(os.getloadavg()), ds=ds,
+                   condensed=bool(getattr(prob, "condensed", False)),
                    linear_solver=args.linear_solver, floquet_from=args.floquet_from,
                    openblas_threads=os.environ.get("OPENBLAS_NUM_THREADS"))
         out["cases"][name] = res
         med = res["median"]
         print(f"{name} ({info['n_states']} states, NTST {args.ntst}, NCOL {args.ncol}, "
-              f"{'condensed' if prob.condensed else 'sparse LU'}, Floquet at the "
+              f"{'condensed' if res['condensed'] else 'sparse LU'}, Floquet at the "
               f"{args.floquet_from}): "
               f"{med['cpu_s']:.3f} s CPU/step (median of {args.steps}): jacobian "
               f"{med['jacobian_s']:.3f}, factor {med['factor_s']:.3f}, solve "
