@@ -14,7 +14,13 @@ of each step (``time.process_time``, this process; the kernels are compiled befo
 starts, so no compiler runs inside it) is split by instrumenting the collocation problem:
 ``jacobian_s`` (interval Jacobian kernels), ``factor_s`` (factorisations of the bordered
 Newton matrix), ``solve_s`` (solves with them), ``floquet_s`` (multipliers), ``other_s``.
-The median over the steps is reported, with the machine load (``os.getloadavg``).
+The median over the steps is reported, with the machine load (``os.getloadavg``). BLAS runs
+on one thread (set by :mod:`studies.benchmarks`), as AUTO-07p does.
+
+``--linear-solver sparse`` is the global SuperLU route (the only one before the condensation),
+``--floquet-from corrector`` reads the multipliers from the last Newton iterate's condensation
+(one Jacobian and condensation less per step). Run from a checkout of an older casfsi, the
+script times that version (the options are passed only when not at their defaults).
 
     python -m studies.benchmarks.collocation_step                    # both cases
     python -m studies.benchmarks.collocation_step --cases chain --chain-N 25
