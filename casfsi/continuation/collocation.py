@@ -34,6 +34,7 @@ expanding the polynomial into scalar code.
 from __future__ import annotations
 
 import warnings
+import weakref
 from dataclasses import dataclass
 
 import casadi as ca
@@ -872,9 +873,11 @@ class PeriodicProblem(ContinuationProblem):
         ncoll = self.ntst * self.ncol * self.nx
         Flam[self.nx:self.nx + ncoll] = (c["Jp_lam"] + c["JT"] * self._dT_dlam(u, lam)).ravel()
         if self.condensed:
-            # the continuation core factorises the bordered matrix through this hook
-            Fu.factor_bordered = lambda F_lam, row, _c=c, _F=Fu: self.factor_bordered(
-                _F, F_lam, row, _c)
+            # the continuation core factorises the bordered matrix through this hook (a weak
+            # reference back to Fu: no reference cycle keeps the condensation alive)
+            ref = weakref.ref(Fu)
+            Fu.factor_bordered = lambda F_lam, row, _c=c: self.factor_bordered(
+                ref(), F_lam, row, _c)
             Fu.condensation = lambda _c=c: self._condensation(_c)
         return Fu, Flam
 
