@@ -34,22 +34,31 @@ expanding the polynomial into scalar code.
 from __future__ import annotations
 
 import warnings
+import weakref
 from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
+import scipy
+import scipy.linalg
 import scipy.sparse as sp
+from scipy.sparse.linalg import splu
 
 from ..model.codegen import compile_functions
 from . import floquet
 
 from .branch import PointKind, Stability  # noqa: F401
-from .core import ContinuationProblem
+from .core import ContinuationProblem, _bordered, _Factor, _perm_parity
 
 
 #: Warn when max|eig(∂f/∂x)|·h·T exceeds this (the collocation stability function of a mode
 #: departs from exp(hTλ) once |hTλ| is of order one; 4 leaves margin for ncol = 4).
 STIFF_RATIO_WARN = 4.0
+#: ``linear_solver="auto"`` condenses the interval blocks (:class:`CondensedLU`) from this many
+#: states on when ∂f/∂x is dense (more than a quarter of its entries structurally nonzero);
+#: measured with dense ∂f/∂x, NTST 20, single-threaded BLAS: factor + solve + multipliers 13 vs
+#: 11 ms (sparse LU) at 18 states, 20 vs 29 ms at 32, 38 vs 78 ms at 48
+CONDENSE_MIN_STATES = 24
 
 
 # ---------------------------------------------------------------------------- basis
@@ -202,18 +211,22 @@ def _interval_functions_mx(system, basis: CollocationBasis):
 class _Kernels:
     """Mapped, compiled interval functions with preallocated zero-copy buffers."""
 
-    def __init__(self, jac_fun, res_fun, ntst, n, m, n_params):
+    def __init__(self, jac_fun, res_fun, ntst, n, m, n_params, threads: int = 1):
         self.ntst, self.nb, self.nr = ntst, (m + 1) * n, m * n
-        rj = [False, False, False, True, True]
-        self.map_jac = jac_fun.map(ntst, rj, [False, False, False, False])
-        self.map_res = res_fun.map(ntst, rj, [False])
+        if threads > 1:  # CasADi thread map: T and p repeated per interval
+            self.map_jac = jac_fun.map(ntst, "thread", int(threads))
+            self.map_res = res_fun.map(ntst, "thread", int(threads))
+            self.T, self.p = np.zeros(ntst), np.zeros((ntst, n_params))
+        else:
+            rj = [False, False, False, True, True]
+            self.map_jac = jac_fun.map(ntst, rj, [False, False, False, False])
+            self.map_res = res_fun.map(ntst, rj, [False])
+            self.T, self.p = np.zeros(1), np.zeros(n_params)
         self.sp_block = jac_fun.sparsity_out(1)
         self.nnz_block = self.sp_block.nnz()
         self.xb = np.zeros((ntst, self.nb))
         self.tau0 = np.zeros(ntst)
         self.h = np.zeros(ntst)
-        self.T = np.zeros(1)
-        self.p = np.zeros(n_params)
         self.r = np.zeros((ntst, self.nr))
         self.J = np.zeros(ntst * self.nnz_block)
         self.JT = np.zeros((ntst, self.nr))
@@ -233,8 +246,8 @@ class _Kernels:
         np.copyto(self.xb, blocks)
         np.copyto(self.tau0, tau0)
         np.copyto(self.h, h)
-        self.T[0] = T
-        np.copyto(self.p, p)
+        self.T[:] = T
+        self.p[...] = p
 
     def residual(self):
         self._res[1]()
@@ -243,6 +256,364 @@ class _Kernels:
     def jacobian(self):
         self._jac[1]()
         return self.r, self.J, self.JT, self.Jp
+
+
+# ---------------------------------------------------------------------------- condensation
+#: scipy.linalg's LU and triangular solves take stacks of matrices from SciPy 1.15 on (one
+#: call instead of one per interval: a call costs ~1 ms when OpenBLAS threads wake up on a
+#: loaded machine); older versions loop here
+_BATCHED_LINALG = tuple(int(v) for v in scipy.__version__.split(".")[:2]) >= (1, 15)
+
+
+def _stacked(fun, *arrays, **kw):
+    """``fun`` over a stack of matrices (leading axis): one batched call, or a loop."""
+    if _BATCHED_LINALG:
+        return fun(*arrays, **kw)
+    out = [fun(*args, **kw) for args in zip(*arrays)]
+    if isinstance(out[0], tuple):
+        return tuple(np.stack(parts) for parts in zip(*out))
+    return np.stack(out)
+
+
+#: matrices up to this size are solved by numpy's batched ``solve`` instead of scipy's
+#: triangular solves: scipy's getrs/trtrs cost ~1 ms a call when the BLAS threads wake up on a
+#: loaded machine (measured 20× on a 2-state continuation), numpy's stacked gesv ~10 µs
+_SMALL = 64
+
+
+def _np_solve(A, b):
+    """numpy's stacked solve of A (K, m, m) with b (K, m) or (K, m, k)."""
+    if b.ndim == A.ndim - 1:
+        return np.linalg.solve(A, b[..., None])[..., 0]
+    return np.linalg.solve(A, b)
+
+
+def _tri_solve(T, b, lower: bool, unit_diagonal: bool = False):
+    """Stacked triangular solves T_j⁻¹ b_j (T with its diagonal stored, as scipy's LU gives)."""
+    if T.shape[-1] <= _SMALL:
+        return _np_solve(T, b)
+    return _stacked(scipy.linalg.solve_triangular, T, b, lower=lower,
+                    unit_diagonal=unit_diagonal)
+
+
+def _lu_solve_stacked(lu, piv, b):
+    """B_j⁻¹ b_j from stacked LU factors (lu (K, m, m), piv (K, m)), b (K, m) or (K, m, k)."""
+    if _BATCHED_LINALG:
+        return scipy.linalg.lu_solve((lu, piv), b, check_finite=False)
+    return np.stack([scipy.linalg.lu_solve((a, p), bj, check_finite=False)
+                     for a, p, bj in zip(lu, piv, b)])
+
+
+class _SecondOrder:
+    """B_j⁻¹ for first-order forms of second-order systems, x = (q, v) with q' = v exactly.
+
+    The q rows of an interval block are then D1 ⊗ I (on q_1..q_m) and −hT L1 ⊗ I (on v_1..v_m)
+    (D1, L1: the basis columns of the nodes 1..m), so q = (D1⁻¹ ⊗ I) r_q + hT (K ⊗ I) v with
+    K = D1⁻¹ L1, and only the v rows need an LU: S_v = B_vv + hT B_vq (K ⊗ I), half the size
+    (an eighth of the LU work). det B_j = det(D1)^(n/2) · det S_v (the q/v reordering is the
+    same on rows and columns). Used when every block has that pattern to 1e-12.
+    """
+
+    @staticmethod
+    def detect(blocks, n, basis):
+        N, nr, nb = blocks.shape
+        m = basis.ncol
+        if n % 2 or nr != m * n:
+            return None
+        nq = n // 2
+        Bq = blocks.reshape(N, m, n, m + 1, n)[:, :, :nq]         # q rows (N, m, nq, m+1, n)
+        hT = -Bq[:, 0, 0, 0, nq] / basis.L[0, 0]
+        E = np.zeros_like(Bq)
+        eye = np.eye(nq)
+        E[..., :nq] = basis.D[None, :, None, :, None] * eye[None, None, :, None, :]
+        E[..., nq:] = -(hT[:, None, None, None, None] * basis.L[None, :, None, :, None]) \
+            * eye[None, None, :, None, :]
+        if not np.max(np.abs(Bq - E)) <= 1e-12 * (1.0 + np.max(np.abs(Bq))):
+            return None
+        return _SecondOrder(blocks, n, basis, hT)
+
+    def __init__(self, blocks, n, basis, hT):
+        N = blocks.shape[0]
+        m, nq = basis.ncol, n // 2
+        self.m, self.nq, self.hT = m, nq, hT
+        D1, L1 = basis.D[:, 1:], basis.L[:, 1:]
+        self.Dinv = np.linalg.inv(D1)
+        self.K = self.Dinv @ L1
+        B = blocks[:, :, n:].reshape(N, m, n, m, n)              # rows (c, i), cols (k, i')
+        self.Bvq = np.ascontiguousarray(B[:, :, nq:, :, :nq]).reshape(N, m * nq, m * nq)
+        Bvv = B[:, :, nq:, :, nq:].reshape(N, m * nq, m * nq)
+        BK = np.einsum("nrai,ab->nrbi", self.Bvq.reshape(N, m * nq, m, nq), self.K)
+        Sv = Bvv + hT[:, None, None] * BK.reshape(N, m * nq, m * nq)
+        lu, piv = _stacked(scipy.linalg.lu_factor, Sv, check_finite=False)
+        d = np.diagonal(lu, axis1=1, axis2=2)
+        if not np.all(np.isfinite(d)) or np.any(d == 0):
+            raise np.linalg.LinAlgError("singular interval block of the collocation Jacobian")
+        swaps = np.count_nonzero(piv != np.arange(piv.shape[1])[None, :])
+        sd, ld = np.linalg.slogdet(D1)
+        self.sign = float(np.prod(np.sign(d))) * (-1.0 if swaps % 2 else 1.0) * \
+            float(sd) ** (N * nq)
+        self.logdet = float(np.sum(np.log(np.abs(d)))) + N * nq * float(ld)
+        self.lu, self.piv = lu, piv
+
+    def solve(self, b):
+        vec = b.ndim == 2
+        N = b.shape[0]
+        m, nq = self.m, self.nq
+        r = b.reshape(N, m, 2 * nq, -1)
+        rq, rv = r[:, :, :nq], r[:, :, nq:]
+        Dq = np.einsum("ac,ncik->naik", self.Dinv, rq)              # (D1⁻¹ ⊗ I) r_q
+        y = rv.reshape(N, m * nq, -1) - self.Bvq @ Dq.reshape(N, m * nq, -1)
+        v = _lu_solve_stacked(self.lu, self.piv, y).reshape(N, m, nq, -1)
+        q = Dq + self.hT[:, None, None, None] * np.einsum("ab,nbik->naik", self.K, v)
+        out = np.concatenate([q, v], axis=2).reshape(N, m * 2 * nq, -1)
+        return out[..., 0] if vec else out
+
+
+class Condensation:
+    """The interval blocks of one Jacobian evaluation with their interior unknowns eliminated.
+
+    Interval j's linearised collocation equations (m·n rows, m = ncol) read
+    ``A0_j x_j + B_j w_j + E_j e = b_j`` with w_j = (y_j, x_{j+1}) the interior nodes and the
+    next mesh value, e the extra unknowns (T, λ). One LAPACK LU per interval (``getrf``, partial
+    pivoting; the intervals are independent) gives V_j = B_j⁻¹ A0_j, so that
+
+        w_j = B_j⁻¹ b_j − V_j x_j − B_j⁻¹ E_j e,
+
+    and the transfer matrices of the discretised variational equation, x_{j+1} = M_j x_j with
+    M_j = −(last n rows of V_j), the same as :func:`floquet.transfer_matrices` (the same LU).
+    The bordered Jacobian reduces to the mesh-point system (:class:`CondensedLU`).
+
+    Attributes
+    ----------
+    lu, piv : stacked LU factors of the B_j (:func:`scipy.linalg.lu_factor`)
+    V : array (ntst, m·n, n), B_j⁻¹ A0_j
+    sign, logdet : sign and log|·| of ∏_j det B_j
+    """
+
+    def __init__(self, blocks: np.ndarray, n: int, basis: "CollocationBasis | None" = None):
+        blocks = np.asarray(blocks, float)
+        self.n = int(n)
+        self._B = self._so = None
+        if basis is not None and blocks.shape[1] > _SMALL:
+            self._so = _SecondOrder.detect(blocks, n, basis)
+        if self._so is not None:
+            self.sign, self.logdet = self._so.sign, self._so.logdet
+        else:
+            lu, piv = _stacked(scipy.linalg.lu_factor, np.ascontiguousarray(blocks[:, :, n:]),
+                               check_finite=False)
+            d = np.diagonal(lu, axis1=1, axis2=2)
+            if not np.all(np.isfinite(d)) or np.any(d == 0):
+                raise np.linalg.LinAlgError("singular interval block of the collocation "
+                                            "Jacobian")
+            swaps = np.count_nonzero(piv != np.arange(piv.shape[1])[None, :])
+            self.sign = float(np.prod(np.sign(d))) * (-1.0 if swaps % 2 else 1.0)
+            self.logdet = float(np.sum(np.log(np.abs(d))))
+            self.lu, self.piv = lu, piv
+            if blocks.shape[1] <= _SMALL:
+                self._B = np.ascontiguousarray(blocks[:, :, n:])
+        self.V = self.solve_intervals(blocks[:, :, :n])
+
+    @property
+    def second_order(self) -> bool:
+        """True when the blocks were eliminated with the kinematic rows q' = v (halved LU)."""
+        return self._so is not None
+
+    def solve_intervals(self, b: np.ndarray) -> np.ndarray:
+        """B_j⁻¹ b_j for every interval: b (ntst, m·n) or (ntst, m·n, k)."""
+        if self._so is not None:
+            return self._so.solve(b)
+        if self._B is not None:
+            return _np_solve(self._B, b)
+        return _lu_solve_stacked(self.lu, self.piv, b)
+
+    def transfer(self) -> np.ndarray:
+        """Transfer matrices M_j (ntst, n, n), x_{j+1} = M_j x_j."""
+        return -self.V[:, -self.n:, :]
+
+
+def _parity(p: np.ndarray) -> np.ndarray:
+    """±1, the signs of the permutations in the rows of ``p`` (K, m) (inversion count)."""
+    inv = np.sum(np.triu(p[:, :, None] > p[:, None, :], 1), axis=(1, 2))
+    return np.where(inv % 2, -1.0, 1.0)
+
+
+class MeshSystem:
+    """The mesh-point system of the condensation, by pairwise block elimination.
+
+    Rows ``A_j x_j + B_j x_{j+1} + C_j e = β_j`` (j < NTST; n×n blocks), the periodicity
+    ``x_0 − x_NTST + E e = b`` and ``len(e)`` dense rows ``Σ_k G_k x_k + H e = b_e``. Each level
+    pairs consecutive rows and eliminates their shared mesh value by an LU with partial
+    pivoting of the stacked 2n×n column (AUTO-07p's local pivoting: stable where a product of
+    transfer matrices, single shooting, is not), halving the rows until one row in (x_0,
+    x_NTST) is left; that, the periodicity and the dense rows form a (2n + len(e)) square
+    system, LU-factorised. det S = ∏ (pivot-block det · row-permutation sign) · det(last); each
+    eliminated row group and mesh value are a matched pair, so no other sign enters.
+    """
+
+    def __init__(self, A, B, C, E, G, H):
+        N, n, _ = A.shape
+        self.n, self.N, self.ne = n, N, H.shape[0]
+        G, H = np.array(G, float), np.array(H, float)
+        nodes = np.arange(N + 1)
+        sign, logdet = 1.0, 0.0
+        self.levels = []
+        while A.shape[0] > 1:
+            K = A.shape[0]
+            P = K // 2
+            lft, rgt = slice(0, 2 * P, 2), slice(1, 2 * P, 2)
+            perm, L, U = _stacked(scipy.linalg.lu, np.concatenate([B[lft], A[rgt]], axis=1),
+                                  p_indices=True)
+            d = np.diagonal(U, axis1=1, axis2=2)
+            if not np.all(np.isfinite(d)) or np.any(d == 0):
+                raise np.linalg.LinAlgError("singular mesh-point system")
+            sign *= float(np.prod(np.sign(d)) * np.prod(_parity(perm)))
+            logdet += float(np.sum(np.log(np.abs(d))))
+            q = np.argsort(perm, axis=1)                       # L U = rows q of the stack
+            Z = np.zeros_like(A[lft])
+            other = np.concatenate([np.concatenate([A[lft], Z], axis=1),
+                                    np.concatenate([Z, B[rgt]], axis=1),
+                                    np.concatenate([C[lft], C[rgt]], axis=1)], axis=2)
+            other = np.take_along_axis(other, q[:, :, None], axis=1)
+            L1, L2 = L[:, :n], L[:, n:]
+            top = _tri_solve(L1, other[:, :n], lower=True, unit_diagonal=True)
+            bot = other[:, n:] - L2 @ top
+            left, mid, right = nodes[0:2 * P:2], nodes[1:2 * P:2], nodes[2:2 * P + 1:2]
+            # the dense rows lose x_mid: G_mid U⁻¹ times the pivot rows
+            Zm = np.swapaxes(_tri_solve(np.swapaxes(U, 1, 2), np.moveaxis(G[:, mid], 0, 2),
+                                        lower=True), 1, 2)
+            # Zm (P, ne, n); top rows: U x_mid + T_l x_left + T_r x_right + T_e e
+            G[:, left] -= np.einsum("pen,pnk->epk", Zm, top[:, :, :n])
+            G[:, right] -= np.einsum("pen,pnk->epk", Zm, top[:, :, n:2 * n])
+            H -= np.einsum("pen,pnk->ek", Zm, top[:, :, 2 * n:])
+            G[:, mid] = 0.0
+            self.levels.append({"q": q, "L1": L1, "L2": L2, "U": U, "top": top, "Zm": Zm,
+                                "left": left, "mid": mid, "right": right, "K": K})
+            if K % 2:  # the last row waits for the next level
+                A, B, C = (np.concatenate([bot[:, :, sl], X[-1:]], axis=0) for sl, X in
+                           ((slice(0, n), A), (slice(n, 2 * n), B), (slice(2 * n, None), C)))
+                nodes = np.append(nodes[0:K + 1:2], nodes[K])
+            else:
+                A, B, C = bot[:, :, :n], bot[:, :, n:2 * n], bot[:, :, 2 * n:]
+                nodes = nodes[0:K + 1:2]
+        self._finish(A, B, C, E, G, H, nodes, sign, logdet)
+
+    def _finish(self, A, B, C, E, G, H, nodes, sign, logdet):
+        """LU of the last system: rows (periodicity, the last row, dense rows) in (x_0, x_N, e)."""
+        n, ne = self.n, self.ne
+        eye = np.eye(n)
+        F = np.block([[eye, -eye, E], [A[0], B[0], C[0]], [G[:, 0], G[:, -1], H]])
+        self.lu = scipy.linalg.lu_factor(F, check_finite=False)
+        d = np.diagonal(self.lu[0])
+        if not np.all(np.isfinite(d)) or np.any(d == 0):
+            raise np.linalg.LinAlgError("singular mesh-point system")
+        piv = self.lu[1]
+        self.sign = sign * float(np.prod(np.sign(d))) * (
+            -1.0 if np.count_nonzero(piv != np.arange(piv.size)) % 2 else 1.0)
+        self.logdet = logdet + float(np.sum(np.log(np.abs(d))))
+
+    def solve(self, b_per, beta, b_e):
+        """(x (N+1, n, k), e (ne, k)) for right-hand sides b_per (n, k), β (N, n, k), b_e."""
+        n, N = self.n, self.N
+        b_e = np.array(b_e, float)
+        tops = []
+        for lev in self.levels:
+            P = lev["q"].shape[0]
+            K = lev["K"]
+            r = np.concatenate([beta[0:2 * P:2], beta[1:2 * P:2]], axis=1)
+            r = np.take_along_axis(r, lev["q"][:, :, None], axis=1)
+            top = _tri_solve(lev["L1"], r[:, :n], lower=True, unit_diagonal=True)
+            bot = r[:, n:] - lev["L2"] @ top
+            b_e -= np.einsum("pen,pnk->ek", lev["Zm"], top)
+            tops.append(top)
+            beta = np.concatenate([bot, beta[-1:]], axis=0) if K % 2 else bot
+        sol = scipy.linalg.lu_solve(self.lu, np.concatenate([b_per, beta[0], b_e]),
+                                    check_finite=False)
+        k = sol.shape[1]
+        x = np.zeros((N + 1, n, k))
+        x[0], x[N], e = sol[:n], sol[n:2 * n], sol[2 * n:]
+        for lev, top in zip(reversed(self.levels), reversed(tops)):
+            T = lev["top"]
+            rhs = top - T[:, :, :n] @ x[lev["left"]] - T[:, :, n:2 * n] @ x[lev["right"]] \
+                - np.einsum("pne,ek->pnk", T[:, :, 2 * n:], e)
+            x[lev["mid"]] = _tri_solve(lev["U"], rhs, lower=False)
+        return x, e
+
+
+class CondensedLU:
+    """Solver of the bordered collocation matrix [[F_u, F_λ], [rowᵀ]] by condensation.
+
+    With the interval unknowns w_j eliminated (:class:`Condensation`), what is left is the
+    mesh-point system S in (x_0, ..., x_NTST, e) (e = (T, λ) or λ): the periodicity rows,
+    ``x_{j+1} + V_j' x_j + U_j' e = β_j'`` (primes: the last n rows, U_j = B_j⁻¹ E_j,
+    β_j = B_j⁻¹ b_j) and the phase and border rows with their interior-node terms substituted.
+    S ((NTST+1)·n + len(e) unknowns, n×n blocks) is solved by :class:`MeshSystem`. det of the
+    bordered matrix = ∏_j det B_j · det S (the eliminated rows and columns are matched groups
+    of equal size, so the symmetric reordering does not change the sign). ``solve(b,
+    trans="T")`` (rare: left null vectors at branch points) factorises the full bordered matrix
+    on first use.
+    """
+
+    def __init__(self, problem: "PeriodicProblem", cond: Condensation, F_u, F_lam, row):
+        pr = problem
+        n, N, m = pr.nx, pr.ntst, pr.ncol
+        self.problem, self.cond = pr, cond
+        self.F_u, self.F_lam, self.row = F_u, np.asarray(F_lam, float), np.asarray(row, float)
+        nX, nF = pr.nX, pr.n
+        ne = nF + 1 - nX                      # extra unknowns: (T, λ) or λ
+        self.ne = ne
+        # extra columns of the bordered matrix over the F rows: T column (autonomous), F_λ
+        E = self.F_lam.reshape(-1, 1)
+        if not pr.forced:
+            E = np.hstack([F_u[:, nX:].toarray(), E])
+        r0 = n + N * m * n                    # periodicity and collocation rows
+        E_per, E_coll = E[:n], E[n:r0].reshape(N, m * n, ne)
+        # extra rows: phase (autonomous) and the border row, split into X and e parts
+        Xrows = [self.row[:nX]]
+        Hrows = [self.row[nX:]]
+        if not pr.forced:
+            ph = F_u[nF - 1, :].toarray().ravel()
+            Xrows.insert(0, ph[:nX])
+            Hrows.insert(0, np.append(ph[nX:], E[nF - 1, -1]))
+        G, H = np.array(Xrows), np.array(Hrows)   # (ne, nX), (ne, ne)
+        Gn = G.reshape(ne, pr.nnodes, n)
+        self.Gy = Gn[:, :-1].reshape(ne, N, m, n)[:, :, 1:].reshape(ne, N, (m - 1) * n)
+        Gx = np.concatenate([Gn[:, :-1].reshape(ne, N, m, n)[:, :, 0], Gn[:, -1:]], axis=1)
+        V = cond.V
+        self.U = cond.solve_intervals(E_coll)              # (N, m n, ne)
+        ny = (m - 1) * n
+        Gx[:, :N] -= np.einsum("ejk,jkn->ejn", self.Gy, V[:, :ny, :])
+        He = H - np.einsum("ejk,jkf->ef", self.Gy, self.U[:, :ny, :])
+        # the mesh-point system: rows (periodicity, R_0', ..., R_{N-1}', extra rows),
+        # columns (x_0, ..., x_N, e)
+        self.mesh = MeshSystem(V[:, -n:, :], np.broadcast_to(np.eye(n), (N, n, n)),
+                               self.U[:, -n:, :], E_per, Gx, He)
+        self.sign = cond.sign * self.mesh.sign
+        self.logdet = cond.logdet + self.mesh.logdet
+        self._full = None
+
+    def solve(self, b, trans: str = "N") -> np.ndarray:
+        """Solution of the bordered system (trans "N") or of its transpose ("T")."""
+        b = np.asarray(b, float)
+        if trans != "N":
+            if self._full is None:
+                self._full = splu(_bordered(self.F_u, self.F_lam, self.row),
+                                  permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.1)
+            return self._full.solve(b, trans=trans)
+        pr, cond, ne = self.problem, self.cond, self.ne
+        n, N, m = pr.nx, pr.ntst, pr.ncol
+        vec = b.ndim == 1
+        B = b.reshape(b.shape[0], -1)
+        k = B.shape[1]
+        r0 = n + N * m * n
+        beta = cond.solve_intervals(B[n:r0].reshape(N, m * n, k))       # (N, m n, k)
+        ny = (m - 1) * n
+        x, e = self.mesh.solve(B[:n], beta[:, -n:, :],
+                               B[r0:] - np.einsum("ejk,jkl->el", self.Gy, beta[:, :ny, :]))
+        w = beta - np.einsum("jrn,jnl->jrl", cond.V, x[:N]) \
+            - np.einsum("jre,el->jrl", self.U, e)
+        nodes = np.concatenate([x[:N, None], w[:, :ny].reshape(N, m - 1, n, k)], axis=1)
+        out = np.concatenate([nodes.reshape(N * m * n, k), x[N], e])
+        return out[:, 0] if vec else out
 
 
 # ---------------------------------------------------------------------------- the problem
@@ -263,6 +634,17 @@ class PeriodicProblem(ContinuationProblem):
     floquet_method : "auto", "product", "pencil" or "sparse" (see :meth:`multipliers`)
     floquet_tol : float, tolerance of the Floquet self-checks (|μ_trivial − 1|)
     adapt_every : int, re-distribute the mesh every this many calls of :meth:`adapt` (0: never)
+    linear_solver : "auto", "sparse" or "condensed": the Newton matrix by one global sparse LU,
+        or by condensation of the interval blocks (:class:`Condensation`, :class:`CondensedLU`;
+        the Floquet transfer matrices then come from the same factors); "auto" condenses
+        dense models from ``CONDENSE_MIN_STATES`` states on
+    floquet_from : "point" (default: the Jacobian at the converged point) or "corrector" (the
+        condensation of the corrector's last Newton iterate, as AUTO-07p: one Jacobian and one
+        condensation less per step; the multipliers then of a point one Newton step away)
+    refine_multipliers : "auto", "doubled" or "halved": how special points estimate the
+        multipliers' discretisation error (:meth:`special_data`)
+    threads : int, threads of the CasADi map over the intervals (1: serial; the CPU time is
+        the same, the wall time shorter on idle cores)
 
     Notes
     -----
@@ -287,11 +669,24 @@ class PeriodicProblem(ContinuationProblem):
     def __init__(self, system, param: str, ntst: int = 40, ncol: int = 4, *,
                  period_multiple: int = 1, params=None, nodes: str = "equispaced", mesh=None,
                  compile: bool = True, floquet_method: str = "auto", floquet_tol: float = 1e-6,
-                 adapt_every: int = 0):
+                 adapt_every: int = 0, linear_solver: str = "auto",
+                 floquet_from: str = "point", refine_multipliers: str = "auto",
+                 threads: int = 1):
         if int(ntst) < 2:
             raise ValueError(f"ntst must be >= 2, got {ntst}")
         if int(period_multiple) < 1:
             raise ValueError(f"period_multiple must be >= 1, got {period_multiple}")
+        if linear_solver not in ("auto", "sparse", "condensed"):
+            raise ValueError(f"linear_solver must be 'auto', 'sparse' or 'condensed', got "
+                             f"{linear_solver!r}")
+        if floquet_from not in ("point", "corrector"):
+            raise ValueError(f"floquet_from must be 'point' or 'corrector', got "
+                             f"{floquet_from!r}")
+        if int(threads) < 1:
+            raise ValueError(f"threads must be >= 1, got {threads}")
+        if refine_multipliers not in ("auto", "doubled", "halved"):
+            raise ValueError(f"refine_multipliers must be 'auto', 'doubled' or 'halved', got "
+                             f"{refine_multipliers!r}")
         if floquet_method not in ("auto", "product", "pencil", "sparse"):
             raise ValueError(f"floquet_method must be 'auto', 'product', 'pencil' or 'sparse', "
                              f"got {floquet_method!r}")
@@ -315,6 +710,8 @@ class PeriodicProblem(ContinuationProblem):
         self.nX = self.nnodes * self.nx
         self.n = self.nX + (0 if self.forced else 1)
         self.floquet_method = floquet_method
+        self.linear_solver, self.floquet_from = linear_solver, floquet_from
+        self.refine_multipliers = refine_multipliers
         self.floquet_tol = float(floquet_tol)
         self.adapt_every = int(adapt_every)
         self._adapt_calls = 0
@@ -326,8 +723,9 @@ class PeriodicProblem(ContinuationProblem):
                                   compile=compile)
         self.build_s = built.build_s
         self._res_fun, self._jac_fun = built.functions["coll_res"], built.functions["coll_jac"]
+        self.threads = int(threads)
         self._kernels = _Kernels(self._jac_fun, self._res_fun, self.ntst, self.nx, self.ncol,
-                                 system.n_params)
+                                 system.n_params, self.threads)
         self._index_maps()
         self._cache = None
         self._ref = None  # autonomous: reference orbit blocks for the phase condition
@@ -405,6 +803,11 @@ class PeriodicProblem(ContinuationProblem):
         # the sparse path pays off for large systems with a sparse ∂f/∂x
         jx = self.system.functions["jac_x"].sparsity_out(0)
         self.sparse_floquet = nx >= 30 and jx.nnz() <= 0.25 * nx * nx
+        # condensation pays off for dense ∂f/∂x of some size (dense LU per interval); sparse
+        # models keep the global sparse LU, which exploits their sparsity
+        self.condensed = self.linear_solver == "condensed" or (
+            self.linear_solver == "auto" and nx >= CONDENSE_MIN_STATES
+            and jx.nnz() > 0.25 * nx * nx)
 
     # ------------------------------------------------------------------ parameters
     def params(self, lam) -> np.ndarray:
@@ -469,11 +872,35 @@ class PeriodicProblem(ContinuationProblem):
         Flam = np.zeros(self.n)
         ncoll = self.ntst * self.ncol * self.nx
         Flam[self.nx:self.nx + ncoll] = (c["Jp_lam"] + c["JT"] * self._dT_dlam(u, lam)).ravel()
+        if self.condensed:
+            # the continuation core factorises the bordered matrix through this hook (a weak
+            # reference back to Fu: no reference cycle keeps the condensation alive)
+            ref = weakref.ref(Fu)
+            Fu.factor_bordered = lambda F_lam, row, _c=c: self.factor_bordered(
+                ref(), F_lam, row, _c)
+            Fu.condensation = lambda _c=c: self._condensation(_c)
         return Fu, Flam
+
+    def _condensation(self, c) -> Condensation:
+        """The condensed interval blocks of the evaluation ``c`` (computed once, cached in c)."""
+        if "condensation" not in c:
+            c["condensation"] = Condensation(self._dense_blocks(c), self.nx, self.basis)
+        return c["condensation"]
+
+    def factor_bordered(self, F_u, F_lam, row, c=None):
+        """Factorisation of [[F_u, F_λ], [rowᵀ]] as the continuation core's ``_Factor``
+        (``lu.solve``, det sign and log|det|), by condensation of the interval blocks of the
+        evaluation ``c`` behind ``F_u`` (:class:`CondensedLU`)."""
+        if c is None:
+            c = self._cache
+        lu = CondensedLU(self, self._condensation(c), F_u, F_lam, row)
+        return _Factor(lu, F_u, lu.F_lam, lu.sign, lu.logdet)
 
     def blocks(self, u, lam) -> np.ndarray:
         """Dense interval Jacobians ∂R_j/∂x_block, array (ntst, ncol*n, (ncol+1)*n)."""
-        c = self._evaluate(u, lam)
+        return self._dense_blocks(self._evaluate(u, lam))
+
+    def _dense_blocks(self, c) -> np.ndarray:
         nr, nb = self.ncol * self.nx, (self.ncol + 1) * self.nx
         dense = np.zeros((self.ntst, nr * nb))
         dense[:, self._block_flat] = c["J"].reshape(self.ntst, -1)
@@ -681,28 +1108,64 @@ class PeriodicProblem(ContinuationProblem):
     description = describe
 
     def special_data(self, kind, point, F_u=None) -> dict:
-        """Multipliers (and their accuracy on a doubled mesh); PD eigenfunction; TR angle.
+        """Multipliers with their accuracy; PD eigenfunction; TR angle.
 
-        Each special point carries ``multipliers`` and ``multipliers_refined`` (from the orbit
-        re-solved with 2·ntst intervals) with ``multiplier_error`` = max |Δμ|; a doubtful
-        value adds a warning (never a silent drop). A TR test zero without a complex pair on
-        the unit circle (a neutral saddle) is rejected (None).
+        Each special point carries ``multipliers`` and ``multiplier_error``, an estimate of
+        their discretisation error, by ``refine_multipliers``:
+
+        * "doubled": the orbit re-solved with 2·ntst intervals (``multipliers_refined``),
+          ``multiplier_error`` = max |Δμ|;
+        * "halved": the orbit re-solved on every other mesh point (``multipliers_coarse``, a
+          quarter of the doubled mesh's cost), ``multiplier_error`` = max |Δμ| / (2^(ncol+1)
+          − 1) (Richardson with the stage order ncol+1, not the superconvergent 2·ncol:
+          measured on a Duffing orbit at ntst 16 and 20 it is 7 to 22 times the error
+          against CVODES, where 2·ncol underestimates before the asymptotic range); when that
+          estimate exceeds 1e-6, or the halved mesh fails, the doubled mesh decides;
+        * "auto" (default): "halved" for condensed (large dense) problems, where the doubled
+          mesh costs most, "doubled" otherwise.
+
+        ``multiplier_error_mesh`` says which ("doubled" or "halved"). A doubtful value adds a
+        warning (never a silent drop). A TR test zero without a complex pair on the unit
+        circle (a neutral saddle) is rejected (None).
         """
         u, lam = point.u, point.lam
         stab = point.stability if point.stability is not None else self.stability(u, lam)
         mu = np.asarray(stab.values)
         data = {"multipliers": mu, "warnings": list(stab.warnings)}
-        try:
-            mu2 = self.refined_multipliers(u, lam, tangent=getattr(point, "tangent", None))
-            err = float(np.max([np.min(np.abs(mu2 - m)) for m in mu]))
-            data.update(multipliers_refined=mu2, multiplier_error=err)
-            if err > 1e-6:
-                data["warnings"].append(f"multipliers change by {err:.1e} on a doubled mesh: "
-                                        f"increase ntst")
-        except (RuntimeError, np.linalg.LinAlgError, ValueError) as exc:
-            data["warnings"].append(f"refined multipliers failed: {exc}")
+        tangent = getattr(point, "tangent", None)
+        how = self.refine_multipliers
+        if how == "auto":
+            how = "halved" if self.condensed else "doubled"
+        if how == "halved":
+            try:
+                mu_c = self.coarse_multipliers(u, lam, tangent=tangent)
+                diff = float(np.max([np.min(np.abs(mu_c - m)) for m in mu]))
+                err = diff / (2.0 ** (self.ncol + 1) - 1.0)
+                data.update(multipliers_coarse=mu_c, multiplier_error=err,
+                            multiplier_error_mesh="halved")
+                if err > 1e-6:
+                    how = "doubled"
+            except (RuntimeError, np.linalg.LinAlgError, ValueError) as exc:
+                data["warnings"].append(f"halved-mesh multipliers failed ({exc}): used the "
+                                        f"doubled mesh")
+                how = "doubled"
+        if how == "doubled":
+            try:
+                mu2 = self.refined_multipliers(u, lam, tangent=tangent)
+                err = float(np.max([np.min(np.abs(mu2 - m)) for m in mu]))
+                data.update(multipliers_refined=mu2, multiplier_error=err,
+                            multiplier_error_mesh="doubled")
+                if err > 1e-6:
+                    data["warnings"].append(f"multipliers change by {err:.1e} on a doubled "
+                                            f"mesh: increase ntst")
+            except (RuntimeError, np.linalg.LinAlgError, ValueError) as exc:
+                data["warnings"].append(f"refined multipliers failed: {exc}")
         if kind is PointKind.PD:
-            phi, m = floquet.eigenfunction(self.blocks(u, lam), self.nx, -1.0)
+            if self.condensed:
+                cond = self._condensation(self._evaluate(u, lam))
+                phi, m = floquet.eigenfunction(None, self.nx, -1.0, Y=-cond.V)
+            else:
+                phi, m = floquet.eigenfunction(self.blocks(u, lam), self.nx, -1.0)
             data.update(eigenvector=phi.ravel(), multiplier=m)
         elif kind is PointKind.TR:
             cpx = floquet.nontrivial(mu, not self.forced)
@@ -720,12 +1183,28 @@ class PeriodicProblem(ContinuationProblem):
         With the branch ``tangent`` (n+1,) the refined point is solved on the hyperplane
         normal to it (regular at folds); otherwise at fixed λ.
         """
-        fine = PeriodicProblem(self.system, self.param, factor * self.ntst, self.ncol,
+        mesh = np.interp(np.linspace(0, self.ntst, factor * self.ntst + 1),
+                         np.arange(self.ntst + 1), self.mesh)
+        return self._resolved_multipliers(u, lam, mesh, tangent)
+
+    def coarse_multipliers(self, u, lam, tangent=None) -> np.ndarray:
+        """Multipliers of the orbit re-solved on every other mesh point (ntst/2 intervals,
+        rounded up; the nodes of the coarse intervals are nodes of the fine ones for
+        equispaced nodes), as :meth:`refined_multipliers`."""
+        mesh = self.mesh[::2] if self.ntst % 2 == 0 else np.append(self.mesh[::2], 1.0)
+        if mesh.size < 3:
+            raise ValueError(f"ntst = {self.ntst} is too small to halve")
+        return self._resolved_multipliers(u, lam, mesh, tangent)
+
+    def _resolved_multipliers(self, u, lam, mesh, tangent=None) -> np.ndarray:
+        """Multipliers of the orbit (u, λ) re-solved on ``mesh`` (same ncol and options)."""
+        fine = PeriodicProblem(self.system, self.param, mesh.size - 1, self.ncol,
                                period_multiple=self.k, params=self.base_params,
                                nodes=self.nodes, compile=self._compile,
-                               floquet_method=self.floquet_method)
-        fine.mesh = np.interp(np.linspace(0, self.ntst, factor * self.ntst + 1),
-                              np.arange(self.ntst + 1), self.mesh)
+                               floquet_method=self.floquet_method,
+                               linear_solver=self.linear_solver, floquet_from=self.floquet_from,
+                               threads=self.threads)
+        fine.mesh = np.asarray(mesh, float)
         uf = self.transfer(u, fine)
         if not self.forced:
             fine.set_reference(uf)
@@ -754,12 +1233,14 @@ class PeriodicProblem(ContinuationProblem):
                            shape=(ncoll, self.nX - self.nx))
         return C0.reshape(ncoll, self.nx), CR
 
-    def multipliers(self, u, lam, method=None):
+    def multipliers(self, u, lam, method=None, condensation=None):
         """Floquet multipliers (all n_states, trivial one included) and diagnostics.
 
         ``method``: "auto" (default: the sparse global solve for large systems with sparse
         ∂f/∂x, else the dense condensation product with the pencil fallback), "product",
-        "pencil" or "sparse".
+        "pencil" or "sparse". With the condensed linear algebra the transfer matrices are
+        those of the Newton matrix's condensation at (u, λ) (or of ``condensation``), not a
+        second solve.
         """
         method = method or self.floquet_method
         if method == "sparse" or (method == "auto" and self.sparse_floquet):
@@ -769,15 +1250,26 @@ class PeriodicProblem(ContinuationProblem):
             mu = np.linalg.eigvals(mon)
             mu = mu[np.argsort(-np.abs(mu), kind="stable")]
             return mu, {"method": "sparse", "warnings": []}
+        if self.condensed or condensation is not None:
+            if condensation is None:
+                condensation = self._condensation(self._evaluate(u, lam))
+            return floquet.multipliers_from_transfer(condensation.transfer(), method)
         return floquet.multipliers(self.blocks(u, lam), self.nx, method=method)
 
     def stability(self, u, lam, F_u=None):
         """Floquet stability: multipliers, number outside the unit circle, warnings.
 
         Adds a warning when the mesh under-resolves the fastest modes (see
-        :meth:`stiffness_ratio`): their multipliers are then unreliable.
+        :meth:`stiffness_ratio`): their multipliers are then unreliable. With
+        ``floquet_from="corrector"`` and a condensed ``F_u`` from the corrector (the continuation
+        core passes the one of its last Newton iteration), the multipliers are read from that
+        condensation, as AUTO-07p does: no Jacobian or condensation at the converged point,
+        the multipliers then of the last Newton iterate (off by the last Newton step).
         """
-        mu, info = self.multipliers(u, lam)
+        cond = None
+        if self.floquet_from == "corrector" and hasattr(F_u, "condensation"):
+            cond = F_u.condensation()
+        mu, info = self.multipliers(u, lam, condensation=cond)
         ratio = self.stiffness_ratio(u, lam)
         if ratio > STIFF_RATIO_WARN:
             info = dict(info, warnings=list(info.get("warnings", [])) + [
@@ -870,7 +1362,9 @@ class PeriodicProblem(ContinuationProblem):
                                params=self.base_params if params is None else params,
                                nodes=self.nodes, compile=self._compile,
                                floquet_method=self.floquet_method, floquet_tol=self.floquet_tol,
-                               adapt_every=self.adapt_every)
+                               adapt_every=self.adapt_every, linear_solver=self.linear_solver,
+                               floquet_from=self.floquet_from,
+                               refine_multipliers=self.refine_multipliers, threads=self.threads)
 
     def transfer(self, u, other: "PeriodicProblem", repeat: int = 1) -> np.ndarray:
         """u interpolated onto ``other``'s mesh (the orbit traversed ``repeat`` times)."""
@@ -900,18 +1394,43 @@ def _c_name(s: str) -> str:
     return "".join(c if c.isalnum() else "_" for c in s)
 
 
+def _solver(problem, F_u, F_lam, row):
+    """``solve(b)`` of [[F_u, F_λ], [rowᵀ]]: the problem's condensation when F_u offers one
+    (:meth:`PeriodicProblem.factor_bordered`), else a sparse LU of F_u (row = e_λ) or of the
+    bordered matrix."""
+    hook = getattr(F_u, "factor_bordered", None)
+    if hook is not None:
+        return hook(F_lam, row).lu
+    row = np.asarray(row, float)
+    if not np.any(row[:-1]) and row[-1] == 1.0:  # λ fixed: F_u alone (as before)
+        lu = splu(sp.csc_matrix(F_u))
+        return _FixedLambda(lu)
+    return splu(_bordered(F_u, F_lam, row))
+
+
+class _FixedLambda:
+    """``solve`` of [[F_u, ·], [e_λᵀ]] from the LU of F_u alone (δλ = 0)."""
+
+    def __init__(self, lu):
+        self.lu = lu
+
+    def solve(self, b):
+        return np.append(self.lu.solve(np.asarray(b, float)[:-1]), 0.0)
+
+
 def newton(problem, u, lam, tol: float = 1e-10, max_iter: int = 20):
     """Plain Newton at fixed λ (for starting points and tests): returns (u, converged, iters).
 
     The step uses a sparse LU of F_u; convergence when max|F| < ``tol`` and the step is
     below ``tol`` times (1 + |u|_∞).
     """
-    from scipy.sparse.linalg import splu
     u = np.array(u, float)
+    fixed = np.zeros(problem.n + 1)
+    fixed[-1] = 1.0  # the bordered matrix [[F_u, 0], [0ᵀ, 1]]: the solve of F_u alone
     for it in range(1, max_iter + 1):
         Fu, _ = problem.jacobian(u, lam)
         r = problem.residual(u, lam)
-        du = splu(Fu).solve(-r)
+        du = _solver(problem, Fu, np.zeros(problem.n), fixed).solve(np.append(-r, 0.0))[:-1]
         u += du
         if np.max(np.abs(du)) < tol * (1 + np.max(np.abs(u))) and \
                 np.max(np.abs(problem.residual(u, lam))) < tol:
@@ -922,18 +1441,14 @@ def newton(problem, u, lam, tol: float = 1e-10, max_iter: int = 20):
 
 def newton_bordered(problem, u, lam, tangent, tol: float = 1e-11, max_iter: int = 20):
     """Newton on F(u, λ) = 0 and tangentᵀ((u, λ) − (u0, λ0)) = 0: returns (u, λ, converged)."""
-    from scipy.sparse.linalg import splu
     y0 = np.append(np.asarray(u, float), float(lam))
     y = y0.copy()
     t = np.asarray(tangent, float)
     n = problem.n
     for _ in range(max_iter):
         Fu, Fl = problem.jacobian(y[:n], y[n])
-        A = sp.bmat([[Fu, sp.csc_matrix(Fl.reshape(-1, 1))],
-                     [sp.csr_matrix(t[:n].reshape(1, -1)), sp.csr_matrix([[t[n]]])]],
-                    format="csc")
         r = np.append(problem.residual(y[:n], y[n]), t @ (y - y0))
-        dy = splu(A).solve(-r)
+        dy = _solver(problem, Fu, Fl, t).solve(-r)
         y += dy
         if np.max(np.abs(dy)) < tol * (1 + np.max(np.abs(y))) and \
                 np.max(np.abs(problem.residual(y[:n], y[n]))) < 10 * tol:
