@@ -54,7 +54,6 @@ adds displacement shapes a_j X_j Y_j with z indices 2N + j; the model supplies a
 from __future__ import annotations
 
 import enum
-import itertools
 import math
 import zlib
 from dataclasses import dataclass, field
@@ -298,16 +297,25 @@ def _profile_id(prof) -> int:
     return _IDS[prof]
 
 
-_CHUNK = 1 << 20
+_CHUNK = 1 << 18
 
 
 def _integrate_monomial(mono, arrays, lx, ly, x_end=None) -> dict:
     """Exact ∫∫ Π_{i in mono} field_i over the domain, as {z-monomial: value}
     (``x_end``: ∫ dy at x = x_end instead).
 
-    Vectorized: all products of field terms are enumerated as integer arrays (repeated
-    fields by combinations with repetition and their multinomial counts); the 1-D integrals
-    are computed once per distinct sorted tuple of profiles (cached) and zero ones dropped.
+    Vectorized: all products of field terms are enumerated as integer arrays (a field
+    repeated e times by its combinations with repetition of e term indices, in lexicographic
+    order, with their multinomial counts e!/Π k_j!); the 1-D integrals are computed once per
+    distinct sorted tuple of profiles (cached) and zero ones dropped.
+
+    Memory: per distinct field, the combinations as a (C(n + e - 1, e), e) array of the
+    smallest integer type that holds a term index (int16 up to 32767 terms) and their counts
+    (float64): 16·C(n + 3, 4) bytes for a quartic field of n terms with int16 (n = 100:
+    71 MB), instead of the C(n + e - 1, e) × n int64 multiplicity matrix held twice
+    (16·n·C(n + 3, 4) bytes: 6.9 GiB at n = 100); the products of the fields are then formed
+    in chunks of :data:`_CHUNK` rows (≈ 130 bytes of work arrays per row). Rows keep the
+    lexicographic order, so the sums, and the results, are those of the full enumeration.
     """
     groups = [(i, mono.count(i)) for i in sorted(set(mono))]
     combos, mults, fields = [], [], []
@@ -315,22 +323,22 @@ def _integrate_monomial(mono, arrays, lx, ly, x_end=None) -> dict:
         fa = arrays[i]
         if fa.n == 0:
             return {}
-        cmb = np.array(list(itertools.combinations_with_replacement(range(fa.n), e)),
-                       dtype=np.int64).reshape(-1, e)
-        counts = np.stack([(cmb == j).sum(axis=1) for j in range(fa.n)], axis=1) \
-            if e > 1 else np.ones((cmb.shape[0], 1), dtype=np.int64)
-        fact = np.array([math.factorial(k) for k in range(e + 1)], float)
-        mults.append(fact[e] / np.prod(fact[counts], axis=1))
+        cmb = _combinations_with_replacement(fa.n, e)
+        mults.append(_multinomial_counts(cmb))
         combos.append(cmb)
         fields += [fa] * e
     sizes = [c.shape[0] for c in combos]
     total = math.prod(sizes)
     keys, vals = [], []
     for start in range(0, total, _CHUNK):
-        flat = np.arange(start, min(total, start + _CHUNK), dtype=np.int64)
-        sel = np.unravel_index(flat, sizes)
-        cols = np.concatenate([c[s] for c, s in zip(combos, sel)], axis=1)   # term indices
-        mult = np.prod(np.stack([m[s] for m, s in zip(mults, sel)], axis=1), axis=1)
+        if len(combos) == 1:            # one field: the chunk is a slice
+            stop = min(total, start + _CHUNK)
+            cols, mult = combos[0][start:stop], mults[0][start:stop]
+        else:
+            flat = np.arange(start, min(total, start + _CHUNK), dtype=np.int64)
+            sel = np.unravel_index(flat, sizes)
+            cols = np.concatenate([c[s] for c, s in zip(combos, sel)], axis=1)   # term indices
+            mult = np.prod(np.stack([m[s] for m, s in zip(mults, sel)], axis=1), axis=1)
         k, v = _integrate_rows(cols, fields, mult, lx, ly, x_end)
         if k is not None:
             keys.append(k)
@@ -340,7 +348,59 @@ def _integrate_monomial(mono, arrays, lx, ly, x_end=None) -> dict:
     keys, vals = np.concatenate(keys), np.concatenate(vals)
     uk, inv = _unique_rows(keys)
     acc = np.bincount(inv, weights=vals, minlength=uk.shape[0])
-    return {tuple(int(i) for i in row if i >= 0): float(a) for row, a in zip(uk, acc) if a != 0.0}
+    return _as_table(uk, acc)
+
+
+def _as_table(rows: np.ndarray, acc: np.ndarray) -> dict:
+    """{z-monomial: value} from sorted index rows padded with leading -1 (zero values dropped)."""
+    pad = (rows < 0).sum(axis=1).tolist()
+    return {tuple(r[k:]): a for r, k, a in zip(rows.tolist(), pad, acc.tolist()) if a != 0.0}
+
+
+def _index_dtype(n: int):
+    """Smallest signed integer type holding the indices -1 .. n."""
+    for dt in (np.int16, np.int32):
+        if n < np.iinfo(dt).max:
+            return dt
+    return np.int64
+
+
+def _combinations_with_replacement(n: int, e: int) -> np.ndarray:
+    """All sorted e-tuples of 0..n-1 (combinations with repetition), as an (C(n+e-1, e), e)
+    array in lexicographic order (the order of ``itertools.combinations_with_replacement``),
+    built column by column without Python tuples.
+
+    >>> _combinations_with_replacement(3, 2).tolist()
+    [[0, 0], [0, 1], [0, 2], [1, 1], [1, 2], [2, 2]]
+    """
+    dt = _index_dtype(n)
+    rows = np.arange(n, dtype=dt).reshape(-1, 1)
+    for _ in range(e - 1):
+        last = rows[:, -1].astype(np.int64)
+        reps = n - last                                  # next entry runs over last .. n-1
+        first = np.cumsum(reps) - reps                   # start of each row's block
+        pos = np.arange(int(reps.sum()), dtype=np.int64) - np.repeat(first, reps)
+        nxt = (np.repeat(last, reps) + pos).astype(dt)
+        rows = np.concatenate([np.repeat(rows, reps, axis=0), nxt[:, None]], axis=1)
+    return rows.reshape(-1, max(e, 0))
+
+
+def _multinomial_counts(cmb: np.ndarray) -> np.ndarray:
+    """e!/Π_j k_j! for each sorted row of ``cmb`` (k_j: multiplicity of index j in the row).
+
+    Π_j k_j! is the product over the row of the running count of equal neighbours
+    (a run of length k contributes 1·2···k = k!), so only the e columns are read.
+
+    >>> _multinomial_counts(np.array([[0, 0, 1, 1], [0, 1, 2, 3], [2, 2, 2, 2]])).tolist()
+    [6.0, 24.0, 1.0]
+    """
+    e = cmb.shape[1]
+    run = np.ones(cmb.shape[0], dtype=np.int64)
+    denom = np.ones(cmb.shape[0], dtype=np.int64)
+    for k in range(1, e):
+        run = np.where(cmb[:, k] == cmb[:, k - 1], run + 1, 1)
+        denom *= run
+    return float(math.factorial(e)) / denom.astype(float)
 
 
 def _integrate_rows(cols, fields, mult, lx, ly, x_end):
