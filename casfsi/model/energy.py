@@ -217,6 +217,19 @@ def integrate_density(density, basis, p, max_degree=8, name="density",
     With ``x_end`` (m) the density is integrated along the second axis only, at x = x_end
     (end springs of spec §1.5).
     """
+    coefs, arrays = density_monomials(density, basis, p, max_degree, name)
+    poly = Polynomial()
+    for mono, coef in coefs.items():
+        table = _integrate_monomial(mono, arrays, basis.lx, basis.ly, x_end)
+        if table:
+            poly.add_table(coef, table)
+    return poly
+
+
+def density_monomials(density, basis, p, max_degree=8, name="density"):
+    """The monomials of ``density(fields, p)`` in the field values and the field terms:
+    ``({sorted field-index tuple: SX coefficient}, [field-term arrays, one per field])``
+    (step 1 of the engine; also read by :mod:`casfsi.model.resources` to size a build)."""
     from .basis import parse_field
     fields = FieldSymbols(valid=lambda n: parse_field(n, basis.axis2, basis.bases))
     dens = ca.SX(density(fields, p))
@@ -224,13 +237,7 @@ def integrate_density(density, basis, p, max_degree=8, name="density",
         raise ValueError(f"{name}: the density must be a scalar, got shape {dens.shape}")
     names = list(fields)
     coefs = monomial_coefficients(dens, [fields[n] for n in names], max_degree, name)
-    arrays = [_FieldArrays(basis.field_terms(n)) for n in names]
-    poly = Polynomial()
-    for mono, coef in coefs.items():
-        table = _integrate_monomial(mono, arrays, basis.lx, basis.ly, x_end)
-        if table:
-            poly.add_table(coef, table)
-    return poly
+    return coefs, [_FieldArrays(basis.field_terms(n)) for n in names]
 
 
 def monomial_coefficients(expr, syms, max_degree=8, name="density") -> dict:
@@ -404,6 +411,19 @@ def _multinomial_counts(cmb: np.ndarray) -> np.ndarray:
 
 
 def _integrate_rows(cols, fields, mult, lx, ly, x_end):
+    """Sorted z-index rows (padded with -1) and values of the nonzero products in ``cols``."""
+    rows, val = _row_values(cols, fields, mult, lx, ly, x_end)
+    if rows is None:
+        return None, None
+    d = cols.shape[1]
+    cols = cols[rows]
+    idx = np.sort(np.concatenate([fields[c].idx[cols[:, c]] for c in range(d)], axis=1), axis=1)
+    return idx, val
+
+
+def _row_values(cols, fields, mult, lx, ly, x_end):
+    """(positions in ``cols`` of the nonzero products, their values mult · Π coef · ∫X · ∫Y),
+    or (None, None) when every product vanishes (the selection rules)."""
     d = cols.shape[1]
     coef = mult.copy()
     for c in range(d):
@@ -413,7 +433,8 @@ def _integrate_rows(cols, fields, mult, lx, ly, x_end):
     keep = iy != 0.0
     if not np.any(keep):
         return None, None
-    cols, coef, iy = cols[keep], coef[keep], iy[keep]
+    rows = np.flatnonzero(keep)
+    cols, coef, iy = cols[rows], coef[rows], iy[rows]
     if x_end is None:
         xid = np.sort(np.stack([fields[c].xid[cols[:, c]] for c in range(d)], axis=1), axis=1)
         ix = _row_integrals(xid, lx)
@@ -426,9 +447,7 @@ def _integrate_rows(cols, fields, mult, lx, ly, x_end):
     keep = val != 0.0
     if not np.any(keep):
         return None, None
-    cols, val = cols[keep], val[keep]
-    idx = np.sort(np.concatenate([fields[c].idx[cols[:, c]] for c in range(d)], axis=1), axis=1)
-    return idx, val
+    return rows[keep], val[keep]
 
 
 def _row_integrals(ids, length) -> np.ndarray:

@@ -165,8 +165,14 @@ class Model:
 
 
 def build_model(basis, terms, param_names, defaults, name="model", aux=None, coords=(),
-                max_degree=8) -> Model:
-    """Integrate ``terms`` over ``basis`` once (exact) into a :class:`Model`."""
+                max_degree=8, memory_limit=None) -> Model:
+    """Integrate ``terms`` over ``basis`` once (exact) into a :class:`Model`.
+
+    Before integrating, the build's memory is estimated from the basis and the terms and the
+    build is refused (:class:`~casfsi.model.resources.ResourceLimitError`) above
+    ``memory_limit`` (bytes or "32G"; default ``CASFSI_MEMORY_LIMIT`` or the available
+    memory), see :mod:`casfsi.model.resources`.
+    """
     t0 = time.perf_counter()
     clash = sorted(set(param_names) & set(SIGNALS))
     if clash:
@@ -174,6 +180,9 @@ def build_model(basis, terms, param_names, defaults, name="model", aux=None, coo
     params = {nm: ca.SX.sym(nm) for nm in param_names}
     for s in SIGNALS:
         params[s] = ca.SX.sym(f"signal_{s}")
+    from .resources import check_build
+    check_build(basis, [t for t in terms if not _is_direct(t)], params, memory_limit,
+                what=f"model {name!r}", max_degree=max_degree)
     polys, direct, forces = {}, [], []
     for term in terms:
         if getattr(term, "domain", "surface") == "force":
@@ -189,11 +198,23 @@ def build_model(basis, terms, param_names, defaults, name="model", aux=None, coo
                  direct, aux, tuple(coords), time.perf_counter() - t0, forces=forces)
 
 
+def _is_direct(term) -> bool:
+    """Force terms and modal expression terms: not integrated (see :func:`build_model`)."""
+    dom = getattr(term, "domain", "surface")
+    return dom == "force" or (dom == "modal" and hasattr(term, "modal_expr"))
+
+
+def term_basis(term, basis):
+    """The basis a term is integrated over (a ψ-weighted fluid term adds its field "psi")."""
+    if hasattr(term, "weights") and hasattr(term, "expr"):
+        return basis.with_weighted_field("psi", "w", term.weights(_coord_objects(basis)))
+    return basis
+
+
 def _integrate_term(term, basis, params, max_degree):
     from .energy import integrate_density
     dom = getattr(term, "domain", "surface")
-    if hasattr(term, "weights") and hasattr(term, "expr"):   # ψ-weighted fluid field (§4.1)
-        basis = basis.with_weighted_field("psi", "w", term.weights(_coord_objects(basis)))
+    basis = term_basis(term, basis)
     if dom == "end":
         return integrate_density(term.expr, basis, params, max_degree, type(term).__name__,
                                  x_end=float(term.x_end))
@@ -923,7 +944,8 @@ MX_ABOVE_TERMS = 20000
 
 
 def system_from_case(case, *, compile: bool = True, observables=None, name=None,
-                     backend: str = "auto", inplane: str = "dynamic", design=None, **kw):
+                     backend: str = "auto", inplane: str = "dynamic", design=None,
+                     memory_limit=None, **kw):
     """The :class:`~casfsi.System` of a plate or shell case (path, name or Case).
 
     Parameters
@@ -947,6 +969,10 @@ def system_from_case(case, *, compile: bool = True, observables=None, name=None,
         (:func:`casfsi.optimize.variables.design_variables`; ``system.design`` lists them).
         Modal damping keeps the reference ω_j of the nominal design (spec §9): a design
         change moves the stiffness, not the damping coefficients.
+    memory_limit : bytes (or a size string, "32G") the model build may take; default the
+        environment variable ``CASFSI_MEMORY_LIMIT``, else the available memory. A build
+        whose estimate exceeds it is refused before it starts
+        (:class:`~casfsi.model.resources.ResourceLimitError`, see :mod:`casfsi.model.resources`).
 
     The model (:class:`Model`), the equations (:class:`Equations`) and the basis are attached
     as ``system.model``, ``system.equations``, ``system.basis`` (model and basis are the full
@@ -977,7 +1003,7 @@ def system_from_case(case, *, compile: bool = True, observables=None, name=None,
         warnings.warn(note, UserWarning, stacklevel=2)
     from ..optimize.variables import design_variables
     dvars = design_variables(case, design)
-    model = model_from_case(case, dvars)
+    model = model_from_case(case, dvars, memory_limit=memory_limit)
     cond = None
     if inplane == "quasi-static":
         from ..physics.plate import plate_terms
@@ -1048,11 +1074,12 @@ def _load(case, overrides=None):
     return case.with_overrides(overrides) if overrides else case
 
 
-def model_from_case(case, design=()) -> Model:
+def model_from_case(case, design=(), memory_limit=None) -> Model:
     """Integrate the energies of a plate or shell case into a :class:`Model`.
 
     ``design``: :class:`~casfsi.optimize.variables.DesignVariable` s; those that are not
     runtime parameters are appended to the parameters (the physics reads them from ``p``).
+    ``memory_limit``: see :func:`build_model`.
     """
     params = case.runtime_parameters()
     runtime = set(params)
@@ -1063,13 +1090,14 @@ def model_from_case(case, design=()) -> Model:
     if kind == "plate":
         from ..physics.plate import plate_basis_of_case, plate_terms
         model = build_model(plate_basis_of_case(case), plate_terms(case), names, defaults,
-                            name=case.name, coords=case.basis.coordinates)
+                            name=case.name, coords=case.basis.coordinates,
+                            memory_limit=memory_limit)
     elif kind == "shell":
         from ..physics import shell_model  # noqa: F401  (provided by the shell physics)
         from ..physics import pulse_wave
         basis, terms, aux = shell_model.shell_model_parts(case)
         model = build_model(basis, terms, names, defaults, name=case.name, aux=aux,
-                            coords=case.basis.coordinates)
+                            coords=case.basis.coordinates, memory_limit=memory_limit)
         model.pulse_wave = pulse_wave.describe(case)
     else:
         raise ValueError(f"structure.kind: must be 'plate' or 'shell', got {kind!r}")
