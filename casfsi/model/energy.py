@@ -450,12 +450,27 @@ def _row_values(cols, fields, mult, lx, ly, x_end):
     return rows[keep], val[keep]
 
 
+#: ∫ Π profiles for sorted tuples of profile ids, keyed by (ids, length): the ids hash much
+#: faster than the Profile tuples integrate_product caches on (cleared above _ID_CACHE_MAX)
+_ID_CACHE: dict = {}
+_ID_CACHE_MAX = 1 << 21
+
+
 def _row_integrals(ids, length) -> np.ndarray:
     """∫ Π profiles[row] for every row of sorted profile ids (distinct rows computed once)."""
     uniq, inv = _unique_rows(ids)
-    vals = np.array([integrate_product(tuple(_PROFILES[j] for j in row), length)
-                     for row in uniq.tolist()])
+    if len(_ID_CACHE) > _ID_CACHE_MAX:
+        _ID_CACHE.clear()
+    vals = np.array([_ids_integral(tuple(row), length) for row in uniq.tolist()])
     return vals[inv]
+
+
+def _ids_integral(ids: tuple, length: float) -> float:
+    key = (ids, length)
+    val = _ID_CACHE.get(key)
+    if val is None:
+        val = _ID_CACHE[key] = integrate_product(tuple(_PROFILES[j] for j in ids), length)
+    return val
 
 
 def _unique_rows(rows):
