@@ -47,7 +47,8 @@ def test_index_type_is_small():
 def test_quartic_monomial_memory_is_linear_in_the_combinations():
     """∫∫ w_x⁴ over a 7×7 w basis (C(52, 4) = 270,725 combinations): the traced peak stays
     below 1/4 of the 16·n·C(n+3, 4) bytes = 202 MiB the multiplicity matrix took (measured:
-    34 MiB, against 213 MiB before), and the result matches a brute-force sum over the ordered 4-tuples."""
+    34 MiB, against 213 MiB before), and the result matches a trapezoid-rule evaluation of
+    the integrals times the number of orderings of each z-monomial."""
     case = casfsi.load_case("plate-pulsatile", {"basis.w": [{"m": list(range(1, 8)),
                                                               "n": list(range(1, 8))}]})
     basis = plate_basis_of_case(case)

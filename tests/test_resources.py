@@ -60,7 +60,7 @@ def test_limit_precedence(monkeypatch):
 @pytest.mark.parametrize("n", [5, 6])
 def test_estimate_within_a_factor_of_the_measured_build(n):
     """Estimated memory within a factor 2 of the traced peak of the real build (measured
-    0.79 and 0.78 at 5×5 and 6×6), estimated terms within a factor 2.5 of the real count
+    0.77 and 0.76 at 5×5 and 6×6), estimated terms within a factor 2.5 of the real count
     (measured 0.58, 0.70)."""
     case = _plate(n)
     est = _estimate(case)

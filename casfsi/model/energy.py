@@ -422,7 +422,7 @@ def _integrate_rows(cols, fields, mult, lx, ly, x_end):
 
 
 def _row_values(cols, fields, mult, lx, ly, x_end):
-    """(positions in ``cols`` of the nonzero products, their values mult · Π coef · ∫X · ∫Y),
+    """(positions in ``cols`` of the nonzero products, their values mult · Π coef · ∫X ∫Y),
     or (None, None) when every product vanishes (the selection rules)."""
     d = cols.shape[1]
     coef = mult.copy()

@@ -19,37 +19,41 @@ estimated as the sum over roles and degrees of the largest such count.
     M = max over monomials [16 · Σ_fields C(n + e - 1, e)   (combinations int16 + counts)
                             + 130 · min(P, 2^18)            (work arrays of one chunk)
                             + (16 d + 8) · S]               (kept z-index rows, values)
-        + 600 · T                                           (tables, equations)
+        + 700 · T                                           (tables)
 
-with d the degree of the monomial and S its surviving products; the 600 bytes per term cover
+with d the degree of the monomial and S its surviving products; the 700 bytes per term cover
 the Python tables (a tuple key and a float per term and coefficient group) and the engine's
 per-term temporaries.
 
 **Calibration** (x86-64 Linux, Python 3.11, numpy 2; ``model_from_case``; the peak RSS above
-the RSS before the build in a fresh process; plates: plate-pulsatile with w m, n = 1..N and its u, v basis,
-shells: shell-isotropic-quiescent with the m-lists refined ×F):
+the RSS before the build in a fresh process; plates: plate-pulsatile with w m, n = 1..N and
+its u, v basis, "uvw" with u, v, w all 11×11; shells: shell-isotropic-quiescent with the
+m-lists refined ×F):
 
-============  =====  ========  ========  =========  ==========  ==========
-case          dof    terms     T est.    peak RSS   M est.      RSS / M
-============  =====  ========  ========  =========  ==========  ==========
-plate 6×6     56     10,025    14,392    35 MiB     43 MiB      0.81
-plate 10×10   120    219,855   241,763   296 MiB    253 MiB     1.17
-plate 11×11   141    396,304   406,819   513 MiB    434 MiB     1.18
-shell ×1      48     83,363    67,734    50 MiB     75 MiB      0.66
-shell ×2      96     363,183   222,113   155 MiB    173 MiB     0.89
-============  =====  ========  ========  =========  ==========  ==========
+===============  =====  =========  =======  =========  =======  =======
+case             dof    terms      T est.   peak RSS   M est.   RSS / M
+===============  =====  =========  =======  =========  =======  =======
+plate 6×6        56     10,025     14,392   35 MiB     45 MiB   0.78
+plate 10×10      120    219,855    241,763  296 MiB    276 MiB  1.07
+plate 11×11      141    396,304    406,819  513 MiB    473 MiB  1.08
+plate uvw 11×11  363    500,049    654,618  509 MiB    640 MiB  0.80
+shell ×1         48     83,363     67,734   50 MiB     82 MiB   0.61
+shell ×2         84     363,183    222,113  155 MiB    194 MiB  0.80
+shell ×3         132    1,288,431  746,506  566 MiB    577 MiB  0.98
+===============  =====  =========  =======  =========  =======  =======
 
-So the estimate is within a factor 1.5 of the measured peak at these sizes; the shells' terms
-are underestimated by a factor growing with the basis (1.2 at ×1, 1.6 at ×2). The estimate
-takes 0.05–0.2 s for the plates, 0.5–1 s for the shells. It covers the integration, which
-is the build's peak: ``system_from_case(compile=False)`` peaked at the same RSS (8×8:
-0.169 GiB against 0.162; 10×10: 0.349 against 0.367). Not included: the C compiler of
-``compile=True``, a separate process (0.85 GB for the 6×6 plate's SX code, 0.40 GB for the
-8×8 plate's MX code). ``tests/test_resources.py`` checks the estimate against
+So the estimate is within a factor 1.7 of the measured peak at these sizes (0.61–1.08); the
+shells' terms are underestimated by a factor growing with the basis (1.2 at ×1, 1.7 at ×3),
+which the per-term bytes absorb up to ×3. The estimate takes 0.05–0.2 s for the plates,
+0.3–1.4 s for the shells (the 1-D integrals it computes are cached for the build). It covers
+the integration, which is the build's peak: ``system_from_case(compile=False)`` peaked at the
+same RSS (8×8: 0.169 GiB against 0.162; 10×10: 0.349 against 0.367). Not included: the C
+compiler of ``compile=True``, a separate process (0.85 GB for the 6×6 plate's SX code, 0.40 GB
+for the 8×8 plate's MX code). ``tests/test_resources.py`` checks the estimate against
 ``tracemalloc`` at two small sizes.
 
-**The limit** (:func:`resolve_memory_limit`): an explicit ``memory_limit`` (bytes, or a string such as
-``"32G"``), else the environment variable ``CASFSI_MEMORY_LIMIT`` (same forms), else the
+**The limit** (:func:`resolve_memory_limit`): an explicit ``memory_limit`` (bytes, or a string
+such as ``"32G"``), else the environment variable ``CASFSI_MEMORY_LIMIT`` (same forms), else the
 available memory (``MemAvailable`` of /proc/meminfo, or ``os.sysconf`` free pages). Above it
 :func:`check_build` raises :class:`ResourceLimitError` (a :class:`~casfsi.case.CaseError`:
 the command line reports it as ``casfsi: error: ...``, exit status 2) naming the estimate and
@@ -77,7 +81,7 @@ BYTES_PER_COMBINATION = 16
 #: bytes of work arrays per enumerated product in a chunk (measured with tracemalloc)
 BYTES_PER_CHUNK_ROW = 130
 #: bytes per estimated polynomial term through the rest of the build (calibrated, see above)
-BYTES_PER_TERM = 600
+BYTES_PER_TERM = 700
 
 
 class ResourceLimitError(CaseError):
