@@ -453,7 +453,7 @@ def _row_values(cols, fields, mult, lx, ly, x_end):
 #: ∫ Π profiles for sorted tuples of profile ids, keyed by (ids, length): the ids hash much
 #: faster than the Profile tuples integrate_product caches on (cleared above _ID_CACHE_MAX)
 _ID_CACHE: dict = {}
-_ID_CACHE_MAX = 1 << 21
+_ID_CACHE_MAX = 1 << 18
 
 
 def _row_integrals(ids, length) -> np.ndarray:
