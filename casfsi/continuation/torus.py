@@ -519,7 +519,7 @@ class TorusBranch:
 
     def save(self, path) -> Path:
         """Write the branch as JSON (exact floats), atomically; returns the path."""
-        from ..commands.common import write_json
+        from ..atomic import atomic_write_text
         path = Path(path)
         if path.suffix != ".json":
             path = path.with_name(path.name + ".json")
@@ -528,7 +528,7 @@ class TorusBranch:
         d["tori"] = [{f.name: getattr(t, f.name) for f in dataclasses.fields(t)}
                      for t in self.tori]
         d["format"] = "casfsi.TorusBranch/1"
-        return write_json(path, _finite_safe(d))
+        return atomic_write_text(path, json.dumps(_finite_safe(d), indent=1))
 
     @classmethod
     def load(cls, path) -> "TorusBranch":
@@ -546,15 +546,18 @@ class TorusBranch:
 
 
 def _finite_safe(obj):
-    """Non-finite floats as tagged strings (write_json would turn them into null)."""
+    """JSON-ready copy: arrays and numpy scalars as Python values, non-finite floats as tagged
+    strings (plain JSON has no inf/nan)."""
     if isinstance(obj, dict):
         return {k: _finite_safe(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
         return [_finite_safe(v) for v in obj]
     if isinstance(obj, np.ndarray):
         return _finite_safe(obj.tolist())
-    if isinstance(obj, (float, np.floating)) and not np.isfinite(obj):
-        return {"__float__": repr(float(obj))}
+    if isinstance(obj, np.generic):
+        obj = obj.item()
+    if isinstance(obj, float) and not np.isfinite(obj):
+        return {"__float__": repr(obj)}
     return obj
 
 
