@@ -20,12 +20,26 @@ import numpy as np
 
 class PointKind(enum.Enum):
     """Kinds of special points: fold (limit point), branch point, Hopf, period doubling,
-    torus (Neimark-Sacker)."""
+    torus (Neimark-Sacker); and the codimension-two points of two-parameter curves
+    (:mod:`casfsi.continuation.curves`): cusp (CP), Bogdanov-Takens (BT), generalized Hopf
+    (GH) of equilibria; cusp of cycles (CPC), fold-flip (LPPD), fold-Neimark-Sacker (LPNS),
+    flip-Neimark-Sacker (PDNS) and the strong resonances 1:1..1:4 (R1-R4) of orbits."""
     LP = "LP"
     BP = "BP"
     HB = "HB"
     PD = "PD"
     TR = "TR"
+    CP = "CP"
+    BT = "BT"
+    GH = "GH"
+    CPC = "CPC"
+    LPPD = "LPPD"
+    LPNS = "LPNS"
+    PDNS = "PDNS"
+    R1 = "R1"
+    R2 = "R2"
+    R3 = "R3"
+    R4 = "R4"
 
 
 STATUSES = ("done", "left_range", "max_steps", "min_step", "no_convergence", "adapt_failed",
