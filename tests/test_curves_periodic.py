@@ -136,3 +136,76 @@ def test_curve_bad_input_names_the_point(duffing):
         continue_curve(fr.branch, fake, "F", to=0.2, problem=fr.problem)
     with pytest.raises(ValueError, match="branch's own parameter"):
         continue_curve(fr.branch, lp, "Omega", to=0.2, problem=fr.problem)
+
+
+def _pd_points(system, F, lo, hi, x_rest):
+    fr = frequency_response(system, hi, lo, amplitude=F, settings=SETTINGS, x_rest=x_rest)
+    return [sp.lam for sp in fr.branch.of_kind("PD")]
+
+
+def test_twin_well_pd_curve_passes_through_one_parameter_pd_points():
+    system = oscillator("twin_well", F=0.1, Omega=1.6)
+    fr = frequency_response(system, 1.6, 0.4, amplitude=0.1, settings=SETTINGS,
+                            x_rest=[1.0, 0.0])
+    pd = fr.branch.of_kind("PD")[0]
+    cv = continue_curve(fr.branch, pd, "F", to=0.2, problem=fr.problem)
+    assert cv.status == "left_range"
+    ref = _pd_points(system, 0.2, 0.4, 1.6, [1.0, 0.0])
+    assert abs(cv.points[-1].params["Omega"] - ref[0]) < 1e-8
+    ref = _pd_points(system, 0.15, 0.4, 1.6, [1.0, 0.0])
+    assert abs(_curve_point_at(cv, 0.15) - ref[0]) < 1e-8
+
+
+@pytest.fixture(scope="module")
+def chain2():
+    from studies.benchmarks._common import chain
+    system = chain(2, F=0.5, Omega=1.2)
+    fr = frequency_response(system, 1.2, 1.8, amplitude=0.5, settings=SETTINGS, ntst=20)
+    return system, fr
+
+
+def test_chain_tr_curve_passes_through_one_parameter_tr_points(chain2):
+    system, fr = chain2
+    trs = fr.branch.of_kind("TR")
+    assert len(trs) == 3
+    for F in (0.4, 0.6):
+        ref = sorted(sp.lam for sp in frequency_response(
+            system, 1.2, 1.8, amplitude=F, settings=SETTINGS, ntst=20).branch.of_kind("TR"))
+        for tr in (trs if F < 0.5 else trs[:1]):
+            cv = continue_curve(fr.branch, tr, "F", to=F, problem=fr.problem)
+            assert cv.status == "left_range" and abs(cv.points[-1].lam - F) < 1e-12
+            om = cv.points[-1].params["Omega"]
+            assert min(abs(om - r) for r in ref) < 1e-8
+    # θ is the angle of the critical pair: CVODES monodromy of the orbit at the last point
+    from casfsi.continuation import floquet
+    cp = cv._problem
+    pt = cv.points[-1]
+    x0 = cp.orbit.states(cp.orbit_u(pt))[0]
+    p = system.params(pt.params)
+    Phi, xT = floquet.monodromy_by_integration(system, x0, p, 2 * np.pi / pt.params["Omega"])
+    mu = np.linalg.eigvals(Phi)
+    theta = pt.record["curve"]["theta"]
+    assert np.min(np.abs(mu - np.exp(1j * theta))) < 1e-7
+
+
+def test_chain_tr_curve_stops_at_the_1_1_resonance(chain2):
+    system, fr = chain2
+    cv = continue_curve(fr.branch, fr.branch.of_kind("TR")[0], "k", to=0.01,
+                        problem=fr.problem)
+    assert cv.status == "stopped_at" and "R1" in cv.message
+    r1 = cv.of_kind("R1")[0]
+    assert abs(r1.data["theta"]) < 1e-9 and set(r1.point.params) >= {"Omega", "k"}
+    # independent: two multipliers near +1 of the CVODES monodromy there. Approximate: at
+    # θ = 0 the angle formulation meets the LP curve (a branch point), the run ends on it
+    # next to R1 (a double root splits like the square root of the distance: ~2e-3 here,
+    # also reported in the point's data)
+    from casfsi.continuation import floquet
+    cp = cv._problem
+    pt = r1.point
+    x0 = cp.orbit.states(cp.orbit_u(pt))[0]
+    Phi, _ = floquet.monodromy_by_integration(system, x0, system.params(pt.params),
+                                              2 * np.pi / pt.params["Omega"])
+    mu = np.linalg.eigvals(Phi)
+    assert np.sum(np.abs(mu - 1.0) < 5e-3) == 2
+    assert np.min(np.abs(mu - 1.0)) < 1e-5
+    assert r1.data["double_multiplier_error"] < 5e-3

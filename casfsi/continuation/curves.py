@@ -53,25 +53,29 @@ from .core import ContinuationProblem, ContinuationSettings, continue_branch
 __all__ = ["PeriodicCurveProblem", "continue_curve", "curve_start", "CURVE_KINDS"]
 
 #: kinds of one-parameter special points from which a two-parameter curve of orbits starts
-CURVE_KINDS = (PointKind.LP, PointKind.PD)
+CURVE_KINDS = (PointKind.LP, PointKind.PD, PointKind.TR)
 #: codimension-two kinds detected on each curve kind
 CODIM2 = {PointKind.LP: (PointKind.CPC, PointKind.LPPD, PointKind.LPNS),
-          PointKind.PD: (PointKind.LPPD, PointKind.PDNS)}
+          PointKind.PD: (PointKind.LPPD, PointKind.PDNS),
+          PointKind.TR: (PointKind.LPNS, PointKind.PDNS, PointKind.R1, PointKind.R2,
+                         PointKind.R3, PointKind.R4)}
 
 
 # ---------------------------------------------------------------------------- compiled kernel
-def _second_derivative_function(prob: PeriodicProblem) -> ca.Function:
-    """Per-interval Function (xb, tau0, h, p, v, w) -> (r_p, g_x, g_p).
+def _second_derivative_function(prob: PeriodicProblem, pairs: int = 1) -> ca.Function:
+    """Per-interval Function (xb, tau0, h, p, v_1, w_1[, v_2, w_2]) -> (r_p, g_x, g_p).
 
     r_p = ∂r/∂p (nr × n_params, T = k·2π/Ω inside for forced orbits), g_x, g_p the gradients
-    of the scalar wᵀ (∂r/∂x_b) v with respect to the interval nodes x_b and to p.
+    of the scalar Σ_k w_kᵀ (∂r/∂x_b) v_k with respect to the interval nodes x_b and to p
+    (two pairs give the real and imaginary parts of w^H (∂r/∂x_b) v for complex v, w).
     """
     system, basis = prob.system, prob.basis
     S = ca.MX if is_mx(system) else ca.SX
     n, m = system.n_states, basis.ncol
     nb, nr = (m + 1) * n, m * n
-    xb, v = S.sym("xb", nb), S.sym("v", nb)
-    w = S.sym("w", nr)
+    xb = S.sym("xb", nb)
+    vs = [S.sym(f"v{k}", nb) for k in range(pairs)]
+    ws = [S.sym(f"w{k}", nr) for k in range(pairs)]
     tau0, h = S.sym("tau0"), S.sym("h")
     p = S.sym("p", system.n_params)
     if not prob.forced:
@@ -79,32 +83,36 @@ def _second_derivative_function(prob: PeriodicProblem) -> ca.Function:
                          "(forced systems only)")
     T = prob.k * 2 * np.pi / ca.fabs(p[prob.iomega])
     r = prob._res_sym(xb, tau0, h, T, p)
-    s = ca.dot(w, ca.jtimes(r, xb, v))
+    s = sum((ca.dot(w, ca.jtimes(r, xb, v)) for v, w in zip(vs, ws)), 0)
     outs = [ca.densify(ca.jacobian(r, p)), ca.densify(ca.gradient(s, xb)),
             ca.densify(ca.gradient(s, p))]
-    return ca.Function("curve_d2", [xb, tau0, h, p, v, w], outs,
-                       ["xb", "tau0", "h", "p", "v", "w"], ["rp", "gx", "gp"])
+    vw = [a for pair in zip(vs, ws) for a in pair]
+    names = [a for k in range(pairs) for a in (f"v{k}", f"w{k}")]
+    return ca.Function(f"curve_d2_{pairs}", [xb, tau0, h, p] + vw, outs,
+                       ["xb", "tau0", "h", "p"] + names, ["rp", "gx", "gp"])
 
 
 # ---------------------------------------------------------------------------- the problem
 class PeriodicCurveProblem(ContinuationProblem):
-    """LP or PD curve of a forced periodic orbit in two parameters (α, β).
+    """LP, PD or TR curve of a forced periodic orbit in two parameters (α, β).
 
     Parameters
     ----------
     problem : PeriodicProblem of the one-parameter branch (its ``param`` is α)
-    kind : PointKind.LP or PointKind.PD
+    kind : PointKind.LP, PD or TR
     param2 : str, the second parameter β (the continuation parameter λ of the curve)
     u0 : array (problem.n,), orbit at the starting special point
     alpha0 : float, α there
     params : full parameter vector there (default ``problem.base_params`` with α = alpha0)
+    theta0 : float, TR only: angle θ (rad) of the critical multipliers e^{±iθ} there
 
-    Unknowns: (u, α), n = problem.n + 1; λ = β. Arclength weights: the orbit's (L2 in τ),
-    1 for α and β.
+    Unknowns: (u, α) for LP/PD, (u, α, θ) for TR; λ = β. Arclength weights: the orbit's
+    (L2 in τ), 1 for α, θ and β. For TR the bordered matrix is complex: the periodicity rows
+    read e^{iθ} v(0) − v(T) = 0, and g ∈ ℂ gives the two equations Re g = Im g = 0.
     """
 
     def __init__(self, problem: PeriodicProblem, kind, param2: str, u0, alpha0: float,
-                 params=None):
+                 params=None, theta0: float | None = None):
         kind = PointKind(kind)
         if kind not in CURVE_KINDS:
             raise ValueError(f"no two-parameter curve of orbits from a {kind.value} point "
@@ -118,6 +126,8 @@ class PeriodicCurveProblem(ContinuationProblem):
                              f"{list(system.param_names)}")
         if param2 == problem.param:
             raise ValueError(f"param2={param2!r} is the branch's own parameter; choose another")
+        if kind is PointKind.TR and theta0 is None:
+            raise ValueError("a TR curve needs theta0, the angle of the critical multipliers")
         self.kind = kind
         self.system = system
         self.alpha_name = problem.param
@@ -130,24 +140,31 @@ class PeriodicCurveProblem(ContinuationProblem):
         self.ib = system.param_index(self.param)
         self.nX, self.nx = self.orbit.nX, self.orbit.nx
         self.n_orbit = self.orbit.n
-        self.n = self.n_orbit + 1
-        fun = _second_derivative_function(self.orbit)
+        self.complex = kind is PointKind.TR
+        self.n = self.n_orbit + (2 if self.complex else 1)
+        pairs = 2 if self.complex else 1
+        fun = _second_derivative_function(self.orbit, pairs)
         built = compile_functions([fun], prefix=f"curve_{_c_name(system.name)}_m"
                                                 f"{self.orbit.ncol}",
                                   compile=self.orbit._compile)
         self.build_s = built.build_s
         N = self.orbit.ntst
-        self._d2 = built.functions["curve_d2"].map(N, [False, False, False, True, False, False],
-                                                   [False, False, True])
+        self._d2 = built.functions[fun.name()].map(
+            N, [False, False, False, True] + [False] * (2 * pairs), [False, False, True])
         m, nx = self.orbit.ncol, self.nx
         self._blk = (np.arange(N)[:, None] * m * nx + np.arange((m + 1) * nx)[None, :])
-        # periodicity rows: +1 at x_0, −1 at x_N; the PD matrix flips the x_N entries
-        flip = np.arange(nx)
-        self._antiperiodic = sp.csc_matrix((np.full(nx, 2.0), (flip, self.nX - nx + flip)),
+        # periodicity rows: +1 at x_0, −1 at x_N; PD flips the x_N entries, TR scales x_0's
+        per = np.arange(nx)
+        self._antiperiodic = sp.csc_matrix((np.full(nx, 2.0), (per, self.nX - nx + per)),
                                            shape=(self.n_orbit, self.n_orbit))
+        self._x0_diag = sp.csc_matrix((np.ones(nx), (per, per)),
+                                      shape=(self.n_orbit, self.n_orbit))
         self._cache = None
         self.b = self.c = None
-        self.set_bordering(np.asarray(u0, float), float(alpha0), float(base[self.ib]))
+        z0 = np.append(np.asarray(u0, float), float(alpha0))
+        if self.complex:
+            z0 = np.append(z0, float(theta0))
+        self.set_bordering(z0, float(base[self.ib]))
 
     # ------------------------------------------------------------------ parameters
     def full_params(self, alpha, beta) -> np.ndarray:
@@ -163,6 +180,12 @@ class PeriodicCurveProblem(ContinuationProblem):
             self.orbit.base_params[self.ia]
         return self.full_params(alpha, lam)
 
+    def split(self, z_u):
+        """(orbit u, α, θ or None) of the curve's unknowns."""
+        z_u = np.asarray(z_u, float)
+        n0 = self.n_orbit
+        return z_u[:n0], float(z_u[n0]), (float(z_u[n0 + 1]) if self.complex else None)
+
     def _orbit_at(self, beta):
         """The orbit problem with β set (its Jacobian cache dropped when β changes)."""
         bp = self.orbit.base_params
@@ -172,105 +195,156 @@ class PeriodicCurveProblem(ContinuationProblem):
         return self.orbit
 
     # ------------------------------------------------------------------ bordered test
-    def _matrix(self, F_u):
-        return F_u + self._antiperiodic if self.kind is PointKind.PD else F_u
+    def _matrix(self, F_u, theta):
+        if self.kind is PointKind.PD:
+            return sp.csc_matrix(F_u + self._antiperiodic)
+        if self.complex:
+            return sp.csc_matrix(F_u.astype(complex) + (np.exp(1j * theta) - 1.0) * self._x0_diag)
+        return sp.csc_matrix(F_u)
 
-    def set_bordering(self, u, alpha, beta) -> None:
-        """Border with the right/left null vectors of A at (u, α, β) (inverse iteration)."""
-        prob = self._orbit_at(beta)
-        F_u, _ = prob.jacobian(u, alpha)
-        A = sp.csc_matrix(self._matrix(F_u))
+    def set_bordering(self, z_u, beta) -> None:
+        """Border with the right/left null vectors of A at the point (inverse iteration at
+        the start, the bordered solve afterwards)."""
+        u, alpha, theta = self.split(z_u)
+        F_u, _ = self._orbit_at(beta).jacobian(u, alpha)
+        A = self._matrix(F_u, theta)
         if self.b is None:
             try:
                 lu = splu(A)
             except RuntimeError:  # exactly singular: a tiny shift keeps inverse iteration
-                lu = splu(A + 1e-12 * abs(A).max() * sp.identity(A.shape[0], format="csc"))
+                lu = splu(sp.csc_matrix(A + 1e-12 * abs(A).max() *
+                                        sp.identity(A.shape[0], format="csc")))
             rng = np.random.default_rng(7)
             v, w = rng.standard_normal(A.shape[0]), rng.standard_normal(A.shape[0])
+            if self.complex:
+                v, w = v + 1j * rng.standard_normal(v.size), w + 1j * rng.standard_normal(v.size)
             for _ in range(3):
                 v = lu.solve(v)
                 v /= np.linalg.norm(v)
-                w = lu.solve(w, trans="T")
+                w = lu.solve(w, trans="H" if self.complex else "T")
                 w /= np.linalg.norm(w)
         else:
-            _, v, w, _ = self._bordered(A)
+            _, v, w = self._bordered(A)
             v, w = v / np.linalg.norm(v), w / np.linalg.norm(w)
         self.c, self.b = v, w
         self._cache = None
 
     def _bordered(self, A):
+        """g, v, w of [[A, b], [c^H, 0]] [v; g] = e and its (conjugate) transpose."""
         n = A.shape[0]
         M = sp.bmat([[A, sp.csc_matrix(self.b.reshape(n, 1))],
-                     [sp.csc_matrix(self.c.reshape(1, n)), None]], format="csc")
+                     [sp.csc_matrix(np.conj(self.c).reshape(1, n)), None]], format="csc")
         lu = splu(M)
-        e = np.zeros(n + 1)
+        e = np.zeros(n + 1, dtype=A.dtype)
         e[-1] = 1.0
         vg = lu.solve(e)
-        wg = lu.solve(e, trans="T")
-        return float(vg[-1]), vg[:n], wg[:n], lu
+        wg = lu.solve(e, trans="H" if self.complex else "T")
+        return vg[-1], vg[:n], wg[:n]
 
     # ------------------------------------------------------------------ evaluation
+    def _d2_eval(self, X, alpha, beta, pairs):
+        """Kernel over all intervals for real pairs [(v, w_coll), ...]:
+        (∂r/∂p stacked (N, nr, n_params), Σ g_x assembled (n_orbit,), Σ g_p (n_params,))."""
+        N, m, nx = self.orbit.ntst, self.orbit.ncol, self.nx
+        args = [X[self._blk].T, self.orbit.mesh[:-1], np.diff(self.orbit.mesh),
+                self.full_params(alpha, beta)]
+        for v, w in pairs:
+            args += [v[:self.nX][self._blk].T, w[nx:].reshape(N, m * nx).T]
+        rp, gx, gp = self._d2(*args)
+        npar = self.system.n_params
+        rp = np.asarray(rp).reshape(m * nx, N, npar).transpose(1, 0, 2)
+        g_u = np.zeros(self.n_orbit)
+        np.add.at(g_u, self._blk.ravel(), np.asarray(gx).T.ravel())
+        return rp, g_u, np.asarray(gp).ravel()
+
     def _evaluate(self, z_u, beta):
         z_u = np.asarray(z_u, float)
         c = self._cache
         if c is not None and c["beta"] == beta and np.array_equal(c["z"], z_u):
             return c
-        u, alpha = z_u[:-1], float(z_u[-1])
+        u, alpha, theta = self.split(z_u)
         prob = self._orbit_at(beta)
         F = prob.residual(u, alpha)
         F_u, F_a = prob.jacobian(u, alpha)
-        A = sp.csc_matrix(self._matrix(F_u))
-        g, v, w, _ = self._bordered(A)
-        nx = self.nx
+        g, v, w = self._bordered(self._matrix(F_u, theta))
         X = u[:self.nX]
-        N, m = self.orbit.ntst, self.orbit.ncol
-        W = w[nx:].reshape(N, m * nx)
-        rp, gx, gp = self._d2(X[self._blk].T, self.orbit.mesh[:-1], np.diff(self.orbit.mesh),
-                              self.full_params(alpha, beta), v[:self.nX][self._blk].T, W.T)
-        rp = np.asarray(rp)                       # (nr, N * n_params), interval-major
-        gx = np.asarray(gx)                       # (nb, N)
-        gp = np.asarray(gp).ravel()               # (n_params,)
-        npar = self.system.n_params
+        c = {"z": z_u.copy(), "beta": float(beta), "alpha": alpha, "theta": theta, "F": F,
+             "F_u": F_u, "F_a": np.asarray(F_a, float), "g": g, "v": v, "w": w}
+        if self.complex:
+            # w^H J v = (w_r^T J v_r + w_i^T J v_i) + i (w_r^T J v_i − w_i^T J v_r)
+            vr, vi, wr, wi = v.real, v.imag, w.real, w.imag
+            rp, gu_re, gp_re = self._d2_eval(X, alpha, beta, [(vr, wr), (vi, wi)])
+            _, gu_im, gp_im = self._d2_eval(X, alpha, beta, [(vi, wr), (-vr, wi)])
+            nx = self.nx
+            g_t = -np.sum(np.conj(w[:nx]) * 1j * np.exp(1j * theta) * v[:nx])
+            c.update(g_u=-(gu_re + 1j * gu_im), g_a=-(gp_re[self.ia] + 1j * gp_im[self.ia]),
+                     g_b=-(gp_re[self.ib] + 1j * gp_im[self.ib]), g_t=g_t)
+        else:
+            rp, gu, gp = self._d2_eval(X, alpha, beta, [(v, w)])
+            c.update(g_u=-gu, g_a=-float(gp[self.ia]), g_b=-float(gp[self.ib]))
         F_b = np.zeros(self.n_orbit)
-        F_b[nx:] = rp.reshape(m * nx, N, npar)[:, :, self.ib].T.ravel()
-        g_u = np.zeros(self.n_orbit)
-        np.add.at(g_u, self._blk.ravel(), gx.T.ravel())
-        c = {"z": z_u.copy(), "beta": float(beta), "alpha": alpha, "F": F, "F_u": F_u,
-             "F_a": np.asarray(F_a, float), "F_b": F_b, "g": g, "v": v, "w": w,
-             "g_u": -g_u, "g_a": -float(gp[self.ia]), "g_b": -float(gp[self.ib])}
+        F_b[self.nx:] = rp[:, :, self.ib].ravel()
+        c["F_b"] = F_b
         self._cache = c
         return c
 
     def residual(self, u, lam) -> np.ndarray:
-        """(F(u, α, β), g(u, α, β)), shape (n,)."""
+        """(F(u, α, β), g) with g real (LP, PD) or (Re g, Im g) (TR), shape (n,)."""
         c = self._evaluate(u, lam)
-        return np.append(c["F"], c["g"])
+        g = [c["g"].real, c["g"].imag] if self.complex else [c["g"]]
+        return np.concatenate([c["F"], g])
 
     def jacobian(self, u, lam):
-        """[[F_u, F_α], [g_u, g_α]] (csc) and the λ-column (F_β, g_β)."""
+        """[[F_u, F_α (, 0)], [g_u, g_α (, g_θ)]] (csc) and the λ-column (F_β, g_β)."""
         c = self._evaluate(u, lam)
-        J = sp.bmat([[c["F_u"], sp.csc_matrix(c["F_a"].reshape(-1, 1))],
-                     [sp.csr_matrix(c["g_u"].reshape(1, -1)), sp.csr_matrix([[c["g_a"]]])]],
-                    format="csc")
-        return J, np.append(c["F_b"], c["g_b"])
+        F_a = sp.csc_matrix(c["F_a"].reshape(-1, 1))
+        if not self.complex:
+            J = sp.bmat([[c["F_u"], F_a],
+                         [sp.csr_matrix(c["g_u"].reshape(1, -1)), sp.csr_matrix([[c["g_a"]]])]],
+                        format="csc")
+            return J, np.append(c["F_b"], c["g_b"])
+        rows = np.vstack([c["g_u"].real, c["g_u"].imag])
+        corner = np.array([[c["g_a"].real, c["g_t"].real], [c["g_a"].imag, c["g_t"].imag]])
+        J = sp.bmat([[c["F_u"], F_a, sp.csc_matrix((self.n_orbit, 1))],
+                     [sp.csr_matrix(rows), sp.csr_matrix(corner[:, :1]),
+                      sp.csr_matrix(corner[:, 1:])]], format="csc")
+        return J, np.concatenate([c["F_b"], [c["g_b"].real, c["g_b"].imag]])
 
     def casadi_residual(self):
         raise ValueError("two-parameter curves use the Newton corrector: set "
                          "corrector='newton' in ContinuationSettings")
 
     def weights(self):
-        """The orbit's arclength weights (L2 in τ), then 1 for α and 1 for β."""
-        return np.concatenate([self.orbit.weights()[:-1], [1.0, 1.0]])
+        """The orbit's arclength weights (L2 in τ), then 1 for α (θ) and β."""
+        return np.concatenate([self.orbit.weights()[:-1], np.ones(self.n - self.n_orbit + 1)])
 
     def adapt(self, u, lam):
         """Re-border with the null vectors at the accepted point (the curve is unchanged)."""
-        self.set_bordering(u[:-1], float(u[-1]), float(lam))
+        self.set_bordering(u, float(lam))
         return None
 
     # ------------------------------------------------------------------ stability, tests
     def stability(self, u, lam, F_u=None) -> Stability:
-        """Floquet stability of the orbit at the curve point."""
-        return self._orbit_at(lam).stability(u[:-1], float(u[-1]))
+        """Floquet stability of the orbit at the curve point; ``n_unstable`` counts the
+        multipliers outside the unit circle other than the critical ones (+1, −1 or the
+        pair e^{±iθ}, on the circle by construction: counting them would flicker)."""
+        orbit, alpha, theta = self.split(u)
+        stab = self._orbit_at(lam).stability(orbit, alpha)
+        mu = np.asarray(stab.values, complex)
+        rest = self._noncritical(mu, theta)
+        n_unstable = int(np.sum(np.abs(rest) > 1.0))
+        return dataclasses.replace(stab, n_unstable=n_unstable, stable=n_unstable == 0)
+
+    def _noncritical(self, mu, theta):
+        """Multipliers without the critical one(s) of the curve."""
+        if self.kind is PointKind.LP:
+            return np.delete(mu, int(np.argmin(np.abs(mu - 1.0))))
+        if self.kind is PointKind.PD:
+            return np.delete(mu, int(np.argmin(np.abs(mu + 1.0))))
+        target = np.exp(1j * theta)
+        i = int(np.argmin(np.abs(mu - target)))
+        j = int(np.argmin(np.abs(mu - np.conj(target)) + (np.arange(mu.size) == i) * 1e300))
+        return np.delete(mu, [i, j])
 
     def test_functions(self, u, lam, F_u=None, stab=None) -> dict:
         """Codimension-two tests of the curve; the core's LP and BP tests switched off."""
@@ -278,36 +352,55 @@ class PeriodicCurveProblem(ContinuationProblem):
             stab = self.stability(u, lam)
         mu = np.asarray(stab.values, complex)
         out = {PointKind.LP: 1.0, PointKind.BP: 1.0}
+        rest = self._noncritical(mu, self.split(u)[2])
         if self.kind is PointKind.LP:
-            rest = floquet.nontrivial(mu, autonomous=True)   # without the multiplier at +1
             c = self._evaluate(u, lam)
             v, w = c["v"], c["w"]
-            coef = -float(c["g_u"] @ v) / (np.linalg.norm(w) * np.linalg.norm(v) ** 2)
-            out[PointKind.CPC] = coef
+            out[PointKind.CPC] = -float(c["g_u"] @ v) / (np.linalg.norm(w) *
+                                                         np.linalg.norm(v) ** 2)
             out[PointKind.LPPD] = floquet.pd_test(rest, False)
             out[PointKind.LPNS] = floquet.tr_test(rest, False)
-        else:
-            rest = np.delete(mu, int(np.argmin(np.abs(mu + 1.0))))  # without the one at −1
+        elif self.kind is PointKind.PD:
             out[PointKind.LPPD] = floquet.fold_test(rest, False)
             out[PointKind.PDNS] = floquet.tr_test(rest, False)
+        else:
+            theta = self.split(u)[2]
+            out[PointKind.LPNS] = floquet.fold_test(rest, False)
+            out[PointKind.PDNS] = floquet.pd_test(rest, False)
+            for kind, angle in RESONANCES.items():
+                out[kind] = theta - angle
         return out
 
     def record(self, u, lam) -> dict:
-        """The orbit's record plus both parameters (``alpha``, ``beta`` by name)."""
-        rec = self._orbit_at(lam).record(u[:-1], float(u[-1]))
-        rec["curve"] = {"kind": self.kind.value, self.alpha_name: float(u[-1]),
-                        self.param: float(lam)}
+        """The orbit's record plus the curve's parameters (and θ, rad, for TR)."""
+        orbit, alpha, theta = self.split(u)
+        rec = self._orbit_at(lam).record(orbit, alpha)
+        rec["curve"] = {"kind": self.kind.value, self.alpha_name: alpha, self.param: float(lam)}
+        if self.complex:
+            rec["curve"]["theta"] = theta
         return rec
 
     def special_data(self, kind, point, F_u=None) -> dict | None:
-        """Multipliers, both parameters; a PDNS/LPNS test zero without a complex pair on the
-        unit circle (a neutral saddle) is rejected (None)."""
+        """Multipliers, both parameters (θ for TR curves); an LPNS/PDNS test zero without a
+        complex pair on the unit circle (a neutral saddle) is rejected (None)."""
         u, lam = point.u, point.lam
+        orbit, alpha, theta = self.split(u)
         stab = point.stability if point.stability is not None else self.stability(u, lam)
         mu = np.asarray(stab.values, complex)
-        data = {"multipliers": mu, "params": {self.alpha_name: float(u[-1]),
-                                              self.param: float(lam)}}
-        if kind in (PointKind.LPNS, PointKind.PDNS):
+        data = {"multipliers": mu, "params": {self.alpha_name: alpha, self.param: float(lam)}}
+        if self.complex:
+            data["theta"] = theta
+            if kind in (PointKind.R1, PointKind.R2):
+                target = 1.0 if kind is PointKind.R1 else -1.0
+                d = np.sort(np.abs(mu - target))[:2]
+                data["double_multiplier_error"] = float(d[1])
+                if d[1] > 1e-6:
+                    data["warnings"] = [
+                        f"{kind.value}: the second critical multiplier is {d[1]:.1e} from "
+                        f"{target:+g} (approximate: at θ = {'0' if target > 0 else 'π'} the "
+                        f"angle formulation has a branch point with the "
+                        f"{'LP' if target > 0 else 'PD'} curve; lower ds_max to approach it)"]
+        elif kind in (PointKind.LPNS, PointKind.PDNS):
             if not floquet.is_torus(mu, False, tol=1e-3):
                 return None
             cpx = mu[mu.imag > 1e-8]
@@ -321,10 +414,14 @@ class PeriodicCurveProblem(ContinuationProblem):
                   "param": self.param, "param1": self.alpha_name, "n": int(self.n)})
         return d
 
-    # ------------------------------------------------------------------ access
     def orbit_u(self, point) -> np.ndarray:
         """The orbit's collocation vector of a curve point."""
-        return np.asarray(point.u, float)[:-1]
+        return self.split(point.u)[0]
+
+
+#: strong resonances on a Neimark–Sacker curve: the angle θ of the multipliers e^{±iθ}
+RESONANCES = {PointKind.R1: 0.0, PointKind.R2: math.pi, PointKind.R3: 2 * math.pi / 3,
+              PointKind.R4: math.pi / 2}
 
 
 def _c_name(s: str) -> str:
@@ -333,7 +430,7 @@ def _c_name(s: str) -> str:
 
 # ---------------------------------------------------------------------------- driver
 def curve_start(branch, special_point, param2: str, problem: PeriodicProblem | None = None):
-    """(PeriodicCurveProblem, z0 = (u, α), β0) at a located LP or PD point of ``branch``.
+    """(PeriodicCurveProblem, z0 = (u, α[, θ]), β0) at a located LP, PD or TR point.
 
     Raises ValueError (one line, naming the point) for a point of another kind, an unknown
     ``param2`` or a branch without a live PeriodicProblem.
@@ -353,19 +450,29 @@ def curve_start(branch, special_point, param2: str, problem: PeriodicProblem | N
                          f"valid: {list(prob.system.param_names)}")
     pt = sp_.point
     params = prob.system.params(pt.params) if pt.params else prob.params(pt.lam)
-    cp = PeriodicCurveProblem(prob, sp_.kind, param2, pt.u, pt.lam, params=params)
-    return cp, np.append(pt.u, pt.lam), float(params[cp.ib])
+    theta = None
+    if sp_.kind is PointKind.TR:
+        theta = sp_.data.get("theta")
+        if theta is None:
+            raise ValueError(f"the {where} has no complex multiplier pair on the unit circle "
+                             f"(no 'theta' in its data): no Neimark-Sacker curve from it")
+    cp = PeriodicCurveProblem(prob, sp_.kind, param2, pt.u, pt.lam, params=params,
+                              theta0=theta)
+    z0 = np.append(pt.u, pt.lam)
+    if theta is not None:
+        z0 = np.append(z0, abs(float(theta)))
+    return cp, z0, float(params[cp.ib])
 
 
 def continue_curve(branch, special_point, param2: str, to: float | None = None,
                    settings: ContinuationSettings | None = None,
                    problem: PeriodicProblem | None = None) -> Branch:
-    """Continue the LP or PD curve through ``special_point`` in (branch.param, param2).
+    """Continue the LP, PD or TR curve through ``special_point`` in (branch.param, param2).
 
     Parameters
     ----------
     branch : Branch of periodic orbits (one parameter α) holding ``special_point``
-    special_point : located SpecialPoint of kind LP or PD
+    special_point : located SpecialPoint of kind LP, PD or TR
     param2 : str, the second parameter β (the curve's continuation parameter)
     to : float or None, run until β reaches ``to`` (either direction: β then stays in
         [min(β0, to), max(β0, to)], the last point exactly on the bound); None: β unbounded
@@ -376,8 +483,11 @@ def continue_curve(branch, special_point, param2: str, to: float | None = None,
 
     Returns
     -------
-    Branch in β with points (u, α) and both parameters in ``point.params``; special points of
-    kinds CPC, LPPD, LPNS (LP curve) or LPPD, PDNS (PD curve). Its ``curve`` attribute is
+    Branch in β with points (u, α) (TR: (u, α, θ)) and both parameters in ``point.params``;
+    special points of kinds CPC, LPPD, LPNS (LP curve), LPPD, PDNS (PD curve), LPNS, PDNS,
+    R1-R4 (TR curve, where θ = 0, π, 2π/3, π/2; a TR curve stops at R1 and R2, status
+    "stopped_at": there the multiplier pair becomes real and the curve continues as a
+    neutral-saddle curve, not a torus bifurcation). Its ``curve`` attribute is
     ``{"kind", "params": (α, β), "start": {α: .., β: ..}}``.
     """
     cp, z0, beta0 = curve_start(branch, special_point, param2, problem)
@@ -386,6 +496,8 @@ def continue_curve(branch, special_point, param2: str, to: float | None = None,
     kw = dict(detect=detect, corrector="newton")
     if settings is None:
         kw.update(lam_min=-math.inf, lam_max=math.inf, stop_at=frozenset(), checkpoint=None)
+    if cp.kind is PointKind.TR:
+        kw["stop_at"] = frozenset(kw.get("stop_at", s.stop_at)) | {PointKind.R1, PointKind.R2}
     if to is not None:
         to = float(to)
         if to == beta0:
@@ -395,9 +507,9 @@ def continue_curve(branch, special_point, param2: str, to: float | None = None,
     s = dataclasses.replace(s, **kw)
     curve = continue_branch(cp, z0, beta0, s)
     for pt in curve.points:
-        pt.params[cp.alpha_name] = float(pt.u[-1])
+        pt.params[cp.alpha_name] = float(pt.u[cp.n_orbit])
         pt.params[cp.param] = float(pt.lam)
     curve.curve = {"kind": cp.kind.value, "params": (cp.alpha_name, cp.param),
-                   "start": {cp.alpha_name: float(z0[-1]), cp.param: beta0}}
+                   "start": {cp.alpha_name: float(z0[cp.n_orbit]), cp.param: beta0}}
     curve._problem = cp
     return curve
