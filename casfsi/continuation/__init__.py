@@ -10,10 +10,11 @@ from .core import (ContinuationProblem, ContinuationSettings, Corrector, continu
 __all__ = ["Branch", "BranchPoint", "PointKind", "SpecialPoint", "Stability",
            "ContinuationProblem", "ContinuationSettings", "Corrector", "continue_branch",
            "resume_branch", "switch_branch", "EquilibriumProblem", "find_equilibrium",
-           "PeriodicProblem", "frequency_response"]
+           "PeriodicProblem", "frequency_response", "switch", "continue_curve"]
 
 _LAZY = {"EquilibriumProblem": "equilibria", "find_equilibrium": "equilibria",
-         "PeriodicProblem": "collocation", "frequency_response": "periodic"}
+         "PeriodicProblem": "collocation", "frequency_response": "periodic",
+         "switch": "switching", "continue_curve": "curves"}
 
 
 def __getattr__(name):  # late import: problems are optional modules owned elsewhere

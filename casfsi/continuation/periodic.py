@@ -10,6 +10,7 @@ and at a branch point (BP) through :func:`casfsi.continuation.core.switch_branch
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from dataclasses import dataclass
 
@@ -208,7 +209,7 @@ def switch_period_doubling(branch, special_point, settings: ContinuationSettings
         raise ValueError(f"switch_period_doubling needs a PD point, got "
                          f"{special_point.kind.value}")
     problem = _live_problem(branch, problem)
-    settings = branch.settings if settings is None else settings
+    settings = inherit_bounds(branch, settings)
     pt = special_point.point
     ev = special_point.data.get("eigenvector")
     prob2, u0, tangent = period_doubled_start(problem, pt.u, pt.lam, ev, amplitude, relative)
@@ -216,6 +217,19 @@ def switch_period_doubling(branch, special_point, settings: ContinuationSettings
     new = continue_branch(prob2, u0, pt.lam, settings, tangent=tangent)
     new._problem = prob2  # the live (doubled) problem, as continue_branch keeps its own
     return new
+
+
+def inherit_bounds(branch, settings: ContinuationSettings | None) -> ContinuationSettings:
+    """Settings of a branch switched from ``branch``: ``settings`` (default the parent's),
+    with the parent's parameter bounds [lam_min, lam_max] unless ``settings`` gives its own
+    (at least one finite bound). Without this a switched run with fresh settings ran
+    unbounded (e.g. 242 points and 36 PDs instead of one period-2 branch in the Ω range)."""
+    parent = getattr(branch, "settings", None)
+    if settings is None:
+        return parent if parent is not None else ContinuationSettings()
+    if parent is not None and math.isinf(settings.lam_min) and math.isinf(settings.lam_max):
+        return dataclasses.replace(settings, lam_min=parent.lam_min, lam_max=parent.lam_max)
+    return settings
 
 
 def live_problem(branch) -> PeriodicProblem | None:
@@ -242,7 +256,7 @@ def switch(branch, special_point, settings=None, **kwargs):
     if special_point.kind is PointKind.PD:
         return switch_period_doubling(branch, special_point, settings, **kwargs)
     if special_point.kind is PointKind.BP:
-        settings = branch.settings if settings is None else settings
+        settings = inherit_bounds(branch, settings)
         new = switch_branch(branch, special_point, settings,
                             problem=_live_problem(branch, kwargs.get("problem")))
         return new
@@ -282,6 +296,11 @@ def frequency_response(system, omega_from: float, omega_to: float, *, amplitude_
     when omega_from > omega_to). Both runs use the same compiled kernels. With ``param`` any
     other parameter is continued instead of Ω (from ``omega_from`` to ``omega_to``, its
     values), the forcing frequency staying at its value in ``params``.
+
+    Bounds: the Ω run stays in [omega_from, omega_to] intersected with the finite
+    ``settings.lam_min``/``lam_max`` the user gave (ValueError when omega_from lies outside
+    them); the ramp's bounds are those of the amplitude ([−|A| − 1, A]: the settings' λ
+    bounds, which are of Ω, are replaced there, and the ramp branch's warnings say so).
     """
     if not system.is_forced:
         raise ValueError("frequency_response needs a forced system (forcing_parameter set)")
@@ -304,8 +323,14 @@ def frequency_response(system, omega_from: float, omega_to: float, *, amplitude_
         stop_at=frozenset(), max_steps=max(200, settings.max_steps))
     if target >= 0:
         ramp_settings = dataclasses.replace(ramp_settings, lam_max=target)
+    _run_bounds(settings, omega_from, omega_to, om)  # bad bounds fail before any work
     u0 = orbit_from_rest(ramp_prob, x_rest)
     ramp = continue_branch(ramp_prob, u0, 0.0, ramp_settings) if target != 0 else None
+    if ramp is not None and (math.isfinite(settings.lam_min) or math.isfinite(settings.lam_max)):
+        ramp.warnings.append(f"ramp of {amplitude_param}: the settings' bounds [lam_min, lam_max]"
+                             f" = [{settings.lam_min:g}, {settings.lam_max:g}] (of {om}) "
+                             f"replaced by [{ramp_settings.lam_min:g}, "
+                             f"{ramp_settings.lam_max:g}] (of {amplitude_param})")
     if ramp is not None and ramp.status not in ("left_range",):
         return FrequencyResponse(ramp, None, ramp_prob, build_s)
     u_start = u0 if ramp is None else _point_at(ramp_prob, ramp, target)
@@ -313,10 +338,21 @@ def frequency_response(system, omega_from: float, omega_to: float, *, amplitude_
     prob = ramp_prob.with_mesh(param=om, params=base)
     prob.mesh = ramp_prob.mesh.copy()
     direction = 1 if omega_to >= omega_from else -1
-    lo, hi = sorted([omega_from, omega_to])
+    lo, hi = _run_bounds(settings, omega_from, omega_to, om)
     s2 = dataclasses.replace(settings, direction=direction, lam_min=lo, lam_max=hi)
     branch = continue_branch(prob, u_start, omega_from, s2)
     return FrequencyResponse(ramp, branch, prob, build_s)
+
+
+def _run_bounds(settings, omega_from, omega_to, name):
+    """[lo, hi] of the frequency run: [omega_from, omega_to] within the user's bounds."""
+    lo, hi = sorted([float(omega_from), float(omega_to)])
+    lo, hi = max(lo, settings.lam_min), min(hi, settings.lam_max)
+    if not settings.lam_min <= omega_from <= settings.lam_max or not lo < hi:
+        raise ValueError(f"settings.lam_min/lam_max = [{settings.lam_min:g}, "
+                         f"{settings.lam_max:g}] exclude the start {name}={omega_from:g} of "
+                         f"the run to {omega_to:g}")
+    return lo, hi
 
 
 def _point_at(problem, ramp, target):
