@@ -87,6 +87,79 @@ def base_parser(description: str, *, zeta=0.05, F=0.1, alpha=1.0, omega_from=0.5
     return ap
 
 
+def add_curve_options(ap: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """``--curve KIND --param2 NAME --to2 VALUE``: a two-parameter curve from the first KIND
+    point of the Ω branch (see :func:`run_curves`)."""
+    ap.add_argument("--curve", choices=["LP", "PD", "TR"], default=None,
+                    help="continue the two-parameter curve of the first special point of this "
+                         "kind on the Omega branch (needs --param2 and --to2)")
+    ap.add_argument("--param2", default=None, metavar="NAME",
+                    help="second parameter of the curve (e.g. F, eps, zeta)")
+    ap.add_argument("--to2", type=float, default=None, metavar="VALUE",
+                    help="continue the curve until the second parameter reaches VALUE "
+                         "(either direction)")
+    return ap
+
+
+class CurveOptionError(ValueError):
+    """Bad --curve/--param2/--to2 options (a usage error of the benchmark CLI)."""
+
+
+def check_curve_options(args, system) -> None:
+    """One-line CurveOptionError for incomplete --curve options or an unknown --param2."""
+    given = [args.curve is not None, args.param2 is not None, args.to2 is not None]
+    if any(given) and not all(given):
+        raise CurveOptionError("--curve, --param2 and --to2 go together (e.g. --curve LP --param2 F "
+                         "--to2 0.2)")
+    if args.param2 is not None and args.param2 not in system.param_names:
+        raise CurveOptionError(f"--param2: unknown parameter {args.param2!r}; valid: "
+                         f"{list(system.param_names)}")
+
+
+def run_curves(branch, problem, args) -> tuple[list, dict]:
+    """The ``"curves"`` JSON list (empty without --curve) and the curves' timing.
+
+    Each entry: ``{"kind", "start": {Ω: .., NAME: ..}, "params": {Ω: [...], NAME: [...]},
+    "special_points": [{"kind", "params"}], "status", "message"}``; a branch without a point
+    of the kind gives status ``"no_start"``.
+    """
+    from casfsi.continuation.curves import continue_curve
+    if getattr(args, "curve", None) is None:
+        return [], {}
+    om = branch.param if branch is not None else "Omega"
+    pts = [sp for sp in (branch.special if branch is not None else [])
+           if sp.kind.value == args.curve]
+    if not pts:
+        return [{"kind": args.curve, "start": None, "params": {om: [], args.param2: []},
+                 "special_points": [], "status": "no_start",
+                 "message": f"no {args.curve} point on the {om} branch"}], {}
+    with Stopwatch() as timer:
+        cv = continue_curve(branch, pts[0], args.param2, to=args.to2,
+                            settings=settings_from_args(args), problem=problem)
+    steps = int(cv.timing.get("steps", 0))
+    entry = {"kind": args.curve, "start": dict(cv.curve["start"]),
+             "params": {om: [p.params[om] for p in cv.points],
+                        args.param2: [p.params[args.param2] for p in cv.points]},
+             "special_points": [{"kind": sp.kind.value,
+                                 "params": {om: sp.point.params[om],
+                                            args.param2: sp.point.params[args.param2]}}
+                                for sp in cv.special],
+             "status": cv.status, "message": cv.message}
+    timing = {"cpu_s": timer.cpu_s, "wall_s": timer.wall_s, "steps": steps,
+              "cpu_per_step_s": timer.cpu_s / steps if steps else None}
+    return [entry], timing
+
+
+def report_curves(curves: list, timing: dict) -> None:
+    """One line per curve: kind, status, codimension-two points, CPU per step."""
+    for c in curves:
+        kinds = [sp["kind"] for sp in c["special_points"]]
+        per = timing.get("cpu_per_step_s")
+        print(f"  {c['kind']} curve: {c['status']} ({len(next(iter(c['params'].values())))} "
+              f"points), codim-2 {kinds}" + (f", {1e3 * per:.1f} ms CPU/step" if per else ""),
+              flush=True)
+
+
 def write_json(path, summary: dict) -> None:
     """Write ``summary`` with :func:`casfsi.commands.common.write_json` (atomic, numpy-safe);
     nothing when ``path`` is None."""

@@ -16,8 +16,8 @@ import time
 
 from casfsi.continuation.periodic import frequency_response
 
-from ._common import Stopwatch, base_parser, chain, report, settings_from_args, steps_of, \
-    summary, write_json
+from ._common import CurveOptionError, Stopwatch, add_curve_options, base_parser, chain, check_curve_options, \
+    report, report_curves, run_curves, settings_from_args, steps_of, summary, write_json
 
 
 def parser():
@@ -25,7 +25,7 @@ def parser():
                      omega_to=2.5, ntst=20, ncol=4, ds_max=0.05)
     ap.add_argument("--N", type=int, default=2, help="number of masses")
     ap.add_argument("--k", type=float, default=0.5, help="coupling stiffness k")
-    return ap
+    return add_curve_options(ap)
 
 
 def run(args) -> dict:
@@ -34,6 +34,7 @@ def run(args) -> dict:
     system = chain(args.N, zeta=args.zeta, alpha=args.alpha, F=args.F,
                    Omega=args.omega_from, k=args.k)
     build_sys = time.perf_counter() - t0
+    check_curve_options(args, system)
     with Stopwatch() as timer:
         fr = frequency_response(system, args.omega_from, args.omega_to, amplitude=args.F,
                                 ntst=args.ntst, ncol=args.ncol,
@@ -42,14 +43,22 @@ def run(args) -> dict:
                   build_sys + fr.build_s, timer, steps_of(fr.branch, fr.ramp))
     out["timing"]["build_system_s"] = build_sys
     out["timing"]["build_collocation_s"] = fr.build_s
+    out["curves"], curve_timing = run_curves(fr.branch, fr.problem, args)
+    if curve_timing:
+        out["timing"]["curve"] = curve_timing
     return out
 
 
 def main(argv=None):
-    args = parser().parse_args(argv)
-    out = run(args)
+    ap = parser()
+    args = ap.parse_args(argv)
+    try:
+        out = run(args)
+    except CurveOptionError as err:
+        ap.error(str(err))
     write_json(args.json, out)
     report(f"chain N={args.N}", out)
+    report_curves(out["curves"], out["timing"].get("curve", {}))
     return out
 
 

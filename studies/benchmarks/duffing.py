@@ -10,13 +10,14 @@ from __future__ import annotations
 
 import time
 
-from ._common import base_parser, oscillator, report, run_frequency_response, steps_of, \
-    summary, write_json
+from ._common import CurveOptionError, add_curve_options, base_parser, check_curve_options, oscillator, report, \
+    report_curves, run_curves, run_frequency_response, steps_of, summary, write_json
 
 
 def parser():
-    return base_parser(__doc__.splitlines()[0], zeta=0.05, F=0.1, alpha=1.0, omega_from=0.5,
-                       omega_to=2.0, ntst=40, ncol=4, ds_max=0.05)
+    return add_curve_options(base_parser(__doc__.splitlines()[0], zeta=0.05, F=0.1, alpha=1.0,
+                                         omega_from=0.5, omega_to=2.0, ntst=40, ncol=4,
+                                         ds_max=0.05))
 
 
 def run(args) -> dict:
@@ -25,16 +26,26 @@ def run(args) -> dict:
     system = oscillator("duffing", zeta=args.zeta, alpha=args.alpha, F=args.F,
                         Omega=args.omega_from)
     build = time.perf_counter() - t0
+    check_curve_options(args, system)
     fr, timer = run_frequency_response(system, args)
-    return summary("duffing", system, args, {"main": fr.branch, "ramp": fr.ramp},
-                   build + fr.build_s, timer, steps_of(fr.branch, fr.ramp))
+    out = summary("duffing", system, args, {"main": fr.branch, "ramp": fr.ramp},
+                  build + fr.build_s, timer, steps_of(fr.branch, fr.ramp))
+    out["curves"], curve_timing = run_curves(fr.branch, fr.problem, args)
+    if curve_timing:
+        out["timing"]["curve"] = curve_timing
+    return out
 
 
 def main(argv=None):
-    args = parser().parse_args(argv)
-    out = run(args)
+    ap = parser()
+    args = ap.parse_args(argv)
+    try:
+        out = run(args)
+    except CurveOptionError as err:
+        ap.error(str(err))
     write_json(args.json, out)
     report("duffing", out)
+    report_curves(out["curves"], out["timing"].get("curve", {}))
     return out
 
 

@@ -16,8 +16,9 @@ import time
 from casfsi.continuation.branch import PointKind
 from casfsi.continuation.periodic import switch
 
-from ._common import Stopwatch, base_parser, oscillator, report, run_frequency_response, \
-    settings_from_args, steps_of, summary, write_json
+from ._common import CurveOptionError, Stopwatch, add_curve_options, base_parser, check_curve_options, \
+    oscillator, report, report_curves, run_curves, run_frequency_response, settings_from_args, \
+    steps_of, summary, write_json
 
 
 def parser():
@@ -26,7 +27,7 @@ def parser():
     ap.add_argument("--eps", type=float, default=0.8, help="parametric excitation ε")
     ap.add_argument("--switch-steps", type=int, default=200,
                     help="steps on each switched branch")
-    return ap
+    return add_curve_options(ap)
 
 
 def run(args) -> dict:
@@ -35,6 +36,7 @@ def run(args) -> dict:
     system = oscillator("mathieu_duffing", zeta=args.zeta, alpha=args.alpha, F=args.F,
                         Omega=args.omega_from, eps=args.eps)
     build = time.perf_counter() - t0
+    check_curve_options(args, system)
     fr, t_main = run_frequency_response(system, args)
     branches = {"ramp": fr.ramp, "main": fr.branch}
     lo, hi = sorted([args.omega_from, args.omega_to])
@@ -56,14 +58,22 @@ def run(args) -> dict:
     out = summary("mathieu_duffing", system, args, branches, build + fr.build_s, timer,
                   steps_of(*branches.values()))
     out["switched"] = switched
+    out["curves"], curve_timing = run_curves(fr.branch, fr.problem, args)
+    if curve_timing:
+        out["timing"]["curve"] = curve_timing
     return out
 
 
 def main(argv=None):
-    args = parser().parse_args(argv)
-    out = run(args)
+    ap = parser()
+    args = ap.parse_args(argv)
+    try:
+        out = run(args)
+    except CurveOptionError as err:
+        ap.error(str(err))
     write_json(args.json, out)
     report("mathieu_duffing", out)
+    report_curves(out["curves"], out["timing"].get("curve", {}))
     return out
 
 

@@ -16,15 +16,16 @@ import time
 from casfsi.continuation.branch import PointKind
 from casfsi.continuation.periodic import live_problem, switch_period_doubling
 
-from ._common import Stopwatch, base_parser, oscillator, report, run_frequency_response, \
-    settings_from_args, steps_of, summary, write_json
+from ._common import CurveOptionError, Stopwatch, add_curve_options, base_parser, check_curve_options, \
+    oscillator, report, report_curves, run_curves, run_frequency_response, settings_from_args, \
+    steps_of, summary, write_json
 
 
 def parser():
     ap = base_parser(__doc__.splitlines()[0], zeta=0.05, F=0.1, alpha=1.0, omega_from=1.6,
                      omega_to=0.4, ntst=40, ncol=4, ds_max=0.05)
     ap.add_argument("--levels", type=int, default=3, help="period doublings to follow")
-    return ap
+    return add_curve_options(ap)
 
 
 def run(args) -> dict:
@@ -35,6 +36,7 @@ def run(args) -> dict:
     system = oscillator("twin_well", zeta=args.zeta, alpha=args.alpha, F=args.F,
                         Omega=args.omega_from)
     build = time.perf_counter() - t0
+    check_curve_options(args, system)
     fr, t_main = run_frequency_response(system, args, x_rest=[1.0, 0.0])
     branches = {"ramp": fr.ramp, "main": fr.branch}
     lo, hi = sorted([args.omega_from, args.omega_to])
@@ -62,14 +64,22 @@ def run(args) -> dict:
     pd = sorted({round(sp["Omega"], 12) for sp in out["special_points"] if sp["kind"] == "PD"},
                 reverse=args.omega_from > args.omega_to)
     out["pd_Omega"] = pd
+    out["curves"], curve_timing = run_curves(fr.branch, fr.problem, args)
+    if curve_timing:
+        out["timing"]["curve"] = curve_timing
     return out
 
 
 def main(argv=None):
-    args = parser().parse_args(argv)
-    out = run(args)
+    ap = parser()
+    args = ap.parse_args(argv)
+    try:
+        out = run(args)
+    except CurveOptionError as err:
+        ap.error(str(err))
     write_json(args.json, out)
     report("twin_well", out)
+    report_curves(out["curves"], out["timing"].get("curve", {}))
     print("PD at Omega =", ", ".join(f"{v:.8f}" for v in out["pd_Omega"]))
     return out
 
