@@ -491,13 +491,21 @@ def continue_curve(branch, special_point, param2: str, to: float | None = None,
     ``{"kind", "params": (α, β), "start": {α: .., β: ..}}``.
     """
     cp, z0, beta0 = curve_start(branch, special_point, param2, problem)
+    stop = {PointKind.R1, PointKind.R2} if cp.kind is PointKind.TR else set()
+    return run_curve(cp, z0, beta0, branch, settings, to, CODIM2[cp.kind], stop)
+
+
+def run_curve(cp, z0, beta0, branch, settings, to, codim2, stop=()) -> Branch:
+    """Run a curve problem ``cp`` (unknowns z0, λ = β0) with the settings rules of
+    :func:`continue_curve`; point params get α = z0-component ``cp.n_orbit``."""
+    param2 = cp.param
     s = settings if settings is not None else branch.settings
-    detect = frozenset(s.detect) | frozenset(CODIM2[cp.kind])
+    detect = frozenset(s.detect) | frozenset(codim2)
     kw = dict(detect=detect, corrector="newton")
     if settings is None:
         kw.update(lam_min=-math.inf, lam_max=math.inf, stop_at=frozenset(), checkpoint=None)
-    if cp.kind is PointKind.TR:
-        kw["stop_at"] = frozenset(kw.get("stop_at", s.stop_at)) | {PointKind.R1, PointKind.R2}
+    if stop:
+        kw["stop_at"] = frozenset(kw.get("stop_at", s.stop_at)) | frozenset(stop)
     if to is not None:
         to = float(to)
         if to == beta0:
