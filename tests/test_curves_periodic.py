@@ -209,3 +209,27 @@ def test_chain_tr_curve_stops_at_the_1_1_resonance(chain2):
     assert np.sum(np.abs(mu - 1.0) < 5e-3) == 2
     assert np.min(np.abs(mu - 1.0)) < 1e-5
     assert r1.data["double_multiplier_error"] < 5e-3
+
+
+def test_chain_lp_curve_locates_the_1_1_resonance_exactly(chain2):
+    """R1 on the LP curve in (Ω, k): a second multiplier reaches +1 (the pair's sum − 2 is
+    the test). CVODES monodromy there: the double multiplier 1 (its mean within 1e-6; the
+    members split like √(error) ~1e-4); the TR curve's approximate R1 lies within 2e-4."""
+    from casfsi.continuation import floquet
+    system, fr = chain2
+    cv = continue_curve(fr.branch, fr.branch.of_kind("LP")[1], "k", to=0.01,
+                        problem=fr.problem)
+    r1 = [sp for sp in cv.of_kind("R1") if sp.point.params["Omega"] < 1.5]
+    assert len(r1) == 1 and r1[0].status == "located"
+    pt, cp = r1[0].point, cv._problem
+    assert r1[0].data["double_multiplier_error"] < 1e-6
+    x0 = cp.orbit.states(cp.orbit_u(pt))[0]
+    Phi, _ = floquet.monodromy_by_integration(system, x0, system.params(pt.params),
+                                              2 * np.pi / pt.params["Omega"])
+    mu = np.linalg.eigvals(Phi)
+    pair = mu[np.argsort(np.abs(mu - 1.0))[:2]]
+    assert np.max(np.abs(pair - 1.0)) < 5e-4 and abs(np.mean(pair).real - 1.0) < 1e-6
+    tr = continue_curve(fr.branch, fr.branch.of_kind("TR")[0], "k", to=0.01,
+                        problem=fr.problem).of_kind("R1")[0].point
+    assert abs(tr.params["Omega"] - pt.params["Omega"]) < 2e-4
+    assert abs(tr.params["k"] - pt.params["k"]) < 2e-4

@@ -26,9 +26,14 @@ Codimension-two test functions on the curves (sign changes located by the core):
 
 * LP curve: CPC (cusp of cycles) c = wᵀ F_uu[v, v] / (‖w‖ ‖v‖²), the quadratic normal-form
   coefficient of the fold; LPPD (another multiplier at −1) and LPNS (a complex pair on the unit
-  circle) from the multipliers without the one at +1.
-* PD curve: LPPD (a multiplier at +1) and PDNS (a complex pair on the unit circle) from the
-  multipliers without the one at −1.
+  circle) from the multipliers without the one at +1; R1 (1:1, a second multiplier +1) from
+  the sum of the two multipliers nearest +1.
+* PD curve: LPPD (a multiplier at +1), PDNS (a complex pair on the unit circle) from the
+  multipliers without the one at −1; R2 (1:2) from the sum of the two nearest −1.
+* TR curve: R1–R4 where θ = 0, π, 2π/3, π/2; LPNS, PDNS (a real multiplier at ±1). R1 and
+  R2 end the run, and are approximate there (at θ = 0, π the angle formulation meets the LP or
+  PD curve, a branch point; ~1e-4 in the parameters in the tests): the LP/PD curve through
+  the end point locates them exactly.
 
 The curve's own fold in β (the core's LP test) and the core's BP test are switched off: they
 are not bifurcations of the orbit. Points of the curve carry both parameters in
@@ -55,8 +60,8 @@ __all__ = ["PeriodicCurveProblem", "continue_curve", "curve_start", "CURVE_KINDS
 #: kinds of one-parameter special points from which a two-parameter curve of orbits starts
 CURVE_KINDS = (PointKind.LP, PointKind.PD, PointKind.TR)
 #: codimension-two kinds detected on each curve kind
-CODIM2 = {PointKind.LP: (PointKind.CPC, PointKind.LPPD, PointKind.LPNS),
-          PointKind.PD: (PointKind.LPPD, PointKind.PDNS),
+CODIM2 = {PointKind.LP: (PointKind.CPC, PointKind.LPPD, PointKind.LPNS, PointKind.R1),
+          PointKind.PD: (PointKind.LPPD, PointKind.PDNS, PointKind.R2),
           PointKind.TR: (PointKind.LPNS, PointKind.PDNS, PointKind.R1, PointKind.R2,
                          PointKind.R3, PointKind.R4)}
 
@@ -360,9 +365,11 @@ class PeriodicCurveProblem(ContinuationProblem):
                                                          np.linalg.norm(v) ** 2)
             out[PointKind.LPPD] = floquet.pd_test(rest, False)
             out[PointKind.LPNS] = floquet.tr_test(rest, False)
+            out[PointKind.R1] = _cluster_test(mu, 1.0)   # a second multiplier +1
         elif self.kind is PointKind.PD:
             out[PointKind.LPPD] = floquet.fold_test(rest, False)
             out[PointKind.PDNS] = floquet.tr_test(rest, False)
+            out[PointKind.R2] = _cluster_test(mu, -1.0)  # a second multiplier −1
         else:
             theta = self.split(u)[2]
             out[PointKind.LPNS] = floquet.fold_test(rest, False)
@@ -399,7 +406,15 @@ class PeriodicCurveProblem(ContinuationProblem):
                         f"{kind.value}: the second critical multiplier is {d[1]:.1e} from "
                         f"{target:+g} (approximate: at θ = {'0' if target > 0 else 'π'} the "
                         f"angle formulation has a branch point with the "
-                        f"{'LP' if target > 0 else 'PD'} curve; lower ds_max to approach it)"]
+                        f"{'LP' if target > 0 else 'PD'} curve; the "
+                        f"{'LP' if target > 0 else 'PD'} curve through this point locates "
+                        f"{kind.value} exactly)"]
+        elif kind in (PointKind.R1, PointKind.R2):
+            target = 1.0 if kind is PointKind.R1 else -1.0
+            d = np.sort(np.abs(mu - target))[:2]
+            if d[1] > 1e-3:   # the nearest pair changed members (a jump), not a resonance
+                return None
+            data["double_multiplier_error"] = float(d[1])
         elif kind in (PointKind.LPNS, PointKind.PDNS):
             if not floquet.is_torus(mu, False, tol=1e-3):
                 return None
@@ -417,6 +432,14 @@ class PeriodicCurveProblem(ContinuationProblem):
     def orbit_u(self, point) -> np.ndarray:
         """The orbit's collocation vector of a curve point."""
         return self.split(point.u)[0]
+
+
+def _cluster_test(mu, target: float) -> float:
+    """Re(μ_a + μ_b) − 2·target for the two multipliers nearest ``target`` (±1): zero when a
+    second multiplier reaches it (1:1 on an LP curve, 1:2 on a PD curve). The sum of a nearly
+    double pair is well conditioned where each member is not (errors ~ √eps)."""
+    idx = np.argsort(np.abs(mu - target))[:2]
+    return float(np.real(np.sum(mu[idx])) - 2 * target)
 
 
 #: strong resonances on a Neimark–Sacker curve: the angle θ of the multipliers e^{±iθ}
