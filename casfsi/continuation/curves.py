@@ -210,6 +210,13 @@ class PeriodicCurveProblem(ContinuationProblem):
     def set_bordering(self, z_u, beta) -> None:
         """Border with the right/left null vectors of A at the point (inverse iteration at
         the start, the bordered solve afterwards)."""
+        c = self._cache
+        if self.b is not None and c is not None and c["beta"] == beta and \
+                np.array_equal(c["z"], np.asarray(z_u, float)):
+            v, w = c["v"], c["w"]       # the point's own bordered solve (no new LU)
+            self.c, self.b = v / np.linalg.norm(v), w / np.linalg.norm(w)
+            self._cache = None
+            return
         u, alpha, theta = self.split(z_u)
         F_u, _ = self._orbit_at(beta).jacobian(u, alpha)
         A = self._matrix(F_u, theta)
@@ -239,7 +246,8 @@ class PeriodicCurveProblem(ContinuationProblem):
         n = A.shape[0]
         M = sp.bmat([[A, sp.csc_matrix(self.b.reshape(n, 1))],
                      [sp.csc_matrix(np.conj(self.c).reshape(1, n)), None]], format="csc")
-        lu = splu(M)
+        # the ordering and pivoting of the core's bordered LU (faster on collocation matrices)
+        lu = splu(M, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.1)
         e = np.zeros(n + 1, dtype=A.dtype)
         e[-1] = 1.0
         vg = lu.solve(e)
