@@ -5,6 +5,7 @@ continued to --omega-to with LP/BP/PD/TR detection. Defaults ζ = 0.05, α = 1, 
 Ω from 0.5 to 2 (hardening: two folds near Ω ≈ 1.16 and 1.23).
 
     python -m studies.benchmarks.duffing --json out/duffing.json
+    python -m studies.benchmarks.duffing --curve LP --param2 F --to2 0.0   # fold curve, CPC
 """
 from __future__ import annotations
 

@@ -7,6 +7,7 @@ period-doubled branch from the first PD and the bifurcating branch from the firs
 followed. Defaults ζ = 0.05, ε = 0.8, α = 1, Ω from 0.7 to 2.6.
 
     python -m studies.benchmarks.mathieu_duffing --json out/mathieu_duffing.json
+    python -m studies.benchmarks.mathieu_duffing --curve PD --param2 eps --to2 0.1  # tongue
 """
 from __future__ import annotations
 
