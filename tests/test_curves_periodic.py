@@ -189,16 +189,16 @@ def test_chain_tr_curve_passes_through_one_parameter_tr_points(chain2):
 
 
 def test_chain_tr_curve_stops_at_the_1_1_resonance(chain2):
+    """R1 on the TR curve in (Ω, k) (κ = cos θ reaches 1): CVODES monodromy there has the
+    double multiplier 1 (its mean within 1e-6; the members split like √(error) ~1e-4)."""
     system, fr = chain2
     cv = continue_curve(fr.branch, fr.branch.of_kind("TR")[0], "k", to=0.01,
                         problem=fr.problem)
     assert cv.status == "stopped_at" and "R1" in cv.message
     r1 = cv.of_kind("R1")[0]
-    assert abs(r1.data["theta"]) < 1e-9 and set(r1.point.params) >= {"Omega", "k"}
-    # independent: two multipliers near +1 of the CVODES monodromy there. Approximate: at
-    # θ = 0 the angle formulation meets the LP curve (a branch point), the run ends on it
-    # next to R1 (a double root splits like the square root of the distance: ~2e-3 here,
-    # also reported in the point's data)
+    assert r1.status == "located" and abs(r1.data["kappa"] - 1.0) < 1e-10
+    assert set(r1.point.params) >= {"Omega", "k"}
+    assert r1.data["double_multiplier_error"] < 1e-5
     from casfsi.continuation import floquet
     cp = cv._problem
     pt = r1.point
@@ -206,15 +206,15 @@ def test_chain_tr_curve_stops_at_the_1_1_resonance(chain2):
     Phi, _ = floquet.monodromy_by_integration(system, x0, system.params(pt.params),
                                               2 * np.pi / pt.params["Omega"])
     mu = np.linalg.eigvals(Phi)
-    assert np.sum(np.abs(mu - 1.0) < 5e-3) == 2
-    assert np.min(np.abs(mu - 1.0)) < 1e-5
-    assert r1.data["double_multiplier_error"] < 5e-3
+    pair = mu[np.argsort(np.abs(mu - 1.0))[:2]]
+    assert np.max(np.abs(pair - 1.0)) < 5e-4 and abs(np.mean(pair).real - 1.0) < 1e-6
 
 
 def test_chain_lp_curve_locates_the_1_1_resonance_exactly(chain2):
     """R1 on the LP curve in (Ω, k): a second multiplier reaches +1 (the pair's sum − 2 is
     the test). CVODES monodromy there: the double multiplier 1 (its mean within 1e-6; the
-    members split like √(error) ~1e-4); the TR curve's approximate R1 lies within 2e-4."""
+    members split like √(error) ~1e-4); the TR curve ends at the same R1 (a second method:
+    κ = 1 on the Neimark–Sacker system) to 1e-8."""
     from casfsi.continuation import floquet
     system, fr = chain2
     cv = continue_curve(fr.branch, fr.branch.of_kind("LP")[1], "k", to=0.01,
@@ -231,5 +231,5 @@ def test_chain_lp_curve_locates_the_1_1_resonance_exactly(chain2):
     assert np.max(np.abs(pair - 1.0)) < 5e-4 and abs(np.mean(pair).real - 1.0) < 1e-6
     tr = continue_curve(fr.branch, fr.branch.of_kind("TR")[0], "k", to=0.01,
                         problem=fr.problem).of_kind("R1")[0].point
-    assert abs(tr.params["Omega"] - pt.params["Omega"]) < 2e-4
-    assert abs(tr.params["k"] - pt.params["k"]) < 2e-4
+    assert abs(tr.params["Omega"] - pt.params["Omega"]) < 1e-8
+    assert abs(tr.params["k"] - pt.params["k"]) < 1e-8

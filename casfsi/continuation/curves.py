@@ -1,6 +1,7 @@
 """Two-parameter continuation of codimension-one bifurcations of forced periodic orbits.
 
-A fold (LP, a Floquet multiplier +1) or a flip (PD, multiplier −1) of a forced periodic orbit
+A fold (LP, a Floquet multiplier +1), a flip (PD, multiplier −1) or a Neimark–Sacker point
+(TR, multipliers e^{±iθ}; see :mod:`.curves_ns`) of a forced periodic orbit
 found on a one-parameter branch (parameter α, e.g. Ω) is continued in two parameters (α, β)
 by the same pseudo-arclength predictor–corrector (:func:`casfsi.continuation.core.
 continue_branch`), with β as the continuation parameter λ and α as one more unknown.
@@ -30,10 +31,9 @@ Codimension-two test functions on the curves (sign changes located by the core):
   the sum of the two multipliers nearest +1.
 * PD curve: LPPD (a multiplier at +1), PDNS (a complex pair on the unit circle) from the
   multipliers without the one at −1; R2 (1:2) from the sum of the two nearest −1.
-* TR curve: R1–R4 where θ = 0, π, 2π/3, π/2; LPNS, PDNS (a real multiplier at ±1). R1 and
-  R2 end the run, and are approximate there (at θ = 0, π the angle formulation meets the LP or
-  PD curve, a branch point; ~1e-4 in the parameters in the tests): the LP/PD curve through
-  the end point locates them exactly.
+* TR curve (:mod:`.curves_ns`, unknown κ = cos θ, doubled real system): R1–R4 where
+  κ = 1, −1, −1/2, 0 (θ = 0, π, 2π/3, π/2); LPNS, PDNS (a real multiplier at ±1). R1 and R2 end
+  the run (status "stopped_at": beyond them the curve is a neutral-saddle curve).
 
 The curve's own fold in β (the core's LP test) and the core's BP test are switched off: they
 are not bifurcations of the orbit. Points of the curve carry both parameters in
@@ -72,7 +72,7 @@ def _second_derivative_function(prob: PeriodicProblem, pairs: int = 1) -> ca.Fun
 
     r_p = ∂r/∂p (nr × n_params, T = k·2π/Ω inside for forced orbits), g_x, g_p the gradients
     of the scalar Σ_k w_kᵀ (∂r/∂x_b) v_k with respect to the interval nodes x_b and to p
-    (two pairs give the real and imaginary parts of w^H (∂r/∂x_b) v for complex v, w).
+    (two pairs: the two copies of the Neimark–Sacker system of :mod:`.curves_ns`).
     """
     system, basis = prob.system, prob.basis
     S = ca.MX if is_mx(system) else ca.SX
@@ -111,9 +111,9 @@ class PeriodicCurveProblem(ContinuationProblem):
     params : full parameter vector there (default ``problem.base_params`` with α = alpha0)
     theta0 : float, TR only: angle θ (rad) of the critical multipliers e^{±iθ} there
 
-    Unknowns: (u, α) for LP/PD, (u, α, θ) for TR; λ = β. Arclength weights: the orbit's
-    (L2 in τ), 1 for α, θ and β. For TR the bordered matrix is complex: the periodicity rows
-    read e^{iθ} v(0) − v(T) = 0, and g ∈ ℂ gives the two equations Re g = Im g = 0.
+    Unknowns: (u, α) for LP/PD; λ = β. Arclength weights: the orbit's (L2 in τ), 1 for α and
+    β. TR curves are the subclass :class:`~casfsi.continuation.curves_ns.
+    NeimarkSackerCurveProblem` (unknowns (u, α, κ = cos θ)), which shares this set-up.
     """
 
     def __init__(self, problem: PeriodicProblem, kind, param2: str, u0, alpha0: float,
@@ -145,9 +145,9 @@ class PeriodicCurveProblem(ContinuationProblem):
         self.ib = system.param_index(self.param)
         self.nX, self.nx = self.orbit.nX, self.orbit.nx
         self.n_orbit = self.orbit.n
-        self.complex = kind is PointKind.TR
-        self.n = self.n_orbit + (2 if self.complex else 1)
-        pairs = 2 if self.complex else 1
+        self.ns = kind is PointKind.TR       # two extra unknowns (α, κ), two kernel pairs
+        self.n = self.n_orbit + (2 if self.ns else 1)
+        pairs = 2 if self.ns else 1
         fun = _second_derivative_function(self.orbit, pairs)
         built = compile_functions([fun], prefix=f"curve_{_c_name(system.name)}_m"
                                                 f"{self.orbit.ncol}",
@@ -158,16 +158,14 @@ class PeriodicCurveProblem(ContinuationProblem):
             N, [False, False, False, True] + [False] * (2 * pairs), [False, False, True])
         m, nx = self.orbit.ncol, self.nx
         self._blk = (np.arange(N)[:, None] * m * nx + np.arange((m + 1) * nx)[None, :])
-        # periodicity rows: +1 at x_0, −1 at x_N; PD flips the x_N entries, TR scales x_0's
+        # periodicity rows: +1 at x_0, −1 at x_N; PD flips the x_N entries
         per = np.arange(nx)
         self._antiperiodic = sp.csc_matrix((np.full(nx, 2.0), (per, self.nX - nx + per)),
                                            shape=(self.n_orbit, self.n_orbit))
-        self._x0_diag = sp.csc_matrix((np.ones(nx), (per, per)),
-                                      shape=(self.n_orbit, self.n_orbit))
         self._cache = None
         self.b = self.c = None
         z0 = np.append(np.asarray(u0, float), float(alpha0))
-        if self.complex:
+        if self.ns:
             z0 = np.append(z0, float(theta0))
         self.set_bordering(z0, float(base[self.ib]))
 
@@ -186,10 +184,10 @@ class PeriodicCurveProblem(ContinuationProblem):
         return self.full_params(alpha, lam)
 
     def split(self, z_u):
-        """(orbit u, α, θ or None) of the curve's unknowns."""
+        """(orbit u, α, κ (TR) or None) of the curve's unknowns."""
         z_u = np.asarray(z_u, float)
         n0 = self.n_orbit
-        return z_u[:n0], float(z_u[n0]), (float(z_u[n0 + 1]) if self.complex else None)
+        return z_u[:n0], float(z_u[n0]), (float(z_u[n0 + 1]) if self.ns else None)
 
     def _orbit_at(self, beta):
         """The orbit problem with β set (its Jacobian cache dropped when β changes)."""
@@ -200,11 +198,9 @@ class PeriodicCurveProblem(ContinuationProblem):
         return self.orbit
 
     # ------------------------------------------------------------------ bordered test
-    def _matrix(self, F_u, theta):
+    def _matrix(self, F_u, extra=None):
         if self.kind is PointKind.PD:
             return sp.csc_matrix(F_u + self._antiperiodic)
-        if self.complex:
-            return sp.csc_matrix(F_u.astype(complex) + (np.exp(1j * theta) - 1.0) * self._x0_diag)
         return sp.csc_matrix(F_u)
 
     def set_bordering(self, z_u, beta) -> None:
@@ -217,9 +213,9 @@ class PeriodicCurveProblem(ContinuationProblem):
             self.c, self.b = v / np.linalg.norm(v), w / np.linalg.norm(w)
             self._cache = None
             return
-        u, alpha, theta = self.split(z_u)
+        u, alpha, extra = self.split(z_u)
         F_u, _ = self._orbit_at(beta).jacobian(u, alpha)
-        A = self._matrix(F_u, theta)
+        A = self._matrix(F_u, extra)
         if self.b is None:
             try:
                 lu = splu(A)
@@ -228,12 +224,10 @@ class PeriodicCurveProblem(ContinuationProblem):
                                         sp.identity(A.shape[0], format="csc")))
             rng = np.random.default_rng(7)
             v, w = rng.standard_normal(A.shape[0]), rng.standard_normal(A.shape[0])
-            if self.complex:
-                v, w = v + 1j * rng.standard_normal(v.size), w + 1j * rng.standard_normal(v.size)
             for _ in range(3):
                 v = lu.solve(v)
                 v /= np.linalg.norm(v)
-                w = lu.solve(w, trans="H" if self.complex else "T")
+                w = lu.solve(w, trans="T")
                 w /= np.linalg.norm(w)
         else:
             _, v, w = self._bordered(A)
@@ -242,16 +236,16 @@ class PeriodicCurveProblem(ContinuationProblem):
         self._cache = None
 
     def _bordered(self, A):
-        """g, v, w of [[A, b], [c^H, 0]] [v; g] = e and its (conjugate) transpose."""
+        """g, v, w of [[A, b], [cᵀ, 0]] [v; g] = e and its transpose."""
         n = A.shape[0]
         M = sp.bmat([[A, sp.csc_matrix(self.b.reshape(n, 1))],
-                     [sp.csc_matrix(np.conj(self.c).reshape(1, n)), None]], format="csc")
+                     [sp.csc_matrix(self.c.reshape(1, n)), None]], format="csc")
         # the ordering and pivoting of the core's bordered LU (faster on collocation matrices)
         lu = splu(M, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.1)
-        e = np.zeros(n + 1, dtype=A.dtype)
+        e = np.zeros(n + 1)
         e[-1] = 1.0
         vg = lu.solve(e)
-        wg = lu.solve(e, trans="H" if self.complex else "T")
+        wg = lu.solve(e, trans="T")
         return vg[-1], vg[:n], wg[:n]
 
     # ------------------------------------------------------------------ evaluation
@@ -275,26 +269,16 @@ class PeriodicCurveProblem(ContinuationProblem):
         c = self._cache
         if c is not None and c["beta"] == beta and np.array_equal(c["z"], z_u):
             return c
-        u, alpha, theta = self.split(z_u)
+        u, alpha, _ = self.split(z_u)
         prob = self._orbit_at(beta)
         F = prob.residual(u, alpha)
         F_u, F_a = prob.jacobian(u, alpha)
-        g, v, w = self._bordered(self._matrix(F_u, theta))
+        g, v, w = self._bordered(self._matrix(F_u))
         X = u[:self.nX]
-        c = {"z": z_u.copy(), "beta": float(beta), "alpha": alpha, "theta": theta, "F": F,
+        c = {"z": z_u.copy(), "beta": float(beta), "alpha": alpha, "F": F,
              "F_u": F_u, "F_a": np.asarray(F_a, float), "g": g, "v": v, "w": w}
-        if self.complex:
-            # w^H J v = (w_r^T J v_r + w_i^T J v_i) + i (w_r^T J v_i − w_i^T J v_r)
-            vr, vi, wr, wi = v.real, v.imag, w.real, w.imag
-            rp, gu_re, gp_re = self._d2_eval(X, alpha, beta, [(vr, wr), (vi, wi)])
-            _, gu_im, gp_im = self._d2_eval(X, alpha, beta, [(vi, wr), (-vr, wi)])
-            nx = self.nx
-            g_t = -np.sum(np.conj(w[:nx]) * 1j * np.exp(1j * theta) * v[:nx])
-            c.update(g_u=-(gu_re + 1j * gu_im), g_a=-(gp_re[self.ia] + 1j * gp_im[self.ia]),
-                     g_b=-(gp_re[self.ib] + 1j * gp_im[self.ib]), g_t=g_t)
-        else:
-            rp, gu, gp = self._d2_eval(X, alpha, beta, [(v, w)])
-            c.update(g_u=-gu, g_a=-float(gp[self.ia]), g_b=-float(gp[self.ib]))
+        rp, gu, gp = self._d2_eval(X, alpha, beta, [(v, w)])
+        c.update(g_u=-gu, g_a=-float(gp[self.ia]), g_b=-float(gp[self.ib]))
         F_b = np.zeros(self.n_orbit)
         F_b[self.nx:] = rp[:, :, self.ib].ravel()
         c["F_b"] = F_b
@@ -302,26 +286,18 @@ class PeriodicCurveProblem(ContinuationProblem):
         return c
 
     def residual(self, u, lam) -> np.ndarray:
-        """(F(u, α, β), g) with g real (LP, PD) or (Re g, Im g) (TR), shape (n,)."""
+        """(F(u, α, β), g), shape (n,)."""
         c = self._evaluate(u, lam)
-        g = [c["g"].real, c["g"].imag] if self.complex else [c["g"]]
-        return np.concatenate([c["F"], g])
+        return np.append(c["F"], c["g"])
 
     def jacobian(self, u, lam):
-        """[[F_u, F_α (, 0)], [g_u, g_α (, g_θ)]] (csc) and the λ-column (F_β, g_β)."""
+        """[[F_u, F_α], [g_u, g_α]] (csc) and the λ-column (F_β, g_β)."""
         c = self._evaluate(u, lam)
         F_a = sp.csc_matrix(c["F_a"].reshape(-1, 1))
-        if not self.complex:
-            J = sp.bmat([[c["F_u"], F_a],
-                         [sp.csr_matrix(c["g_u"].reshape(1, -1)), sp.csr_matrix([[c["g_a"]]])]],
-                        format="csc")
-            return J, np.append(c["F_b"], c["g_b"])
-        rows = np.vstack([c["g_u"].real, c["g_u"].imag])
-        corner = np.array([[c["g_a"].real, c["g_t"].real], [c["g_a"].imag, c["g_t"].imag]])
-        J = sp.bmat([[c["F_u"], F_a, sp.csc_matrix((self.n_orbit, 1))],
-                     [sp.csr_matrix(rows), sp.csr_matrix(corner[:, :1]),
-                      sp.csr_matrix(corner[:, 1:])]], format="csc")
-        return J, np.concatenate([c["F_b"], [c["g_b"].real, c["g_b"].imag]])
+        J = sp.bmat([[c["F_u"], F_a],
+                     [sp.csr_matrix(c["g_u"].reshape(1, -1)), sp.csr_matrix([[c["g_a"]]])]],
+                    format="csc")
+        return J, np.append(c["F_b"], c["g_b"])
 
     def casadi_residual(self):
         raise ValueError("two-parameter curves use the Newton corrector: set "
@@ -374,50 +350,28 @@ class PeriodicCurveProblem(ContinuationProblem):
             out[PointKind.LPPD] = floquet.pd_test(rest, False)
             out[PointKind.LPNS] = floquet.tr_test(rest, False)
             out[PointKind.R1] = _cluster_test(mu, 1.0)   # a second multiplier +1
-        elif self.kind is PointKind.PD:
+        else:
             out[PointKind.LPPD] = floquet.fold_test(rest, False)
             out[PointKind.PDNS] = floquet.tr_test(rest, False)
             out[PointKind.R2] = _cluster_test(mu, -1.0)  # a second multiplier −1
-        else:
-            theta = self.split(u)[2]
-            out[PointKind.LPNS] = floquet.fold_test(rest, False)
-            out[PointKind.PDNS] = floquet.pd_test(rest, False)
-            for kind, angle in RESONANCES.items():
-                out[kind] = theta - angle
         return out
 
     def record(self, u, lam) -> dict:
-        """The orbit's record plus the curve's parameters (and θ, rad, for TR)."""
-        orbit, alpha, theta = self.split(u)
+        """The orbit's record plus the curve's parameters."""
+        orbit, alpha, _ = self.split(u)
         rec = self._orbit_at(lam).record(orbit, alpha)
         rec["curve"] = {"kind": self.kind.value, self.alpha_name: alpha, self.param: float(lam)}
-        if self.complex:
-            rec["curve"]["theta"] = theta
         return rec
 
     def special_data(self, kind, point, F_u=None) -> dict | None:
-        """Multipliers, both parameters (θ for TR curves); an LPNS/PDNS test zero without a
-        complex pair on the unit circle (a neutral saddle) is rejected (None)."""
+        """Multipliers, both parameters; an LPNS/PDNS test zero without a complex pair on the
+        unit circle (a neutral saddle), or an R1/R2 test jump, is rejected (None)."""
         u, lam = point.u, point.lam
         orbit, alpha, theta = self.split(u)
         stab = point.stability if point.stability is not None else self.stability(u, lam)
         mu = np.asarray(stab.values, complex)
         data = {"multipliers": mu, "params": {self.alpha_name: alpha, self.param: float(lam)}}
-        if self.complex:
-            data["theta"] = theta
-            if kind in (PointKind.R1, PointKind.R2):
-                target = 1.0 if kind is PointKind.R1 else -1.0
-                d = np.sort(np.abs(mu - target))[:2]
-                data["double_multiplier_error"] = float(d[1])
-                if d[1] > 1e-6:
-                    data["warnings"] = [
-                        f"{kind.value}: the second critical multiplier is {d[1]:.1e} from "
-                        f"{target:+g} (approximate: at θ = {'0' if target > 0 else 'π'} the "
-                        f"angle formulation has a branch point with the "
-                        f"{'LP' if target > 0 else 'PD'} curve; the "
-                        f"{'LP' if target > 0 else 'PD'} curve through this point locates "
-                        f"{kind.value} exactly)"]
-        elif kind in (PointKind.R1, PointKind.R2):
+        if kind in (PointKind.R1, PointKind.R2):
             target = 1.0 if kind is PointKind.R1 else -1.0
             d = np.sort(np.abs(mu - target))[:2]
             if d[1] > 1e-3:   # the nearest pair changed members (a jump), not a resonance
@@ -448,11 +402,6 @@ def _cluster_test(mu, target: float) -> float:
     double pair is well conditioned where each member is not (errors ~ √eps)."""
     idx = np.argsort(np.abs(mu - target))[:2]
     return float(np.real(np.sum(mu[idx])) - 2 * target)
-
-
-#: strong resonances on a Neimark–Sacker curve: the angle θ of the multipliers e^{±iθ}
-RESONANCES = {PointKind.R1: 0.0, PointKind.R2: math.pi, PointKind.R3: 2 * math.pi / 3,
-              PointKind.R4: math.pi / 2}
 
 
 def _c_name(s: str) -> str:
@@ -487,12 +436,13 @@ def curve_start(branch, special_point, param2: str, problem: PeriodicProblem | N
         if theta is None:
             raise ValueError(f"the {where} has no complex multiplier pair on the unit circle "
                              f"(no 'theta' in its data): no Neimark-Sacker curve from it")
-    cp = PeriodicCurveProblem(prob, sp_.kind, param2, pt.u, pt.lam, params=params,
-                              theta0=theta)
-    z0 = np.append(pt.u, pt.lam)
     if theta is not None:
-        z0 = np.append(z0, abs(float(theta)))
-    return cp, z0, float(params[cp.ib])
+        from .curves_ns import NeimarkSackerCurveProblem
+        cp = NeimarkSackerCurveProblem(prob, param2, pt.u, pt.lam, params=params,
+                                       theta0=abs(float(theta)))
+        return cp, cp.z0, float(params[cp.ib])
+    cp = PeriodicCurveProblem(prob, sp_.kind, param2, pt.u, pt.lam, params=params)
+    return cp, np.append(pt.u, pt.lam), float(params[cp.ib])
 
 
 def continue_curve(branch, special_point, param2: str, to: float | None = None,
@@ -514,9 +464,9 @@ def continue_curve(branch, special_point, param2: str, to: float | None = None,
 
     Returns
     -------
-    Branch in β with points (u, α) (TR: (u, α, θ)) and both parameters in ``point.params``;
-    special points of kinds CPC, LPPD, LPNS (LP curve), LPPD, PDNS (PD curve), LPNS, PDNS,
-    R1-R4 (TR curve, where θ = 0, π, 2π/3, π/2; a TR curve stops at R1 and R2, status
+    Branch in β with points (u, α) (TR: (u, α, κ = cos θ)) and both parameters in
+    ``point.params``; special points of kinds CPC, LPPD, LPNS, R1 (LP curve), LPPD, PDNS, R2
+    (PD curve), LPNS, PDNS, R1-R4 (TR curve, where θ = 0, π, 2π/3, π/2; it stops at R1, R2, status
     "stopped_at": there the multiplier pair becomes real and the curve continues as a
     neutral-saddle curve, not a torus bifurcation). Its ``curve`` attribute is
     ``{"kind", "params": (α, β), "start": {α: .., β: ..}}``.

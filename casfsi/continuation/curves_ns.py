@@ -1,0 +1,201 @@
+"""Neimark–Sacker curves of forced orbits in the real κ = cos θ formulation.
+
+The critical multipliers e^{±iθ} of a Neimark–Sacker (TR) point are the roots of
+μ² − 2κμ + 1 = 0, κ = cos θ. With the linearised collocation equations C on two copies v, w
+of the orbit's mesh (w(0) = v(T): w continues v over a second period),
+
+    w(0) − v(T) = 0,   C v = 0,   w(T) − 2κ w(0) + v(0) = 0,   C w = 0
+
+has a solution exactly when (M² − 2κM + I) v(0) = 0, M the monodromy matrix: the matrix A(κ)
+of this system has a 2-dimensional null space at a TR point (real and imaginary parts of the
+eigenvector), so it is bordered by two columns and rows, [[A, B], [Cᵀ, 0]] [V; G] = [0; I₂],
+and two entries of the 2×2 G (the best-conditioned pair in (α, κ) at the start) are the two
+extra equations (Govaerts 2000, §4.4; the form MatCont uses for cycles). Unlike the angle θ,
+κ passes smoothly through ±1 at the strong resonances R1, R2 (into the neutral-saddle curve
+κ > 1 or κ < −1), so R1–R4 are plain sign changes of κ − 1, κ + 1, κ + 1/2, κ, located
+exactly. Derivatives are exact: the collocation rows of both copies use the compiled kernel
+of :mod:`casfsi.continuation.curves` with two pairs.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.linalg import splu
+
+from . import floquet
+from .branch import PointKind
+from .curves import PeriodicCurveProblem
+
+#: κ = cos θ at the strong resonances 1:1, 1:2, 1:3, 1:4
+RESONANCES_KAPPA = {PointKind.R1: 1.0, PointKind.R2: -1.0, PointKind.R3: -0.5,
+                    PointKind.R4: 0.0}
+
+
+def _orthonormal_like(V, ref):
+    Q = np.linalg.qr(V)[0]
+    signs = np.sign(np.sum(Q * ref, axis=0))
+    signs[signs == 0] = 1.0
+    return Q * signs
+
+
+class NeimarkSackerCurveProblem(PeriodicCurveProblem):
+    """TR curve of a forced orbit in (α, β): unknowns (u, α, κ = cos θ), λ = β."""
+
+    def __init__(self, problem, param2: str, u0, alpha0: float, params=None,
+                 theta0: float | None = None):
+        self._pair = None
+        self._kappa0 = math.cos(float(theta0))
+        super().__init__(problem, PointKind.TR, param2, u0, alpha0, params=params,
+                         theta0=theta0)
+        self.z0 = np.concatenate([np.asarray(u0, float), [float(alpha0), self._kappa0]])
+
+    # unknowns (u, α, κ): split() of the base class returns κ in the θ slot
+    def theta(self, kappa) -> float:
+        return float(np.arccos(np.clip(kappa, -1.0, 1.0)))
+
+    def _matrix(self, F_u, kappa):
+        nX, nx = self.nX, self.nx
+        Fu = sp.csr_matrix(F_u)
+        C = Fu[nx:, :]
+        eye = sp.identity(nx, format="csr")
+
+        def at(cols0, block):   # an nx × nX block with ``block`` at columns cols0..cols0+nx
+            return sp.hstack([sp.csr_matrix((nx, cols0)), block,
+                              sp.csr_matrix((nx, nX - cols0 - nx))])
+        r1 = sp.hstack([-at(nX - nx, eye), at(0, eye)])
+        r3 = sp.hstack([at(0, eye), at(nX - nx, eye) - 2.0 * kappa * at(0, eye)])
+        zc = sp.csr_matrix(C.shape)
+        return sp.csc_matrix(sp.vstack([r1, sp.hstack([C, zc]), r3, sp.hstack([zc, C])]))
+
+    def set_bordering(self, z_u, beta) -> None:
+        u, alpha, kappa = self.split(z_u)   # at the start (b unset) the slot holds θ0
+        F_u, _ = self._orbit_at(beta).jacobian(u, alpha)
+        A = self._matrix(F_u, self._kappa0 if self.b is None else kappa)
+        n = A.shape[0]
+        if self.b is None:
+            shift = 1e-10 * max(1.0, abs(A).max())
+            lu = splu(sp.csc_matrix(A + shift * sp.identity(n, format="csc")))
+            rng = np.random.default_rng(5)
+            V, W = rng.standard_normal((n, 2)), rng.standard_normal((n, 2))
+            for _ in range(4):
+                V = np.linalg.qr(np.column_stack([lu.solve(V[:, i]) for i in range(2)]))[0]
+                W = np.linalg.qr(np.column_stack([lu.solve(W[:, i], trans="T")
+                                                  for i in range(2)]))[0]
+        else:
+            _, V, W = self._bordered(A)
+            V, W = _orthonormal_like(V, self.c), _orthonormal_like(W, self.b)
+        self.c, self.b = V, W
+        self._cache = None
+
+    def _bordered(self, A):
+        n = A.shape[0]
+        M = sp.bmat([[A, sp.csc_matrix(self.b)], [sp.csc_matrix(self.c.T), None]],
+                    format="csc")
+        lu = splu(M, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.1)
+        E = np.zeros((n + 2, 2))
+        E[n:, :] = np.eye(2)
+        VG = np.column_stack([lu.solve(E[:, i]) for i in range(2)])
+        WH = np.column_stack([lu.solve(E[:, i], trans="T") for i in range(2)])
+        return VG[n:, :], VG[:n, :], WH[:n, :]
+
+    def _evaluate(self, z_u, beta):
+        z_u = np.asarray(z_u, float)
+        c = self._cache
+        if c is not None and c["beta"] == beta and np.array_equal(c["z"], z_u):
+            return c
+        u, alpha, kappa = self.split(z_u)
+        prob = self._orbit_at(beta)
+        F = prob.residual(u, alpha)
+        F_u, F_a = prob.jacobian(u, alpha)
+        G, V, W = self._bordered(self._matrix(F_u, kappa))
+        X = u[:self.nX]
+        nX, nx = self.nX, self.nx
+        grads, rp = {}, None
+        for i in range(2):
+            for j in range(2):
+                pairs = [(V[:nX, j], W[:nX, i]), (V[nX:, j], W[nX:, i])]
+                rp_, gu, gp = self._d2_eval(X, alpha, beta, pairs)
+                rp = rp_ if rp is None else rp
+                g_k = 2.0 * float(W[nX:nX + nx, i] @ V[nX:nX + nx, j])
+                grads[(i, j)] = (-gu, -float(gp[self.ia]), -float(gp[self.ib]), g_k)
+        if self._pair is None:
+            self._pair = _best_pair(grads)
+        F_b = np.zeros(self.n_orbit)
+        F_b[nx:] = rp[:, :, self.ib].ravel()
+        c = {"z": z_u.copy(), "beta": float(beta), "alpha": alpha, "theta": kappa, "F": F,
+             "F_u": F_u, "F_a": np.asarray(F_a, float), "F_b": F_b, "G": G, "V": V, "W": W,
+             "grads": grads}
+        self._cache = c
+        return c
+
+    def residual(self, u, lam) -> np.ndarray:
+        c = self._evaluate(u, lam)
+        return np.concatenate([c["F"], [c["G"][k] for k in self._pair]])
+
+    def jacobian(self, u, lam):
+        c = self._evaluate(u, lam)
+        keys = self._pair
+        rows = np.vstack([c["grads"][k][0] for k in keys])
+        ga = np.array([[c["grads"][k][1]] for k in keys])
+        gk = np.array([[c["grads"][k][3]] for k in keys])
+        J = sp.bmat([[c["F_u"], sp.csc_matrix(c["F_a"].reshape(-1, 1)),
+                      sp.csc_matrix((self.n_orbit, 1))],
+                     [sp.csr_matrix(rows), sp.csr_matrix(ga), sp.csr_matrix(gk)]], format="csc")
+        return J, np.concatenate([c["F_b"], [c["grads"][k][2] for k in keys]])
+
+    def _noncritical(self, mu, kappa):
+        if kappa is None:
+            return mu
+        if abs(kappa) <= 1.0:
+            return super()._noncritical(mu, self.theta(kappa))
+        r = kappa + math.copysign(math.sqrt(kappa * kappa - 1.0), kappa)  # μ and 1/μ, real
+        i = int(np.argmin(np.abs(mu - r)))
+        j = int(np.argmin(np.abs(mu - 1.0 / r) + (np.arange(mu.size) == i) * 1e300))
+        return np.delete(mu, [i, j])
+
+    def test_functions(self, u, lam, F_u=None, stab=None) -> dict:
+        if stab is None:
+            stab = self.stability(u, lam)
+        kappa = self.split(u)[2]
+        rest = self._noncritical(np.asarray(stab.values, complex), kappa)
+        out = {PointKind.LP: 1.0, PointKind.BP: 1.0,
+               PointKind.LPNS: floquet.fold_test(rest, False),
+               PointKind.PDNS: floquet.pd_test(rest, False)}
+        for kind, k0 in RESONANCES_KAPPA.items():
+            out[kind] = kappa - k0
+        return out
+
+    def record(self, u, lam) -> dict:
+        orbit, alpha, kappa = self.split(u)
+        rec = self._orbit_at(lam).record(orbit, alpha)
+        rec["curve"] = {"kind": "TR", self.alpha_name: alpha, self.param: float(lam),
+                        "kappa": kappa, "theta": self.theta(kappa) if abs(kappa) <= 1 else None}
+        return rec
+
+    def special_data(self, kind, point, F_u=None) -> dict:
+        orbit, alpha, kappa = self.split(point.u)
+        stab = point.stability if point.stability is not None else \
+            self.stability(point.u, point.lam)
+        mu = np.asarray(stab.values, complex)
+        data = {"multipliers": mu, "kappa": kappa, "theta": self.theta(kappa),
+                "params": {self.alpha_name: alpha, self.param: float(point.lam)}}
+        if kind in (PointKind.R1, PointKind.R2):
+            target = 1.0 if kind is PointKind.R1 else -1.0
+            data["double_multiplier_error"] = float(np.sort(np.abs(mu - target))[1])
+        return data
+
+
+def _best_pair(grads):
+    keys = list(grads)
+    best, best_val = None, -1.0
+    for a in range(len(keys)):
+        for b in range(a + 1, len(keys)):
+            ga, gb = grads[keys[a]], grads[keys[b]]
+            m = np.array([[ga[1], ga[3]], [gb[1], gb[3]]])
+            sv = np.linalg.svd(m, compute_uv=False)
+            val = sv[-1] / max(sv[0], 1e-300)
+            if val > best_val:
+                best, best_val = (keys[a], keys[b]), val
+    return best
