@@ -304,7 +304,9 @@ class EquilibriumCurveProblem(ContinuationProblem):
 
         def B(a, b):   # complex bilinear f_xx[a, b] by real parts
             ar, ai, br, bi = a.real, a.imag, b.real, b.imag
-            f = lambda s, t: np.asarray(self._d3(x, prm, s, t, np.zeros(self.nx))[0]).ravel()  # noqa: E731
+
+            def f(s, t):
+                return np.asarray(self._d3(x, prm, s, t, np.zeros(self.nx))[0]).ravel()
             return f(ar, br) - f(ai, bi) + 1j * (f(ar, bi) + f(ai, br))
 
         def C(a, b, cc):

@@ -109,11 +109,11 @@ def check_curve_options(args, system) -> None:
     """One-line CurveOptionError for incomplete --curve options or an unknown --param2."""
     given = [args.curve is not None, args.param2 is not None, args.to2 is not None]
     if any(given) and not all(given):
-        raise CurveOptionError("--curve, --param2 and --to2 go together (e.g. --curve LP --param2 F "
-                         "--to2 0.2)")
+        raise CurveOptionError("--curve, --param2 and --to2 go together (e.g. --curve LP "
+                               "--param2 F --to2 0.2)")
     if args.param2 is not None and args.param2 not in system.param_names:
         raise CurveOptionError(f"--param2: unknown parameter {args.param2!r}; valid: "
-                         f"{list(system.param_names)}")
+                               f"{list(system.param_names)}")
 
 
 def run_curves(branch, problem, args) -> tuple[list, dict]:

@@ -16,8 +16,9 @@ import time
 
 from casfsi.continuation.periodic import frequency_response
 
-from ._common import CurveOptionError, Stopwatch, add_curve_options, base_parser, chain, check_curve_options, \
-    report, report_curves, run_curves, settings_from_args, steps_of, summary, write_json
+from ._common import CurveOptionError, Stopwatch, add_curve_options, base_parser, chain, \
+    check_curve_options, report, report_curves, run_curves, settings_from_args, steps_of, \
+    summary, write_json
 
 
 def parser():

@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import time
 
-from ._common import CurveOptionError, add_curve_options, base_parser, check_curve_options, oscillator, report, \
-    report_curves, run_curves, run_frequency_response, steps_of, summary, write_json
+from ._common import CurveOptionError, add_curve_options, base_parser, check_curve_options, \
+    oscillator, report, report_curves, run_curves, run_frequency_response, steps_of, summary, write_json
 
 
 def parser():

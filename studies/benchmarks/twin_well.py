@@ -16,8 +16,8 @@ import time
 from casfsi.continuation.branch import PointKind
 from casfsi.continuation.periodic import live_problem, switch_period_doubling
 
-from ._common import CurveOptionError, Stopwatch, add_curve_options, base_parser, check_curve_options, \
-    oscillator, report, report_curves, run_curves, run_frequency_response, settings_from_args, \
+from ._common import CurveOptionError, Stopwatch, add_curve_options, base_parser, \
+    check_curve_options, oscillator, report, report_curves, run_curves, run_frequency_response, settings_from_args, \
     steps_of, summary, write_json
 
 
