@@ -107,7 +107,8 @@ def switch(branch, special_point, param2: str | None = None, *, to: float | None
                                    **kwargs)
     hint = "give param2= for its two-parameter curve" if kind in (
         PointKind.LP, PointKind.PD, PointKind.TR, PointKind.HB) else "nothing starts there"
-    raise ValueError(f"no branch switching at the {_where(branch, sp_)} of a {family} branch "
+    what = "a periodic-orbit" if family == "periodic" else "an equilibrium"
+    raise ValueError(f"no branch switching at the {_where(branch, sp_)} of {what} branch "
                      f"({hint})")
 
 
