@@ -48,7 +48,7 @@ from ..model.codegen import compile_functions
 from . import floquet
 
 from .branch import PointKind, Stability  # noqa: F401
-from .core import ContinuationProblem, _bordered, _Factor, _perm_parity
+from .core import ContinuationProblem, _bordered, _Factor
 
 
 #: Warn when max|eig(∂f/∂x)|·h·T exceeds this (the collocation stability function of a mode

@@ -16,7 +16,8 @@ import time
 
 from casfsi.continuation.periodic import frequency_response
 
-from ._common import Stopwatch, base_parser, chain, report, settings_from_args, steps_of, \
+from ._common import CurveOptionError, Stopwatch, add_curve_options, base_parser, chain, \
+    check_curve_options, report, report_curves, run_curves, settings_from_args, steps_of, \
     summary, write_json
 
 
@@ -32,7 +33,7 @@ def parser():
                     help="Fourier harmonics K of the invariant circle (with --torus)")
     ap.add_argument("--torus-steps", type=int, default=100,
                     help="continuation steps per torus branch (with --torus)")
-    return ap
+    return add_curve_options(ap)
 
 
 def run(args) -> dict:
@@ -41,6 +42,7 @@ def run(args) -> dict:
     system = chain(args.N, zeta=args.zeta, alpha=args.alpha, F=args.F,
                    Omega=args.omega_from, k=args.k)
     build_sys = time.perf_counter() - t0
+    check_curve_options(args, system)
     with Stopwatch() as timer:
         fr = frequency_response(system, args.omega_from, args.omega_to, amplitude=args.F,
                                 ntst=args.ntst, ncol=args.ncol,
@@ -51,6 +53,9 @@ def run(args) -> dict:
     out["timing"]["build_collocation_s"] = fr.build_s
     if args.torus:
         out["tori"] = tori_from_tr_points(fr.branch, args)
+    out["curves"], curve_timing = run_curves(fr.branch, fr.problem, args)
+    if curve_timing:
+        out["timing"]["curve"] = curve_timing
     return out
 
 
@@ -79,10 +84,15 @@ def tori_from_tr_points(branch, args) -> list:
 
 
 def main(argv=None):
-    args = parser().parse_args(argv)
-    out = run(args)
+    ap = parser()
+    args = ap.parse_args(argv)
+    try:
+        out = run(args)
+    except CurveOptionError as err:
+        ap.error(str(err))
     write_json(args.json, out)
     report(f"chain N={args.N}", out)
+    report_curves(out["curves"], out["timing"].get("curve", {}))
     return out
 
 
