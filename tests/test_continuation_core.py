@@ -739,13 +739,16 @@ def test_plate_switch_with_unit_weights_matches_the_thickness_scaled_run():
     p = system.params({"flow.U": 0.0}, base=p)
     x0 = np.zeros(system.n_states)
     s = ContinuationSettings(lam_min=0.0, lam_max=20.0, max_steps=400)
+    divergences = _flat_plate_divergence_speeds(system, p, 12.0)
     runs = {}
     w_h = np.full(system.n_states, 1 / case.structure.h ** 2)
     for name, w in (("unit", None), ("scaled", w_h)):
         pr = EquilibriumProblem(system, "flow.U", p=p, weights=w)
         br = continue_branch(pr, x0, 0.0, s)
         bps = br.of_kind("BP")
-        assert [round(b.lam, 4) for b in bps[:2]] == [7.1647, 9.636]
+        # the first two divergence speeds: zeros of the flat plate's dense determinant
+        # (numpy), independent of the continuation; location 1e-10 in arclength, assert 1e-8
+        np.testing.assert_allclose([b.lam for b in bps[:2]], divergences[:2], rtol=1e-8)
         for ib in (0, 1):
             for ds in ((0.5, 0.01, 0.001) if name == "unit" else (0.01,)):
                 steps = 40 if name == "unit" else 300  # the reference covers U up to 20
@@ -773,6 +776,30 @@ def test_plate_switch_with_unit_weights_matches_the_thickness_scaled_run():
             np.testing.assert_allclose(eq.x, pt.u, atol=1e-9)
             compared += 1
         assert compared >= min(5, len(new.points) - 1), (name, ib, ds)
+
+
+def _flat_plate_divergence_speeds(system, p, U_max, dU=0.01):
+    """Zeros in (0, U_max] m/s of det ∂f/∂x at the flat plate (numpy slogdet, scanned at dU
+    and refined by brentq to 1e-13 m/s): the speeds where a real eigenvalue crosses 0."""
+    import scipy.optimize as so
+    iu = system.param_index("flow.U")
+    x0 = np.zeros(system.n_states)
+
+    def jac(U):
+        q = np.array(p, float)
+        q[iu] = U
+        return system.dfdx(0.0, x0, q)
+
+    ref = np.linalg.slogdet(jac(0.0))[1]
+
+    def det(U):
+        sign, logdet = np.linalg.slogdet(jac(U))
+        return sign * math.exp(logdet - ref)
+
+    grid = np.arange(0.0, U_max + dU / 2, dU)
+    d = np.array([det(U) for U in grid])
+    return [so.brentq(det, grid[i], grid[i + 1], xtol=1e-13)
+            for i in np.flatnonzero(d[:-1] * d[1:] < 0)]
 
 
 def test_lp_bp_location_computes_stability_only_at_the_located_point(monkeypatch):
@@ -820,3 +847,78 @@ def test_lp_bp_location_computes_stability_only_at_the_located_point(monkeypatch
     n_loc = sum(x.kind in (PointKind.LP, PointKind.BP) for x in lazy.special)
     trials_completed = lazy_counts["completed"] - lazy_counts["full"]
     assert n_full - n_lazy == lazy_counts["made"] - trials_completed >= 2 * n_loc
+
+
+# ------------------------------------------- every change of the unstable count explained
+def _two_real_crossings_system(pair_re):
+    """x' = f(x, λ) with the trivial branch x = 0 and the closed-form eigenvalues of ∂f/∂x
+    there: λ − 1 and λ − 1.01 (real, through 0 at the BPs λ = 1 and 1.01) and the pair
+    pair_re(λ) ± 2i. Between the two real crossings their sum passes 0 (a neutral saddle):
+    the HB test changes sign there without a Hopf point."""
+    from casfsi import System
+    x, lam = ca.SX.sym("x", 4), ca.SX.sym("lam")
+    r = x[2] ** 2 + x[3] ** 2
+    a = pair_re(lam)
+    f = ca.vertcat((lam - 1.0) * x[0] - x[0] ** 3, (lam - 1.01) * x[1] - x[1] ** 3,
+                   a * x[2] + 2.0 * x[3] - x[2] * r, -2.0 * x[2] + a * x[3] - x[3] * r)
+    return System.from_expr(f, x, lam, param_names=["lam"], defaults=[0.5], compile=False)
+
+
+def _direct_unstable_count(system, lam):
+    """Eigenvalues with Re > 0 of ∂f/∂x at x = 0, by numpy (not the continuation's)."""
+    J = np.asarray(system.dfdx(0.0, np.zeros(system.n_states), [lam]), float)
+    return int(np.sum(np.linalg.eigvals(J).real > 1e-9))
+
+
+def _assert_every_count_change_explained(branch, system):
+    # between consecutive points, the direct count changes by the sum of the located events
+    # there (BP 1, HB 2: each located point sits between its neighbours in the point list)
+    special_at = {sp_.index: sp_.kind for sp_ in branch.special}
+    counts = [_direct_unstable_count(system, pt.lam) for pt in branch.points]
+    plain = [i for i in range(len(branch.points)) if i not in special_at]
+    for i, j in zip(plain, plain[1:]):
+        located = sum(2 if special_at[k] is PointKind.HB else 1 for k in range(i + 1, j))
+        assert abs(counts[j] - counts[i]) == located, (branch.points[i].lam, branch.points[j].lam)
+
+
+def test_two_real_crossings_beside_a_stable_pair_are_both_located():
+    # one step of 0.3 straddles λ = 1 and 1.01: the BP determinant keeps its sign (two flips),
+    # the HB test flips at the neutral saddle λ = 1.005 and the problem rejects it; the count
+    # 0 -> 2 must not be read as explained by that rejected candidate (issue: the plate's two
+    # divergences at U ≈ 17.6 m/s were missed so)
+    from casfsi.continuation.equilibria import EquilibriumProblem
+    system = _two_real_crossings_system(lambda lam: -0.3 + 0 * lam)
+    br = continue_branch(EquilibriumProblem(system, "lam"), np.zeros(4), 0.5,
+                         settings(ds=0.3, ds_max=0.3, lam_min=0.5, lam_max=1.6))
+    assert br.status == "left_range", br.message
+    assert [sp_.kind for sp_ in br.special] == [PointKind.BP, PointKind.BP]
+    # closed form; location 1e-10 in arclength, |τ_λ| = 1 on the trivial branch
+    np.testing.assert_allclose(lams(br, "BP"), [1.0, 1.01], atol=1e-9)
+    _assert_every_count_change_explained(br, system)
+    assert not any("more than the detected events explain" in w for w in br.warnings)
+
+
+def test_two_real_crossings_and_a_hopf_point_in_one_step():
+    # the pair (λ − 1.05) ± 2i crosses too: BPs at 1 and 1.01, HB at 1.05 with ω = 2 rad/s
+    from casfsi.continuation.equilibria import EquilibriumProblem
+    system = _two_real_crossings_system(lambda lam: lam - 1.05)
+    br = continue_branch(EquilibriumProblem(system, "lam"), np.zeros(4), 0.5,
+                         settings(ds=0.3, ds_max=0.3, lam_min=0.5, lam_max=1.6))
+    assert br.status == "left_range", br.message
+    assert [sp_.kind for sp_ in br.special] == [PointKind.BP, PointKind.BP, PointKind.HB]
+    np.testing.assert_allclose([sp_.point.lam for sp_ in br.special], [1.0, 1.01, 1.05],
+                               atol=1e-9)
+    assert br.of_kind("HB")[0].data["omega"] == pytest.approx(2.0, abs=1e-9)
+    _assert_every_count_change_explained(br, system)
+
+
+def test_unresolved_count_change_is_a_branch_warning():
+    # ds_min too large to refine the step (the refinement stops at max(4·ds_min, 1e-3·|ds|)):
+    # the change 0 -> 2 is kept, reported as a warning naming the values and the remedy
+    from casfsi.continuation.equilibria import EquilibriumProblem
+    system = _two_real_crossings_system(lambda lam: -0.3 + 0 * lam)
+    br = continue_branch(EquilibriumProblem(system, "lam"), np.zeros(4), 0.5,
+                         settings(ds=0.3, ds_max=0.3, ds_min=0.1, lam_min=0.5, lam_max=1.6))
+    assert br.of_kind("BP") == []
+    msg = [w for w in br.warnings if "more than the detected events explain" in w]
+    assert len(msg) == 1 and "changed from 0 to 2" in msg[0] and "ds_min" in msg[0], br.warnings

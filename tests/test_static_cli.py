@@ -77,3 +77,49 @@ def test_static_switch_index_out_of_range_is_a_user_error(capsys):
                    "--set", "flow.U=0", "--switch", "BP"])
     err = capsys.readouterr().err
     assert rc == 2 and "--switch-index 1: the branch has 0 BP point(s)" in err
+
+
+def test_static_locates_every_divergence_to_30_m_s(tmp_path, capsys):
+    # up to 30 m/s four real eigenvalues of the flat plate cross 0; the third and fourth only
+    # 0.05 m/s apart, in one step of the run (the determinant keeps its sign across the two),
+    # beside the HB test's sign change at the neutral saddle between them (rejected). All four
+    # must be located; the references are the zeros of the dense determinant (numpy) found by
+    # a scan at 0.01 m/s and brentq, and the unstable count by numpy eigenvalues.
+    path = tmp_path / "static30.json"
+    rc = cli.main(["static", "plate-pulsatile", "--param", "flow.U", "--to", "30",
+                   "--set", "flow.U=0", "--json", str(path)])
+    out = capsys.readouterr().out
+    js = json.loads(path.read_text())
+    assert rc == 0 and js["status"] == "left_range", js["message"]
+    system = System.from_case(load_case("plate-pulsatile"))
+    p = system.params({k: 0.0 for k in system.param_names if _pulsation(k)})
+    iu = system.param_index("flow.U")
+    x0 = np.zeros(system.n_states)
+
+    def jac(U):
+        q = p.copy()
+        q[iu] = U
+        return system.dfdx(0.0, x0, q)
+
+    ref = np.linalg.slogdet(jac(0.0))[1]
+
+    def det(U):
+        sign, logdet = np.linalg.slogdet(jac(U))
+        return sign * math.exp(logdet - ref)
+
+    grid = np.linspace(0.0, 30.0, 3001)
+    d = np.array([det(U) for U in grid])
+    roots = [so.brentq(det, grid[i], grid[i + 1], xtol=1e-13)
+             for i in np.flatnonzero(d[:-1] * d[1:] < 0)]
+    assert len(roots) == 4
+    bps = [sp["params"]["flow.U"] for sp in js["special_points"] if sp["kind"] == "BP"]
+    np.testing.assert_allclose(bps, roots, rtol=1e-8)
+    assert [sp["kind"] for sp in js["special_points"]] == ["BP"] * 4
+    # the stored unstable counts are numpy's at every point, and 0, 1, 2, 3, 4 between the BPs
+    U = np.array(js["branch"]["params"]["flow.U"])
+    eigs = [np.linalg.eigvals(jac(u)) for u in U]
+    direct = [int(np.sum(ev.real > 1e-9 * max(1.0, np.abs(ev).max()))) for ev in eigs]
+    assert js["branch"]["n_unstable"] == direct
+    assert direct[-1] == 4
+    # the rejected Hopf candidates are reported, in the JSON and on stdout
+    assert js["warnings"] and all(f"WARNING: {w}" in out for w in js["warnings"])

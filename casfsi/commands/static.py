@@ -83,7 +83,8 @@ def run(args) -> dict:
                      + (" + core.switch_branch" if switched else ""),
            "weights": {"states": "1/h^2", "h_m": float(case.structure.h)},
            "special_points": summ["special_points"], "branch": summ["branch"],
-           "status": branch.status, "message": branch.message}
+           "status": branch.status, "message": branch.message,
+           "warnings": list(summ.get("warnings", []))}
     if switched is not None:
         bp, new = switched
         s_summ = new.summary()
@@ -91,9 +92,12 @@ def run(args) -> dict:
         out["switched"] = {"from": {"kind": bp.kind.value, "index": args.switch_index,
                                     args.param: float(bp.lam)},
                            "status": new.status, "message": new.message,
-                           "special_points": s_summ["special_points"], "branch": s_summ["branch"]}
+                           "special_points": s_summ["special_points"], "branch": s_summ["branch"],
+                           "warnings": list(s_summ.get("warnings", []))}
         print(f"switched at {bp.kind.value} {args.switch_index} ({args.param}={bp.lam:.8g}): "
               f"{len(new.points)} points, status {new.status}")
+    for w in out["warnings"] + out.get("switched", {}).get("warnings", []):
+        print(f"WARNING: {w}")
     out["timing"] = timing(build_s=system.meta.get("build_s", sw_build.wall_s),
                            wall_s=sw.wall_s, cpu_s=sw.cpu_s, steps=steps)
     if switched is not None and switched[1].status == "no_convergence":

@@ -233,10 +233,13 @@ class ContinuationProblem(abc.ABC):
     * Test functions: the core computes LP (λ-component of the tangent) and BP (sign of
       det [F_u F_λ; (Wτ)ᵀ]) itself; a problem adds its own kinds (HB, PD, TR) and may
       override LP or BP by returning those keys. A sign change between two accepted points
-      is an event. The step is also halved when ``n_unstable`` changes by 2 or more and by
-      more than the sign changes explain (HB and TR count 2, other kinds 1), so keep
-      n_unstable consistent with the test functions (e.g. exclude the trivial Floquet
-      multiplier).
+      is an event. Every change of ``n_unstable`` between accepted points must be explained
+      by the events located there and accepted by the problem (HB and TR count 2, other
+      kinds 1; a rejected candidate counts 0, a sign change of a kind not in ``detect`` its
+      count): the step is halved while the excess is 2 or more (an excess of 1 is a value on
+      the stability threshold), down to max(4·ds_min, 1e-3·|ds|), and a remaining excess is
+      a branch warning. Keep n_unstable consistent with the test functions (e.g. exclude
+      the trivial Floquet multiplier).
     * ``locate(kind, a, b, settings)`` may return a BranchPoint at the event (between the
       BranchPoints a and b), None for the core's Brent location in arclength, or False when
       the sign change is not an event of that kind (e.g. an HB test changing sign at a
@@ -750,18 +753,12 @@ def _run(stepper: _Stepper, first: _State, clock) -> Branch:
                 break
             ds = max(0.5 * ds, s.ds_min)
             continue
-        if _unexplained_change(a, b):
-            # the unstable count changed more than the sign changes explain: two events in
-            # one step (e.g. two BPs, invisible to a sign test) — halve ds to separate them
-            if ds > max(4 * s.ds_min, 1e-3 * abs(s.ds)):
-                ds = max(0.5 * ds, s.ds_min)
-                continue
-            stepper.warnings.append(
-                f"between {problem.param}={a.z[n]:.6g} and {b.z[n]:.6g} the number of "
-                f"unstable values changed from {a.stability.n_unstable} to "
-                f"{b.stability.n_unstable}, more than the detected events explain; lower "
-                f"ds_min to resolve them")
-        steps += 1
+        refinable = ds > max(4 * s.ds_min, 1e-3 * abs(s.ds))
+        if refinable and _unexplained(a, b, _sign_change_count(a, b)) >= 2:
+            # even if every sign change were an event the count changed more (e.g. two BPs
+            # in one step, invisible to a sign test): halve ds before locating anything
+            ds = max(0.5 * ds, s.ds_min)
+            continue
         step_ds = ds
         lam_b = float(b.z[n])
         left = not s.lam_min <= lam_b <= s.lam_max
@@ -771,7 +768,23 @@ def _run(stepper: _Stepper, first: _State, clock) -> Branch:
                                            partial=True)
             step_ds = float(np.sum(stepper.w * a.tangent * (end.z - a.z)))
             b = end
-        stop = _record_events(stepper, points, special, a, b, step_ds)
+        mark = len(stepper.warnings)
+        events = _accepted_events(stepper, a, b, step_ds)
+        excess = _unexplained(a, b, _explained_count(stepper, a, b, events))
+        if excess >= 2 and refinable:
+            # the located and accepted events do not account for the change of the unstable
+            # count (e.g. a rejected Hopf candidate beside two real crossings): refine the step
+            del stepper.warnings[mark:]  # the discarded location's warnings
+            ds = max(0.5 * ds, s.ds_min)
+            continue
+        if excess >= 2:
+            stepper.warnings.append(
+                f"between {problem.param}={a.z[n]:.6g} and {b.z[n]:.6g} the number of "
+                f"unstable values changed from {a.stability.n_unstable} to "
+                f"{b.stability.n_unstable}, {excess} more than the detected events explain "
+                f"(step refined to |ds| = {ds:.3g}); lower ds and ds_min to resolve them")
+        steps += 1
+        stop = _record_events(stepper, points, special, a, b, events)
         if stop is not None:
             status = "stopped_at"
             message = f"stopped at the first {stop.value} (settings.stop_at)"
@@ -804,19 +817,44 @@ def _run(stepper: _Stepper, first: _State, clock) -> Branch:
 _EVENT_COUNT = {PointKind.HB: 2, PointKind.TR: 2}  #: unstable values gained/lost per event
 
 
-def _unexplained_change(a: _State, b: _State) -> bool:
-    """True when n_unstable changes between a and b by 2 or more, and by more than the test
-    functions that change sign there account for (a complex pair crossing counts 2, others
-    1). A change by 1 is left alone: a single real crossing always changes the LP or BP test,
-    so it is rounding noise of a value on the stability boundary."""
+def _event_count(kind) -> int:
+    """Unstable values an event of ``kind`` changes: a complex pair (HB, TR) 2, others 1."""
+    return _EVENT_COUNT.get(kind, 1)
+
+
+def _sign_change_count(a: _State, b: _State) -> int:
+    """Unstable values the sign changes of the test functions between a and b could account
+    for, were each of them an event: an upper bound of :func:`_explained_count`."""
+    return sum(_event_count(k) for k, g in b.tests.items()
+               if a.tests.get(k) is not None and a.tests[k] * g < 0)
+
+
+def _explained_count(stepper: _Stepper, a: _State, b: _State, events) -> int:
+    """Unstable values the events between a and b account for: each located event accepted
+    by the problem (a rejected candidate, e.g. the HB test through a neutral saddle, explains
+    nothing), plus the sign changes of kinds not in ``settings.detect`` (not located by
+    choice)."""
+    detect = stepper.settings.detect
+    located = sum(_event_count(ev[2]) for ev in events)
+    skipped = sum(_event_count(k) for k, g in b.tests.items()
+                  if k not in detect and a.tests.get(k) is not None and a.tests[k] * g < 0)
+    return located + skipped
+
+
+def _unexplained(a: _State, b: _State, explained: int) -> int:
+    """How much more n_unstable changes between a and b than ``explained`` accounts for (0
+    when the change is explained or a stability is missing).
+
+    Each event changes n_unstable by its count, so |Δn| <= the sum of the counts. An excess
+    of 1 is left alone by the callers: an odd number of real crossings flips the sign of
+    the BP (or LP) determinant and is located, so a lone extra unit is an eigenvalue
+    sitting on the stability threshold (e.g. at the start of a switched branch, at the BP
+    itself). An excess of 2 or more is a missed event: two real crossings in one step (the
+    determinant sign unchanged), or a pair crossing whose test sign change was rejected.
+    """
     if a.stability is None or b.stability is None:
-        return False
-    dn = abs(b.stability.n_unstable - a.stability.n_unstable)
-    if dn < 2:
-        return False
-    changes = sum(_EVENT_COUNT.get(k, 1) for k, g in b.tests.items()
-                  if a.tests.get(k) is not None and a.tests[k] * g < 0)
-    return dn > changes
+        return 0
+    return max(0, abs(b.stability.n_unstable - a.stability.n_unstable) - int(explained))
 
 
 def _append_once(stepper: _Stepper, points, b: _State) -> None:
@@ -825,10 +863,11 @@ def _append_once(stepper: _Stepper, points, b: _State) -> None:
         points.append(stepper.point(b))
 
 
-def _record_events(stepper: _Stepper, points, special, a: _State, b: _State, ds):
-    """Locate the events between a and b, append them to points/special; the first kind
-    of ``settings.stop_at`` found (or None)."""
-    problem, s, n = stepper.problem, stepper.settings, stepper.n
+def _accepted_events(stepper: _Stepper, a: _State, b: _State, ds) -> list:
+    """The events located between a and b that the problem accepts (``special_data`` not
+    None), in arclength order: [(BranchPoint, _State, kind, status, data)]."""
+    problem = stepper.problem
+    out = []
     for st, kind, sstatus, data in _events(stepper, a, b, ds):
         pt = stepper.point(st)
         extra = problem.special_data(kind, pt, st.factor.F_u)
@@ -838,9 +877,18 @@ def _record_events(stepper: _Stepper, points, special, a: _State, b: _State, ds)
             continue
         if kind is PointKind.BP:
             extra = {**_bp_data(stepper, st), **extra}
+        out.append((pt, st, kind, sstatus, {**data, **extra}))
+    return out
+
+
+def _record_events(stepper: _Stepper, points, special, a: _State, b: _State, events):
+    """Append the accepted events between a and b (from :func:`_accepted_events`) to
+    points/special; the first kind of ``settings.stop_at`` found (or None)."""
+    problem, s, n = stepper.problem, stepper.settings, stepper.n
+    for pt, st, kind, sstatus, data in events:
         points.append(pt)
         special.append(SpecialPoint(kind, len(points) - 1, pt, (float(a.z[n]), float(b.z[n])),
-                                    sstatus, {**data, **extra}))
+                                    sstatus, data))
         if s.progress:
             print(f"[casfsi] {kind.value} ({sstatus}) at {problem.param}={pt.lam:.12g}",
                   file=sys.stderr, flush=True)
