@@ -32,14 +32,23 @@ def peak_design(system):
     return rd
 
 
-def test_peak_design_matches_bisection_over_continuation_runs(system, peak_design):
+@pytest.fixture(scope="module")
+def zeta_by_bisection(system):
+    """(ζ, runs): the damping at which the peak equals BOUND, by Brent's method over
+    independent continuation runs (each peak by Brent on Ω), not by the NLP."""
+    zeta_bis, runs, _ = design_by_bisection(system, "zeta", (0.05, 0.12), BOUND, (0.9, 1.6),
+                                            "x", settings=SETTINGS)
+    return zeta_bis, runs
+
+
+def test_peak_design_matches_bisection_over_continuation_runs(system, peak_design,
+                                                              zeta_by_bisection):
     res = peak_design.solve(("minimize", "zeta"), max_amplitude=BOUND, print_level=0)
     assert res.success, res.message
     zeta_nlp = res.design["zeta"]
     (peak,) = res.amplitudes
     assert peak["amplitude"] == pytest.approx(BOUND, rel=1e-9)   # the bound is active
-    zeta_bis, runs, _ = design_by_bisection(system, "zeta", (0.05, 0.12), BOUND, (0.9, 1.6),
-                                            "x", settings=SETTINGS)
+    zeta_bis, runs = zeta_by_bisection
     assert abs(zeta_nlp - zeta_bis) <= 1e-6 * zeta_bis
     w_bis = [w for z, w, a in runs if abs(z - zeta_bis) < 1e-9][0]
     assert peak["omega"] == pytest.approx(w_bis, rel=1e-6)
@@ -118,8 +127,9 @@ def test_minimize_largest_band_amplitude_ends_on_the_bound(system):
         res.amplitudes[1]["amplitude"], rel=1e-8)
 
 
-def test_warm_start_from_a_saved_frequency_response(system, tmp_path):
-    """Orbits taken from a saved continuation branch (same mesh) give the same design."""
+def test_warm_start_from_a_saved_frequency_response(system, tmp_path, zeta_by_bisection):
+    """Orbits taken from a saved continuation branch (same mesh) give the design of the
+    bracketing search over independent continuation runs."""
     from casfsi.continuation.branch import Branch
     from casfsi.continuation.periodic import frequency_response
     fr = frequency_response(system, 1.0, 1.5, amplitude_param="F", ntst=40, settings=SETTINGS)
@@ -128,7 +138,9 @@ def test_warm_start_from_a_saved_frequency_response(system, tmp_path):
     rd.start(branch=Branch.load(path))
     res = rd.solve(("minimize", "zeta"), max_amplitude=BOUND, print_level=0)
     assert res.success
-    assert res.design["zeta"] == pytest.approx(0.0748011074, rel=1e-8)
+    # the NLP's tolerances and the peak location by Brent on Ω bound the agreement with the
+    # bracketing search: 1e-6 relative, as for the cold start
+    assert res.design["zeta"] == pytest.approx(zeta_by_bisection[0], rel=1e-6)
     bad = ResonanceDesign(system, ["zeta"], "x", omegas=[1.2], ntst=30)
     with pytest.raises(ValueError, match="same ntst"):
         bad.start(branch=Branch.load(path))
