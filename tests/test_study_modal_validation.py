@@ -2,7 +2,8 @@
 
 One quick run is shared by the module. Its numbers are checked against: the measured values
 read here from the case file's comment block, ``casfsi modes`` run separately through the CLI
-(with ``--set`` for a sweep point), the closed 2×2 eigenproblem of each m for the unloaded
+(with ``--set`` for a sweep point), the static state and frequencies by scipy root and
+numpy eigenvalues of the System's first-order Jacobian, the closed 2×2 eigenproblem of each m for the unloaded
 perfect tube (written here from the energies of spec §1.3, §1.4, §4.1), and consistency between
 the study's own independent routes (sweep slopes vs central differences).
 """
@@ -77,17 +78,52 @@ def test_measured_values_are_those_of_the_case_file(out):
             100 * (row["f_model_hz"] - row["f_measured_hz"]) / row["f_measured_hz"], rel=1e-12)
 
 
-def test_modal_table_equals_casfsi_modes_cli(out, tmp_path):
+@pytest.fixture(scope="module")
+def independent_state():
+    """The static state and undamped frequencies by another route than casfsi.model.modes:
+    scipy's hybrid Powell root of the System's first-order f (velocities 0) with its
+    Jacobian, the loads (pressure, pre-load) ramped in 10 equal steps from the unloaded
+    tube, then numpy eigenvalues of ∂f/∂x with ζ = 0 (ω = Im λ; each eigenvector labelled by
+    its largest displacement coordinate). Returns (labels, state, {label: lowest f Hz})."""
+    import scipy.optimize as so
+    _, system = study.build()
+    n = system.n_states // 2
+    p_full = system.params({"damping.zeta": 0.0})
+    loads = [system.param_index(k) for k in ("pressure.p_mean", "structure.preload_Nx")]
+    x = np.zeros(system.n_states)
+    for s in np.linspace(0.1, 1.0, 10):
+        p = p_full.copy()
+        p[loads] *= s
+        x = so.root(lambda y: np.asarray(system.f(0.0, y, p)).ravel(), x,
+                    jac=lambda y: np.asarray(system.dfdx(0.0, y, p)), method="hybr",
+                    options={"xtol": 1e-14}).x
+    acc = np.asarray(system.f(0.0, x, p_full)).ravel()
+    assert np.max(np.abs(acc)) < 1e-9  # m/s², against accelerations ~ (2π·35 Hz)² · 1 mm
+    ev, vec = np.linalg.eig(np.asarray(system.dfdx(0.0, x, p_full)))
+    f = {}
+    for k in np.argsort(ev.imag):
+        if ev.imag[k] > 0:
+            f.setdefault(system.labels[int(np.argmax(np.abs(vec[:n, k])))],
+                         ev.imag[k] / (2 * math.pi))
+    return system.labels[:n], x[:n], f
+
+
+def test_modal_table_equals_casfsi_modes_cli(out, tmp_path, independent_state):
     """The n = 0 rows are the frequencies of ``casfsi modes dacron-modal`` (compiled System,
-    another process) to rounding; the published-model numbers of the issue hold."""
+    another process) to rounding, and those of an independent route (scipy root of the
+    load ramp, numpy eigenvalues of the first-order Jacobian: same model, other solvers)."""
     f, data = _cli_modes(tmp_path)
     assert data["static"]["max_w_over_h"] == pytest.approx(out["static"]["max_w_over_h"],
                                                            rel=1e-9)
-    assert out["static"]["max_w_over_h"] == pytest.approx(3.747, abs=5e-4)
+    labels, q, f_eig = independent_state
+    # the static state: both Newton-converged to ~1e-10 of the load scale; assert 1e-7 h
+    q_study = np.array([out["static"]["coordinates"][lab] for lab in labels])
+    np.testing.assert_allclose(q_study, q, rtol=0, atol=1e-7 * H)
     rows = {r["label"]: r for r in out["table"]}
-    for lab, ref in (("w1,0", 35.23), ("w2,0", 69.22), ("w3,0", 101.06)):
+    for lab in ("w1,0", "w2,0", "w3,0"):
         assert rows[lab]["f_model_hz"] == pytest.approx(f[lab], rel=1e-9)
-        assert rows[lab]["f_model_hz"] == pytest.approx(ref, abs=0.005)
+        # K_T φ = ω² M φ (modes) against eig of the first-order Jacobian: rounding, 1e-8
+        assert rows[lab]["f_model_hz"] == pytest.approx(f_eig[lab], rel=1e-8)
     u = {x["label"]: x["f_model_hz"] for x in out["unmeasured"]}
     assert u["u1,0"] == pytest.approx(f["u1,0"], rel=1e-9)
     assert [r["label"] for r in out["table"]][:3] == ["w1,0", "w2,0", "w3,0"]
