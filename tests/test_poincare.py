@@ -20,6 +20,44 @@ def steady_state(s, F=None):
     return np.array([H.real, (1j * Om * H).real])
 
 
+def _scipy_map(c, a, b, F, Om, x0, periods=1):
+    """(x(kT), monodromy dx(kT)/dx0) of x'' + c x' + a x + b x³ = F cos Ωt from t = 0, by
+    scipy DOP853 on the state and its variational equations (closed-form Jacobian written
+    here): independent of casfsi's System, integrators and shooting."""
+    def rhs(t, y):
+        x, v = y[0], y[1]
+        A = np.array([[0.0, 1.0], [-a - 3.0 * b * x * x, -c]])
+        return np.concatenate([[v, -c * v - a * x - b * x ** 3 + F * np.cos(Om * t)],
+                               (A @ y[2:].reshape(2, 2)).ravel()])
+    y0 = np.concatenate([np.asarray(x0, float), np.eye(2).ravel()])
+    y = solve_ivp(rhs, (0.0, periods * 2 * np.pi / Om), y0, method="DOP853", rtol=1e-12,
+                  atol=1e-12).y[:, -1]
+    return y[:2], y[2:].reshape(2, 2)
+
+
+def _scipy_periodic_orbit(prm, x, k):
+    """Fixed point of the k-th stroboscopic map by Newton with the scipy monodromy, from x:
+    (point, Floquet multipliers of the k-period orbit)."""
+    x = np.asarray(x, float)
+    for _ in range(30):
+        xk, M = _scipy_map(*prm, x, k)
+        dx = np.linalg.solve(M - np.eye(2), x - xk)
+        x = x + dx
+        if np.max(np.abs(dx)) < 1e-11 * (1 + np.max(np.abs(x))):
+            return x, np.linalg.eigvals(_scipy_map(*prm, x, k)[1])
+    raise AssertionError(f"no periodic orbit of period {k} near {x}")
+
+
+def _assert_stable_minimal_period(prm, x_guess, k):
+    """A stable orbit of minimal period k near x_guess (scipy): its point."""
+    x, mu = _scipy_periodic_orbit(prm, x_guess, k)
+    assert np.max(np.abs(mu)) < 0.99
+    for j in range(1, k):
+        if k % j == 0:
+            assert np.linalg.norm(_scipy_map(*prm, x, j)[0] - x) > 1e-2
+    return x
+
+
 def test_stroboscopic_linear_oscillator_is_period_one_at_the_closed_form():
     s = linear_oscillator()
     tr = stroboscopic(s, [0.0, 0.0], periods=10, transient=150, settings=TIGHT)
@@ -53,11 +91,16 @@ def test_detect_period_rejects_rotation_and_noise():
 
 def test_ueda_periodic_windows():
     s = ueda()
-    # Ueda k = 0.05: a subharmonic period-3 window at B = 9.5, period-2 at B = 5.0 (found by
-    # the brute-force scan of this package, confirmed by negative exponents in test_lyapunov)
+    # Ueda k = 0.05: a subharmonic period-3 window at B = 9.5, period-2 at B = 5.0. The
+    # reference: a stable orbit of minimal period k found by scipy (Newton on the k-th
+    # stroboscopic map with a DOP853 monodromy), near which the package's attractor lies
     for B, k in ((9.5, 3), (5.0, 2)):
         tr = stroboscopic(s, [2.5, 0.0], {"B": B}, periods=48, transient=400, settings=TIGHT)
         assert detect_period(tr.x, tol=1e-5) == k
+        x_ref = _assert_stable_minimal_period((0.05, 0.0, 1.0, B, 1.0), tr.x[-1], k)
+        # after 400 periods the transient (|μ| ≈ 0.6-0.7 per k periods) is gone; both
+        # integrations at 1e-10..1e-12 over k periods: assert 1e-5
+        np.testing.assert_allclose(tr.x[-1], x_ref, atol=1e-5)
 
 
 def test_hyperplane_section_matches_scipy_events():
@@ -118,15 +161,31 @@ def test_twin_well_period_doubling_matches_floquet():
         assert r.converged
         return np.min(r.multipliers.real) + 1.0
     F_pd = brentq(pd_test, 0.25, 0.27, xtol=1e-8)
-    # independent value of this test's own Floquet computation (shooting): F_PD = 0.26558
-    assert F_pd == pytest.approx(0.26558, abs=2e-4)
+    # the reference: the same PD by scipy (DOP853 monodromy, Newton, brentq), and the next
+    # one, of the period-2 orbit
+    def twin(F):  # (c, a, b, F, Ω) of x'' + 0.3x' − x + x³ = F cos 1.2t
+        return 0.3, -1.0, 1.0, F, 1.2
+
+    def pd_scipy(F, x0, k):
+        return np.min(_scipy_periodic_orbit(twin(F), x0, k)[1].real) + 1.0
+    x1 = _scipy_periodic_orbit(twin(0.25), orbit.x0, 1)[0]
+    F_pd_ref = brentq(pd_scipy, 0.25, 0.27, args=(x1, 1), xtol=1e-11)
+    # both brentq on multipliers from monodromies at 1e-10..1e-12: assert 1e-7
+    assert F_pd == pytest.approx(F_pd_ref, abs=1e-7)
     values = np.round(np.arange(0.24, 0.2951, 0.01), 3)
     d = bifurcation_diagram(s, "F", values, x, settings=DiagramSettings(transient=200, record=32),
                             integrator=TIGHT, progress=False)
     per = dict(zip(d.values, d.periods))
-    # period 1 below F_PD, period 2 on the first steps above it, then period 4 (cascade)
-    assert all(per[v] == 1 for v in values if v < F_pd)
+    pts = dict(zip(d.values, d.points))
+    x2 = _scipy_periodic_orbit(twin(0.28), pts[0.28][-1], 2)[0]
+    F_pd2_ref = brentq(pd_scipy, 0.28, 0.29, args=(x2, 2), xtol=1e-9)
+    # period 1 below F_PD, period 2 between the first two PDs (scipy), then a stable
+    # period-4 orbit at 0.29 (scipy, from the diagram's last point): the cascade
+    assert F_pd_ref < 0.27 and 0.28 < F_pd2_ref < 0.29
+    assert all(per[v] == 1 for v in values if v < F_pd_ref)
     assert per[0.27] == 2 and per[0.28] == 2 and per[0.29] == 4
+    x4 = _assert_stable_minimal_period(twin(0.29), pts[0.29][-1], 4)
+    assert np.min(np.linalg.norm(np.asarray(pts[0.29]) - x4, axis=1)) < 1e-5
 
 
 def test_cli_poincare_up_and_down(tmp_path):
