@@ -234,9 +234,20 @@ def test_dacron_modal_builds_and_reaches_the_pressurized_state():
     assert np.max(np.abs(g0)) < 1e-12
     # loaded: Newton residual at machine level relative to the load scale p R L
     assert np.linalg.norm(g) < 1e-10 * 13332.2 * 0.0145 * 0.14
-    # measured (1,0), (2,0): 36.48, 69.74 Hz (spec §8.4); model values reported (35.2, 69.2)
-    # are checked here only against a loose physical band, not as a regression value
-    assert 25.0 < f_hz[0] < 50.0
+    # the frequencies of this test-side route (energy Hessians, load stepping, eigh) equal
+    # those of casfsi.model.modes on the System (its equations of motion, the static state
+    # by pseudo-arclength continuation, K_T φ = ω² M φ): both converged to ~1e-12; 1e-8
+    from casfsi.case import load_case
+    from casfsi.model.lagrange import system_from_case
+    from casfsi.model.modes import run_modes
+    res = run_modes(system_from_case(load_case("dacron-modal"), compile=False), None,
+                    "quiescent")
+    f_modes = sorted(md["f_hz"] for md in res["modes"])
+    np.testing.assert_allclose(f_hz[:6], f_modes[:6], rtol=1e-8)
+    # and the physics: the lowest mode is within 5 % of the measured (1,0) 36.48 Hz (the
+    # model of the thesis, ch. 7, is 3.4 % low there: a 5 % band catches a lost load or
+    # added mass, each of which moves it by > 10 %)
+    assert f_hz[0] == pytest.approx(36.48, rel=0.05)
 
 
 @pytest.mark.slow
