@@ -352,9 +352,13 @@ def findings(summary: dict) -> dict:
     conf, notc = [], []
     k = fit["k_common"]
     lo, hi = fit["common_k"]["k"]["ci95"]
-    conf.append(f"the two-step procedure recovers a common k = {k:.3f} (95 % CI [{lo:.3f}, "
-                f"{hi:.3f}]) from data made with k = {K_REFERENCE}; both directions give the "
-                f"same k within their intervals: {fit['k_agree']}")
+    covered = lo <= K_REFERENCE <= hi
+    (conf if covered and fit["k_agree"] else notc).append(
+        f"the two-step procedure recovers a common k = {k:.3f} (95 % CI [{lo:.3f}, {hi:.3f}]"
+        + ("" if covered else ", which misses the truth") + f") from data made with "
+        f"k = {K_REFERENCE}; " + ("both directions give the same k within their intervals"
+                                  if fit["k_agree"] else "the two directions' k disagree "
+                                  "beyond their intervals"))
     notc.append("τ1 (5–7 ms) is not identifiable from ramps of 1.8–5.7 s: for t ≫ τ1 it acts "
                 "almost only through the normalisation 1 + a ln(τ2/τ1), a uniform scale that k "
                 "compensates; the reference reports it without an interval")
@@ -374,35 +378,48 @@ def findings(summary: dict) -> dict:
             f"{K_REFERENCE})")
         if "coverage_joint" in cov:
             cj = cov["coverage_joint"]
-            conf.append(f"with the joint linearization over all data (step-1 uncertainty "
-                        f"included) the intervals cover at rates {min(cj.values()):.0%}–"
-                        f"{max(cj.values()):.0%} (k: {cj['k']:.0%}, C: {cj['C']:.0%})")
+            (conf if min(cj.values()) >= 0.85 else notc).append(
+                f"with the joint linearization over all data (step-1 uncertainty included) the "
+                f"intervals cover at rates {min(cj.values()):.0%}–{max(cj.values()):.0%} "
+                f"(k: {cj['k']:.0%}, C: {cj['C']:.0%})")
     t62 = summary.get("table_6_2_check")
     if t62:
         r = t62["coefficient_ratios_6_2_over_6_1"]
         per = t62["per_direction"]
-        notc.append("Table 6.2 is not Table 6.1 × 1.082: the coefficient ratios are "
-                    + ", ".join(f"{v:.3f} ({k})" for k, v in r.items())
-                    + "; fitting k × Table 6.1 to Table 6.2 ramp-and-hold histories gives "
-                    + ", ".join(f"k = {v['k']:.3f} ({d}, rms {v['rms_over_peak']:.1%} of peak)"
-                                for d, v in per.items()))
+        scaled = all(abs(v / K_REFERENCE - 1) < 0.01 for v in r.values())
+        (conf if scaled else notc).append(
+            f"Table 6.2 is {'' if scaled else 'not '}Table 6.1 × {K_REFERENCE}: the "
+            f"coefficient ratios are " + ", ".join(f"{v:.3f} ({k})" for k, v in r.items())
+            + "; fitting k × Table 6.1 to Table 6.2 ramp-and-hold histories gives "
+            + ", ".join(f"k = {v['k']:.3f} ({d}, rms {v['rms_over_peak']:.1%} of peak)"
+                        for d, v in per.items()))
     d = summary["damping"]
     if d.get("comparison"):
         ratios = [c["zeta_measured"] / c["zeta_qlv_at_measured_f"] for c in d["comparison"]]
-        notc.append(f"material (QLV) damping alone, ζ = ½ tan δ, is {min(ratios):.1f}–"
-                    f"{max(ratios):.1f} times smaller than the measured modal damping "
-                    f"(0.92–4.79 %): the measured damping includes the fluid (blood analog), the "
-                    f"clamps and radiation, which the QLV option does not represent")
+        if min(ratios) > 1:
+            notc.append(f"material (QLV) damping alone, ζ = ½ tan δ, is {min(ratios):.1f}–"
+                        f"{max(ratios):.1f} times smaller than the measured modal damping "
+                        f"(0.92–4.79 %): the measured damping includes the fluid (blood "
+                        f"analog), the clamps and radiation, which the QLV option does not "
+                        f"represent")
+        else:
+            conf.append(f"material (QLV) damping alone, ζ = ½ tan δ, reaches the measured modal "
+                        f"damping for some modes (measured/QLV {min(ratios):.1f}–"
+                        f"{max(ratios):.1f})")
         dm = summary["dynamic_moduli"]
         band = [dm["x"]["band"][w]["tan_delta"] / dm["theta"]["band"][w]["tan_delta"]
                 for w in dm["x"]["band"]]
         zq = [c["zeta_qlv_at_measured_f"] for c in d["comparison"]]
         zm = [c["zeta_measured"] for c in d["comparison"]]
-        conf.append(f"damping is direction dependent: axial tan δ is {min(band):.0%}–"
-                    f"{max(band):.0%} of the circumferential one over the physiological band; "
-                    f"the QLV ζ falls with frequency over the measured modes "
-                    f"({100 * zq[0]:.2f} → {100 * zq[-1]:.2f} %), as the measured values do "
-                    f"overall ({100 * zm[0]:.2f} → {100 * zm[-1]:.2f} %, not monotonically)")
+        (conf if max(band) < 1 else notc).append(
+            f"damping is direction dependent: axial tan δ is {min(band):.0%}–{max(band):.0%} "
+            f"of the circumferential one over the physiological band")
+        falls = zq[-1] < zq[0] and zm[-1] < zm[0]
+        (conf if falls else notc).append(
+            f"the QLV ζ {'falls' if zq[-1] < zq[0] else 'does not fall'} with frequency over "
+            f"the measured modes ({100 * zq[0]:.2f} → {100 * zq[-1]:.2f} %), the measured "
+            f"values {'do' if zm[-1] < zm[0] else 'do not'} overall ({100 * zm[0]:.2f} → "
+            f"{100 * zm[-1]:.2f} %, not monotonically)")
     return {"confirmed": conf, "not_confirmed": notc}
 
 

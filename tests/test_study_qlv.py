@@ -52,7 +52,43 @@ def test_summary_and_files(out):
                      "fit_relaxation.png", "modal_damping.png", "relaxation_x.csv",
                      "damping.json"}
     assert all(Path(f).stat().st_size > 0 for f in out["files"])
-    assert out["findings"]["confirmed"] and out["findings"]["not_confirmed"]
+
+
+def _finding(findings, start):
+    """("confirmed" or "not_confirmed", text) of the one finding beginning with ``start``."""
+    hits = [(side, t) for side in ("confirmed", "not_confirmed") for t in findings[side]
+            if t.startswith(start)]
+    assert len(hits) == 1, (start, findings)
+    return hits[0]
+
+
+def test_findings_are_filed_by_the_numbers(out):
+    """Each finding sits on the side its numbers put it, recomputed here from the summary's
+    data (not from the study's own verdicts), and moves when the numbers change."""
+    import copy
+    fit, dm, d = out["fit"], out["dynamic_moduli"], out["damping"]
+    lo, hi = fit["common_k"]["k"]["ci95"]
+    k_ok = lo <= 1.082 <= hi and fit["k_agree"]
+    side, _ = _finding(out["findings"], "the two-step procedure recovers")
+    assert side == ("confirmed" if k_ok else "not_confirmed")
+    axial_lower = all(dm["x"]["band"][w]["tan_delta"] < dm["theta"]["band"][w]["tan_delta"]
+                      for w in dm["x"]["band"])
+    side, _ = _finding(out["findings"], "damping is direction dependent")
+    assert side == ("confirmed" if axial_lower else "not_confirmed")
+    zq = [0.5 * tan_delta("theta", 2 * math.pi * c["f_measured_hz"]) for c in d["comparison"]]
+    zm = [c["zeta_measured"] for c in d["comparison"]]
+    side, _ = _finding(out["findings"], "the QLV ζ")
+    assert side == ("confirmed" if zq[-1] < zq[0] and zm[-1] < zm[0] else "not_confirmed")
+    # the same summary with the two directions' k disagreeing, or an interval missing the
+    # truth: the k finding is no longer confirmed
+    for change in ({"k_agree": False}, {"ci": [2.0, 3.0]}):
+        s = copy.deepcopy({k: v for k, v in out.items() if k != "_dir"})
+        if "k_agree" in change:
+            s["fit"]["k_agree"] = False
+        else:
+            s["fit"]["common_k"]["k"]["ci95"] = change["ci"]
+        side, text = _finding(study.findings(s), "the two-step procedure recovers")
+        assert side == "not_confirmed", text
 
 
 def test_relaxation_and_moduli_closed_forms(out):
@@ -113,10 +149,48 @@ def test_qlv_damping_of_dacron_modal(out):
     for row, l_ in zip(d["modes_unloaded"], lam):
         assert row["f_hz"] == pytest.approx(abs(l_) / (2 * math.pi), rel=1e-8)
         assert row["zeta"] == pytest.approx(-l_.real / abs(l_), rel=1e-6)
-    # the measured axisymmetric modes are in the model, frequencies within 10 %
+    # the loaded damped modes against a route of the test's own: static state by scipy's
+    # hybrid root over a 10-step load ramp, eigenvalues of the first-order Jacobian there by
+    # scipy, labelled by the largest mass-weighted displacement of the eigenvector
+    lam_l, lab_l = _loaded_damped_modes(s)
     for c in d["comparison"][:3]:
-        assert c["in_model"] and abs(c["model_f_hz"] / c["f_measured_hz"] - 1) < 0.1
-        assert c["model_zeta"] < c["zeta_measured"] / 2      # material loss alone: too small
+        assert c["in_model"]
+        i = int(np.argmin(np.abs(np.abs(lam_l) / (2 * math.pi) - c["model_f_hz"])))
+        assert lab_l[i] == "w" + c["mode"][1:-1]
+        # the same eigenvalue of states converged to ~1e-10 of the loads: 1e-8, ζ 1e-6
+        assert c["model_f_hz"] == pytest.approx(abs(lam_l[i]) / (2 * math.pi), rel=1e-8)
+        assert c["model_zeta"] == pytest.approx(-lam_l[i].real / abs(lam_l[i]), rel=1e-6)
+        # the model is within 10 % of the measured frequency (modal_validation: −3.4, −0.7,
+        # +7.1 % for (1,0), (2,0), (3,0)); material loss alone, ½ tan δ_θ at the measured
+        # frequency (closed form here), is less than half the measured modal damping
+        assert abs(c["model_f_hz"] / c["f_measured_hz"] - 1) < 0.1
+        z_qlv = 0.5 * tan_delta("theta", 2 * math.pi * c["f_measured_hz"])
+        assert c["zeta_qlv_at_measured_f"] == pytest.approx(z_qlv, rel=1e-12)
+        assert c["model_zeta"] < c["zeta_measured"] / 2 and z_qlv < c["zeta_measured"] / 2
+
+
+def _loaded_damped_modes(system):
+    """Eigenvalues (Im > 0) at the static state of ``system`` under its loads, by scipy
+    (root of the first-order f over a 10-step ramp of pressure and pre-load from the unloaded
+    tube), and the label of each eigenvector's largest mass-weighted displacement."""
+    import scipy.optimize as so
+    n = system.n_states // 2
+    p_full = system.params(None)
+    loads = [system.param_index(k) for k in ("pressure.p_mean", "structure.preload_Nx")]
+    x = np.zeros(system.n_states)
+    for sv in np.linspace(0.1, 1.0, 10):
+        p = p_full.copy()
+        p[loads] *= sv
+        x = so.root(lambda y: np.asarray(system.f(0.0, y, p)).ravel(), x,
+                    jac=lambda y: np.asarray(system.dfdx(0.0, y, p)), method="hybr",
+                    options={"xtol": 1e-14}).x
+    x[n:] = 0.0
+    assert np.max(np.abs(np.asarray(system.f(0.0, x, p_full)))) < 1e-9  # m/s²
+    lam, vec = scipy.linalg.eig(np.asarray(system.dfdx(0.0, x, p_full)))
+    keep = lam.imag > 0
+    m = np.sqrt(np.diag(np.asarray(system.equations.M)))
+    labels = [system.labels[int(np.argmax(m * np.abs(v[:n])))] for v in vec[:, keep].T]
+    return lam[keep], labels
 
 
 @pytest.mark.slow
