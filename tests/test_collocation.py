@@ -84,21 +84,37 @@ def test_remesh_interpolates_orbit(linear):
 def test_equidistribution_concentrates_mesh_on_sharp_features():
     """A stiff relaxation-like forced orbit: the adapted mesh is finer where x changes fast."""
     duff = oscillator("duffing", zeta=0.05, alpha=1.0, F=2.0, Omega=0.3)
-    prob = PeriodicProblem(duff, "F", ntst=40, ncol=4)
-    u = prob.harmonic_guess(0.0, {"x": 0.0})
-    # reach F = 2 by natural continuation in F (small steps, Newton each)
-    for F in np.linspace(0.1, 2.0, 20):
-        u, ok, _ = newton(prob, u, F)
-        assert ok
+
+    def orbit_at_F2(ntst):
+        prob = PeriodicProblem(duff, "F", ntst=ntst, ncol=4)
+        u = prob.harmonic_guess(0.0, {"x": 0.0})
+        # reach F = 2 by natural continuation in F (small steps, Newton each)
+        for F in np.linspace(0.1, 2.0, 20):
+            u, ok, _ = newton(prob, u, F)
+            assert ok
+        return prob, u
+
+    prob, u = orbit_at_F2(40)
     e = prob.error_density(u)
+    assert np.ptp(e) > 1.0  # the premise: the error density varies along this orbit
     mesh = prob.equidistributed_mesh(u)
     h = np.diff(mesh)
     # after equidistribution, ∫ e dτ per interval is more uniform than on the uniform mesh
+    # (measured: its spread drops to 0.16 of the uniform mesh's)
+    x0_uniform = prob.states(u)[0]
     u2 = prob.remesh(u, mesh)
     e2 = prob.error_density(u2)
-    assert np.std(e2 * h) < np.std(e * prob.h[0]) * 0.9 or np.ptp(e) < 1e-3
+    assert np.std(e2 * h) < 0.5 * np.std(e * prob.h[0])
     u3, ok, _ = newton(prob, u2, 2.0)
     assert ok
+    # and the orbit is more accurate for the same 40 intervals: the state at t = 0 against
+    # a 160-interval reference (whose own error is (1/4)^8 smaller): measured 4.2e-8 on the
+    # uniform mesh, 2.0e-8 adapted
+    fine, uf = orbit_at_F2(160)
+    x0_ref = fine.states(uf)[0]
+    err_uniform = np.max(np.abs(x0_uniform - x0_ref))
+    err_adapted = np.max(np.abs(prob.states(u3)[0] - x0_ref))
+    assert err_adapted < 0.7 * err_uniform
 
 
 def test_casadi_residual_equals_compiled_residual():
