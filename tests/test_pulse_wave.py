@@ -315,32 +315,69 @@ def test_follower_pressure_with_waves_is_refused():
 
 
 # ------------------------------------------------------------------ phase lag in time
-def _lag_of_response(c0):
-    """Phase lag (rad) of the fundamental of w(3L/4) behind w(L/4) over one settled period
-    (CVODES), pressure wave only (no flow, no viscous loads), 7 axisymmetric w modes."""
-    from casfsi.dynamics.integrate import simulate
+def _lag_system(c0):
+    """dacron-pulsewave, pressure wave only (no flow, no viscous loads), 7 axisymmetric w
+    modes, with the observables w(L/4), w(3L/4)."""
     ov = {"basis.w": [{"m": [1, 2, 3, 4, 5, 6, 7], "n": [0]}],
           "basis.u": [{"m": [1, 2], "n": [0]}], "basis.v": [{"m": [1], "n": [2], "family": "c"}],
           "flow.U": 0.0, "flow.a_v": [0.0], "flow.b_v": [0.0], "viscous": None,
           "flow.wave_speed": c0}
-    s = system_from_case(load_case("dacron-pulsewave", ov), compile=False,
-                         observables=[(L / 4, 0.0), (3 * L / 4, 0.0)])
+    return system_from_case(load_case("dacron-pulsewave", ov), compile=False,
+                            observables=[(L / 4, 0.0), (3 * L / 4, 0.0)])
+
+
+def _wrap(lag):
+    lag = lag % (2 * np.pi)
+    return lag - 2 * np.pi if lag > np.pi else lag
+
+
+def _lag_of_response(c0):
+    """Phase lag (rad) of the fundamental of w(3L/4) behind w(L/4) over one settled period
+    (CVODES) of :func:`_lag_system`, and Ω (rad/s)."""
+    from casfsi.dynamics.integrate import simulate
+    s = _lag_system(c0)
     # transient: the slowest mode (ω ≈ 225 rad/s, ζ = 0.1) decays by e^-10 in 0.5 period
     tr = simulate(s, None, None, periods=1, transient=0.5, samples_per_period=32)
     assert tr.status == "ok"
     ph = [np.angle(np.fft.rfft([s.observe(name, t, x) for t, x in zip(tr.t[:-1],
                                                                       tr.x[:-1])])[1])
           for name in s.observables]
-    lag = (ph[0] - ph[1]) % (2 * np.pi)
-    return (lag - 2 * np.pi if lag > np.pi else lag), s.defaults[s.param_index("flow.Omega")]
+    return _wrap(ph[0] - ph[1]), s.defaults[s.param_index("flow.Omega")]
+
+
+def _linear_lag(c0):
+    """The same lag by another route: the equations linearized about the mean static state
+    (scipy root of f with the pressure harmonic off) and solved in the frequency domain,
+    x̂ = (iΩ − ∂f/∂x)⁻¹ b̂, b̂ the fundamental of f(t, x_s) (numpy FFT of 64 samples)."""
+    import scipy.optimize as so
+    s = _lag_system(c0)
+    p = s.defaults
+    Om = p[s.param_index("flow.Omega")]
+    pm = s.params({"pressure.a_p[1]": 0.0, "pressure.b_p[1]": 0.0})
+    xs = so.root(lambda y: np.asarray(s.f(0.0, y, pm)).ravel(), np.zeros(s.n_states),
+                 jac=lambda y: np.asarray(s.dfdx(0.0, y, pm)), method="hybr").x
+    ts = np.arange(64) * 2 * np.pi / (64 * Om)
+    b1 = np.fft.fft([np.asarray(s.f(t, xs, p)).ravel() for t in ts], axis=0)[1] / 32
+    xh = np.linalg.solve(1j * Om * np.eye(s.n_states) - np.asarray(s.dfdx(0.0, xs, p)), b1)
+    zero = np.zeros(s.n_states)
+    w = [s.observe(n, 0.0, xh.real) - s.observe(n, 0.0, zero)
+         + 1j * (s.observe(n, 0.0, xh.imag) - s.observe(n, 0.0, zero)) for n in s.observables]
+    return _wrap(np.angle(w[0]) - np.angle(w[1]))
 
 
 def test_radial_response_lags_by_the_wave_travel_time():
-    """At the heart rate (Ω = 6.58 rad/s, quasi-static) w(3L/4) lags w(L/4) by the travel time
-    of the pressure wave over L/2: Ω L/(2 c0) = 0.1645 rad at c0 = 3.6 m/s (measured 1.045×:
-    the modal truncation and the end conditions); exactly 0 without propagation."""
+    """At the heart rate (Ω = 6.58 rad/s, quasi-static) w(3L/4) lags w(L/4) by about the
+    travel time of the pressure wave over L/2, Ω L/(2 c0) = 0.1645 rad at c0 = 3.6 m/s;
+    exactly 0 without propagation."""
     lag, Om = _lag_of_response(3.6)
-    assert lag == pytest.approx(Om * L / (2 * 3.6), rel=0.06)
+    # the number: the frequency-domain solution of the linearized model. Their difference
+    # is the left transient (e^-10 ≈ 5e-5 relative), the cubic terms' correction to the
+    # fundamental ((w/R)² ~ 1e-4 at w ≈ 0.5 h) and CVODES at its default 1e-8: assert 1e-3
+    # (measured 2.6e-5)
+    assert lag == pytest.approx(_linear_lag(3.6), rel=1e-3)
+    # the physics: the travel time to first order; the 7 truncated modes and the immovable
+    # ends filter the travelling load (the linear solve gives 1.045 times the travel time)
+    assert lag == pytest.approx(Om * L / (2 * 3.6), rel=0.1)
     assert _lag_of_response("infinite")[0] == pytest.approx(0.0, abs=1e-9)
 
 
