@@ -83,14 +83,13 @@ def test_info_list(capsys):
     assert [line.split()[0] for line in out.strip().splitlines()] == list(list_cases())
 
 
-def test_info_builds_the_model_when_available(tmp_path, capsys):
+def test_info_builds_the_model(tmp_path, capsys):
     path = tmp_path / "m.json"
     rc, out, err = _run(["info", "plate-pulsatile", "--json", str(path)], capsys)
     assert rc == 0, err
     s = json.loads(path.read_text())
-    if not s["model"]["available"]:
-        assert "model: not available" in out
-        pytest.skip(f"model builder not available: {s['model']['reason']}")
+    # the plate model is part of the package: "not available" here is a regression
+    assert s["model"]["available"], s["model"].get("reason")
     assert s["model"]["n_states"] == 58                 # 29 coordinates, first-order form
     assert s["model"]["forcing_parameter"] == "flow.Omega"
     assert s["model"]["param_names"] == list(load_case("plate-pulsatile").runtime_parameters())
@@ -129,7 +128,7 @@ def test_study_runs_a_study_module_and_writes_its_json(monkeypatch, tmp_path, ca
         calls.update(quick=quick, out_dir=out_dir)
         return {"case": "fake", "value": np.float64(2.5)}
 
-    pytest.importorskip("studies")
+    import studies  # noqa: F401  (part of the repository: a failing import is a regression)
     monkeypatch.setitem(sys.modules, "studies.fake_study",
                         types.SimpleNamespace(run=run, __name__="studies.fake_study"))
     rc, _, err = _run(["study", "fake-study", "--quick", "--out-dir", str(tmp_path)], capsys)
@@ -168,10 +167,7 @@ def test_system_from_args_applies_the_set_values():
 
     from casfsi.commands.common import system_from_args
     args = argparse.Namespace(case="plate-pulsatile", set=["flow.U=3.5", "damping.zeta=0.02"])
-    try:
-        case, system, p = system_from_args(args)
-    except (NotImplementedError, ImportError) as err:
-        pytest.skip(f"model builder not available: {err}")
+    case, system, p = system_from_args(args)
     assert case.flow.U == 3.5
     assert p[system.param_index("flow.U")] == 3.5
     assert p[system.param_index("damping.zeta")] == 0.02
