@@ -46,15 +46,14 @@ def test_summary_schema_and_model_provenance(out):
     names = {Path(f).name for f in out["files"]}
     assert {"frequency_response_near_w10.png", "frequency_response_near_2w10.png",
             "time_response_physiological.png", "damping_near_w10.png"} <= names
-    # every finite c0 says which model produced it, consistently with the warnings
-    fallback = any(study.FALLBACK_MARK in w for w in out["warnings"])
+    # every finite c0 ran the pulse-wave model (implemented: a fall-back to the uniform
+    # pressure is a regression), the infinite one the no-wave model
+    assert not any(study.FALLBACK_MARK in w for w in out["warnings"])
     assert out["models"]["infinite"] == "no-wave"
     for c0 in ("3.6 m/s", "Moens-Korteweg"):
-        assert out["models"][c0] == ("fallback-uniform" if fallback else "pulse-wave")
+        assert out["models"][c0] == "pulse-wave"
     for row in out["frequency_responses"].values():
         assert row["model"] == out["models"][row["c0"]]
-    if fallback:
-        assert out["ablation"]["status"] == "skipped"
 
 
 def test_moens_korteweg_closed_form(out):
@@ -124,9 +123,16 @@ def test_integration_amplitude_equals_continuation(out):
     """CVODES after the transient at each stable w1,0 peak reproduces the continuation."""
     assert len(out["crosscheck"]) >= 2
     for row in out["crosscheck"]:
+        # the continuation side read here from the saved branch (the orbit at that Ω), the
+        # difference recomputed here, not taken from the study's "relative_difference"
+        br = casfsi.continuation.Branch.load(Path(out["_dir"]) / f"{row['key']}.npz")
+        pt = min(br.points, key=lambda q: abs(q.lam - row["Omega"]))
+        assert pt.lam == row["Omega"] and pt.stability.stable
+        A_cont = study.half_range(pt.record, "w1,0") / H
         # 256 samples per period vs 121 collocation nodes (≈ 3e-4 sampling), ζ = 0.1 transient
-        # decayed to e^-70: assert 2e-3
-        assert abs(row["relative_difference"]) < 2e-3
+        # decayed to e^-70: assert 2e-3 (the scipy check of the orbit itself:
+        # test_frequency_response_orbit_is_periodic_under_scipy)
+        assert row["amplitude_integration"] == pytest.approx(A_cont, rel=2e-3)
 
 
 def test_peaks_bracket_the_resonances(out):
@@ -198,9 +204,16 @@ def test_lyapunov_exponents_of_periodic_steps_match_floquet(out, models):
     mu = np.linalg.eigvals(Phi)
     lam1 = math.log(np.max(np.abs(mu))) / T
     assert lam1 < 0 and all(e < 0 for e in r["exponents"])
-    # Benettin over lyap_periods = 100 periods (1.5 s): the estimate converges as ln(C)/t,
-    # measured 4.2 against 8.0 1/s here; assert the sign and a factor of 2.5
-    assert 0.4 * abs(lam1) < abs(r["exponents"][0]) < 2.5 * abs(lam1)
+    # Benettin over N = lyap_periods periods from the seed-0 tangent vectors Q0 gives the
+    # finite-time exponents ln|diag R|/(N T) of Φ^N Q0 = QR (it converges to ln|μ|/T only as
+    # ln(C)/t: measured 4.2 against 8.0 1/s after 100 periods). Recomputed here from the
+    # scipy monodromy on the periodic orbit: Radau at 1e-9 against CVODES at 1e-8, the
+    # state off the orbit by 1e-5 h; measured 2e-7 relative, assert 1e-5
+    N, m = study.QUICK.lyap_periods, len(r["exponents"])
+    Q0 = np.linalg.qr(np.random.default_rng(0).standard_normal((s.n_states, m)))[0]
+    R = np.linalg.qr(np.linalg.matrix_power(Phi, N) @ Q0)[1]
+    np.testing.assert_allclose(r["exponents"], np.log(np.abs(np.diag(R))) / (N * T),
+                               rtol=1e-5)
     # the same orbit as the continuation's at this Ω (same ζ, c0): same leading multiplier
     tag = study._tag(res["zeta"])
     br = casfsi.continuation.Branch.load(Path(out["_dir"]) / f"zeta{tag}_frc_near_2w10_cMK.npz")
@@ -214,27 +227,61 @@ def test_lyapunov_exponents_of_periodic_steps_match_floquet(out, models):
         assert np.max(np.abs(mu_c)) == pytest.approx(np.max(np.abs(mu)), rel=1e-3)
 
 
-def test_non_periodic_step_is_unstable_in_the_tangent_dynamics(out):
+def test_non_periodic_step_is_unstable_in_the_tangent_dynamics(out, models):
     """The quick diagram near 2ω1,0 at ζ = 0.05 has a step that is not periodic (no period
-    ≤ 16 on the section); there the leading exponent is positive (chaotic: the attractor
-    coexists with the stable period-1 orbit that the continuation follows at Ω = 2ω1,0)."""
+    ≤ 16 on the section); there the tangent dynamics grow (chaotic: the attractor coexists
+    with the stable period-1 orbit that the continuation follows at Ω = 2ω1,0). The growth
+    is recomputed here, not read from the classification (which calls a step chaotic by
+    the sign of the package's λ1): scipy DOP853 on the state and two tangent vectors over
+    the same N periods from the step's final state and the same seed-0 vectors."""
     name, res = next(iter(out["poincare"].items()))
     rows = [r for r in res["rows"] if r["period"] is None]
     assert rows
-    for r in rows:
-        assert r["kind"] in ("chaotic", "hyperchaotic")
-        assert r["exponents"][0] > 0
+    d = casfsi.dynamics.Diagram.load(Path(out["_dir"]) / f"{name}.npz")
+    s = models.system(study.MOENS_KORTEWEG)
+    n, N = s.n_states, study.QUICK.lyap_periods
+    r = rows[0]
+    assert r["kind"] in ("chaotic", "hyperchaotic")
+    k = int(np.argmin(np.abs(d.values - r["Omega"])))
+    p = s.params({"flow.Omega": r["Omega"], "damping.zeta": res["zeta"]})
+    T = 2 * math.pi / r["Omega"]
+    m = len(r["exponents"])
+    Q0 = np.linalg.qr(np.random.default_rng(0).standard_normal((n, m)))[0]
+    f, jac = _rhs(s, p)
+
+    def rhs(t, y):
+        x = y[:n]
+        return np.concatenate([f(t, x), (jac(t, x) @ y[n:].reshape(n, m)).ravel()])
+
+    sol = scipy.integrate.solve_ivp(rhs, (0.0, N * T), np.concatenate([d.finals[k],
+                                                                       Q0.ravel()]),
+                                    method="DOP853", rtol=1e-8, atol=1e-12)
+    assert sol.success
+    R = np.linalg.qr(sol.y[n:, -1].reshape(n, m))[1]
+    lam = np.log(np.abs(np.diag(R))) / (N * T)
+    assert lam[0] > 1.0   # 1/s: the tangent vectors grow by e^{λ1 N T} ≈ e^5 over 1.4 s
+    # the same finite-time exponents: both integrations at 1e-8, errors grown by
+    # e^{λ1 t} ≈ 150; measured 6e-7 relative, assert 1e-4
+    np.testing.assert_allclose(r["exponents"], lam, rtol=1e-4)
 
 
 def test_classification_intervals_cover_the_sweep(out):
+    """The intervals merge consecutive rows of one label: recomputed here from the rows."""
+    w10 = out["frequencies"]["omega_10"]
     for res in out["poincare"].values():
-        ivs = res["intervals"]
-        assert sum(iv["n"] for iv in ivs) == len(res["rows"])
+        ivs, rows = res["intervals"], res["rows"]
+        assert sum(iv["n"] for iv in ivs) == len(rows)
+        start = 0
         for iv in ivs:
-            if iv["kind"] == "periodic":
-                assert iv["max_lambda1"] < 0
-            if iv["kind"] in ("chaotic", "hyperchaotic"):
-                assert iv["max_lambda1"] > 0
+            part = rows[start:start + iv["n"]]
+            start += iv["n"]
+            assert {r["label"] for r in part} == {iv["label"]}
+            assert {r["kind"] for r in part} == {iv["kind"]}
+            assert iv["max_lambda1"] == max(r["exponents"][0] for r in part)
+            assert iv["from"] == pytest.approx(part[0]["Omega"] / w10, rel=1e-12)
+            assert iv["to"] == pytest.approx(part[-1]["Omega"] / w10, rel=1e-12)
+        # neighbouring intervals differ in label (else they would have been merged)
+        assert all(a["label"] != b["label"] for a, b in zip(ivs, ivs[1:]))
 
 
 def test_ablation_flux_off_is_the_default_model(out):
@@ -243,8 +290,7 @@ def test_ablation_flux_off_is_the_default_model(out):
     the explicit override, has the default's static state; the report carries both static
     states, frequencies and special points."""
     abl = out["ablation"]
-    if out["models"]["Moens-Korteweg"] != "pulse-wave":
-        pytest.skip("fallback model: no ablation")
+    assert out["models"]["Moens-Korteweg"] == "pulse-wave"
     assert abl["status"] == "ok"
     main = out["frequency_responses"]["frc_near_w10_cMK"]
     assert set(abl["flux_off"]["frc"]) == {"frc_near_w10_cMK"}
