@@ -204,20 +204,43 @@ def test_mean_flow_frequency_and_resonance_scan(out, system):
     assert all(r["max_abs_multiplier"] < 1.0 for r in low)   # ζ = 0.05 suppresses χ = 0.01
 
 
-def test_integration_amplitude_equals_continuation(out):
+def test_integration_amplitude_equals_continuation(out, system):
     """Step 4: CVODES on the full System (u, v dynamic) after the transient reproduces the
-    stable period-2 orbit of the collocation continuation (u, v condensed)."""
+    stable period-2 orbit of the collocation continuation (u, v condensed). The comparison
+    is redone here from the saved trajectory, and by scipy Radau over two periods from its
+    last state (the full System's f and ∂f/∂x, another integrator)."""
+    from casfsi.dynamics import Trajectory
     cc = out["cross_check"]
     assert cc["status"] == "ok" and cc["continuation_stable"]
     lo, hi = sorted(out["pulsatile"]["pd_omegas"])
-    assert lo < cc["Omega"] < hi
+    Om = cc["Omega"]
+    assert lo < Om < hi
+    tr = Trajectory.load(out["_dir"] / "crosscheck_trajectory.npz")
+    i = system.state_index("w1,1")
+    w = tr.x[:, i] / H
+    half = w.size // 2
     # the motion repeats after 2 periods (period 2 reached; tolerance of the integration)
-    assert cc["period2_repeat_error_over_h"] < 1e-4
+    assert np.max(np.abs(w[half:] - w[:w.size - half])) < 1e-4
+    A_cont = cc["amplitude_w11_over_h_continuation"]
     # max sampled at 128 points per forcing period (256 per cycle of the Ω/2 response):
     # relative sampling error ≤ (π/256)²/2 ≈ 8e-5; collocation (ntst=30) and rtol 1e-8 below;
     # in-plane inertia (neglected by the condensation) ≈ (Ω/ω_u)² ≈ 1e-7: assert 5e-4
-    assert abs(cc["relative_difference"]) < 5e-4
-    assert cc["amplitude_w11_over_h_integration"] > 0.01
+    assert np.max(np.abs(w)) == pytest.approx(A_cont, rel=5e-4)
+    assert np.max(np.abs(w)) > 0.01
+    pul = out["pulsatile"]
+    p = system.params({"flow.U": pul["U_mean"], "flow.ratio": pul["chi"], "flow.Omega": Om})
+    T = 2 * math.pi / Om
+    t0 = tr.t[-1]
+    sol = scipy.integrate.solve_ivp(
+        lambda t, x: np.asarray(system.f(t, x, p)).ravel(), (t0, t0 + 2 * T), tr.x[-1],
+        method="Radau", jac=lambda t, x: np.asarray(system.dfdx(t, x, p)), rtol=1e-9,
+        atol=1e-12, dense_output=True)
+    assert sol.success
+    w_sp = sol.sol(np.linspace(t0, t0 + 2 * T, 1025))[i] / H
+    # the period-2 orbit again (the CVODES end state lies on it to the 1e-4 h above)
+    assert abs(w_sp[-1] - w_sp[0]) < 1e-4
+    # 1024 dense samples per two periods, Radau at 1e-9: the same 5e-4 budget
+    assert np.max(np.abs(w_sp)) == pytest.approx(A_cont, rel=5e-4)
 
 
 @pytest.mark.slow
