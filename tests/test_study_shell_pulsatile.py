@@ -120,13 +120,37 @@ def test_time_response_points_independent_shape_functions(out):
 
 
 def test_time_response_equals_collocation(out):
-    """CVODES (BDF) from the static state and the Newton-converged collocation orbit agree."""
+    """CVODES (BDF) from the static state and the Newton-converged collocation orbit agree;
+    recomputed here: scipy Radau over the kept period from its first state (the System's f
+    and ∂f/∂x, another integrator) closes the orbit and reproduces the CVODES samples and
+    the collocation extremes of w/h at the span points."""
+    import scipy.integrate
+    from casfsi.dynamics import Trajectory
     for model in ("quiescent", "flowing"):
         r = out["time_response"][model]
         assert r["status"] == "ok" and r["collocation"]["converged"]
-        # rtol 1e-8 and the decay of the start transient (e^{-ζω1,0 T} ≈ e^{-37} per period)
-        # against collocation with ntst = 48 (8 harmonics, 4th degree): measured ~3e-6 h
-        assert r["max_abs_difference_over_h"] < 1e-4
+        tr = Trajectory.load(out["_dir"] / f"time_response_{model}.npz")
+        case, s = study.build(model, quick=True)
+        N = s.n_states // 2
+        p = np.array(s.defaults, float)
+        t0, T = tr.t[0], r["period_s"]
+        assert tr.t[-1] == pytest.approx(t0 + T, rel=1e-12)
+        sol = scipy.integrate.solve_ivp(
+            lambda t, x: np.asarray(s.f(t, x, p)).ravel(), (t0, t0 + T), tr.x[0],
+            method="Radau", jac=lambda t, x: np.asarray(s.dfdx(t, x, p)), rtol=1e-9,
+            atol=1e-12 * H / 1e-3, t_eval=tr.t)
+        assert sol.success
+        for name, xx in (("L/4", L / 4), ("L/2", L / 2), ("3L/4", 3 * L / 4)):
+            w_cv = np.array([_w_over_h(s.labels[:N], q, xx) for q in tr.x[:, :N]])
+            w_sp = np.array([_w_over_h(s.labels[:N], q, xx) for q in sol.y[:N].T])
+            pt = r["points"][name]
+            # rtol 1e-8/1e-9 and the decay of the start transient (e^{-ζω1,0 T} ≈ e^{-37}
+            # per period) against collocation with ntst = 48 (8 harmonics, 4th degree):
+            # measured ~3e-6 h; assert 1e-4 h
+            assert np.max(np.abs(w_sp - w_cv)) < 1e-4
+            assert abs(w_sp[-1] - w_sp[0]) < 1e-4          # periodic
+            assert np.max(w_sp) == pytest.approx(pt["max_collocation"], abs=1e-4)
+            assert np.min(w_sp) == pytest.approx(pt["min_collocation"], abs=1e-4)
 
 
 def test_heart_rate_response_is_quasi_static(out):
