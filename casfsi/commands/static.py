@@ -13,6 +13,8 @@ coordinates (m) count in thicknesses, of the order of the parameter's own units,
 is a fraction of a thickness or of a unit of the parameter alike. ``--switch BP`` then follows
 the branch bifurcating at the ``--switch-index``-th BP (default the first) over the same range
 with :func:`casfsi.continuation.core.switch_branch`; its summary is under ``"switched"``.
+The branch warnings (rejected candidates, changes of the unstable count the located events do
+not explain) are printed as ``WARNING:`` lines and stored under ``"warnings"``, as by ``frc``.
 """
 from __future__ import annotations
 
