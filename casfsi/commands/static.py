@@ -21,6 +21,9 @@ values.
 ``--checkpoint PATH`` saves the branch (atomically) every ``--checkpoint-every`` steps; after
 Ctrl-C or a kill, the same command with ``--resume PATH`` continues it and gives the branch of
 the uninterrupted run (see :func:`continue_checkpointed`).
+
+The branch warnings (rejected candidates, changes of the unstable count the located events do
+not explain) are printed as ``WARNING:`` lines and stored under ``"warnings"``, as by ``frc``.
 """
 from __future__ import annotations
 
@@ -122,7 +125,8 @@ def run(args) -> dict:
                      + (" + core.switch_branch" if switched else ""),
            "weights": {"states": "1/h^2", "h_m": float(case.structure.h)},
            "special_points": summ["special_points"], "branch": summ["branch"],
-           "status": branch.status, "message": branch.message}
+           "status": branch.status, "message": branch.message,
+           "warnings": list(summ.get("warnings", []))}
     if switched is not None:
         bp, new = switched
         s_summ = new.summary()
@@ -130,9 +134,12 @@ def run(args) -> dict:
         out["switched"] = {"from": {"kind": bp.kind.value, "index": args.switch_index,
                                     args.param: float(bp.lam)},
                            "status": new.status, "message": new.message,
-                           "special_points": s_summ["special_points"], "branch": s_summ["branch"]}
+                           "special_points": s_summ["special_points"], "branch": s_summ["branch"],
+                           "warnings": list(s_summ.get("warnings", []))}
         print(f"switched at {bp.kind.value} {args.switch_index} ({args.param}={bp.lam:.8g}): "
               f"{len(new.points)} points, status {new.status}")
+    for w in out["warnings"] + out.get("switched", {}).get("warnings", []):
+        print(f"WARNING: {w}")
     out["timing"] = timing(build_s=system.meta.get("build_s", sw_build.wall_s),
                            wall_s=sw.wall_s, cpu_s=sw.cpu_s, steps=steps)
     draw_figure(args, out, lambda path: save_plot(
