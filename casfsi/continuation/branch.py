@@ -195,19 +195,144 @@ class Branch:
         return [sp for sp in self.special if sp.kind is kind]
 
     def y(self, name: str = "norm") -> np.ndarray:
-        """A recorded quantity along the branch: ``"norm"`` or an amplitude label."""
+        """A quantity along the branch, one value per point.
+
+        ``name``: ``"norm"``; an amplitude label (``"x"``, max |x| over a period); ``"max:x"``
+        or ``"min:x"``; a parameter name (``"Omega"``, the continuation parameter or any
+        other, from ``point.params``); or another scalar of the record (e.g. ``"period"``,
+        s). Values absent at a point are NaN.
+        """
         if name == "norm":
             return np.array([p.record.get("norm", np.nan) for p in self.points], dtype=float)
+        if ":" not in name and self.points and name not in self.points[0].record.get(
+                "amplitude", {}):
+            if name in self._param_names() or name == self.param:
+                return np.array([p.lam if name == self.param else p.params.get(name, np.nan)
+                                 for p in self.points], dtype=float)
+            if any(_is_number(p.record.get(name)) for p in self.points):
+                return np.array([p.record.get(name, np.nan) if _is_number(p.record.get(name))
+                                 else np.nan for p in self.points], dtype=float)
         prefix, _, label = name.partition(":") if ":" in name else ("amplitude", "", name)
         vals = []
         for p in self.points:
             table = p.record.get(prefix, {})
-            if label not in table:
+            if not isinstance(table, dict) or label not in table:
                 raise ValueError(f"unknown quantity {name!r}; valid: 'norm', "
                                  f"{sorted(p.record.get('amplitude', {}))} (or 'max:<label>', "
-                                 f"'min:<label>')")
+                                 f"'min:<label>'), a parameter {list(self._param_names())}")
             vals.append(table[label])
         return np.array(vals, dtype=float)
+
+    def _param_names(self) -> tuple:
+        """Parameter names: the System's, then any other found in ``point.params``."""
+        names = list(self.param_names)
+        for p in self.points:
+            names += [k for k in p.params if k not in names]
+        return tuple(names)
+
+    # ------------------------------------------------------------------ results API
+    def table(self) -> np.ndarray:
+        """The branch as a numpy structured array, one row per point.
+
+        Columns: every parameter (one per name, from ``point.params``; the continuation
+        parameter included); then what the points record: ``"norm"``, one column
+        ``"amplitude:<label>"``, ``"max:<label>"``, ``"min:<label>"`` per state (same names as
+        :meth:`y`), other scalars (``"period"`` in s for orbits, ...); then ``"stable"``
+        (bool, False where unknown), ``"n_unstable"`` (int, −1 where unknown) and
+        ``"special"`` (the special-point kind at that row, e.g. ``"LP"``, ``""`` if none;
+        several at one row joined by ``"+"``). Missing values are NaN.
+        """
+        cols: dict = {}
+        for name in self._param_names():
+            cols[name] = self.y(name)
+        for key in self._record_columns():
+            if key in cols:
+                continue
+            prefix, _, label = key.partition(":")
+            if label:
+                cols[key] = np.array([_number(p.record.get(prefix, {}).get(label))
+                                      for p in self.points], dtype=float)
+            else:
+                cols[key] = np.array([_number(p.record.get(key)) for p in self.points],
+                                     dtype=float)
+        kinds = [[] for _ in self.points]
+        for sp in self.special:
+            if 0 <= sp.index < len(kinds):
+                kinds[sp.index].append(sp.kind.value)
+        special = np.array(["+".join(k) for k in kinds], dtype=str)
+        if special.dtype.itemsize == 0 or special.size == 0:
+            special = special.astype("U1")
+        n_unstable = np.array([p.stability.n_unstable if p.stability is not None else -1
+                               for p in self.points], dtype=int)
+        dtype = [(k, float) for k in cols] + [("stable", bool), ("n_unstable", int),
+                                              ("special", special.dtype)]
+        out = np.zeros(len(self.points), dtype=dtype)
+        for k, v in cols.items():
+            out[k] = v
+        out["stable"], out["n_unstable"], out["special"] = self.stable, n_unstable, special
+        return out
+
+    def _record_columns(self) -> list:
+        """Column names of the record: ``"key:label"`` for per-state tables, ``"key"`` for
+        numeric scalars, in first-seen order over the points."""
+        cols: list = []
+        for p in self.points:
+            for key, val in p.record.items():
+                if isinstance(val, dict):
+                    cols += [f"{key}:{lab}" for lab, v in val.items()
+                             if _is_number(v) and f"{key}:{lab}" not in cols]
+                elif _is_number(val) and key not in cols:
+                    cols.append(key)
+        return cols
+
+    def to_dataframe(self):
+        """The :meth:`table` as a pandas DataFrame (needs the optional extra ``pandas``:
+        ``pip install casfsi[pandas]``)."""
+        try:
+            import pandas as pd
+        except ImportError:
+            raise ImportError("Branch.to_dataframe needs pandas, the optional extra 'pandas' "
+                              "of casfsi: pip install 'casfsi[pandas]' (or use "
+                              "Branch.table(), a numpy structured array)") from None
+        return pd.DataFrame(self.table())
+
+    def orbit(self, i, n: int | None = None):
+        """Time series of the periodic orbit of point ``i`` on a fine grid of one period.
+
+        Evaluates the collocation polynomial of the live :class:`PeriodicProblem`
+        (``branch.problem``; after :meth:`load` give ``system=`` to restore it).
+
+        Parameters
+        ----------
+        i : int (index into ``points``, negative from the end) or a SpecialPoint
+        n : number of samples, t = 0 and t = T included (default 10·ntst·ncol + 1)
+
+        Returns
+        -------
+        (t, x): t (n,) in s from 0 to the period T = k·2π/Ω (forced) or the unknown T
+        (autonomous); x (n, n_states) in the states' units, x[-1] = x[0] up to the
+        collocation error.
+
+        With mesh adaptation (``adapt_every`` > 0) the problem's current mesh is used: points
+        computed before the last remesh are then interpolated on the wrong mesh.
+        """
+        problem = self.problem
+        if problem is None:
+            raise ValueError("Branch.orbit: this branch has no live problem (loaded from "
+                             "disk?): load it with Branch.load(path, system=...)")
+        if not hasattr(problem, "evaluate_orbit"):
+            raise ValueError(f"Branch.orbit: the branch's problem "
+                             f"({type(problem).__name__}) is not a periodic-orbit problem")
+        pt = i.point if isinstance(i, SpecialPoint) else self.points[int(i)]
+        if np.asarray(pt.u).size != problem.n:
+            raise ValueError(f"Branch.orbit: point has {np.asarray(pt.u).size} unknowns, the "
+                             f"problem {problem.n} (another discretisation)")
+        n = 10 * problem.ntst * problem.ncol + 1 if n is None else int(n)
+        if n < 2:
+            raise ValueError(f"Branch.orbit: n must be >= 2, got {n}")
+        tau = np.linspace(0.0, 1.0, n)
+        x = problem.evaluate_orbit(pt.u, tau)
+        return tau * problem.period(pt.u, pt.lam), x
 
     # ------------------------------------------------------------------ summary
     def summary(self) -> dict:
@@ -252,8 +377,15 @@ class Branch:
                             suffix=".tmp.npz")
 
     @classmethod
-    def load(cls, path) -> "Branch":
-        """Read a branch written by :meth:`save`."""
+    def load(cls, path, system=None, **problem_kwargs) -> "Branch":
+        """Read a branch written by :meth:`save`.
+
+        With ``system`` (the System the branch was computed for; its hash is checked) the live
+        problem is rebuilt from ``problem_description`` (a PeriodicProblem on the saved mesh,
+        or an EquilibriumProblem), so that the loaded branch can be resumed, switched from and
+        its orbits evaluated (:meth:`orbit`). ``problem_kwargs`` go to the problem's
+        constructor (e.g. ``compile=False``, ``floquet_method=``: options not saved).
+        """
         with np.load(Path(path), allow_pickle=False) as data:
             if "__header__" not in data.files:
                 raise ValueError(f"{path}: not a saved Branch (no JSON header)")
@@ -266,7 +398,41 @@ class Branch:
         branch.special = [dataclasses.replace(sp, point=branch.points[sp.index])
                           if 0 <= sp.index < len(branch.points) else sp
                           for sp in branch.special]
+        if system is not None:
+            branch.problem = _rebuild_problem(branch, system, path, problem_kwargs)
         return branch
+
+
+def _rebuild_problem(branch: Branch, system, path, kwargs: dict):
+    """The live problem of a loaded branch, from its ``problem_description``."""
+    have = str(getattr(system, "hash", ""))
+    if branch.system_hash and have and have != branch.system_hash:
+        raise ValueError(f"{path}: system= {getattr(system, 'name', '')!r} is not the system "
+                         f"the branch was computed for (hash {have[:12]} != "
+                         f"{branch.system_hash[:12]})")
+    desc = branch.problem_description or {}
+    kind = desc.get("class")
+    if kind == "PeriodicProblem":
+        from .collocation import PeriodicProblem
+        return PeriodicProblem(system, desc["param"], int(desc["ntst"]), int(desc["ncol"]),
+                               period_multiple=int(desc.get("period_multiple", 1)),
+                               params=np.asarray(desc["base_params"], float),
+                               nodes=desc.get("nodes", "equispaced"),
+                               mesh=np.asarray(desc["mesh"], float), **kwargs)
+    if kind == "EquilibriumProblem":
+        from .equilibria import EquilibriumProblem
+        return EquilibriumProblem(system, desc["param"], t=float(desc.get("t", 0.0)),
+                                  p=np.asarray(desc["p_base"], float), **kwargs)
+    raise ValueError(f"{path}: Branch.load(system=) rebuilds PeriodicProblem and "
+                     f"EquilibriumProblem branches, not {kind!r}: set branch.problem yourself")
+
+
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)
+
+
+def _number(v) -> float:
+    return float(v) if _is_number(v) else np.nan
 
 
 # ---------------------------------------------------------------------- summary helpers
