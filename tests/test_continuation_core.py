@@ -361,7 +361,8 @@ def test_progress_lines(capsys):
     continue_branch(problems.circle(), [-1.0], 0.0,
                     settings(ds=0.01, max_steps=20, progress=True, progress_every=5))
     err = capsys.readouterr().err
-    assert err.count("[casfsi] step") == 4  # steps 5, 10, 15, 20
+    assert err.count("/20 steps |") == 4  # steps 5, 10, 15, 20
+    assert err.count("ETA ") == 4
     assert "LP (located)" in err
 
 

@@ -96,7 +96,9 @@ class ContinuationSettings:
     detect : frozenset of PointKind (or their names) to detect and locate
     locate_tol : float, arclength tolerance of event location
     locate_max_iter : int, iterations of the event location before status ``"approximate"``
-    progress : bool, print one line every ``progress_every`` steps to stderr
+    progress : bool, progress on stderr (:mod:`casfsi.progress`: a tqdm bar on a terminal
+        with tqdm installed, else one line every ``progress_every`` steps and every 30 s):
+        steps, λ as % of [lam_min, lam_max] when finite, ETA
     progress_every : int
     stop_at : frozenset of PointKind, stop the run (status ``"stopped_at"``) at the first
         located point of these kinds
@@ -741,8 +743,7 @@ def _run(stepper: _Stepper, first: _State, clock) -> Branch:
     a = first
     ds = abs(s.ds)
     status, message, steps = "max_steps", f"reached max_steps={s.max_steps}", 0
-    if s.progress:
-        _progress_header(problem)
+    bar = _progress_header(problem, s) if s.progress else None
     while steps < s.max_steps:
         b, msg = stepper.step(a, ds)
         angle = _angle(a.tangent, b.tangent, stepper.w) if b is not None else 0.0
@@ -793,8 +794,8 @@ def _run(stepper: _Stepper, first: _State, clock) -> Branch:
         if not ok:
             status, message = "adapt_failed", f"step {steps}: {msg}"
             break
-        if s.progress and steps % s.progress_every == 0:
-            _progress_line(steps, points[-1], ds, b, problem.param)
+        if bar is not None:
+            _progress_line(bar, steps, points[-1], ds, b, problem.param, s, points[0].lam)
         if s.checkpoint is not None and steps % s.checkpoint_every == 0:
             _save_checkpoint(stepper, points, special, clock, steps)
         if steps >= 5 and _wnorm(b.z - first.z, stepper.w) < 0.75 * ds \
@@ -804,6 +805,8 @@ def _run(stepper: _Stepper, first: _State, clock) -> Branch:
             break
         ds = _next_ds(ds, b.iterations, angle, s)
         a = b
+    if bar is not None:
+        bar.close(f"{status} after {steps} steps")
     return _finish(stepper, points, special, status, message, clock, steps)
 
 
@@ -1275,14 +1278,31 @@ def resume_branch(branch: Branch, index: int = -1, settings: ContinuationSetting
     return new
 
 
-def _progress_header(problem):
+def _progress_header(problem, s: ContinuationSettings):
+    """The run's :class:`casfsi.progress.Progress` (steps of max_steps), after a header."""
+    from ..progress import Progress
     print(f"[casfsi] continuation in {problem.param} ({type(problem).__name__}, n={problem.n})",
           file=sys.stderr, flush=True)
+    # plain lines every progress_every steps (the setting) and every 30 s of a slow run
+    return Progress("continuation", s.max_steps, unit="steps", every_fraction=None,
+                    every_s=30.0)
 
 
-def _progress_line(steps, pt: BranchPoint, ds, st: _State, param="lam"):
+def _progress_line(bar, steps, pt: BranchPoint, ds, st: _State, param, s, lam0):
+    """Progress after an accepted step (a plain line every ``progress_every`` steps): λ as % of
+    [lam_min, lam_max] when finite; the fraction done, for the ETA, is the larger of
+    steps/max_steps and the way from the first λ to the bound it heads for."""
     stab = pt.stability
     unstable = stab.n_unstable if stab is not None else "?"
     norm = pt.record.get("norm", float("nan"))
-    print(f"[casfsi] step {steps:5d}  {param}={pt.lam: .8g}  norm={norm:.6g}"
-          f"  ds={ds:.3g}  it={st.iterations}  unstable={unstable}", file=sys.stderr, flush=True)
+    where = f"{param}={pt.lam:.8g}"
+    frac = steps / s.max_steps
+    if math.isfinite(s.lam_min) and math.isfinite(s.lam_max) and s.lam_max > s.lam_min:
+        where += f" ({100 * (pt.lam - s.lam_min) / (s.lam_max - s.lam_min):.0f} % of " \
+                 f"[{s.lam_min:g}, {s.lam_max:g}])"
+    bound = s.lam_max if pt.lam >= lam0 else s.lam_min
+    if math.isfinite(bound) and bound != lam0:
+        frac = max(frac, min(1.0, (pt.lam - lam0) / (bound - lam0)))
+    bar.update(steps, fraction=frac, force=steps % s.progress_every == 0,
+               info=f"{where} | norm={norm:.6g} ds={ds:.3g} it={st.iterations} "
+                    f"unstable={unstable}")

@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import enum
 import signal
-import sys
 import threading
 import time
 import weakref
@@ -231,7 +230,9 @@ def integrate(system, x0, t_eval, p=None, settings: IntegratorSettings | None = 
     t_eval : array (N,), strictly increasing output times, s (the first is the start time)
     p : array or dict or None, parameters (dict: names replacing the defaults)
     settings : IntegratorSettings
-    progress : print one line per chunk to stderr
+    progress : progress with ETA on stderr (:class:`casfsi.progress.Progress`), updated after
+        each integrator call of ``settings.chunk`` samples; in forcing periods when ``meta``
+        has ``"period"`` (s), else in s
 
     Returns
     -------
@@ -255,6 +256,7 @@ def integrate(system, x0, t_eval, p=None, settings: IntegratorSettings | None = 
     n_int = t_eval.size - 1
     uniform = n_int > 0 and np.allclose(np.diff(t_eval), (t_eval[-1] - t_eval[0]) / n_int,
                                         rtol=1e-12, atol=0.0)
+    bar = _progress(t_eval, meta) if progress else None
     i = 0
     while i < n_int:
         j = min(i + settings.chunk, n_int)
@@ -271,9 +273,10 @@ def integrate(system, x0, t_eval, p=None, settings: IntegratorSettings | None = 
         for k, v in st.items():
             stats[k] += v
         i = j
-        if progress:
-            print(f"  integrate: t = {t_eval[i]:.6g} / {t_eval[-1]:.6g}, "
-                  f"steps {stats['steps']}", file=sys.stderr, flush=True)
+        if bar is not None:
+            _progress_update(bar, t_eval, i, stats, meta)
+    if bar is not None:
+        bar.close(status if not message else f"{status}: {message}")
     x = np.vstack(xs)
     timing = {"build_s": float(system.build_s + integ.build_s - build0),
               "wall_s": time.perf_counter() - wall0, "cpu_s": time.process_time() - cpu0}
@@ -341,7 +344,7 @@ def simulate(system, x0=None, p=None, *, periods: float | None = None,
         # one output per period (or per second): keeps each CVODES call short
         n_trans = min(max(1, int(np.ceil(transient))), 100_000)
         tr = integrate(system, x0, np.linspace(t0, t_trans_end, n_trans + 1), p, settings,
-                       progress=progress)
+                       progress=progress, meta=meta)
         stats_tr = tr.stats
         if not tr.ok:
             tr.message = "transient: " + tr.message
@@ -357,6 +360,21 @@ def simulate(system, x0=None, p=None, *, periods: float | None = None,
 
 
 # ---------------------------------------------------------------------- helpers
+def _progress(t_eval, meta):
+    """Progress of an integration over t_eval: periods (meta["period"], s) or seconds."""
+    from ..progress import Progress
+    span = float(t_eval[-1] - t_eval[0])
+    T = (meta or {}).get("period")
+    if T:
+        return Progress("simulate", span / T, unit="periods")
+    return Progress("integrate", span, unit="s")
+
+
+def _progress_update(bar, t_eval, i, stats, meta):
+    T = (meta or {}).get("period") or 1.0
+    bar.update(round(float(t_eval[i] - t_eval[0]) / T, 6), info=f"CVODES steps {stats['steps']}")
+
+
 def _uniform(duration, step):
     if duration is None or duration <= 0:
         raise ValueError(f"duration={duration}: must be > 0")

@@ -59,7 +59,8 @@ class SweepSettings:
         workers with one thread each (``--nthreads 1``): the Systems and integrators of a
         process are shared, and CVODES statistics are per integrator
     checkpoint_dir : str or None, directory of the per-item checkpoint files
-    progress : bool, one line per finished item on stderr
+    progress : bool, items done of those to compute, failures and ETA on stderr
+        (:class:`casfsi.progress.Progress`; a failed item's message always gets a line)
     tag : str, part of the checkpoint key (default: the pickled job)
     """
     scheduler: Scheduler = Scheduler.PROCESS
@@ -301,6 +302,10 @@ def run_sweep(job, items, settings: SweepSettings | None = None, *, client=None)
         print(f"  sweep: {len(loaded)} of {len(items)} items loaded from "
               f"{settings.checkpoint_dir}", file=sys.stderr, flush=True)
     out = SweepResult(results, [], loaded, {}, {})
+    bar = None
+    if settings.progress and todo:
+        from ..progress import Progress
+        bar = Progress("sweep", len(todo), unit="items")
 
     def finish(i, res, err):
         if err is not None:
@@ -310,16 +315,20 @@ def run_sweep(job, items, settings: SweepSettings | None = None, *, client=None)
             out.computed.append(i)
             if store is not None:
                 store.save(i, items[i], res)
-        if settings.progress:
-            done = len(out.computed) + len(out.failed)
-            state = "failed: " + err if err else "done"
-            print(f"  sweep: item {i} {state} ({done}/{len(todo)}, "
-                  f"{time.perf_counter() - wall0:.1f} s)", file=sys.stderr, flush=True)
+        if bar is not None:
+            if err:
+                bar.write(f"[casfsi] sweep: item {i} failed: {err}")
+            bar.update(len(out.computed) + len(out.failed),
+                       info=f"{len(out.failed)} failed")
 
     if todo:
         runner = {Scheduler.SERIAL: _run_serial, Scheduler.PROCESS: _run_pool,
                   Scheduler.DASK: _run_dask}[settings.scheduler]
-        runner(job, items, todo, settings, finish, client)
+        try:
+            runner(job, items, todo, settings, finish, client)
+        finally:
+            if bar is not None:
+                bar.close(f"{len(out.computed)} computed, {len(out.failed)} failed")
     out.computed.sort()
     out.timing = {"wall_s": time.perf_counter() - wall0}
     return out
