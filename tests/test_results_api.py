@@ -123,3 +123,37 @@ def test_loaded_branch_resumes_with_the_rebuilt_problem(duffing, tmp_path):
         sol = solve_ivp(_duffing_rhs(pt.lam), (0.0, t[-1]), x[0], method="DOP853",
                         rtol=1e-12, atol=1e-13)
         assert np.max(np.abs(sol.y[:, -1] - x[0])) < 1e-6
+
+
+def _monodromy(Omega, F_, x0):
+    """Monodromy matrix of the Duffing ODE over one forcing period, by scipy (variational
+    equations), started at x0."""
+    def rhs(t, y):
+        x, v = y[:2]
+        Phi = y[2:].reshape(2, 2)
+        J = np.array([[0.0, 1.0], [-1.0 - 3 * ALPHA * x ** 2, -2 * ZETA]])
+        return np.concatenate([[v, -2 * ZETA * v - x - ALPHA * x ** 3 + F_ * np.cos(Omega * t)],
+                               (J @ Phi).ravel()])
+    y0 = np.concatenate([x0, np.eye(2).ravel()])
+    sol = solve_ivp(rhs, (0.0, 2 * np.pi / Omega), y0, method="DOP853", rtol=1e-12, atol=1e-13)
+    return sol.y[:2, -1], sol.y[2:, -1].reshape(2, 2)
+
+
+def test_loaded_branch_switches_to_the_fold_curve(duffing, tmp_path):
+    from casfsi.continuation.switching import switch
+    system, br = duffing
+    loaded = Branch.load(br.save(tmp_path / "d.npz"), system=system, compile=False)
+    lp = loaded.of_kind("LP")[0]
+    curve = switch(loaded, lp, "F", to=0.05,
+                   settings=ContinuationSettings(ds=0.01, ds_max=0.02, max_steps=6))
+    assert curve.status == "max_steps" and len(curve) == 7
+    tab = curve.table()
+    assert tab["F"][-1] < 0.095 and np.all(np.diff(tab["Omega"]) < 0)  # folds move with F
+    for j in (3, 6):
+        Om, F_ = tab["Omega"][j], tab["F"][j]
+        t, x = curve.orbit(j)
+        assert abs(t[-1] - 2 * np.pi / Om) < 1e-12
+        xT, M = _monodromy(Om, F_, x[0])
+        assert np.max(np.abs(xT - x[0])) < 1e-6                # a periodic orbit of the ODE
+        mu = np.linalg.eigvals(M)
+        assert np.min(np.abs(mu - 1.0)) < 1e-5                  # ... at a fold: a multiplier 1

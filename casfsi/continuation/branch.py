@@ -300,7 +300,8 @@ class Branch:
         """Time series of the periodic orbit of point ``i`` on a fine grid of one period.
 
         Evaluates the collocation polynomial of the live :class:`PeriodicProblem`
-        (``branch.problem``; after :meth:`load` give ``system=`` to restore it).
+        (``branch.problem``, or the orbit of a two-parameter curve's problem; after
+        :meth:`load` give ``system=`` to restore it).
 
         Parameters
         ----------
@@ -320,19 +321,29 @@ class Branch:
         if problem is None:
             raise ValueError("Branch.orbit: this branch has no live problem (loaded from "
                              "disk?): load it with Branch.load(path, system=...)")
-        if not hasattr(problem, "evaluate_orbit"):
+        pt = i.point if isinstance(i, SpecialPoint) else self.points[int(i)]
+        curve = hasattr(problem, "orbit_u") and hasattr(problem, "orbit")  # 2-parameter curve
+        orbit = problem.orbit if curve else problem
+        if not hasattr(orbit, "evaluate_orbit"):
             raise ValueError(f"Branch.orbit: the branch's problem "
                              f"({type(problem).__name__}) is not a periodic-orbit problem")
-        pt = i.point if isinstance(i, SpecialPoint) else self.points[int(i)]
-        if np.asarray(pt.u).size != problem.n:
-            raise ValueError(f"Branch.orbit: point has {np.asarray(pt.u).size} unknowns, the "
-                             f"problem {problem.n} (another discretisation)")
-        n = 10 * problem.ntst * problem.ncol + 1 if n is None else int(n)
+        u = np.asarray(problem.orbit_u(pt) if curve else pt.u, float)
+        if u.size != orbit.n:
+            raise ValueError(f"Branch.orbit: point has {u.size} orbit unknowns, the problem "
+                             f"{orbit.n} (another discretisation)")
+        if orbit.forced:
+            om = float(pt.params.get(orbit.system.forcing_parameter, np.nan))
+            if not np.isfinite(om) or om == 0.0:
+                raise ValueError(f"Branch.orbit: {orbit.system.forcing_parameter} = {om} at "
+                                 f"point {i}: no finite forcing period")
+            period = orbit.k * 2.0 * np.pi / abs(om)
+        else:
+            period = float(u[-1])
+        n = 10 * orbit.ntst * orbit.ncol + 1 if n is None else int(n)
         if n < 2:
             raise ValueError(f"Branch.orbit: n must be >= 2, got {n}")
         tau = np.linspace(0.0, 1.0, n)
-        x = problem.evaluate_orbit(pt.u, tau)
-        return tau * problem.period(pt.u, pt.lam), x
+        return tau * period, orbit.evaluate_orbit(u, tau)
 
     # ------------------------------------------------------------------ summary
     def summary(self) -> dict:
