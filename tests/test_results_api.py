@@ -157,3 +157,30 @@ def test_loaded_branch_switches_to_the_fold_curve(duffing, tmp_path):
         assert np.max(np.abs(xT - x[0])) < 1e-6                # a periodic orbit of the ODE
         mu = np.linalg.eigvals(M)
         assert np.min(np.abs(mu - 1.0)) < 1e-5                  # ... at a fold: a multiplier 1
+
+
+def test_equilibrium_branch_table_and_load(tmp_path):
+    """x' = λ + x²: equilibria x = ±√(−λ), the fold at λ = 0; x < 0 stable (f' = 2x)."""
+    import casadi as ca
+    from casfsi import System
+    from casfsi.continuation.core import continue_branch
+    from casfsi.continuation.equilibria import EquilibriumProblem
+    x, lam = ca.SX.sym("x"), ca.SX.sym("lam")
+    s = System.from_expr(lam + x ** 2, x, lam, param_names=["lam"], defaults=[-1.0],
+                         compile=False)
+    br = continue_branch(EquilibriumProblem(s, "lam"), [-1.0], -1.0,
+                         ContinuationSettings(ds=0.05, lam_min=-1.5, max_steps=80))
+    tab = br.table()
+    xs = tab[f"max:{s.labels[0]}"]
+    np.testing.assert_allclose(xs ** 2, -tab["lam"], atol=1e-9)     # on x² = −λ
+    off = np.abs(xs) > 1e-6                                         # the fold is neutral
+    np.testing.assert_array_equal(tab["stable"][off], xs[off] < 0)
+    np.testing.assert_array_equal(tab["n_unstable"][off], (xs[off] > 0).astype(int))
+    assert list(tab["special"][tab["special"] != ""]) == ["LP"]
+    assert abs(tab["lam"][tab["special"] == "LP"][0]) < 1e-9
+    loaded = Branch.load(br.save(tmp_path / "eq.npz"), system=s)
+    assert type(loaded.problem).__name__ == "EquilibriumProblem"
+    pt = loaded.points[5]
+    assert abs(loaded.problem.residual(pt.u, pt.lam)[0]) < 1e-10
+    with pytest.raises(ValueError, match="not a periodic-orbit problem"):
+        loaded.orbit(0)
