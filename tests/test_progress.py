@@ -114,3 +114,41 @@ def test_sweep_reports_items_failures_and_eta(capsys):
     assert "7 computed, 3 failed" in err
     np.testing.assert_array_equal([r for r in res.results if r is not None],
                                   [x * x for x in range(1, 11) if x % 3])
+
+
+class FakeTqdm:
+    """Stands in for tqdm.tqdm (records what the helper drives)."""
+    made = []
+
+    def __init__(self, total, desc, file, bar_format, leave):
+        self.total, self.desc, self.n, self.postfix = total, desc, 0, ""
+        self.written, self.closed = [], False
+        FakeTqdm.made.append(self)
+
+    def set_postfix_str(self, s, refresh=True):
+        self.postfix = s
+
+    def refresh(self):
+        pass
+
+    def write(self, s, file=None):
+        self.written.append(s)
+
+    def close(self):
+        self.closed = True
+
+
+def test_bar_mode_drives_tqdm(monkeypatch):
+    import casfsi.progress as progress
+    monkeypatch.setattr(progress, "_tqdm", lambda: FakeTqdm)
+    out = io.StringIO()
+    bar = Progress("sweep", 8, unit="items", stream=out, bar=True, clock=FakeClock())
+    bar.update(2, info="0 failed")
+    bar.write("[casfsi] sweep: item 1 failed: X")
+    fake = FakeTqdm.made[-1]
+    assert fake.n == 250 and fake.postfix == "2/8 items | 0 failed"   # per mille of the run
+    bar.close("8 computed")
+    assert fake.closed and fake.written[0].endswith("failed: X")
+    assert out.getvalue().splitlines() == ["[casfsi] sweep: 8 computed (0.0 s)"]  # final only
+    # not a TTY: plain lines even with tqdm installed
+    assert Progress("x", 1, stream=io.StringIO())._bar is None
