@@ -92,6 +92,94 @@ def add_arguments(parser):
                              "repeatable")
     from .static import add_checkpoint_arguments
     add_checkpoint_arguments(parser)
+    add_curve_arguments(parser)
+
+
+# --------------------------------------------------- two-parameter curves and tori (issue 13)
+_CURVE_KINDS = ("LP", "PD", "TR")
+
+
+def add_curve_arguments(parser):
+    """``--curve KIND --param2 NAME --to2 VALUE`` and ``--torus [--torus-steps K]
+    [--torus-harmonics H]``."""
+    parser.add_argument("--curve", choices=_CURVE_KINDS, default=None,
+                        help="continue the two-parameter curve of the first point of this kind "
+                             "on the main branch, in (--param, --param2) (needs --param2, --to2)")
+    parser.add_argument("--param2", default=None, metavar="NAME",
+                        help="second parameter of the --curve (dotted name, e.g. F, eps)")
+    parser.add_argument("--to2", type=finite_float, default=None, metavar="VALUE",
+                        help="continue the curve until --param2 reaches VALUE (either "
+                             "direction)")
+    parser.add_argument("--torus", action="store_true",
+                        help="continue the invariant torus (circle of the stroboscopic map) "
+                             "born at each TR point of the main branch, within --from/--to")
+    parser.add_argument("--torus-steps", type=positive_int, default=40,
+                        help="continuation steps per torus branch (default 40)")
+    parser.add_argument("--torus-harmonics", type=int_range(1), default=8,
+                        help="Fourier harmonics K of the invariant circle (default 8)")
+
+
+def check_curve_arguments(args, system) -> None:
+    """One-line CommandError for incomplete --curve options or an unknown --param2."""
+    given = [getattr(args, k, None) is not None for k in ("curve", "param2", "to2")]
+    if any(given) and not all(given):
+        raise CommandError("--curve, --param2 and --to2 go together (e.g. --curve LP "
+                           "--param2 F --to2 0.2)")
+    if args.param2 is not None and args.param2 not in system.param_names:
+        raise CommandError(f"--param2 {args.param2}: not a parameter; valid: "
+                           f"{list(system.param_names)}")
+    if args.param2 is not None and args.param2 == args.param:
+        raise CommandError(f"--param2 {args.param2}: must differ from --param")
+
+
+def curves_and_tori(args, branch, problem, settings) -> dict:
+    """``{"curves": [...], "tori": [...]}`` of ``--curve`` / ``--torus`` (keys only when asked).
+
+    The curve starts at the first ``--curve`` point of ``branch`` (an entry of status
+    ``"no_start"`` when there is none) and is continued by
+    :func:`casfsi.continuation.continue_curve` (the command's step settings, the second
+    parameter bounded by its start value and ``--to2``); the entry is
+    :func:`casfsi.charts.curve_record`. Each TR point gives a torus branch
+    (:func:`casfsi.continuation.continue_torus`, Ω within ``--from``/``--to``), summarized by
+    :func:`casfsi.continuation.torus_summary`. A point the library refuses (e.g. a TR point
+    without a complex pair) is a one-line CommandError naming it.
+    """
+    from ..charts import curve_record, no_start_record
+    out = {}
+    if args.curve is not None:
+        pts = [sp for sp in branch.special if sp.kind.value == args.curve]
+        if not pts:
+            out["curves"] = [no_start_record(args.curve, branch.param, args.param2)]
+        else:
+            from ..continuation import continue_curve
+            st = dataclasses.replace(settings, lam_min=-np.inf, lam_max=np.inf)
+            try:
+                cv = continue_curve(branch, pts[0], args.param2, to=args.to2, settings=st,
+                                    problem=problem)
+            except ValueError as err:
+                raise CommandError(f"--curve {args.curve}: {err}") from None
+            out["curves"] = [curve_record(cv)]
+            print(f"{args.curve} curve in ({branch.param}, {args.param2}): {cv.status}, "
+                  f"{len(cv.points)} points, codim-2 {[s.kind.value for s in cv.special]}")
+    if args.torus:
+        from ..continuation import continue_torus, torus_summary
+        lo, hi = sorted([args.lam_from, args.lam_to])
+        out["tori"] = []
+        for sp in branch.of_kind("TR"):
+            eps = 1e-3 * max(max(sp.point.record.get("amplitude", {}).values(), default=0.0),
+                             1e-3)
+            ts = dataclasses.replace(settings, ds=eps, ds_min=1e-4 * eps, ds_max=settings.ds_max,
+                                     max_steps=args.torus_steps, newton_tol=1e-8,
+                                     newton_max_iter=12, lam_min=lo, lam_max=hi)
+            try:
+                tb = continue_torus(branch, sp, ts, harmonics=args.torus_harmonics,
+                                    amplitude0=eps)
+            except ValueError as err:
+                raise CommandError(f"--torus: {err}") from None
+            out["tori"].append(torus_summary(tb))
+            print(f"torus from TR at {branch.param}={sp.lam:.6g}: {len(tb)} circles, "
+                  f"{tb.status}: {tb.message}")
+    return out
 
 
 def _pulsation(name: str) -> bool:
@@ -151,6 +239,8 @@ def parse_case_set(items) -> dict:
 def _system(args):
     """``(case, system, p)`` as :func:`system_from_args`, with the ``--case-set`` overrides
     and the ``--inplane`` choice."""
+    if str(getattr(args, "case", "")).startswith("example:"):
+        return _example_system(args)
     inplane = getattr(args, "inplane", "dynamic")
     overrides = parse_case_set(getattr(args, "case_set", None))
     if inplane == "dynamic" and not overrides:
@@ -166,6 +256,14 @@ def _system(args):
     values = {k: v for k, v in parse_set(getattr(args, "set", None)).items()
               if k in system.param_names}
     return case, system, system.params(values)
+
+
+def _example_system(args):
+    """``(None, system, p)`` for ``example:NAME`` (the reference systems of
+    :mod:`casfsi.dynamics.examples`, e.g. ``example:duffing``), ``--set`` on their parameters."""
+    from ..dynamics.cli_support import system_from_args as example_from_args
+    _, system, p, _ = example_from_args(args)
+    return None, system, p
 
 
 def _ramp_failed(args, case, system, fr, amp, sw_build):
@@ -290,6 +388,7 @@ def run(args) -> dict:
                            f"frequency {args.param} must stay > 0 (rad/s; 0 is an infinite "
                            f"period)")
     amp = _amplitude_param(args, system)
+    check_curve_arguments(args, system)
     _mesh_defaults(args, getattr(case, "continuation", None) or {})
     from ..continuation.core import ContinuationSettings
     if args.ds_max < ContinuationSettings.ds_min:
@@ -347,6 +446,7 @@ def run(args) -> dict:
            "resolution": resolution,
            "warnings": ([resolution["message"]] if resolution["under_resolved"] else [])
            + list(summ.get("warnings", []))}
+    out.update(curves_and_tori(args, fr.branch, fr.problem, settings))
     if switched is not None:
         out["switched"] = switched.summary()
     elif args.switch:
