@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["curve_record", "no_start_record", "samples_from_summary", "UnstableRegion",
+__all__ = ["curve_record", "no_start_record", "samples_from_summary", "samples_from_branch", "UnstableRegion",
            "unstable_region", "stability_chart", "StabilityChart", "axis_label"]
 
 #: default units of parameter names (others: dimensionless)
@@ -78,6 +78,14 @@ def samples_from_summary(summary: dict, x: str, y: str) -> list:
     if xs is None or ys is None:
         return []
     return [(float(a), float(b), bool(s)) for a, b, s in zip(xs, ys, stable) if s is not None]
+
+
+def samples_from_branch(branch, x: str, y: str) -> list:
+    """(x, y, stable) triples of a one-parameter Branch (points with a stability verdict),
+    read from ``point.params`` (which holds the full parameter vector)."""
+    return [(float(p.params[x]), float(p.params[y]), bool(p.stability.stable))
+            for p in branch.points
+            if p.stability is not None and x in p.params and y in p.params]
 
 
 # ------------------------------------------------------------------ regions
