@@ -59,8 +59,8 @@ def test_pd_curve_closes_the_tongue(tongue):
     tip = np.argmin(eps)
     assert abs(eps[tip] - 4 * ZETA) < 5e-3 and abs(om[tip] - 2.0) < 2e-2
     # every curve point is a multiplier −1 crossing of the linear Mathieu equation
-    for k in range(0, len(om), 6):
-        assert abs(mathieu_max_multiplier(om[k], eps[k]) - 1.0) < 1e-6
+    for k in range(0, len(om), 3):
+        assert abs(mathieu_max_multiplier(om[k], eps[k]) - 1.0) < 1e-8
 
 
 def test_filled_region_matches_scipy_monodromy(tongue):

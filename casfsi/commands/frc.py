@@ -12,6 +12,21 @@ multipliers by condensation), locating LP/BP/PD/TR points. ``--switch PD|BP`` th
 the branch emanating from the first point of that kind. ``--checkpoint``/``--resume`` work as
 in ``casfsi static`` for the main branch (the ramp and a switched branch are recomputed).
 
+**Two-parameter curves and tori.** ``--curve LP|PD|TR --param2 NAME --to2 VALUE`` continues
+the curve of the first point of that kind on the main branch in (NAME of ``--param``, NAME)
+until NAME reaches VALUE (either direction): JSON ``"curves": [{"kind", "start", "params":
+{PARAM: [...], NAME: [...]}, "special_points": [{"kind", "params"}], "status", "message"}]``
+(status ``no_start`` when the branch has no such point); draw them with ``casfsi chart``.
+``--torus`` continues the invariant torus born at each TR point (``--torus-steps``,
+``--torus-harmonics``), within ``--from``/``--to``: JSON ``"tori"`` (rotation number in turns
+per forcing period, amplitude, stability, invariant circles at t = 0 mod T). CASE may be a
+reference system ``example:NAME`` (e.g. ``example:duffing``, ``example:van_der_pol``)::
+
+    casfsi frc example:duffing --param Omega --from 0.5 --to 2 --ntst 20 \
+        --curve LP --param2 F --to2 0.05 --json lp.json      # through the cusp of cycles
+    casfsi frc example:van_der_pol --set F=0.5 --param Omega --from 1.0 --to 1.3 --ntst 20 \
+        --torus --json torus.json
+
 **Resolution of fast modes.** Gauss collocation is not L-stable: a mode of eigenvalue λ with
 |λ|·h·T ≫ 1 (h·T the longest mesh step, s) gets a discrete multiplier near the unit circle
 instead of ≈ 0, so stability and PD/TR detection of such a run are not to be trusted. The

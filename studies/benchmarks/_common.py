@@ -123,6 +123,7 @@ def run_curves(branch, problem, args) -> tuple[list, dict]:
     "special_points": [{"kind", "params"}], "status", "message"}``; a branch without a point
     of the kind gives status ``"no_start"``.
     """
+    from casfsi.charts import curve_record, no_start_record
     from casfsi.continuation.curves import continue_curve
     if getattr(args, "curve", None) is None:
         return [], {}
@@ -130,21 +131,12 @@ def run_curves(branch, problem, args) -> tuple[list, dict]:
     pts = [sp for sp in (branch.special if branch is not None else [])
            if sp.kind.value == args.curve]
     if not pts:
-        return [{"kind": args.curve, "start": None, "params": {om: [], args.param2: []},
-                 "special_points": [], "status": "no_start",
-                 "message": f"no {args.curve} point on the {om} branch"}], {}
+        return [no_start_record(args.curve, om, args.param2)], {}
     with Stopwatch() as timer:
         cv = continue_curve(branch, pts[0], args.param2, to=args.to2,
                             settings=settings_from_args(args), problem=problem)
     steps = int(cv.timing.get("steps", 0))
-    entry = {"kind": args.curve, "start": dict(cv.curve["start"]),
-             "params": {om: [p.params[om] for p in cv.points],
-                        args.param2: [p.params[args.param2] for p in cv.points]},
-             "special_points": [{"kind": sp.kind.value,
-                                 "params": {om: sp.point.params[om],
-                                            args.param2: sp.point.params[args.param2]}}
-                                for sp in cv.special],
-             "status": cv.status, "message": cv.message}
+    entry = curve_record(cv)
     timing = {"cpu_s": timer.cpu_s, "wall_s": timer.wall_s, "steps": steps,
               "cpu_per_step_s": timer.cpu_s / steps if steps else None}
     return [entry], timing
