@@ -112,3 +112,22 @@ def test_torus_from_the_tr_point_of_forced_van_der_pol(tmp_path):
     turns = abs(ang[-1] - ang[0]) / (2 * np.pi) / periods
     turns = min(turns % 1.0, 1.0 - turns % 1.0)
     assert abs(turns - rho) < 1.5e-3
+
+
+def test_tr_curve_of_van_der_pol_passes_through_a_second_run(tmp_path):
+    """The Neimark–Sacker curve from the TR point at F = 0.5, continued in (Ω, F) down to
+    F = 0.3, ends on the TR point that a separate one-parameter run at F = 0.3 locates
+    (independent Newton/location), to 1e-8."""
+    vdp = ["frc", "example:van_der_pol", "--param", "Omega", "--from", "1.05", "--to", "1.2",
+           "--ntst", "20"]
+    code, out = _run(vdp + ["--set", "F=0.5", "--curve", "TR", "--param2", "F",
+                            "--to2", "0.3"], tmp_path, "curve.json")
+    assert code == 0
+    (c,) = out["curves"]
+    assert c["kind"] == "TR" and c["status"] == "left_range"
+    assert c["start"]["F"] == pytest.approx(0.5, abs=1e-12)
+    assert abs(c["params"]["F"][-1] - 0.3) < 1e-9
+    code, single = _run(vdp + ["--set", "F=0.3"], tmp_path, "single.json")
+    assert code == 0
+    (tr,) = [sp for sp in single["special_points"] if sp["kind"] == "TR"]
+    assert abs(c["params"]["Omega"][-1] - tr["params"]["Omega"]) < 1e-8
