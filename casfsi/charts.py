@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["curve_record", "no_start_record", "samples_from_summary", "samples_from_branch", "UnstableRegion",
+__all__ = ["curve_record", "curve_info", "no_start_record", "samples_from_summary", "samples_from_branch", "UnstableRegion",
            "unstable_region", "stability_chart", "StabilityChart", "axis_label"]
 
 #: default units of parameter names (others: dimensionless)
@@ -39,9 +39,12 @@ def curve_record(curve) -> dict:
     [{"kind", "params": {α, β}}], "status", "message"}`` with α the one-parameter branch's
     parameter (e.g. the forcing frequency "Omega", rad/s) and β the second parameter.
     """
-    a, b = curve.curve["params"]
-    return {"kind": curve.curve["kind"], "start": {k: float(v) for k, v in
-                                                   curve.curve["start"].items()},
+    info = curve_info(curve)
+    if info is None:
+        raise ValueError(f"not a two-parameter curve: branch in {curve.param!r} without "
+                         f"curve information (a continue_curve result or its saved file)")
+    a, b = info["params"]
+    return {"kind": info["kind"], "start": {k: float(v) for k, v in info["start"].items()},
             "params": {a: [float(p.params[a]) for p in curve.points],
                        b: [float(p.params[b]) for p in curve.points]},
             "special_points": [{"kind": sp.kind.value,
@@ -49,6 +52,23 @@ def curve_record(curve) -> dict:
                                            b: float(sp.point.params[b])}}
                                for sp in curve.special],
             "status": curve.status, "message": curve.message}
+
+
+def curve_info(branch) -> dict | None:
+    """``{"kind", "params": (α, β), "start"}`` of a curve Branch: its ``curve`` attribute, or
+    for a Branch loaded from disk (where that attribute is not saved) its saved problem
+    description (``curve``, ``param1``, ``param``) and first point; None for a
+    one-parameter branch."""
+    info = getattr(branch, "curve", None)
+    if info:
+        return info
+    desc = getattr(branch, "problem_description", None) or {}
+    if "curve" not in desc or "param1" not in desc or not branch.points:
+        return None
+    a, b = desc["param1"], desc.get("param", branch.param)
+    first = branch.points[0].params
+    return {"kind": desc["curve"], "params": (a, b),
+            "start": {a: float(first[a]), b: float(first[b])}}
 
 
 def no_start_record(kind: str, param: str, param2: str) -> dict:

@@ -35,7 +35,7 @@ def tongue():
     pds = fr.branch.of_kind("PD")
     assert len(pds) == 2
     cv = continue_curve(fr.branch, pds[0], "eps", to=0.1, settings=st, problem=fr.problem)
-    return fr.branch, pds, curve_record(cv)
+    return fr.branch, pds, curve_record(cv), cv
 
 
 def mathieu_max_multiplier(Om, eps, zeta=ZETA):
@@ -50,7 +50,7 @@ def mathieu_max_multiplier(Om, eps, zeta=ZETA):
 
 
 def test_pd_curve_closes_the_tongue(tongue):
-    branch, pds, c = tongue
+    branch, pds, c, _ = tongue
     assert c["kind"] == "PD" and c["status"] == "left_range"
     om, eps = np.array(c["params"]["Omega"]), np.array(c["params"]["eps"])
     # back at ε = 0.8 on the other PD point of the one-parameter run
@@ -64,7 +64,7 @@ def test_pd_curve_closes_the_tongue(tongue):
 
 
 def test_filled_region_matches_scipy_monodromy(tongue):
-    branch, pds, c = tongue
+    branch, pds, c, _ = tongue
     chart = stability_chart([c], samples=samples_from_branch(branch, "Omega", "eps"))
     region = chart.region
     assert region is not None and region.unstable.any()
@@ -89,7 +89,7 @@ def test_filled_region_matches_scipy_monodromy(tongue):
 
 
 def test_region_without_samples_is_not_claimed(tongue):
-    _, _, c = tongue
+    _, _, c, _ = tongue
     region = unstable_region([c], [], "Omega", "eps")
     assert not region.unstable.any()
     with pytest.raises(ValueError, match="no curve"):
@@ -98,7 +98,7 @@ def test_region_without_samples_is_not_claimed(tongue):
 
 
 def test_chart_cli_writes_png_with_units(tongue, tmp_path, capsys):
-    branch, _, c = tongue
+    branch, _, c, _ = tongue
     summary = {"curves": [c], "parameters": {"eps": 0.8},
                "branch": {"params": {"Omega": [p.lam for p in branch.points]},
                           "stable": [bool(p.stability.stable) for p in branch.points]}}
@@ -121,3 +121,21 @@ def test_chart_cli_writes_png_with_units(tongue, tmp_path, capsys):
     assert "\n" not in err and "nocurves.json" in err and "curves" in err
     assert main(["chart", str(src), "--plot", str(png), "--y", "zeta"]) == 2
     assert "--y zeta" in capsys.readouterr().err
+
+
+def test_chart_cli_reads_saved_branches(tongue, tmp_path):
+    """The curve and the one-parameter branch saved with Branch.save (.npz) give the same
+    record and the same filled chart as the JSON route."""
+    branch, _, c, cv = tongue
+    from casfsi.charts import curve_record
+    from casfsi.continuation import Branch
+    curve_file, branch_file = cv.save(tmp_path / "pd_curve.npz"), branch.save(tmp_path / "b.npz")
+    loaded = curve_record(Branch.load(curve_file))
+    assert loaded["kind"] == "PD" and loaded["params"] == c["params"]
+    assert loaded["start"] == pytest.approx(c["start"], abs=1e-12)
+    out = tmp_path / "chart.json"
+    assert main(["chart", str(curve_file), str(branch_file), "--plot",
+                 str(tmp_path / "c.png"), "--json", str(out)]) == 0
+    res = json.loads(out.read_text())
+    assert res["filled"] and res["samples"] == len(branch.points)
+    assert res["x"] == "Omega" and res["y"] == "eps"

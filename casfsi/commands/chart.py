@@ -1,9 +1,11 @@
 r"""Stability chart in a parameter plane from continued two-parameter curves.
 
-``casfsi chart JSON [JSON ...] --plot PATH [--x NAME] [--y NAME] [--units NAME=UNIT ...]
+``casfsi chart FILE [FILE ...] --plot PATH [--x NAME] [--y NAME] [--units NAME=UNIT ...]
 [--title TEXT]``: reads the ``"curves"`` entries of one or more JSON summaries (of
 ``casfsi frc CASE --curve KIND --param2 NAME --to2 VALUE`` or of the benchmarks
-``python -m studies.benchmarks.NAME --curve ...``), draws every curve in the (x, y) plane
+``python -m studies.benchmarks.NAME --curve ...``) and saved branches (``.npz`` of
+``Branch.save``: a two-parameter curve of ``continue_curve``, or a one-parameter branch whose
+stability decides the fill), draws every curve in the (x, y) plane
 labelled by its kind (LP, PD, TR), marks its codimension-two points (CPC, LPPD, R2, ...), and
 fills the regions where the orbit family is unstable, decided by the stability of the
 one-parameter branch points stored in the same files (``"branch"``: a region is filled when
@@ -30,8 +32,9 @@ CASE_ARGUMENT = "none"
 
 
 def add_arguments(parser):
-    parser.add_argument("files", nargs="+", metavar="JSON",
-                        help="frc/benchmark JSON summaries with a \"curves\" list")
+    parser.add_argument("files", nargs="+", metavar="BRANCH_OR_JSON",
+                        help="frc/benchmark JSON summaries with a \"curves\" list, or saved "
+                             "branches (.npz)")
     parser.add_argument("--x", default=None, metavar="NAME",
                         help="horizontal parameter (default: the first curve's first)")
     parser.add_argument("--y", default=None, metavar="NAME",
@@ -65,12 +68,28 @@ def _read(path) -> dict:
     return data
 
 
+def _read_branch(path) -> dict:
+    """A saved Branch (``.npz``): a two-parameter curve becomes a ``"curves"`` entry, a
+    one-parameter branch supplies stability samples (``"branch_object"``)."""
+    from ..charts import curve_info, curve_record
+    from ..continuation import Branch
+    try:
+        branch = Branch.load(path)
+    except FileNotFoundError:
+        raise CommandError(f"{path}: no such file") from None
+    except (OSError, ValueError) as err:
+        raise CommandError(f"{path}: not a saved Branch ({err})") from None
+    if curve_info(branch) is not None:
+        return {"curves": [curve_record(branch)]}
+    return {"curves": [], "branch_object": branch}
+
+
 def run(args) -> dict:
-    from ..charts import samples_from_summary, stability_chart
+    from ..charts import samples_from_branch, samples_from_summary, stability_chart
     if not args.plot:
         raise CommandError("--plot PATH is required (the chart is a figure)")
     units = _units(args.units)
-    data = [_read(f) for f in args.files]
+    data = [_read_branch(f) if str(f).endswith(".npz") else _read(f) for f in args.files]
     curves = [c for d in data for c in d["curves"]
               if c.get("status") != "no_start" and c.get("params")
               and len(next(iter(c["params"].values()), [])) > 1]
@@ -83,7 +102,9 @@ def run(args) -> dict:
         if not any(name in c["params"] for c in curves):
             raise CommandError(f"{opt} {name}: no curve has this parameter; valid: "
                                f"{sorted({k for c in curves for k in c['params']})}")
-    samples = [s for d in data for s in samples_from_summary(d, x, y)]
+    samples = [s for d in data for s in (samples_from_branch(d["branch_object"], x, y)
+                                         if "branch_object" in d
+                                         else samples_from_summary(d, x, y))]
     out = {"files": [str(f) for f in args.files], "x": x, "y": y,
            "curves": [{"kind": c["kind"], "status": c["status"],
                        "points": len(c["params"].get(x, []))} for c in curves
