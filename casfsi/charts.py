@@ -15,8 +15,11 @@ Floquet stability of the ``frc`` branch that the curve started from, at its fixe
 region is unstable when most of its samples are. Regions are found on a raster of the
 rectangle (``grid`` × ``grid`` cells; the curves are barriers, connected components by
 :func:`scipy.ndimage.label`), so a region narrower than one cell is not resolved and regions
-without samples stay unfilled (neither side is claimed). Units: Ω in rad/s; other parameters in
-the units given (default: dimensionless, shown as "–").
+without samples stay unfilled (neither side is claimed). Between two fold (LP) curves the
+family is multivalued (three coexisting orbits, two stable, one unstable): the vote there shows
+what most branch points are (stable, for a hysteresis loop), so the fill marks loss of
+stability of a single-valued family (PD tongues, TR boundaries), not coexistence. Units: Ω in
+rad/s; other parameters in the units given (default: dimensionless, shown as "–").
 """
 from __future__ import annotations
 
@@ -24,8 +27,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["curve_record", "curve_info", "no_start_record", "samples_from_summary", "samples_from_branch", "UnstableRegion",
-           "unstable_region", "stability_chart", "StabilityChart", "axis_label"]
+__all__ = ["curve_record", "curve_info", "no_start_record", "samples_from_summary",
+           "samples_from_branch", "UnstableRegion", "unstable_region", "stability_chart",
+           "StabilityChart", "axis_label"]
 
 #: default units of parameter names (others: dimensionless)
 UNITS = {"Omega": "rad/s", "flow.Omega": "rad/s", "flow.U": "m/s", "omega": "rad/s"}
