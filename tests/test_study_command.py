@@ -29,6 +29,6 @@ def test_default_is_quick_and_full_is_complete(fake_study, tmp_path, capsys, fla
 
 
 def test_quick_and_full_exclude_each_other(fake_study, capsys):
-    with pytest.raises(SystemExit) as exc:
-        cli.main(["study", "fake-study", "--quick", "--full"])
-    assert exc.value.code == 2 and "not allowed with" in capsys.readouterr().err
+    # a usage error: exit 2 with argparse's one-line reason, and the study is not run
+    assert cli.main(["study", "fake-study", "--quick", "--full"]) == 2
+    assert "not allowed with" in capsys.readouterr().err and fake_study == []
