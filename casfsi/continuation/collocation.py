@@ -91,7 +91,10 @@ class CollocationBasis:
 
     @staticmethod
     def make(ncol: int, nodes: str = "equispaced") -> "CollocationBasis":
-        """Basis of degree ``ncol`` with ``nodes`` "equispaced" (AUTO-07p) or "lobatto"."""
+        """Basis of degree ``ncol`` with ``nodes`` "equispaced" (AUTO-07p), "lobatto" (both
+        collocated at the Gauss–Legendre points) or "radau" (Radau IIA: interpolation at 0
+        and the ncol right Radau points, collocated at those points; see :func:`radau_points`).
+        """
         if not 2 <= int(ncol) <= 7:
             raise ValueError(f"ncol must be in 2..7, got {ncol}")
         m = int(ncol)
@@ -100,10 +103,15 @@ class CollocationBasis:
         elif nodes == "lobatto":
             inner = np.polynomial.legendre.Legendre.basis(m).deriv().roots()
             zeta = np.concatenate([[0.0], 0.5 * (np.sort(inner.real) + 1.0), [1.0]])
+        elif nodes == "radau":
+            zeta = np.concatenate([[0.0], radau_points(m)[0]])
         else:
-            raise ValueError(f"nodes must be 'equispaced' or 'lobatto', got {nodes!r}")
-        xg, wg = np.polynomial.legendre.leggauss(m)
-        z, w = 0.5 * (xg + 1.0), 0.5 * wg
+            raise ValueError(f"nodes must be 'equispaced', 'lobatto' or 'radau', got {nodes!r}")
+        if nodes == "radau":
+            z, w = radau_points(m)
+        else:
+            xg, wg = np.polynomial.legendre.leggauss(m)
+            z, w = 0.5 * (xg + 1.0), 0.5 * wg
         polys = [_lagrange_poly(zeta, k) for k in range(m + 1)]
         L = np.array([[np.polyval(pk, zc) for pk in polys] for zc in z])
         D = np.array([[np.polyval(np.polyder(pk), zc) for pk in polys] for zc in z])
@@ -119,6 +127,23 @@ class CollocationBasis:
                 if l != k:
                     out[:, k] *= (zeta - self.nodes[l]) / (self.nodes[k] - self.nodes[l])
         return out
+
+
+def radau_points(m: int):
+    """Right Radau points and weights on [0, 1]: the m roots of P_m(2ζ−1) − P_{m−1}(2ζ−1)
+    (ζ = 1 included) and the quadrature weights exact to degree 2m − 2.
+
+    Collocation at these points is the Radau IIA method: order 2m − 1 at the mesh points
+    (Gauss: 2m), stability function the (m−1, m) Padé approximant of exp, R(z) → 0 as
+    z → −∞ (L-stable; Gauss: the (m, m) approximant, |R| → 1), so that a strongly damped fast
+    mode under-resolved by the mesh (|λ|·h·T ≫ 1) gets a multiplier near 0, as exp(λT).
+    """
+    leg = np.polynomial.legendre.Legendre
+    z = 0.5 * (np.sort((leg.basis(m) - leg.basis(m - 1)).roots().real) + 1.0)
+    z[-1] = 1.0
+    V = np.vander(z, m, increasing=True).T                  # rows: moments ζ^k, k < m
+    w = np.linalg.solve(V, 1.0 / np.arange(1, m + 1))
+    return z, w
 
 
 def _lagrange_poly(nodes, k):
@@ -322,7 +347,8 @@ class _SecondOrder:
             return None
         nq = n // 2
         Bq = blocks.reshape(N, m, n, m + 1, n)[:, :, :nq]         # q rows (N, m, nq, m+1, n)
-        hT = -Bq[:, 0, 0, 0, nq] / basis.L[0, 0]
+        k = int(np.argmax(np.abs(basis.L[0])))   # L[0, 0] = 0 for nodes="radau"
+        hT = -Bq[:, 0, 0, k, nq] / basis.L[0, k]
         E = np.zeros_like(Bq)
         eye = np.eye(nq)
         E[..., :nq] = basis.D[None, :, None, :, None] * eye[None, None, :, None, :]
@@ -628,7 +654,11 @@ class PeriodicProblem(ContinuationProblem):
     ncol : int, collocation points per interval, 2..7 (default 4)
     period_multiple : int, k, forced orbits of period k·2π/Ω (k = 2 after a period doubling)
     params : array or dict, base parameter vector (λ is replaced by the continuation value)
-    nodes : "equispaced" (AUTO-07p) or "lobatto", interpolation nodes per interval
+    nodes : "equispaced" (AUTO-07p) or "lobatto", interpolation nodes per interval with
+        Gauss–Legendre collocation (order 2·ncol, A- but not L-stable); or "radau", Radau IIA
+        collocation (order 2·ncol − 1, L-stable: for models with stiff damped modes that the
+        mesh does not resolve, |λ|·h·T ≫ 1, whose Gauss multipliers are spurious, near the
+        unit circle; see :func:`radau_points`)
     mesh : array (ntst+1,) of increasing τ from 0 to 1, or None for a uniform mesh
     compile : bool, compile the interval kernels to C (default True)
     floquet_method : "auto", "product", "pencil" or "sparse" (see :meth:`multipliers`)
