@@ -1303,12 +1303,20 @@ class PeriodicProblem(ContinuationProblem):
         ratio = self.stiffness_ratio(u, lam)
         if ratio > STIFF_RATIO_WARN:
             info = dict(info, warnings=list(info.get("warnings", [])) + [
-                f"mesh under-resolves the fastest modes: max|eig(df/dx)|·h·T = {ratio:.1e} > "
-                f"{STIFF_RATIO_WARN:g}; Gauss collocation is not L-stable, so multipliers of "
-                f"strongly damped fast modes come out near the unit circle instead of near 0 "
-                f"(false PD/TR/instability possible): refine ntst, or condense the fast "
-                f"coordinates (e.g. in-plane inertia)"])
+                self._stiff_warning(ratio)])
         return floquet.classify(mu, autonomous=not self.forced, tol=self.floquet_tol, info=info)
+
+    def _stiff_warning(self, ratio: float) -> str:
+        head = (f"mesh under-resolves the fastest modes: max|eig(df/dx)|·h·T = {ratio:.1e} > "
+                f"{STIFF_RATIO_WARN:g}; ")
+        if self.nodes == "radau":
+            return head + ("Radau IIA collocation damps them (their multipliers near 0, right "
+                           "for damped modes, but an instability of those modes would be "
+                           "missed): refine ntst to resolve them")
+        return head + ("Gauss collocation is not L-stable, so multipliers of strongly damped "
+                       "fast modes come out near the unit circle instead of near 0 (false "
+                       "PD/TR/instability possible): use nodes=\"radau\" (L-stable), refine "
+                       "ntst, or condense the fast coordinates (e.g. in-plane inertia)")
 
     def stiffness_ratio(self, u, lam) -> float:
         """max |eigenvalue of ∂f/∂x| at τ = 0 times the largest mesh step h·T (dimensionless).
