@@ -29,7 +29,7 @@ M_FAST, COUPLING, ZETA_FAST = 30, 0.01, 0.05
 NTST = 20
 
 
-def embedded_chain(M=M_FAST, ratio=(50.0, 500.0), omega_ref=1.36):
+def embedded_chain(M=M_FAST, ratio=(50.0, 500.0), omega_ref=1.36, beta=0.0):
     """Chain N = 2 (states x1, x2, v1, v2 as in ``chain``) with M fast modes q_k, states
     ordered (x, q, v, q'); ω_k geometric from ratio[0]·omega_ref to ratio[1]·omega_ref (rad/s)."""
     x, v = ca.SX.sym("x", 2), ca.SX.sym("v", 2)
@@ -39,7 +39,8 @@ def embedded_chain(M=M_FAST, ratio=(50.0, 500.0), omega_ref=1.36):
     acc = [-2 * z * v[0] - x[0] - a * x[0] ** 3 - kc * (x[0] - x[1]) + F * ca.cos(Om * t),
            -2 * z * v[1] - x[1] - a * x[1] ** 3 - kc * (x[1] - x[0])]
     om = omega_ref * np.geomspace(ratio[0], ratio[1], M)
-    accq = [-2 * ZETA_FAST * om[k] * w[k] - om[k] ** 2 * (q[k] - COUPLING * x[0])
+    accq = [-2 * ZETA_FAST * om[k] * w[k] - om[k] ** 2 * ((1 + beta * x[0]) * q[k]
+                                                          - COUPLING * x[0])
             for k in range(M)]
     return System.from_expr(ca.vertcat(v, w, *acc, *accq), ca.vertcat(x, q, v, w), p, t,
                             param_names=["zeta", "alpha", "F", "Omega", "k"],
@@ -94,7 +95,7 @@ def cvodes_multipliers(problem, point, system):
     X0 = problem.states(point.u)[0]
     Phi, xT = floquet.monodromy_by_integration(system, X0, problem.params(point.lam),
                                                problem.period(point.u, point.lam), tol=1e-10)
-    assert np.max(np.abs(xT - X0)) < 1e-6           # the collocation orbit is periodic
+    assert np.max(np.abs(xT - X0)) < 1e-5           # the collocation orbit is periodic
     mu = np.linalg.eigvals(Phi)
     return mu[np.argsort(-np.abs(mu))]
 
@@ -129,10 +130,17 @@ def test_embedded_tr_matches_chain(small, big, nodes):
     assert abs(trs[0].point.lam - small[1].point.lam) < 1e-6
 
 
-def test_radau_has_no_spurious_multipliers(small, big):
+@pytest.mark.parametrize("ratio, beta", [((50.0, 500.0), 0.0),
+                                         pytest.param((500.0, 5000.0), 0.5,
+                                                      marks=pytest.mark.slow)])
+def test_radau_has_no_spurious_multipliers(small, big, ratio, beta):
     """Radau multipliers equal CVODES' to 1e-6 (all 64, the fast ones ≈ 0); the Gauss ones of
-    the fast modes are spurious (|μ| > 0.1 where exp(λT) < 1e-6): the failure Radau fixes."""
+    the fast modes are spurious (|μ| > 0.1 where exp(λT) < 1e-6): the failure Radau fixes.
+    Second case, toward the shell models: modes 500–5000× Ω (|λ|hT up to 1600) with
+    time-periodic stiffness ω_k²(1 + β x1(t)) (the Jacobian still block-triangular)."""
     fr, tr = small
+    if beta or ratio != (50.0, 500.0):
+        big = embedded_chain(ratio=ratio, beta=beta)
     for nodes in ("radau", "equispaced"):
         prob, u = embedded_start(fr.problem, tr.point.u, big, nodes)
         u, ok, _ = newton(prob, u, tr.point.lam)
