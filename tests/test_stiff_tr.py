@@ -152,5 +152,11 @@ def test_radau_has_no_spurious_multipliers(small, big, ratio, beta):
         if nodes == "radau":
             assert np.max(np.abs(mu[:4] - ref[:4])) < 1e-6
             assert np.max(np.abs(mu[4:])) < 1e-6
+            # the condensed linear algebra (halved LU of the second-order form) agrees
+            cond = PeriodicProblem(big, "Omega", NTST, 4, params=prob.base_params,
+                                   nodes="radau", linear_solver="condensed")
+            mu_c = np.asarray(cond.stability(u, tr.point.lam).values)
+            assert np.max(np.abs(mu_c[:4] - ref[:4])) < 1e-6
+            assert np.max(np.abs(mu_c[4:])) < 1e-6
         else:
             assert np.sum(np.abs(mu) > 0.1) > 4 + 2 * M_FAST // 2
