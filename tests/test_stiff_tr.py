@@ -160,3 +160,28 @@ def test_radau_has_no_spurious_multipliers(small, big, ratio, beta):
             assert np.max(np.abs(mu_c[4:])) < 1e-6
         else:
             assert np.sum(np.abs(mu) > 0.1) > 4 + 2 * M_FAST // 2
+
+
+def test_radau_autonomous_orbits_closed_form():
+    """nodes="radau" on an autonomous orbit (phase condition with the Radau quadrature): the
+    Hopf normal form's cycles have radius √μ, period 2π and multiplier exp(−4πμ) (closed form)."""
+    from casfsi.continuation.periodic import start_from_hopf
+    x, p = ca.SX.sym("x", 2), ca.SX.sym("p", 1)
+    mu, r2 = p[0], x[0] ** 2 + x[1] ** 2
+    f = ca.vertcat(mu * x[0] - x[1] - x[0] * r2, x[0] + mu * x[1] - x[1] * r2)
+    s = System.from_expr(f, x, p, param_names=["mu"], defaults=[0.0], labels=["x", "y"],
+                         name="hopf_nf")
+    prob, u0, lam0, tangent = start_from_hopf(s, "mu", 0.0, [0.0, 0.0], 1.0, [1.0, -1j],
+                                              amplitude=1e-3, ntst=20, ncol=4, nodes="radau")
+    st = ContinuationSettings(ds=0.01, ds_max=0.05, max_steps=100, lam_max=0.3,
+                              newton_tol=1e-10)
+    br = continue_branch(prob, u0, lam0, st, tangent=tangent)
+    assert br.status == "left_range", br.message
+    pts = [pt for pt in br.points[1:] if pt.lam > 1e-3]
+    assert len(pts) > 5
+    for pt in pts:
+        assert pt.record["amplitude"]["x"] == pytest.approx(np.sqrt(pt.lam), rel=1e-7)
+        assert pt.u[-1] == pytest.approx(2 * np.pi, rel=1e-7)
+        m = np.sort(np.abs(pt.stability.values))
+        assert m[0] == pytest.approx(np.exp(-4 * np.pi * pt.lam), rel=1e-6)
+        assert m[1] == pytest.approx(1.0, abs=1e-6)
