@@ -1,0 +1,157 @@
+r"""Automatic bifurcation diagram of a case: a branch and every branch switched from it.
+
+``casfsi diagram CASE --param NAME --from A --to B --depth K [--kinds BP,PD[,TR,HB]]
+[--amplitude-param P] [--ntst N] [--ncol M] [--ds-max DS] [--max-steps S] [--tol TOL]
+[--max-branches N] [--save PATH] [--inplane ...] [--case-set KEY=VALUE]``: a forced
+(pulsatile) case is followed as in ``casfsi frc`` (the pulsation amplitude ramped from 0 at
+NAME = A, then NAME from A to B, periodic orbits by collocation); an unforced case as in
+``casfsi static`` (equilibria from the static state). At every special point of the kinds
+``--kinds`` (default BP,PD; TR adds the quasi-periodic tori, slow; HB the periodic orbits of
+Hopf points of equilibria) the emanating branch is followed, recursively, up to K switchings
+(``casfsi.continuation.diagram.diagram``). The JSON summary lists every branch (parent, depth,
+the point it started from, status) and every special point once; ``--save`` writes the tree
+(all branches, lossless) to one ``.npz`` file, read back with
+``BifurcationDiagram.load``; ``--plot`` draws one figure (a colour per depth)::
+
+    casfsi diagram plate-pulsatile --inplane quasi-static \
+        --case-set pressure.gradient_load=false --set flow.U=6.806 --set flow.ratio=0.03 \
+        --param flow.Omega --from 8.3 --to 5.2 --ntst 80 --depth 1 --json diagram.json
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .common import (CommandError, CommandFailed, Stopwatch, continuation_settings,
+                     draw_figure, finite_float, int_range, positive_float, positive_int,
+                     timing)
+from .frc import _amplitude_param, _mesh_defaults, _rest_state, _system
+
+
+def add_arguments(parser):
+    parser.add_argument("--param", required=True,
+                        help="continuation parameter (dotted name; the forcing frequency for "
+                             "a frequency response)")
+    parser.add_argument("--from", dest="lam_from", type=finite_float, required=True,
+                        help="start value of --param")
+    parser.add_argument("--to", dest="lam_to", type=finite_float, required=True,
+                        help="end value of --param")
+    parser.add_argument("--depth", type=int_range(0), default=2,
+                        help="switchings from the first branch, >= 0 (default 2)")
+    parser.add_argument("--kinds", default="BP,PD",
+                        help="comma-separated kinds switched at: BP, PD, TR (tori, slow), HB "
+                             "(default BP,PD)")
+    parser.add_argument("--amplitude-param", default=None,
+                        help="forcing amplitude ramped from 0 first (default flow.ratio, or F)")
+    parser.add_argument("--ntst", type=int_range(2), default=None,
+                        help="collocation mesh intervals, >= 2 (default: the case's "
+                             "[continuation] ntst, else 40)")
+    parser.add_argument("--ncol", type=int_range(2, 7), default=None,
+                        help="collocation points per interval, 2..7 (default 4)")
+    parser.add_argument("--ds-max", type=positive_float, default=None,
+                        help="largest arclength step (default 0.05)")
+    parser.add_argument("--max-steps", type=positive_int, default=None,
+                        help="continuation steps per branch (default 1000)")
+    parser.add_argument("--tol", type=positive_float, default=1e-6,
+                        help="parameter tolerance identifying a re-detected special point "
+                             "(units of --param, relative above 1; default 1e-6)")
+    parser.add_argument("--max-branches", type=positive_int, default=50,
+                        help="stop switching beyond this many branches (default 50)")
+    parser.add_argument("--save", type=Path, default=None, metavar="PATH",
+                        help="write the whole tree of branches to this .npz file")
+    parser.add_argument("--progress", action="store_true", help="print progress lines")
+    parser.add_argument("--inplane", choices=("dynamic", "quasi-static"), default="dynamic",
+                        help="in-plane coordinates of a plate (as in casfsi frc)")
+    parser.add_argument("--case-set", action="append", metavar="KEY=VALUE", default=None,
+                        help="override a dotted key of the case file before the model is "
+                             "built (TOML literal); repeatable")
+
+
+def _kinds(text: str) -> tuple:
+    from ..continuation.diagram import _SWITCHABLE
+    kinds = tuple(k.strip().upper() for k in str(text).split(",") if k.strip())
+    bad = [k for k in kinds if k not in _SWITCHABLE]
+    if not kinds or bad:
+        raise CommandError(f"--kinds {text}: expected a comma-separated list of "
+                           f"{sorted(_SWITCHABLE)}")
+    return kinds
+
+
+def _unit(name: str, system) -> str:
+    """Unit of the continuation parameter for labels: rad/s for a forcing frequency of a case,
+    m/s for a flow speed, else the case's declared unit or "-"."""
+    units = (getattr(system, "meta", None) or {}).get("units", {}) or {}
+    if name in units:
+        return str(units[name])
+    if getattr(system, "case", None) is not None:
+        if name == system.forcing_parameter:
+            return "rad/s"
+        if name == "flow.U":
+            return "m/s"
+    return "-"
+
+
+def run(args) -> dict:
+    from ..continuation.diagram import diagram
+    with Stopwatch() as sw_build:
+        case, system, p = _system(args)
+    if args.param not in system.param_names:
+        raise CommandError(f"--param {args.param}: not a parameter; valid: "
+                           f"{list(system.param_names)}")
+    if args.lam_from == args.lam_to:
+        raise CommandError("--from and --to are equal")
+    kinds = _kinds(args.kinds)
+    _mesh_defaults(args, getattr(case, "continuation", None) or {})
+    settings = continuation_settings(ds=min(0.01, args.ds_max), ds_max=args.ds_max,
+                                     max_steps=args.max_steps, progress=args.progress)
+    kw = {}
+    if system.is_forced:
+        if args.param == system.forcing_parameter and min(args.lam_from, args.lam_to) <= 0.0:
+            raise CommandError(f"--from {args.lam_from:g} --to {args.lam_to:g}: the forcing "
+                               f"frequency {args.param} must stay > 0 (rad/s)")
+        amp = _amplitude_param(args, system)
+        kw = dict(amplitude_param=amp, x_rest=_rest_state(system, p, amp), ntst=args.ntst,
+                  ncol=args.ncol)
+    else:
+        from ..model.modes import static_state
+        p0 = p.copy()
+        p0[system.param_index(args.param)] = args.lam_from
+        st = static_state(system, p0) if getattr(system, "case", None) is not None else None
+        x0 = np.zeros(system.n_states) if st is None else \
+            np.concatenate([st.q, np.zeros(system.n_states - st.q.size)])
+        kw = dict(x0=x0)
+    with Stopwatch() as sw:
+        try:
+            d = diagram(system, args.param, (args.lam_from, args.lam_to), depth=args.depth,
+                        kinds=kinds, settings=settings, params=p, tol=args.tol,
+                        max_branches=args.max_branches, units=_unit(args.param, system), **kw)
+        except RuntimeError as err:
+            raise CommandFailed(str(err), {"case": getattr(case, "name", system.name),
+                                           "status": "no_start", "message": str(err)}) from err
+    steps = sum(n.branch.timing.get("steps", 0) for n in d.nodes)
+    out = {"case": getattr(case, "name", system.name),
+           "parameters": dict(zip(system.param_names, map(float, p))),
+           "n_states": system.n_states,
+           "timing": timing(build_s=system.meta.get("build_s", sw_build.wall_s),
+                            wall_s=sw.wall_s, cpu_s=sw.cpu_s, steps=steps),
+           **d.summary()}
+    out["status"] = d.nodes[0].branch.status
+    if args.save:
+        out["saved"] = str(d.save(args.save))
+    draw_figure(args, out, lambda path: _save_figure(d, path))
+    kinds_found = [(sp["kind"], round(sp["value"], 8)) for sp in out["special_points"]]
+    print(f"{args.param}: {args.lam_from:g} -> {args.lam_to:g}, depth {args.depth}: "
+          f"{len(d.nodes)} branches; special points {kinds_found}"
+          + (f"; {len(d.failures)} switch(es) failed" if d.failures else ""))
+    return out
+
+
+def _save_figure(d, path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    ax = d.plot()
+    ax.figure.tight_layout()
+    ax.figure.savefig(path, dpi=120)
+    plt.close(ax.figure)
