@@ -182,3 +182,27 @@ def test_depth3_reproduces_manual_cascade_point_for_point():
     assert [n.depth for n in d.nodes] == [0, 1, 2, 3]
     manual = _manual_cascade(_twin_well(), 3)
     np.testing.assert_allclose(_cascade_of(d)[:3], manual, rtol=0, atol=1e-8)
+
+
+@pytest.mark.slow
+def test_tr_points_start_tori_that_save_and_load(tmp_path):
+    """kinds=("TR",) on the two-mass chain (F = 0.5): one torus per TR point with a complex
+    pair; its first circle's rotation number equals the Floquet angle θ/2π of the TR point
+    (collocation multipliers against the CVODES stroboscopic map); the tori round-trip."""
+    from studies.benchmarks._common import chain
+    tst = ContinuationSettings(ds=5e-4, ds_min=1e-7, ds_max=0.05, max_steps=2, newton_tol=1e-8,
+                               newton_max_iter=12)
+    d = diagram(chain(2, F=0.5, Omega=1.0), "Omega", (1.0, 1.7), depth=1, kinds=("TR",),
+                amplitude=0.5, ntst=20, settings=SETTINGS,
+                switch_kwargs={"TR": {"harmonics": 8, "amplitude0": 5e-4, "settings": tst}})
+    trs = [sp for sp in d.nodes[0].branch.of_kind("TR") if sp.data.get("theta")]
+    tori = [n for n in d.nodes if n.is_torus]
+    assert len(trs) >= 2 and len(tori) == len(trs)
+    for n in tori:
+        assert abs(n.branch.start["rotation_number"] - n.start.data["theta"] / (2 * np.pi)) \
+            < 1e-6
+    back = BifurcationDiagram.load(d.save(tmp_path / "tori.npz"))
+    assert back.summary() == d.summary()
+    assert [b.is_torus for b in back.nodes] == [n.is_torus for n in d.nodes]
+    np.testing.assert_array_equal(back.nodes[1].branch.rotation_number,
+                                  tori[0].branch.rotation_number)

@@ -261,7 +261,9 @@ def diagram(system, param: str, range, depth: int = 2, *, kinds=DEFAULT_KINDS,
     max_branches : stop switching beyond this many branches (a failure entry says so)
     units : unit of ``param`` (axis labels, JSON)
     switch_kwargs : dict of kind -> keyword arguments of ``switch`` (e.g.
-        ``{"TR": {"harmonics": 8}}``, ``{"PD": {"amplitude": 1e-3}}``)
+        ``{"TR": {"harmonics": 8}}``, ``{"PD": {"amplitude": 1e-3}}``); a ``"settings"``
+        entry replaces ``settings`` for that kind (tori default to the torus run's own,
+        ``torus.continue_torus``: the parent's bounds, 100 steps)
 
     Returns
     -------
@@ -338,7 +340,6 @@ def _root_branch(system, param, a, b, settings, x_rest, x0, params, amplitude_pa
 def _switch_all(d: BifurcationDiagram, i: int, live: list, settings, switch_kwargs,
                 max_branches) -> None:
     """Append to ``d`` every branch switched from node ``i``'s special points."""
-    from .switching import switch
     node = d.nodes[i]
     for k, sp in enumerate(node.branch.special):
         if sp.kind.value not in d.kinds:
@@ -353,17 +354,33 @@ def _switch_all(d: BifurcationDiagram, i: int, live: list, settings, switch_kwar
                                    "message": f"max_branches={max_branches} reached: give a "
                                               f"larger max_branches= or a smaller depth="})
                 return
-            st = settings if not direction else dataclasses.replace(
-                settings, direction=direction, ds=abs(settings.ds))
+            kw = dict(switch_kwargs.get(sp.kind.value, {}))
+            st = kw.pop("settings", None if sp.kind is PointKind.TR else settings)
+            if direction:
+                st = dataclasses.replace(st, direction=direction, ds=abs(st.ds))
             try:
-                new = switch(node.branch, sp, settings=st, problem=live[i],
-                             **switch_kwargs.get(sp.kind.value, {}))
+                new = _switch_one(node.branch, sp, st, live[i], kw)
             except (ValueError, RuntimeError, NotImplementedError, np.linalg.LinAlgError) as err:
                 d.failures.append({"parent": i, "kind": sp.kind.value, d.param: sp.lam,
                                    "message": str(err)})
                 continue
             d.nodes.append(DiagramNode(new, i, sp, k, node.depth + 1, direction))
             live.append(_live(new))
+
+
+def _switch_one(branch, sp, settings, problem, kw):
+    """``switching.switch``; a TR point goes to ``torus.continue_torus`` directly, as
+    ``switch`` hands it a ``problem=`` keyword it does not take (its ``system=`` instead)."""
+    from .switching import switch
+    if sp.kind is PointKind.TR:
+        if not (sp.data or {}).get("theta"):
+            raise ValueError(f"no torus from the TR point at {branch.param}={sp.lam:.10g}: no "
+                             f"complex multiplier pair on the unit circle")
+        from .torus import continue_torus
+        if problem is not None and branch.problem is None:
+            kw.setdefault("system", problem.system)
+        return continue_torus(branch, sp, settings, **kw)
+    return switch(branch, sp, settings=settings, problem=problem, **kw)
 
 
 def _live(branch):
