@@ -206,3 +206,29 @@ def test_tr_points_start_tori_that_save_and_load(tmp_path):
     assert [b.is_torus for b in back.nodes] == [n.is_torus for n in d.nodes]
     np.testing.assert_array_equal(back.nodes[1].branch.rotation_number,
                                   tori[0].branch.rotation_number)
+
+
+def test_unforced_pitchfork_switches_both_halves():
+    """x' = λx − x³, y' = −y: the trivial branch has a BP at λ = 0 (closed form); the diagram
+    follows both halves of the other branch, x² = λ, stable, listed once."""
+    import casadi as ca
+
+    from casfsi import System
+    x, lam = ca.SX.sym("x", 2), ca.SX.sym("lam")
+    s = System.from_expr(ca.vertcat(lam * x[0] - x[0] ** 3, -x[1]), x, lam, param_names=["lam"],
+                         defaults=[-1.0], compile=False)
+    d = diagram(s, "lam", (-1.0, 1.0), depth=1,
+                settings=ContinuationSettings(ds=0.05, ds_max=0.1, max_steps=200))
+    bp = d.nodes[0].branch.of_kind("BP")
+    assert len(bp) == 1 and abs(bp[0].lam) < 1e-9
+    assert sorted(n.direction for n in d.nodes[1:]) == [-1, 1]
+    signs = set()
+    for n in d.nodes[1:]:
+        X = np.array([p.u[0] for p in n.branch.points[1:]])
+        np.testing.assert_allclose(X ** 2, n.branch.lam[1:], atol=1e-9)
+        assert abs(n.branch.lam[-1] - 1.0) < 1e-9 and n.branch.stable[1:].all()
+        signs.add(np.sign(X[-1]))
+    assert signs == {-1.0, 1.0}
+    s_ = d.summary()
+    assert [r["kind"] for r in s_["special_points"]] == ["BP"]
+    assert [b["family"] for b in s_["branches"]] == ["equilibria"] * 3

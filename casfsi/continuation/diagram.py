@@ -215,9 +215,11 @@ class BifurcationDiagram:
             seen.add(n.depth)
             colors.append(cycle[n.depth % len(cycle)])
         if orbits:
+            periodic = _family_name(orbits[0]) == "periodic"
+            default = "‖x‖" if y == "norm" else (f"max |{y}| over a period" if periodic
+                                                 else f"|{y}|")
             plot_branch([n.branch for n in orbits], y=y, ax=ax, names=names, colors=colors,
-                        y_label=y_label or (f"max |{y}| over a period" if y != "norm"
-                                            else "‖x‖"))
+                        y_label=y_label or default)
         for n in self.nodes:
             if n.is_torus and len(n.branch):
                 _plot_torus(ax, n, cycle[n.depth % len(cycle)],
