@@ -102,8 +102,8 @@ class BifurcationDiagram:
 
     # ------------------------------------------------------------------ summary
     def special_points(self) -> list:
-        """Every special point once: ``[{kind, param, value, node, depth, amplitude, period_multiple,
-        seen_on}]`` in tree order; a point within ``tol`` (parameter units, relative above 1)
+        """Every special point once: ``[{kind, value, params, amplitude, status,
+        period_multiple, node, depth, seen_on}]`` in tree order (``value``: of ``param``); a point within ``tol`` (parameter units, relative above 1)
         of one already listed with the same kind — or of the start point of the branch it
         lies on (any kind) — is merged into it (its node goes to ``seen_on``)."""
         out = []
