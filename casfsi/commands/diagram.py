@@ -16,6 +16,10 @@ the point it started from, status) and every special point once; ``--save`` writ
     casfsi diagram plate-pulsatile --inplane quasi-static \
         --case-set pressure.gradient_load=false --set flow.U=6.806 --set flow.ratio=0.03 \
         --param flow.Omega --from 8.3 --to 5.2 --ntst 80 --depth 1 --json diagram.json
+
+(79 s CPU here, 143 steps: the PD points at Ω = 7.3092 and 6.3334 rad/s of ``casfsi frc``
+and the two period-2 branches started there, both ending with status ``min_step`` near
+Ω = 8.285 rad/s; the message of each branch says which option to change.)
 """
 from __future__ import annotations
 

@@ -349,6 +349,10 @@ def _switch_all(d: BifurcationDiagram, i: int, live: list, settings, switch_kwar
         if node.start is not None and d._close(sp.lam, node.start.lam):
             continue  # the start point, re-detected
         if sp.kind is PointKind.BP and sp.status != "located":
+            d.failures.append({"parent": i, "kind": "BP", d.param: sp.lam,
+                               "message": f"BP only approximately located, not switched: "
+                                          f"{sp.data.get('message', '')} (a smaller "
+                                          f"settings.locate_tol or ds_max may locate it)"})
             continue
         for direction in ((1, -1) if sp.kind is PointKind.BP else (0,)):
             if len(d.nodes) >= max_branches:
