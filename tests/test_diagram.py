@@ -131,6 +131,7 @@ def test_plot_has_one_legend_entry_per_depth(depth2):
     labels = [t.get_text() for t in ax.get_legend().get_texts()]
     assert labels == ["depth 0", "depth 1", "depth 2", "stable", "unstable"]
     assert ax.get_xlabel() == "Omega (-)"
+    assert ax.get_ylabel() == "max |x| over a period (state units)"
     assert {"PD"} <= {t.get_text() for t in ax.texts}
     plt.close(ax.figure)
 

@@ -195,11 +195,13 @@ class BifurcationDiagram:
                    failures=head["failures"], ramp=ramp, units=head["units"])
 
     # ------------------------------------------------------------------ figure
-    def plot(self, ax=None, y: str | None = None, y_label: str | None = None):
+    def plot(self, ax=None, y: str | None = None, y_label: str | None = None,
+             y_units: str = "state units"):
         """Draw the tree on one Axes: one colour and legend entry per depth, stable solid,
         unstable dashed, special points marked and labelled (``plotting.plot_branch``); tori
         as their amplitude (first-harmonic size of the invariant circle). ``y``: an amplitude
-        label (default the first state's) or "norm"."""
+        label (default the first state's) or "norm"; ``y_units``: its unit in the default
+        vertical label (e.g. "m"; default "state units", those of the System's states)."""
         import matplotlib.pyplot as plt
 
         from ..plotting import plot_branch
@@ -218,6 +220,7 @@ class BifurcationDiagram:
             periodic = _family_name(orbits[0]) == "periodic"
             default = "‖x‖" if y == "norm" else (f"max |{y}| over a period" if periodic
                                                  else f"|{y}|")
+            default += f" ({y_units})"
             plot_branch([n.branch for n in orbits], y=y, ax=ax, names=names, colors=colors,
                         y_label=y_label or default)
         for n in self.nodes:
