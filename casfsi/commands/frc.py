@@ -51,8 +51,8 @@ import numpy as np
 from .common import (CommandError, CommandFailed, Stopwatch, continuation_settings,
                      draw_figure, finite_float, int_range, load_case_from_args, parse_set,
                      positive_float, positive_int, system_from_args, timing)
-from .static import (check_checkpoint_every, check_resumable, continue_checkpointed,
-                     read_checkpoint_branch)
+from ..continuation.checkpoint import continue_checkpointed
+from .static import check_checkpoint_every, check_resumable, read_checkpoint_branch
 
 _SWITCHABLE = ("PD", "BP")
 

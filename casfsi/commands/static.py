@@ -20,11 +20,10 @@ values.
 
 ``--checkpoint PATH`` saves the branch (atomically) every ``--checkpoint-every`` steps; after
 Ctrl-C or a kill, the same command with ``--resume PATH`` continues it and gives the branch of
-the uninterrupted run (see :func:`continue_checkpointed`).
+the uninterrupted run (see :func:`casfsi.continuation.checkpoint.continue_checkpointed`).
 """
 from __future__ import annotations
 
-import dataclasses
 import os
 import sys
 
@@ -33,6 +32,7 @@ import numpy as np
 from .common import (CommandError, CommandFailed, Stopwatch, continuation_settings,
                      draw_figure, finite_float, positive_float, positive_int, system_from_args,
                      timing)
+from ..continuation.checkpoint import continue_checkpointed
 
 
 def add_arguments(parser):
@@ -197,78 +197,6 @@ def check_resumable(branch, problem, path):
     print(f"--resume {path}: {len(branch.points)} points, {branch.timing.get('steps')} steps, "
           f"status {branch.status}", file=sys.stderr)
     return branch
-
-
-def continue_checkpointed(problem, x0, lam0, settings, *, checkpoint=None, every=10,
-                          resume=None, first=None):
-    """``continue_branch(problem, x0, lam0, settings)``, checkpointed and resumable.
-
-    The run goes in chunks of ``every`` steps: after each, the whole branch is saved to
-    ``checkpoint`` (atomically, status ``"checkpoint"``) and the next chunk restarts from its
-    last point with the step the run would have taken (:func:`next_step`). ``resume`` (a
-    branch from :func:`check_resumable`) skips the chunks already done, so an interrupted and
-    resumed run computes exactly what the uninterrupted run with the same options computes.
-    A resumed finished branch is returned as it is. ``first``: an already computed first chunk
-    (``frc``: the start of its frequency response). The final branch (its status, the
-    settings of the run, the steps of all chunks) is saved to ``checkpoint`` too. Chunk
-    restarts cost one extra point evaluation per ``every`` steps; a closed loop is detected
-    within one chunk only.
-    """
-    from ..continuation.core import continue_branch, resume_branch
-    plain = dataclasses.replace(settings, checkpoint=None)
-    branch, total = resume, None
-    if branch is not None:
-        if branch.status != "checkpoint":
-            return branch
-        total = int(branch.timing.get("steps") or 0)
-    else:
-        branch = first if first is not None else continue_branch(
-            problem, x0, lam0, dataclasses.replace(plain, max_steps=min(every,
-                                                                       settings.max_steps)))
-        total = int(branch.timing.get("steps") or 0)
-    while branch.status == "max_steps" or branch.status == "checkpoint":
-        if total >= settings.max_steps:
-            branch.status, branch.message = "max_steps", f"reached max_steps={settings.max_steps}"
-            break
-        if checkpoint is not None and branch.status == "max_steps":
-            _save_as(branch, checkpoint, "checkpoint",
-                     f"checkpoint after {total} steps (run in progress)", total)
-        ds = next_step(branch, problem, settings)
-        new = resume_branch(branch, settings=dataclasses.replace(plain, ds=ds), problem=problem,
-                            max_steps=min(every, settings.max_steps - total))
-        total += int(new.timing.get("steps") or 0)
-        branch = new
-    branch.settings = settings
-    branch.timing = {**branch.timing, "steps": total}
-    if checkpoint is not None:
-        branch.save(checkpoint)
-    return branch
-
-
-def _save_as(branch, path, status, message, steps):
-    saved = dataclasses.replace(branch, status=status, message=message,
-                                timing={**branch.timing, "steps": steps})
-    saved.save(path)
-
-
-def next_step(branch, problem, settings) -> float:
-    """Arclength step the run that saved ``branch`` would take next: the step that reached
-    the last point (pseudo-arclength constraint w·t_a·(z_b − z_a) from the last regular point
-    a before it) adapted by the core's step control; ``settings.ds`` for a branch of one
-    point."""
-    from ..continuation.core import _angle, _next_ds, _Stepper
-    special = {sp.index for sp in branch.special}
-    b = branch.points[-1]
-    before = [pt for i, pt in enumerate(branch.points[:-1]) if i not in special]
-    if not before:
-        return abs(settings.ds)
-    a = before[-1]
-    w = _Stepper(problem, settings).w
-    ds_used = float(np.sum(w * a.tangent * (b.z - a.z)))
-    if not ds_used > 0:
-        return abs(settings.ds)
-    ds = _next_ds(ds_used, b.iterations, _angle(a.tangent, b.tangent, w), settings)
-    return min(max(ds, settings.ds_min), settings.ds_max)
 
 
 def state_weights(case, n_states) -> np.ndarray:

@@ -61,7 +61,7 @@ from scipy.sparse.linalg import splu
 from .branch import Branch, BranchPoint, PointKind, SpecialPoint, Stability
 
 __all__ = ["Corrector", "ContinuationSettings", "ContinuationProblem", "continue_branch",
-           "switch_branch", "resume_branch", "PointKind", "Stability", "Branch", "BranchPoint",
+           "switch_branch", "resume_branch", "next_step_size", "PointKind", "Stability", "Branch", "BranchPoint",
            "SpecialPoint"]
 
 
@@ -1273,6 +1273,30 @@ def resume_branch(branch: Branch, index: int = -1, settings: ContinuationSetting
     if new.settings.checkpoint is not None:
         new.save(new.settings.checkpoint)
     return new
+
+
+def next_step_size(branch: Branch, problem: ContinuationProblem,
+                   settings: ContinuationSettings) -> float:
+    """Arclength step the run that computed ``branch`` would take next.
+
+    The step that reached the last point (the pseudo-arclength constraint w·t_a·(z_b − z_a)
+    from the last regular point a before it, w the arclength weights of ``problem`` and
+    ``settings``), adapted by the step control of :func:`continue_branch` (iterations of the
+    last point, turning angle of the tangent) and clipped to [ds_min, ds_max];
+    ``|settings.ds|`` for a branch of one point or a non-positive step.
+    """
+    special = {sp_.index for sp_ in branch.special}
+    b = branch.points[-1]
+    before = [pt for i, pt in enumerate(branch.points[:-1]) if i not in special]
+    if not before:
+        return abs(settings.ds)
+    a = before[-1]
+    w = _Stepper(problem, settings).w
+    ds_used = float(np.sum(w * a.tangent * (b.z - a.z)))
+    if not ds_used > 0:
+        return abs(settings.ds)
+    ds = _next_ds(ds_used, b.iterations, _angle(a.tangent, b.tangent, w), settings)
+    return min(max(ds, settings.ds_min), settings.ds_max)
 
 
 def _progress_header(problem):
