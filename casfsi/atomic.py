@@ -5,7 +5,9 @@ branches, sweep items, compiled libraries and their integrity records): the cont
 to a temporary file in the target's folder, which is then renamed over the target with
 ``os.replace`` (atomic on one file system). An interrupted or failed write (Ctrl-C, a full
 disk, an exception in ``write``) leaves the previous file untouched and removes the temporary.
-The JSON summaries of the commands use ``casfsi.commands.common.write_json`` (same pattern).
+It also writes the JSON summaries of the commands (``casfsi.commands.common.write_json``,
+which adds the checks of the target and keeps its permissions) and the ``.npz`` files of
+:class:`casfsi.dynamics.trajectory.Trajectory` and :class:`casfsi.dynamics.poincare.Diagram`.
 """
 from __future__ import annotations
 

@@ -11,13 +11,13 @@ import json
 import math
 import os
 import stat
-import tempfile
 import time
 from pathlib import Path
 from typing import Any, Iterable
 
 import numpy as np
 
+from ..atomic import atomic_write
 from ..case import Case, CaseError, load_case
 
 
@@ -319,7 +319,8 @@ def to_jsonable(obj: Any):
 
 def write_json(path, summary: dict) -> Path:
     """Write ``summary`` as JSON (numpy-safe, strict: NaN/inf written as null), atomically
-    (a temporary file in the same folder, then renamed). Returns the path.
+    (:func:`casfsi.atomic.atomic_write`: a temporary file in the same folder, then renamed).
+    Returns the path.
 
     The target is checked by :func:`check_output_file`: a symlink is followed and the file it
     names is replaced (the link stays), a directory, device, FIFO or socket is never replaced
@@ -332,16 +333,13 @@ def write_json(path, summary: dict) -> Path:
     text = json.dumps(to_jsonable(summary), indent=2, allow_nan=False)
     mode = (stat.S_IMODE(os.stat(target).st_mode) if target.exists()
             else 0o666 & ~_umask())
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
-    try:
-        with os.fdopen(fd, "w") as fh:
+
+    def write(tmp: Path) -> None:
+        with open(tmp, "w") as fh:
             fh.write(text + "\n")
         os.chmod(tmp, mode)
-        os.replace(tmp, target)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+
+    atomic_write(target, write)
     return path
 
 

@@ -8,9 +8,7 @@
 from __future__ import annotations
 
 import json
-import os
 import sys
-import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -18,6 +16,7 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import brentq
 
+from ..atomic import atomic_write
 from .integrate import IntegrationError, IntegratorSettings, _params, integrator_for, simulate
 from .trajectory import Trajectory, _jsonable
 
@@ -484,14 +483,11 @@ class Diagram:
         meta = _jsonable({"param": self.param, "periods": self.periods, "status": self.status,
                           "labels": self.labels, "params": self.params,
                           "settings": self.settings, "timing": self.timing, "case": self.case})
-        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp.npz")
-        os.close(fd)
         tflat = np.concatenate([np.asarray(t, float) for t in self.times]) if self.times \
             else np.zeros(0)
-        np.savez(tmp, values=self.values, flat=flat, counts=counts, finals=self.finals,
-                 tflat=tflat,
-                 meta=np.array(json.dumps(meta)))
-        os.replace(tmp, path)
+        atomic_write(path, lambda tmp: np.savez(
+            tmp, values=self.values, flat=flat, counts=counts, finals=self.finals, tflat=tflat,
+            meta=np.array(json.dumps(meta))), suffix=".tmp.npz")
         return path
 
     @classmethod

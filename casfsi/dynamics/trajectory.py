@@ -2,12 +2,12 @@
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
+
+from ..atomic import atomic_write
 
 
 @dataclass
@@ -114,14 +114,9 @@ class Trajectory:
         if path.suffix != ".npz":
             path = path.with_suffix(".npz")
         meta = {k: _jsonable(v) for k, v in self.__dict__.items() if k not in ("t", "x")}
-        fd, tmp = tempfile.mkstemp(dir=path.parent or ".", suffix=".tmp.npz")
-        os.close(fd)
-        try:
-            np.savez(tmp, t=self.t, x=self.x, meta=np.array(json.dumps(meta)))
-            os.replace(tmp, path)
-        finally:
-            if os.path.exists(tmp):
-                os.remove(tmp)
+        atomic_write(path, lambda tmp: np.savez(tmp, t=self.t, x=self.x,
+                                                meta=np.array(json.dumps(meta))),
+                     suffix=".tmp.npz")
         return path
 
     @classmethod
