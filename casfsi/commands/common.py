@@ -5,20 +5,17 @@ summaries written before figures (:func:`draw_figure`)."""
 from __future__ import annotations
 
 import argparse
-import dataclasses
-import enum
 import json
 import math
 import os
 import stat
 import time
 from pathlib import Path
-from typing import Any, Iterable
-
-import numpy as np
+from typing import Iterable
 
 from ..atomic import atomic_write
 from ..case import Case, CaseError, load_case
+from ..jsonutil import to_jsonable  # noqa: F401  (re-exported: the commands' JSON cleaner)
 
 
 class CommandError(Exception):
@@ -280,41 +277,6 @@ class Stopwatch:
         self.wall_s = time.perf_counter() - self._w
         self.cpu_s = time.process_time() - self._c
         return False
-
-
-def to_jsonable(obj: Any):
-    """Convert numpy scalars/arrays, complex numbers ([re, im]), enums, paths, dataclasses,
-    tuples and sets into JSON types; non-finite floats become None.
-
-    >>> to_jsonable({"a": np.float64(1.5), "z": 1 + 2j, "v": np.arange(2), "x": float("nan")})
-    {'a': 1.5, 'z': [1.0, 2.0], 'v': [0, 1], 'x': None}
-    """
-    if isinstance(obj, dict):
-        return {str(k): to_jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple, set, frozenset)):
-        return [to_jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return to_jsonable(obj.tolist())
-    if isinstance(obj, enum.Enum):
-        return to_jsonable(obj.value)
-    if isinstance(obj, (bool, np.bool_)):
-        return bool(obj)
-    if isinstance(obj, (int, np.integer)):
-        return int(obj)
-    if isinstance(obj, (float, np.floating)):
-        f = float(obj)
-        return f if math.isfinite(f) else None
-    if isinstance(obj, (complex, np.complexfloating)):
-        return [to_jsonable(obj.real), to_jsonable(obj.imag)]
-    if isinstance(obj, Path):
-        return str(obj)
-    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
-        return to_jsonable(dataclasses.asdict(obj))
-    if hasattr(obj, "summary") and callable(obj.summary):
-        return to_jsonable(obj.summary())
-    if obj is None or isinstance(obj, str):
-        return obj
-    raise TypeError(f"cannot write {type(obj).__name__} to JSON")
 
 
 def write_json(path, summary: dict) -> Path:

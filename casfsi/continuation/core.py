@@ -61,8 +61,8 @@ from scipy.sparse.linalg import splu
 from .branch import Branch, BranchPoint, PointKind, SpecialPoint, Stability
 
 __all__ = ["Corrector", "ContinuationSettings", "ContinuationProblem", "continue_branch",
-           "switch_branch", "resume_branch", "next_step_size", "PointKind", "Stability", "Branch", "BranchPoint",
-           "SpecialPoint"]
+           "switch_branch", "resume_branch", "next_step_size", "PointKind", "Stability", "Branch",
+           "BranchPoint", "SpecialPoint"]
 
 
 class Corrector(enum.Enum):

@@ -22,7 +22,7 @@ import numpy as np
 
 from .integrate import IntegrationError, IntegratorSettings, Method, _params, integrator_for
 from .integrate import simulate
-from .trajectory import _jsonable
+from ..jsonutil import to_jsonable
 
 #: Default integrator of the variational equations: smooth, usually non-stiff, tight tolerances.
 VARIATIONAL_DEFAULT = IntegratorSettings(method=Method.ADAMS, rtol=1e-9, atol=1e-11)
@@ -101,7 +101,7 @@ class LyapunovResult:
                 "exponents": self.exponents.tolist(), "spread": self.spread.tolist(),
                 "kaplan_yorke": self.kaplan_yorke, "sum": float(np.sum(self.exponents)),
                 "averaging_time": float(self.times[-1]) if self.times.size else 0.0,
-                "forced": self.forced, "settings": _jsonable(self.settings),
+                "forced": self.forced, "settings": to_jsonable(self.settings, keep_nonfinite=True),
                 "stats": dict(self.stats), "final_state": self.final.tolist()}
 
     def save(self, path):
@@ -212,7 +212,7 @@ def lyapunov_spectrum(system, x0, p=None, settings: LyapunovSettings | None = No
         exponents=lam, times=times, history=hist, final=x, spread=spread,
         kaplan_yorke=kaplan_yorke(lam, forced) if done and k == n else float("nan"),
         params=dict(zip(system.param_names, map(float, p))),
-        settings={**_jsonable(asdict(replace(settings, integrator=None))),
+        settings={**to_jsonable(asdict(replace(settings, integrator=None)), keep_nonfinite=True),
                   "integrator": ist.as_dict(), "interval_s": tau},
         stats=stats, timing={"build_s": float(system.build_s + integ.build_s),
                              "wall_s": time.perf_counter() - wall0,

@@ -18,7 +18,8 @@ from scipy.optimize import brentq
 
 from ..atomic import atomic_write
 from .integrate import IntegrationError, IntegratorSettings, _params, integrator_for, simulate
-from .trajectory import Trajectory, _jsonable
+from ..jsonutil import to_jsonable
+from .trajectory import Trajectory
 
 #: Largest period (in forcing periods, or in section returns) that detection looks for.
 K_MAX = 16
@@ -474,15 +475,17 @@ class Diagram:
                 "timing": dict(self.timing), "param": self.param, "direction": self.direction,
                 "values": np.asarray(self.values).tolist(),
                 "periods": [None if k is None else int(k) for k in self.periods],
-                "status": list(self.status), "settings": _jsonable(self.settings)}
+                "status": list(self.status),
+                "settings": to_jsonable(self.settings, keep_nonfinite=True)}
 
     def save(self, path) -> Path:
         path = Path(path).with_suffix(".npz")
         counts = np.array([len(P) for P in self.points], dtype=int)
         flat = np.vstack(self.points) if self.points else np.zeros((0, len(self.labels)))
-        meta = _jsonable({"param": self.param, "periods": self.periods, "status": self.status,
-                          "labels": self.labels, "params": self.params,
-                          "settings": self.settings, "timing": self.timing, "case": self.case})
+        meta = to_jsonable({"param": self.param, "periods": self.periods, "status": self.status,
+                            "labels": self.labels, "params": self.params,
+                            "settings": self.settings, "timing": self.timing, "case": self.case},
+                           keep_nonfinite=True)
         tflat = np.concatenate([np.asarray(t, float) for t in self.times]) if self.times \
             else np.zeros(0)
         atomic_write(path, lambda tmp: np.savez(
@@ -620,8 +623,9 @@ def bifurcation_diagram(system, param: str, values, x0, p=None,
                    finals=np.asarray(finals),
                    periods=periods, status=status, labels=system.labels,
                    params=dict(zip(system.param_names, map(float, base))),
-                   settings={"diagram": _jsonable({**settings.__dict__,
-                                                   "section": _describe(settings.section)}),
+                   settings={"diagram": to_jsonable({**settings.__dict__,
+                                                     "section": _describe(settings.section)},
+                                                    keep_nonfinite=True),
                              "integrator": ist.as_dict()},
                    timing={"build_s": float(system.build_s), "loaded_steps": n_loaded,
                            "wall_s": time.perf_counter() - wall0,

@@ -2,12 +2,13 @@
 from __future__ import annotations
 
 import json
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from ..atomic import atomic_write
+from ..jsonutil import to_jsonable
 
 
 @dataclass
@@ -105,7 +106,7 @@ class Trajectory:
             "stats": {k: v for k, v in self.stats.items() if isinstance(v, (int, float, str))},
             "amplitude": amp,
             "final_state": dict(zip(self.labels, map(float, self.final))) if self.t.size else {},
-            "meta": _jsonable(self.meta),
+            "meta": to_jsonable(self.meta, keep_nonfinite=True),
         }
 
     def save(self, path) -> Path:
@@ -113,7 +114,8 @@ class Trajectory:
         path = Path(path)
         if path.suffix != ".npz":
             path = path.with_suffix(".npz")
-        meta = {k: _jsonable(v) for k, v in self.__dict__.items() if k not in ("t", "x")}
+        meta = {k: to_jsonable(v, keep_nonfinite=True) for k, v in self.__dict__.items()
+                if k not in ("t", "x")}
         atomic_write(path, lambda tmp: np.savez(tmp, t=self.t, x=self.x,
                                                 meta=np.array(json.dumps(meta))),
                      suffix=".tmp.npz")
@@ -126,17 +128,3 @@ class Trajectory:
             meta = json.loads(str(data["meta"]))
             return cls(t=data["t"], x=data["x"], **meta)
 
-
-def _jsonable(v):
-    """``v`` with numpy scalars/arrays turned into plain Python (for JSON)."""
-    if isinstance(v, dict):
-        return {str(k): _jsonable(w) for k, w in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_jsonable(w) for w in v]
-    if isinstance(v, np.ndarray):
-        return v.tolist()
-    if isinstance(v, np.generic):
-        return v.item()
-    if hasattr(v, "__dataclass_fields__"):
-        return _jsonable(asdict(v))
-    return v
