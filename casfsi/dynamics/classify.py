@@ -171,7 +171,7 @@ def classify_response(system, x0, p=None, *, periods: int = 128, transient: floa
     -------
     (Classification, Trajectory of section points, LyapunovResult)
     """
-    from .integrate import IntegratorSettings, _params
+    from .integrate import IntegratorSettings, param_vector
     from .lyapunov import LyapunovSettings, lyapunov_spectrum
     from .poincare import stroboscopic
     if not system.is_forced:
@@ -181,7 +181,7 @@ def classify_response(system, x0, p=None, *, periods: int = 128, transient: floa
     sec = stroboscopic(system, x0, p, periods=periods, transient=transient, settings=ist)
     ls = lyapunov or LyapunovSettings(transient=0.0, duration=max(200.0, periods))
     # sec.final is at a multiple of T: restarting at t = 0 keeps the forcing phase
-    lyap = lyapunov_spectrum(system, sec.final, _params(system, p), ls)
+    lyap = lyapunov_spectrum(system, sec.final, param_vector(system, p), ls)
     ok = lyap.status == "ok" and np.all(np.isfinite(lyap.exponents))
     c = classify(sec.x, lyap.exponents if ok else None, forced=True,
                  spread=lyap.spread if ok else None, settings=settings)

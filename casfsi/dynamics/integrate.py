@@ -238,7 +238,7 @@ def integrate(system, x0, t_eval, p=None, settings: IntegratorSettings | None = 
     Trajectory, with ``status="failed"`` and the samples reached when CVODES fails.
     """
     settings = settings or IntegratorSettings()
-    p = _params(system, p)
+    p = param_vector(system, p)
     t_eval = np.asarray(t_eval, dtype=float).reshape(-1)
     x0 = np.asarray(x0, dtype=float).reshape(-1)
     if x0.size != system.n_states:
@@ -309,7 +309,7 @@ def simulate(system, x0=None, p=None, *, periods: float | None = None,
     >>> tr.t.tolist()
     [0.0, 0.5, 1.0]
     """
-    p = _params(system, p)
+    p = param_vector(system, p)
     x0 = np.zeros(system.n_states) if x0 is None else np.asarray(x0, float).reshape(-1)
     settings = settings or IntegratorSettings()
     meta = {}
@@ -366,7 +366,10 @@ def _uniform(duration, step):
     return np.linspace(0.0, duration, n + 1)
 
 
-def _params(system, p) -> np.ndarray:
+def param_vector(system, p) -> np.ndarray:
+    """The parameter vector (``system.n_params``,) of ``system`` from ``p``: None gives the
+    defaults (a copy), a dict ``{name: value}`` overrides them (``system.params``), an array
+    is checked for its size (ValueError naming ``p`` otherwise)."""
     if p is None:
         return system.defaults.copy()
     if isinstance(p, dict):

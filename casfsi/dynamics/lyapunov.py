@@ -20,7 +20,7 @@ from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
-from .integrate import IntegrationError, IntegratorSettings, Method, _params, integrator_for
+from .integrate import IntegrationError, IntegratorSettings, Method, integrator_for, param_vector
 from .integrate import simulate
 from ..jsonutil import to_jsonable
 
@@ -148,7 +148,7 @@ def lyapunov_spectrum(system, x0, p=None, settings: LyapunovSettings | None = No
     LyapunovResult; on a CVODES failure ``status="failed"`` and the estimates so far.
     """
     settings = settings or LyapunovSettings()
-    p = _params(system, p)
+    p = param_vector(system, p)
     n = system.n_states
     k = settings.n_exponents or n
     if k > n:
@@ -246,7 +246,7 @@ def monodromy(system, x0, p=None, t0: float = 0.0, T: float | None = None,
     -------
     xT : np.ndarray (n,), M : np.ndarray (n, n)
     """
-    p = _params(system, p)
+    p = param_vector(system, p)
     T = system.period(p) if T is None else float(T)
     n = system.n_states
     integ = integrator_for(system, settings or IntegratorSettings(rtol=1e-10, atol=1e-12),
@@ -286,7 +286,7 @@ def periodic_orbit_shooting(system, x0, p=None, *, periods: int = 1, tol: float 
     """
     if periods < 1:
         raise ValueError(f"periods={periods}: must be >= 1")
-    p = _params(system, p)
+    p = param_vector(system, p)
     T = periods * system.period(p)
     x = np.asarray(x0, float).reshape(-1).copy()
     n = system.n_states

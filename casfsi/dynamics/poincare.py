@@ -17,7 +17,8 @@ import numpy as np
 from scipy.optimize import brentq
 
 from ..atomic import atomic_write
-from .integrate import IntegrationError, IntegratorSettings, _params, integrator_for, simulate
+from .integrate import (IntegrationError, IntegratorSettings, integrator_for, param_vector,
+                        simulate)
 from ..jsonutil import to_jsonable
 from .trajectory import Trajectory
 
@@ -176,7 +177,7 @@ def section_crossings(system, traj: Trajectory, section, p=None,
     """
     settings = settings or IntegratorSettings(**{k: v for k, v in traj.settings.items()
                                                   if k in IntegratorSettings.__dataclass_fields__})
-    p = _params(system, p if p is not None else [traj.params[k] for k in system.param_names])
+    p = param_vector(system, p if p is not None else [traj.params[k] for k in system.param_names])
     integ = integrator_for(system, settings)
     g = section.values(system, traj.t, traj.x, p)
     lo, hi = g[:-1], g[1:]
@@ -252,7 +253,7 @@ def hyperplane_section(system, x0, section, p=None, *, duration: float,
     """
     settings = settings or IntegratorSettings()
     # simulate() counts the transient of forced systems in periods: convert from s
-    scale = system.period(_params(system, p)) if system.is_forced else 1.0
+    scale = system.period(param_vector(system, p)) if system.is_forced else 1.0
     dense = simulate(system, x0, p, duration=duration, dt=dt, transient=transient / scale,
                      t0=t0, settings=settings, progress=progress)
     t, x = section_crossings(system, dense, section, p, settings)
@@ -346,7 +347,7 @@ def settle(system, x0, p=None, *, block: int = 48, max_periods: int = 2000,
     if block < 2 * k_max + 1:
         raise ValueError(f"block={block}: must be >= 2*k_max + 1 = {2 * k_max + 1}")
     settings = settings or IntegratorSettings(rtol=1e-10, atol=1e-12)
-    p = _params(system, p)
+    p = param_vector(system, p)
     x = np.asarray(x0, dtype=float).reshape(-1)
     run, t0 = 0, 0.0
     while True:
@@ -578,7 +579,7 @@ def bifurcation_diagram(system, param: str, values, x0, p=None,
     values = np.asarray(values, dtype=float).reshape(-1)
     if values.size < 1:
         raise ValueError("values must hold at least one parameter value")
-    base = _params(system, p)
+    base = param_vector(system, p)
     ip = system.param_index(param)
     rng = np.random.default_rng(settings.seed)
     x = np.asarray(x0, dtype=float).reshape(-1)
