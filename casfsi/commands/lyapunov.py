@@ -22,7 +22,7 @@ from .common import (CommandError, CommandFailed, Stopwatch, check_scheduler, dr
 
 
 def add_arguments(parser):
-    from ..dynamics.cli_support import add_integrator_arguments
+    from ._dynamics_args import add_integrator_arguments
     parser.add_argument("--exponents", type=positive_int, default=None,
                         help="number of largest exponents (default: all)")
     parser.add_argument("--transient", type=nonneg_float, default=200.0,
@@ -48,7 +48,7 @@ def add_arguments(parser):
 
 def run(args) -> dict:
     from ..dynamics.classify import classify
-    from ..dynamics.cli_support import initial_state, integrator_from_args, system_from_args
+    from ._dynamics_args import initial_state, integrator_from_args, system_from_args
     from ..dynamics.lyapunov import LyapunovSettings, lyapunov_spectrum
     from ..dynamics.poincare import stroboscopic
     check_scheduler(args)
@@ -105,7 +105,7 @@ def run(args) -> dict:
 
 
 def _sweep(args, name, system, p, spec) -> dict:
-    from ..dynamics.cli_support import initial_state
+    from ._dynamics_args import initial_state
     from ..dynamics.sweep import LyapunovJob, SweepSettings, run_sweep
     if not system.is_forced:
         raise CommandError("lyapunov --param: forced systems only")

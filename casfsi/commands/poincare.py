@@ -19,7 +19,7 @@ from .common import (CommandError, CommandFailed, Stopwatch, check_scheduler, dr
 
 
 def add_arguments(parser):
-    from ..dynamics.cli_support import add_integrator_arguments
+    from ._dynamics_args import add_integrator_arguments
     parser.add_argument("--param", required=True, help="swept parameter (System name)")
     parser.add_argument("--from", dest="start", type=finite_float, required=True,
                         help="first value")
@@ -52,7 +52,7 @@ def add_arguments(parser):
 
 
 def run(args) -> dict:
-    from ..dynamics.cli_support import initial_state, integrator_from_args, system_from_args
+    from ._dynamics_args import initial_state, integrator_from_args, system_from_args
     from ..dynamics.poincare import DiagramSettings, HyperplaneSection
     from ..dynamics.sweep import DiagramJob, SweepSettings, run_sweep
     check_scheduler(args)

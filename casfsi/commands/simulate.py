@@ -19,7 +19,7 @@ from .common import (CommandFailed, Stopwatch, draw_figure, nonneg_float, output
 
 
 def add_arguments(parser):
-    from ..dynamics.cli_support import add_integrator_arguments
+    from ._dynamics_args import add_integrator_arguments
     parser.add_argument("--periods", type=positive_float, default=None,
                         help="recorded forcing periods (forced systems)")
     parser.add_argument("--duration", type=positive_float, default=None,
@@ -37,7 +37,7 @@ def add_arguments(parser):
 
 
 def run(args) -> dict:
-    from ..dynamics.cli_support import initial_state, integrator_from_args, system_from_args
+    from ._dynamics_args import initial_state, integrator_from_args, system_from_args
     from ..dynamics.integrate import simulate
     from ..dynamics.poincare import detect_period
     from ..dynamics.spectra import amplitude_spectrum, signal
