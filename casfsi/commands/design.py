@@ -21,9 +21,9 @@ from .common import Stopwatch, plot_after_json
 
 
 def add_arguments(parser):
-    from ..optimize.cli_support import add_design_arguments
+    from ._design_args import add_design_arguments
     parser.add_argument("--spec", required=True, metavar="FILE",
-                        help="design specification (TOML/JSON, see casfsi.optimize.cli_support)")
+                        help="design specification (TOML/JSON, see casfsi.commands._design_args)")
     parser.add_argument("--warm", metavar="BRANCH", default=None,
                         help="warm start: a saved frequency-response Branch (.npz)")
     add_design_arguments(parser)
@@ -32,7 +32,7 @@ def add_arguments(parser):
 def run(args) -> dict:
     import numpy as np
 
-    from ..optimize.cli_support import command_summary, load_design_spec, plot_design, system_for
+    from ._design_args import command_summary, load_design_spec, plot_design, system_for
     from ..optimize.resonance import ResonanceDesign
     from ..optimize.static import Compliance, MinFrequency
     spec = load_design_spec(args.spec)

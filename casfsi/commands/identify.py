@@ -22,7 +22,7 @@ from .common import Stopwatch, plot_after_json
 
 
 def add_arguments(parser):
-    from ..optimize.cli_support import add_design_arguments
+    from ._design_args import add_design_arguments
     parser.add_argument("--data", required=True, metavar="FILE",
                         help="measured modes (TOML or JSON: [[mode]] label, f_hz, zeta, sigma_hz;"
                              " sigma_rel), a file or packaged data by name "
@@ -33,7 +33,7 @@ def add_arguments(parser):
 
 
 def run(args) -> dict:
-    from ..optimize.cli_support import command_summary, plot_identification, system_for
+    from ._design_args import command_summary, plot_identification, system_for
     from ..data import data_path
     from ..optimize.identify import Identification, load_modal_data
     data = load_modal_data(data_path(args.data))

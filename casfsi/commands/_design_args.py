@@ -34,7 +34,7 @@ def parse_design(items) -> dict | None:
     >>> parse_design(["material.E_x=1e5:5e6", "structure.preload_Nx"])
     {'material.E_x': {'lower': 100000.0, 'upper': 5000000.0}, 'structure.preload_Nx': {}}
     """
-    from ..commands.common import CommandError
+    from .common import CommandError
     if not items:
         return None
     out = {}
@@ -61,8 +61,8 @@ def system_for(args, design=None):
     """(case, system, p): the case with --case-set overrides, its System with the design
     variables of --design (else ``design``, else the case's [design] table), parameters with
     the --set values."""
-    from ..commands.common import load_case_from_args, parse_set
-    from ..commands.frc import parse_case_set
+    from .common import load_case_from_args, parse_set
+    from .frc import parse_case_set
     from ..model.lagrange import system_from_case
     case = load_case_from_args(args)
     if args.case_set:
@@ -79,7 +79,7 @@ def command_summary(case, system, p, build, sw, res, key: str, extra: dict, plot
                     plot_path=None, title: str = ""):
     """The JSON summary of an optimization command (``key``: the result block), its figure;
     raises CommandFailed (summary still written) when IPOPT did not converge."""
-    from ..commands.common import CommandFailed, timing
+    from .common import CommandFailed, timing
     out = {"case": case.name, "parameters": dict(zip(system.param_names, map(float, p))),
            "n_states": system.n_states,
            "timing": timing(build_s=system.meta.get("build_s", build.wall_s),
