@@ -68,10 +68,10 @@ class System:
         ]
         self.observables = dict(observables or {})
         for oname, expr in self.observables.items():
-            funs.append(ca.Function(f"obs_{_c_name(oname)}", [t, x, p], [expr], ["t", "x", "p"],
+            funs.append(ca.Function(f"obs_{c_name(oname)}", [t, x, p], [expr], ["t", "x", "p"],
                                     ["y"]))
         self.symbolic_functions = {fn.name(): fn for fn in funs}
-        built = compile_functions(funs, prefix=_c_name(self.name), compile=compile)
+        built = compile_functions(funs, prefix=c_name(self.name), compile=compile)
         self.functions = built.functions
         self.compiled = built.compiled
         self.library = built.library
@@ -183,7 +183,7 @@ class System:
 
     def observe(self, name: str, t, x, p=None) -> float:
         """Value of observable ``name`` at (t, x, p)."""
-        fn = self.functions.get(f"obs_{_c_name(name)}")
+        fn = self.functions.get(f"obs_{c_name(name)}")
         if fn is None:
             raise ValueError(f"unknown observable {name!r}; valid: {list(self.observables)}")
         return float(fn(t, x, self._p(p)))
@@ -222,6 +222,6 @@ def _as_column(v, what):
     return v
 
 
-def _c_name(s: str) -> str:
+def c_name(s: str) -> str:
     """A C-identifier-safe version of ``s``."""
     return "".join(c if c.isalnum() else "_" for c in s)

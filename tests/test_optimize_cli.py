@@ -135,14 +135,14 @@ def test_minimum_frequency_constraint_binds(tmp_path):
     import math as _m
 
     from casfsi.model.modes import natural_modes
-    from casfsi.optimize.identify import _match
+    from casfsi.optimize.identify import match_mode
     from casfsi.optimize.resonance import ResonanceDesign
     from casfsi.optimize.static import MinFrequency
     case = load_case(_graft_case(tmp_path))
     s = system_from_case(case, compile=False, design={"material.E_theta": (5e6, 3e7)})
     st0 = static_state(s)
     md0 = natural_modes(s, st0.q)
-    f0 = md0.omega[_match(md0, "w1,0")] / (2 * _m.pi)
+    f0 = md0.omega[match_mode(md0, "w1,0")] / (2 * _m.pi)
     rd = ResonanceDesign(s, None, "w/h@x=0.09,th=0", omegas=[130 * 2 * _m.pi / 60], ntst=16)
     rd.start(x_rest=np.concatenate([st0.q, np.zeros(st0.q.size)]))
     rd.constraints.append(MinFrequency(s, "w1,0", 1.05 * f0))
@@ -154,7 +154,7 @@ def test_minimum_frequency_constraint_binds(tmp_path):
                           compile=False)
     st = static_state(s2)
     md = natural_modes(s2, st.q)
-    assert md.omega[_match(md, "w1,0")] / (2 * _m.pi) == pytest.approx(1.05 * f0, rel=1e-7)
+    assert md.omega[match_mode(md, "w1,0")] / (2 * _m.pi) == pytest.approx(1.05 * f0, rel=1e-7)
 
 
 def test_non_converged_identification_keeps_the_last_iterate(tmp_path, capsys):

@@ -53,7 +53,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from ..system import _c_name
+from ..system import c_name
 
 
 def auto_par_index(i: int) -> int:
@@ -68,7 +68,7 @@ def export_c(system, out_dir, name: str | None = None) -> dict:
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    name = _c_name(name or system.name)
+    name = c_name(name or system.name)
     funs = [system.symbolic_functions["rhs"], system.symbolic_functions["jac_x"]]
     gen = ca.CodeGenerator(f"{name}.c", {"with_header": True})
     for fn in funs:
@@ -204,7 +204,7 @@ def export_auto(system, out_dir, name: str | None = None, p=None, *, ntst: int =
     ``start_orbit=False`` writes no ``.dat`` (AUTO then starts from STPNT's rest state)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    name = _c_name(name or system.name)
+    name = c_name(name or system.name)
     p0 = np.array(system.defaults if p is None else p, float)
     orbit = (auto_start_orbit(system, p0, ntst, ncol, x_rest, amplitude_param, compile)
              if system.is_forced and start_orbit else None)

@@ -154,7 +154,7 @@ def model_modal_data(system, labels, p=None, sigma_rel=None) -> ModalData:
     md = natural_modes(system, st.q, p)
     out = []
     for lab in labels:
-        j = _match(md, lab)
+        j = match_mode(md, lab)
         if j is None:
             raise ValueError(f"no model mode dominated by {lab!r}")
         out.append(MeasuredMode(lab, float(md.omega[j] / (2 * math.pi))))
@@ -173,9 +173,9 @@ def dominant_index(md, j, label) -> int:
     return max(idx, key=lambda i: abs(md.vectors[i, j]))
 
 
-def _match(md, label):
-    """Index of the model mode whose dominant coordinate is ``label`` (largest participation
-    of it when several), or None."""
+def match_mode(md, label):
+    """Index of the mode of ``md`` (a modal analysis: omega, vectors, M, labels) whose
+    dominant coordinate is ``label`` (largest participation of it when several), or None."""
     from ..model.modes import dominant
     best, bw = None, -1.0
     for j in range(len(md.omega)):
@@ -251,7 +251,7 @@ class Identification:
         matched, skipped = [], []
         labels = self.system.labels[:self.N]
         for mm in self.data.modes:
-            j = _match(md, mm.label)
+            j = match_mode(md, mm.label)
             if j is None:
                 why = ("not a coordinate of the basis" if not any(
                     _label_matches(mm.label, lab) for lab in labels)

@@ -138,10 +138,10 @@ class MinFrequency:
         self.label, self.f_hz = str(label), float(f_hz)
 
     def prepare(self, p):
-        from .identify import _match, dominant_index
+        from .identify import match_mode, dominant_index
         self.start_params = np.asarray(p, float)
         st, md = self.blocks.state(p)
-        j = _match(md, self.label)
+        j = match_mode(md, self.label)
         if j is None:
             raise ValueError(f"min_frequency: no mode dominated by {self.label!r}")
         self.start = (st, md, j, dominant_index(md, j, self.label))

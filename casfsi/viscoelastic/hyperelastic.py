@@ -35,7 +35,9 @@ def monomial_key(ij) -> str:
     return f"{ij[0]},{ij[1]}"
 
 
-def _parse_monomial(key) -> tuple[int, int]:
+def parse_monomial(key) -> tuple[int, int]:
+    """The exponents (i, j) of the monomial key ``"i,j"`` of the law's ``c`` table; ValueError
+    naming ``c`` for a malformed key or one not among the seven monomials."""
     valid = [monomial_key(m) for m in MONOMIALS]
     try:
         i, j = (int(s) for s in str(key).split(","))
@@ -61,7 +63,7 @@ class ExponentialLaw:
             raise ValueError(f"C: must be a number > 0 (Pa), got {self.C!r}")
         clean = {}
         for k, v in dict(self.c).items():
-            ij = _parse_monomial(k)
+            ij = parse_monomial(k)
             if not (isinstance(v, (int, float, np.floating)) and math.isfinite(v)):
                 raise ValueError(f"c.{k}: must be a finite number, got {v!r}")
             clean[monomial_key(ij)] = float(v)

@@ -21,7 +21,7 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-from .hyperelastic import ExponentialLaw, _parse_monomial
+from .hyperelastic import ExponentialLaw, parse_monomial
 from .relaxation import ReducedRelaxation
 
 SECTION_KEYS = ("C", "c", "theta", "x")
@@ -66,7 +66,7 @@ class QLVParameters:
                 raise ValueError(f"{prefix}.c: must be a table of monomials, got {c!r}")
             for k, v in c.items():
                 try:
-                    _parse_monomial(k)
+                    parse_monomial(k)
                 except ValueError as err:
                     raise ValueError(f"{prefix}.c.{k}: {str(err).split(': ', 1)[1]}") from None
                 _number(v, f"{prefix}.c.{k}")
