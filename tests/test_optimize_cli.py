@@ -135,7 +135,7 @@ def test_minimum_frequency_constraint_binds(tmp_path):
     import math as _m
 
     from casfsi.model.modes import natural_modes
-    from casfsi.optimize.identify import match_mode
+    from casfsi.optimize.modematch import match_mode
     from casfsi.optimize.resonance import ResonanceDesign
     from casfsi.optimize.static import MinFrequency
     case = load_case(_graft_case(tmp_path))

@@ -52,6 +52,7 @@ import numpy as np
 
 from ..case import CaseError
 from .nlp import NLPBuilder, SolveOutcome
+from .modematch import dominant_index, label_matches, match_mode
 from .static import StaticBlocks
 from .variables import as_design
 
@@ -161,30 +162,6 @@ def model_modal_data(system, labels, p=None, sigma_rel=None) -> ModalData:
     return ModalData(tuple(out), sigma_rel)
 
 
-# ---------------------------------------------------------------------------- matching
-def _label_matches(label, dominant) -> bool:
-    return dominant == label or (label.count(",") == 1 and dominant.rsplit(",", 1)[0] == label
-                                 and dominant.count(",") == 2)
-
-
-def dominant_index(md, j, label) -> int:
-    """Index of the coordinate matching ``label`` with the largest |φ| in mode j."""
-    idx = [i for i, lab in enumerate(md.labels) if _label_matches(label, lab)]
-    return max(idx, key=lambda i: abs(md.vectors[i, j]))
-
-
-def match_mode(md, label):
-    """Index of the mode of ``md`` (a modal analysis: omega, vectors, M, labels) whose
-    dominant coordinate is ``label`` (largest participation of it when several), or None."""
-    from ..model.modes import dominant
-    best, bw = None, -1.0
-    for j in range(len(md.omega)):
-        lab, part = dominant(md.vectors[:, j], md.M, md.labels)
-        if _label_matches(label, lab) and part.get(lab, 0.0) > bw:
-            best, bw = j, part.get(lab, 0.0)
-    return best
-
-
 # ---------------------------------------------------------------------------- the problem
 @dataclass
 class IdentificationResult(SolveOutcome):
@@ -254,7 +231,7 @@ class Identification:
             j = match_mode(md, mm.label)
             if j is None:
                 why = ("not a coordinate of the basis" if not any(
-                    _label_matches(mm.label, lab) for lab in labels)
+                    label_matches(mm.label, lab) for lab in labels)
                     else "no model mode is dominated by it")
                 skipped.append({"label": mm.label, "f_hz": mm.f_hz, "reason": why})
                 continue
@@ -414,7 +391,7 @@ class Identification:
             near.append(doms[j])
             diffs.append(abs(md.omega[j] - w) / w)
             same = [float(md.omega[i] / (2 * math.pi)) for i, lab in enumerate(doms)
-                    if _label_matches(mm.label, lab)]
+                    if label_matches(mm.label, lab)]
             if len(same) > 1:
                 mixed[mm.label] = same
         ok = dq <= 1e-6 and max(diffs) <= 1e-6

@@ -138,7 +138,7 @@ class MinFrequency:
         self.label, self.f_hz = str(label), float(f_hz)
 
     def prepare(self, p):
-        from .identify import match_mode, dominant_index
+        from .modematch import dominant_index, match_mode
         self.start_params = np.asarray(p, float)
         st, md = self.blocks.state(p)
         j = match_mode(md, self.label)
