@@ -20,9 +20,9 @@ from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
-from .integrate import IntegrationError, IntegratorSettings, Method, _params, integrator_for
+from .integrate import IntegrationError, IntegratorSettings, Method, integrator_for, param_vector
 from .integrate import simulate
-from .trajectory import _jsonable
+from ..jsonutil import to_jsonable
 
 #: Default integrator of the variational equations: smooth, usually non-stiff, tight tolerances.
 VARIATIONAL_DEFAULT = IntegratorSettings(method=Method.ADAMS, rtol=1e-9, atol=1e-11)
@@ -101,7 +101,7 @@ class LyapunovResult:
                 "exponents": self.exponents.tolist(), "spread": self.spread.tolist(),
                 "kaplan_yorke": self.kaplan_yorke, "sum": float(np.sum(self.exponents)),
                 "averaging_time": float(self.times[-1]) if self.times.size else 0.0,
-                "forced": self.forced, "settings": _jsonable(self.settings),
+                "forced": self.forced, "settings": to_jsonable(self.settings, keep_nonfinite=True),
                 "stats": dict(self.stats), "final_state": self.final.tolist()}
 
     def save(self, path):
@@ -148,7 +148,7 @@ def lyapunov_spectrum(system, x0, p=None, settings: LyapunovSettings | None = No
     LyapunovResult; on a CVODES failure ``status="failed"`` and the estimates so far.
     """
     settings = settings or LyapunovSettings()
-    p = _params(system, p)
+    p = param_vector(system, p)
     n = system.n_states
     k = settings.n_exponents or n
     if k > n:
@@ -212,7 +212,7 @@ def lyapunov_spectrum(system, x0, p=None, settings: LyapunovSettings | None = No
         exponents=lam, times=times, history=hist, final=x, spread=spread,
         kaplan_yorke=kaplan_yorke(lam, forced) if done and k == n else float("nan"),
         params=dict(zip(system.param_names, map(float, p))),
-        settings={**_jsonable(asdict(replace(settings, integrator=None))),
+        settings={**to_jsonable(asdict(replace(settings, integrator=None)), keep_nonfinite=True),
                   "integrator": ist.as_dict(), "interval_s": tau},
         stats=stats, timing={"build_s": float(system.build_s + integ.build_s),
                              "wall_s": time.perf_counter() - wall0,
@@ -246,7 +246,7 @@ def monodromy(system, x0, p=None, t0: float = 0.0, T: float | None = None,
     -------
     xT : np.ndarray (n,), M : np.ndarray (n, n)
     """
-    p = _params(system, p)
+    p = param_vector(system, p)
     T = system.period(p) if T is None else float(T)
     n = system.n_states
     integ = integrator_for(system, settings or IntegratorSettings(rtol=1e-10, atol=1e-12),
@@ -286,7 +286,7 @@ def periodic_orbit_shooting(system, x0, p=None, *, periods: int = 1, tol: float 
     """
     if periods < 1:
         raise ValueError(f"periods={periods}: must be >= 1")
-    p = _params(system, p)
+    p = param_vector(system, p)
     T = periods * system.period(p)
     x = np.asarray(x0, float).reshape(-1).copy()
     n = system.n_states

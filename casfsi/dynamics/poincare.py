@@ -8,9 +8,7 @@
 from __future__ import annotations
 
 import json
-import os
 import sys
-import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -18,8 +16,11 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import brentq
 
-from .integrate import IntegrationError, IntegratorSettings, _params, integrator_for, simulate
-from .trajectory import Trajectory, _jsonable
+from ..atomic import atomic_write
+from .integrate import (IntegrationError, IntegratorSettings, integrator_for, param_vector,
+                        simulate)
+from ..jsonutil import to_jsonable
+from .trajectory import Trajectory
 
 #: Largest period (in forcing periods, or in section returns) that detection looks for.
 K_MAX = 16
@@ -176,7 +177,7 @@ def section_crossings(system, traj: Trajectory, section, p=None,
     """
     settings = settings or IntegratorSettings(**{k: v for k, v in traj.settings.items()
                                                   if k in IntegratorSettings.__dataclass_fields__})
-    p = _params(system, p if p is not None else [traj.params[k] for k in system.param_names])
+    p = param_vector(system, p if p is not None else [traj.params[k] for k in system.param_names])
     integ = integrator_for(system, settings)
     g = section.values(system, traj.t, traj.x, p)
     lo, hi = g[:-1], g[1:]
@@ -252,7 +253,7 @@ def hyperplane_section(system, x0, section, p=None, *, duration: float,
     """
     settings = settings or IntegratorSettings()
     # simulate() counts the transient of forced systems in periods: convert from s
-    scale = system.period(_params(system, p)) if system.is_forced else 1.0
+    scale = system.period(param_vector(system, p)) if system.is_forced else 1.0
     dense = simulate(system, x0, p, duration=duration, dt=dt, transient=transient / scale,
                      t0=t0, settings=settings, progress=progress)
     t, x = section_crossings(system, dense, section, p, settings)
@@ -346,7 +347,7 @@ def settle(system, x0, p=None, *, block: int = 48, max_periods: int = 2000,
     if block < 2 * k_max + 1:
         raise ValueError(f"block={block}: must be >= 2*k_max + 1 = {2 * k_max + 1}")
     settings = settings or IntegratorSettings(rtol=1e-10, atol=1e-12)
-    p = _params(system, p)
+    p = param_vector(system, p)
     x = np.asarray(x0, dtype=float).reshape(-1)
     run, t0 = 0, 0.0
     while True:
@@ -475,23 +476,22 @@ class Diagram:
                 "timing": dict(self.timing), "param": self.param, "direction": self.direction,
                 "values": np.asarray(self.values).tolist(),
                 "periods": [None if k is None else int(k) for k in self.periods],
-                "status": list(self.status), "settings": _jsonable(self.settings)}
+                "status": list(self.status),
+                "settings": to_jsonable(self.settings, keep_nonfinite=True)}
 
     def save(self, path) -> Path:
         path = Path(path).with_suffix(".npz")
         counts = np.array([len(P) for P in self.points], dtype=int)
         flat = np.vstack(self.points) if self.points else np.zeros((0, len(self.labels)))
-        meta = _jsonable({"param": self.param, "periods": self.periods, "status": self.status,
-                          "labels": self.labels, "params": self.params,
-                          "settings": self.settings, "timing": self.timing, "case": self.case})
-        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp.npz")
-        os.close(fd)
+        meta = to_jsonable({"param": self.param, "periods": self.periods, "status": self.status,
+                            "labels": self.labels, "params": self.params,
+                            "settings": self.settings, "timing": self.timing, "case": self.case},
+                           keep_nonfinite=True)
         tflat = np.concatenate([np.asarray(t, float) for t in self.times]) if self.times \
             else np.zeros(0)
-        np.savez(tmp, values=self.values, flat=flat, counts=counts, finals=self.finals,
-                 tflat=tflat,
-                 meta=np.array(json.dumps(meta)))
-        os.replace(tmp, path)
+        atomic_write(path, lambda tmp: np.savez(
+            tmp, values=self.values, flat=flat, counts=counts, finals=self.finals, tflat=tflat,
+            meta=np.array(json.dumps(meta))), suffix=".tmp.npz")
         return path
 
     @classmethod
@@ -579,7 +579,7 @@ def bifurcation_diagram(system, param: str, values, x0, p=None,
     values = np.asarray(values, dtype=float).reshape(-1)
     if values.size < 1:
         raise ValueError("values must hold at least one parameter value")
-    base = _params(system, p)
+    base = param_vector(system, p)
     ip = system.param_index(param)
     rng = np.random.default_rng(settings.seed)
     x = np.asarray(x0, dtype=float).reshape(-1)
@@ -624,8 +624,9 @@ def bifurcation_diagram(system, param: str, values, x0, p=None,
                    finals=np.asarray(finals),
                    periods=periods, status=status, labels=system.labels,
                    params=dict(zip(system.param_names, map(float, base))),
-                   settings={"diagram": _jsonable({**settings.__dict__,
-                                                   "section": _describe(settings.section)}),
+                   settings={"diagram": to_jsonable({**settings.__dict__,
+                                                     "section": _describe(settings.section)},
+                                                    keep_nonfinite=True),
                              "integrator": ist.as_dict()},
                    timing={"build_s": float(system.build_s), "loaded_steps": n_loaded,
                            "wall_s": time.perf_counter() - wall0,
