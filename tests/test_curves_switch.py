@@ -70,7 +70,7 @@ def test_torus_switch_dispatches_or_names_the_missing_function(monkeypatch):
     fake.continue_torus = lambda branch, sp, **kw: calls.append((sp.kind, kw)) or "torus"
     monkeypatch.setitem(sys.modules, "casfsi.continuation.torus", fake)
     assert switch(fr.branch, tr, problem=fr.problem) == "torus"
-    assert calls[0][0] is PointKind.TR and calls[0][1]["problem"] is fr.problem
+    assert calls[0][0] is PointKind.TR and calls[0][1]["system"] is fr.problem.system
     # a TR candidate without a complex pair is refused, naming the point
     bad = type(tr)(PointKind.TR, tr.index, tr.point, tr.interval, data={})
     with pytest.raises(ValueError, match=r"no torus from the TR point at Omega=1\.55"):

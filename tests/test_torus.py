@@ -275,3 +275,19 @@ def test_chain_benchmark_torus_option_writes_the_tori_key(tmp_path):
         assert entry["status"] == "max_steps" and entry["circles"]
         assert all(abs(r - entry["start"]["rotation_number"]) < 1e-3
                    for r in entry["rotation_number"])
+
+
+def test_switch_at_a_tr_point_gives_the_torus_of_continue_torus(response, tori):
+    """casfsi.continuation.switch dispatches a TR point to the real torus continuation (not a
+    stand-in): with the same settings its first circles equal those of continue_torus."""
+    from casfsi.continuation import switch
+    system, branch, tr = response
+    eps = 5e-4
+    settings = ContinuationSettings(ds=eps, ds_min=1e-7, ds_max=0.05, max_steps=3,
+                                    newton_tol=1e-8, newton_max_iter=12,
+                                    lam_min=1.0, lam_max=OMEGA_END)
+    tb = switch(branch, tr, settings=settings, harmonics=8, amplitude0=eps, system=system)
+    n = min(len(tb), 3)
+    assert n >= 2
+    np.testing.assert_allclose(tb.Omega[:n], tori.Omega[:n], rtol=0, atol=1e-10)
+    np.testing.assert_allclose(tb.rotation_number[:n], tori.rotation_number[:n], atol=1e-10)

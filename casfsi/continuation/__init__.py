@@ -11,13 +11,14 @@ __all__ = ["Branch", "BranchPoint", "PointKind", "SpecialPoint", "Stability",
            "ContinuationProblem", "ContinuationSettings", "Corrector", "continue_branch",
            "resume_branch", "switch_branch", "EquilibriumProblem", "find_equilibrium",
            "PeriodicProblem", "frequency_response", "switch", "continue_curve",
-           "continue_torus", "Torus", "TorusBranch", "torus_summary"]
+           "continue_torus", "Torus", "TorusBranch", "torus_summary", "diagram",
+           "BifurcationDiagram"]
 
 _LAZY = {"EquilibriumProblem": "equilibria", "find_equilibrium": "equilibria",
          "PeriodicProblem": "collocation", "frequency_response": "periodic",
          "switch": "switching", "continue_curve": "curves",
          "continue_torus": "torus", "Torus": "torus", "TorusBranch": "torus",
-         "torus_summary": "torus"}
+         "torus_summary": "torus", "diagram": "diagram", "BifurcationDiagram": "diagram"}
 
 
 def __getattr__(name):  # late import: problems are optional modules owned elsewhere

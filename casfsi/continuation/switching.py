@@ -101,7 +101,9 @@ def switch(branch, special_point, param2: str | None = None, *, to: float | None
             raise ValueError(f"no torus from the {_where(branch, sp_)}: no complex multiplier "
                              f"pair on the unit circle (a real-multiplier crossing)")
         fun = _optional("torus", "continue_torus", "torus continuation from a TR point")
-        return fun(branch, sp_, settings=settings, problem=problem, **kwargs)
+        if problem is not None:  # the torus needs only the System (its own stroboscopic map)
+            kwargs.setdefault("system", problem.system)
+        return fun(branch, sp_, settings=settings, **kwargs)
     if kind is PointKind.HB and family == "equilibria":
         return _periodic_from_hopf(branch, sp_, inherit_bounds(branch, settings), problem,
                                    **kwargs)
