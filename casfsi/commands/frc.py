@@ -276,7 +276,7 @@ def _system(args):
 def _example_system(args):
     """``(None, system, p)`` for ``example:NAME`` (the reference systems of
     :mod:`casfsi.dynamics.examples`, e.g. ``example:duffing``), ``--set`` on their parameters."""
-    from ..dynamics.cli_support import system_from_args as example_from_args
+    from ._dynamics_args import system_from_args as example_from_args
     _, system, p, _ = example_from_args(args)
     return None, system, p
 
