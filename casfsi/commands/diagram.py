@@ -28,26 +28,19 @@ from pathlib import Path
 import numpy as np
 
 from .common import (CommandError, CommandFailed, Stopwatch, continuation_settings,
-                     draw_figure, finite_float, int_range, positive_float, positive_int,
+                     draw_figure, int_range, positive_float, positive_int,
                      timing)
-from .frc import _amplitude_param, _mesh_defaults, _rest_state, _system
+from .frc import (_amplitude_param, _mesh_defaults, _rest_state, _system,
+                  add_response_arguments)
 
 
 def add_arguments(parser):
-    parser.add_argument("--param", required=True,
-                        help="continuation parameter (dotted name; the forcing frequency for "
-                             "a frequency response)")
-    parser.add_argument("--from", dest="lam_from", type=finite_float, required=True,
-                        help="start value of --param")
-    parser.add_argument("--to", dest="lam_to", type=finite_float, required=True,
-                        help="end value of --param")
+    add_response_arguments(parser)
     parser.add_argument("--depth", type=int_range(0), default=2,
                         help="switchings from the first branch, >= 0 (default 2)")
     parser.add_argument("--kinds", default="BP,PD",
                         help="comma-separated kinds switched at: BP, PD, TR (tori, slow), HB "
                              "(default BP,PD)")
-    parser.add_argument("--amplitude-param", default=None,
-                        help="forcing amplitude ramped from 0 first (default flow.ratio, or F)")
     parser.add_argument("--ntst", type=int_range(2), default=None,
                         help="collocation mesh intervals, >= 2 (default: the case's "
                              "[continuation] ntst, else 40)")

@@ -72,7 +72,9 @@ from .static import check_checkpoint_every, check_resumable, read_checkpoint_bra
 _SWITCHABLE = ("PD", "BP")
 
 
-def add_arguments(parser):
+def add_response_arguments(parser):
+    """``--param NAME --from A --to B [--amplitude-param NAME]``: the run of a forced response
+    (``frc`` and ``diagram``)."""
     parser.add_argument("--param", required=True,
                         help="continuation parameter (dotted name; the forcing frequency for "
                              "a frequency response)")
@@ -82,6 +84,10 @@ def add_arguments(parser):
                         help="end value of --param")
     parser.add_argument("--amplitude-param", default=None,
                         help="forcing amplitude ramped from 0 first (default flow.ratio, or F)")
+
+
+def add_arguments(parser):
+    add_response_arguments(parser)
     parser.add_argument("--switch", choices=_SWITCHABLE, default=None,
                         help="follow the branch from the first point of this kind")
     parser.add_argument("--ntst", type=int_range(2), default=None,
