@@ -166,6 +166,12 @@ def test_casfsi_and_scipy_bdf_agree_on_a_chain():
     assert out["casfsi"]["status"] == "ok" and out["scipy_bdf"]["status"] == "ok"
     assert out["casfsi"]["max_error"] < 1e-6 and out["scipy_bdf"]["max_error"] < 1e-6
     assert out["n_states"] == 8 and out["casfsi"]["steps"] > 0
+    # bookkeeping: steps are integrator steps, not output samples (10 periods x 8 = 81
+    # samples); every step costs at least one f evaluation, and a BDF run factorizes
+    for name in ("casfsi", "scipy_bdf"):
+        run_ = out[name]
+        assert run_["rhs_evals"] >= run_["steps"] > 10 * 8 + 1
+        assert run_["lin_setups"] >= 1 and len(run_["cpu_runs_s"]) == out["repeats"]
 
 
 def test_integrator_cache_does_not_keep_systems_alive():

@@ -267,15 +267,26 @@ def timing(build_s: float | None = None, wall_s: float | None = None,
 
 
 class Stopwatch:
-    """Wall and CPU time of a block: ``with Stopwatch() as sw: ...; sw.wall_s, sw.cpu_s``."""
+    """Wall and CPU time of a block: ``with Stopwatch() as sw: ...; sw.wall_s, sw.cpu_s``.
+
+    ``cpu_s`` is this process's CPU time; ``child_cpu_s`` the CPU time of the child processes
+    that finished inside the block (the C compiler of a build: gcc runs as a child and is
+    invisible to ``cpu_s``); ``total_cpu_s`` their sum, the honest cost of a build."""
+
+    @staticmethod
+    def _children() -> float:
+        t = os.times()
+        return t.children_user + t.children_system
 
     def __enter__(self):
-        self._w, self._c = time.perf_counter(), time.process_time()
+        self._w, self._c, self._k = time.perf_counter(), time.process_time(), self._children()
         return self
 
     def __exit__(self, *exc):
         self.wall_s = time.perf_counter() - self._w
         self.cpu_s = time.process_time() - self._c
+        self.child_cpu_s = self._children() - self._k
+        self.total_cpu_s = self.cpu_s + self.child_cpu_s
         return False
 
 

@@ -20,9 +20,52 @@ from .examples import chain
 from .integrate import IntegratorSettings, simulate
 
 
+def _median_run(fn, repeats: int):
+    """Run ``fn()`` ``repeats`` times; (last result, median wall s, median CPU s, all CPU s)."""
+    walls, cpus, out = [], [], None
+    for _ in range(max(1, int(repeats))):
+        w0, c0 = time.perf_counter(), time.process_time()
+        out = fn()
+        walls.append(time.perf_counter() - w0)
+        cpus.append(time.process_time() - c0)
+    return out, float(np.median(walls)), float(np.median(cpus)), cpus
+
+
+def per_call_overhead(system, calls: int = 2000) -> dict:
+    """Python-side cost of one call of the compiled f and ∂f/∂x (µs), at the rest state.
+
+    This is what scipy pays per evaluation on top of the compiled code (argument conversion,
+    the CasADi call, the result array; ∂f/∂x as a scipy sparse matrix) and what CVODES does
+    not pay (it calls the compiled functions from C)."""
+    x = np.zeros(system.n_states) + 1e-3
+    p = system.defaults
+    jac = system.functions["jac_x"]
+    t0 = time.perf_counter()
+    for _ in range(calls):
+        system.f(0.0, x, p)
+    f_us = 1e6 * (time.perf_counter() - t0) / calls
+    t0 = time.perf_counter()
+    for _ in range(calls):
+        jac(0.0, x, p).sparse()
+    j_us = 1e6 * (time.perf_counter() - t0) / calls
+    return {"f_us": f_us, "dfdx_sparse_us": j_us, "calls": calls}
+
+
 def run(n_masses: int = 50, periods: float = 200.0, rtol: float = 1e-8, atol: float = 1e-10,
-        samples_per_period: int = 16, scipy: bool = True, reference: bool = True) -> dict:
-    """Time both integrators on the chain; returns a JSON-ready summary."""
+        samples_per_period: int = 16, scipy: bool = True, reference: bool = True,
+        repeats: int = 3) -> dict:
+    """Time both integrators on the chain; returns a JSON-ready summary.
+
+    Bookkeeping: both solvers are timed only after every build (the System's C code and the
+    CVODES integrator are built before the clock starts; scipy needs no build); each run is
+    repeated ``repeats`` times and the median wall and CPU times are reported (all CPU times
+    listed under ``cpu_runs_s``). ``steps`` are integrator steps (CVODES ``nsteps``; scipy:
+    the accepted steps of the dense solution, not the output samples); ``rhs_evals`` and
+    ``lin_setups`` (Newton-matrix factorizations: CVODES ``nlinsetups``, scipy ``nlu``) are
+    counted for both. Both get the same sparse Jacobian of the same System (scipy as a
+    ``scipy.sparse.csc_matrix``, so its BDF factorizes with SuperLU like CVODES' sparse
+    solver does). The per-call Python overhead scipy pays is reported in ``per_call``.
+    """
     from scipy.integrate import solve_ivp
     t0 = time.perf_counter()
     s = chain(n_masses)
@@ -31,18 +74,19 @@ def run(n_masses: int = 50, periods: float = 200.0, rtol: float = 1e-8, atol: fl
     x0 = np.zeros(s.n_states)
     first = simulate(s, x0, periods=1, samples_per_period=1, settings=st)  # builds the integrator
     build_int = first.timing["build_s"] - s.build_s
-    w0, c0 = time.perf_counter(), time.process_time()
-    tr = simulate(s, x0, periods=periods, samples_per_period=samples_per_period, settings=st)
-    ours = {"wall_s": time.perf_counter() - w0, "cpu_s": time.process_time() - c0,
-            "steps": tr.stats["steps"], "rhs_evals": tr.stats["rhs_evals"],
+    tr, wall, cpu, cpus = _median_run(
+        lambda: simulate(s, x0, periods=periods, samples_per_period=samples_per_period,
+                         settings=st), repeats)
+    ours = {"wall_s": wall, "cpu_s": cpu, "cpu_runs_s": cpus, "steps": tr.stats["steps"],
+            "rhs_evals": tr.stats["rhs_evals"], "lin_setups": tr.stats["jac_evals"],
             "jac_evals": tr.stats["jac_evals"], "status": tr.status}
     out = {"case": f"chain{n_masses}", "parameters": dict(tr.params), "n_states": s.n_states,
-           "periods": periods, "tolerances": {"rtol": rtol, "atol": atol},
+           "periods": periods, "tolerances": {"rtol": rtol, "atol": atol}, "repeats": repeats,
            "timing": {"build_s": build_sys + build_int, "build_system_s": build_sys,
                       "build_integrator_s": build_int, "wall_s": ours["wall_s"],
                       "cpu_s": ours["cpu_s"], "steps": ours["steps"],
                       "cpu_per_step_s": ours["cpu_s"] / max(1, ours["steps"])},
-           "casfsi": ours}
+           "casfsi": ours, "per_call": per_call_overhead(s)}
     ref = None
     if reference:
         ref = simulate(s, x0, periods=periods, samples_per_period=samples_per_period,
@@ -50,6 +94,7 @@ def run(n_masses: int = 50, periods: float = 200.0, rtol: float = 1e-8, atol: fl
         ours["max_error"] = float(np.max(np.abs(tr.x - ref.x)))
     if scipy:
         p = s.defaults
+        jac_fn = s.functions["jac_x"]
         counts = {"f": 0, "jac": 0}
 
         def fun(t, x):
@@ -58,16 +103,18 @@ def run(n_masses: int = 50, periods: float = 200.0, rtol: float = 1e-8, atol: fl
 
         def jac(t, x):
             counts["jac"] += 1
-            return s.dfdx(t, x, p)
+            return jac_fn(t, x, p).sparse()
 
-        w0, c0 = time.perf_counter(), time.process_time()
-        sol = solve_ivp(fun, (tr.t[0], tr.t[-1]), x0, method="BDF", t_eval=tr.t, rtol=rtol,
-                        atol=atol, jac=jac)
-        sc = {"wall_s": time.perf_counter() - w0, "cpu_s": time.process_time() - c0,
-              "steps": int(sol.t.size), "rhs_evals": int(sol.nfev), "jac_evals": int(sol.njev),
-              "lu": int(sol.nlu), "status": "ok" if sol.success else sol.message}
+        def solve():
+            return solve_ivp(fun, (tr.t[0], tr.t[-1]), x0, method="BDF", rtol=rtol,
+                             atol=atol, jac=jac, dense_output=True)
+
+        sol, wall, cpu, cpus = _median_run(solve, repeats)
+        sc = {"wall_s": wall, "cpu_s": cpu, "cpu_runs_s": cpus, "steps": int(sol.t.size - 1),
+              "rhs_evals": int(sol.nfev), "jac_evals": int(sol.njev), "lin_setups": int(sol.nlu),
+              "status": "ok" if sol.success else sol.message}
         if ref is not None and sol.success:
-            sc["max_error"] = float(np.max(np.abs(sol.y.T - ref.x)))
+            sc["max_error"] = float(np.max(np.abs(sol.sol(tr.t).T - ref.x)))
         out["scipy_bdf"] = sc
         out["speedup_wall"] = sc["wall_s"] / ours["wall_s"]
         out["speedup_cpu"] = sc["cpu_s"] / max(ours["cpu_s"], 1e-9)
@@ -81,19 +128,23 @@ def main(argv=None):
     ap.add_argument("--rtol", type=float, default=1e-8)
     ap.add_argument("--atol", type=float, default=1e-10)
     ap.add_argument("--no-scipy", action="store_true")
+    ap.add_argument("--repeats", type=int, default=3, help="runs per solver (median reported)")
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args(argv)
-    out = run(args.masses, args.periods, args.rtol, args.atol, scipy=not args.no_scipy)
+    out = run(args.masses, args.periods, args.rtol, args.atol, scipy=not args.no_scipy,
+              repeats=args.repeats)
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(out, indent=1))
     o = out["casfsi"]
     print(f"chain{args.masses}, {args.periods:g} periods, rtol {args.rtol:g}: casfsi "
-          f"{o['wall_s']:.3f} s wall ({o['steps']} steps, error {o.get('max_error', 0):.2e})")
+          f"{o['cpu_s']:.3f} s CPU median ({o['steps']} steps, {o['rhs_evals']} f, "
+          f"{o['lin_setups']} factorizations, error {o.get('max_error', 0):.2e})")
     if "scipy_bdf" in out:
         sc = out["scipy_bdf"]
-        print(f"  scipy BDF {sc['wall_s']:.3f} s wall ({sc['rhs_evals']} f, {sc['jac_evals']} "
-              f"jac, error {sc.get('max_error', 0):.2e}); speed-up {out['speedup_wall']:.1f}x "
+        print(f"  scipy BDF {sc['cpu_s']:.3f} s CPU median ({sc['steps']} steps, "
+              f"{sc['rhs_evals']} f, {sc['jac_evals']} jac, {sc['lin_setups']} "
+              f"factorizations, error {sc.get('max_error', 0):.2e}); speed-up {out['speedup_wall']:.1f}x "
               f"wall, {out['speedup_cpu']:.1f}x CPU")
     return out
 

@@ -215,13 +215,26 @@ def summary(name: str, system, args, branches: dict, build_s: float, timer: Stop
                                          zip(system.param_names, system.defaults)},
             "options": {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items()},
             "n_states": system.n_states,
-            "timing": {"build_s": build_s, "wall_s": timer.wall_s, "cpu_s": timer.cpu_s,
-                       "steps": int(steps),
-                       "cpu_per_step_s": timer.cpu_s / steps if steps else None},
+            "timing": _timing(build_s, timer, steps),
             "special_points": special,
             "branches": {k: branch_summary(b, labels) for k, b in branches.items()
                          if b is not None},
             "branch": branch_summary(branches["main"], labels) if branches.get("main") else {}}
+
+
+def _timing(build_s: float, timer: Stopwatch, steps: int) -> dict:
+    """The benchmark's ``timing`` block. ``build_s`` (wall) and, when the kernels were built
+    apart (:func:`run_frequency_response`), ``build_cpu_s`` with the compiler's CPU
+    (``build_compiler_cpu_s``); ``wall_s``/``cpu_s`` are of the continuation steps only (the
+    build is not counted twice); ``cpu_per_step_s`` = cpu_s / steps."""
+    out = {"build_s": build_s, "wall_s": getattr(timer, "steps_wall_s", timer.wall_s),
+           "cpu_s": timer.cpu_s, "steps": int(steps),
+           "cpu_per_step_s": timer.cpu_s / steps if steps else None}
+    build = getattr(timer, "build", None)
+    if build is not None:
+        out.update(build_kernels_s=build.wall_s, build_cpu_s=build.total_cpu_s,
+                   build_compiler_cpu_s=build.child_cpu_s)
+    return out
 
 
 def steps_of(*branches) -> int:
@@ -229,13 +242,31 @@ def steps_of(*branches) -> int:
     return int(sum(b.timing.get("steps", 0) for b in branches if b is not None))
 
 
+def build_kernels(system, args, **kw) -> Stopwatch:
+    """Build (compile, or load from the cache) the collocation kernels of ``system`` at the
+    benchmark's mesh before any clock of the steps starts; returns the build's Stopwatch
+    (``total_cpu_s`` includes the C compiler, a child process)."""
+    from casfsi.continuation.periodic import PeriodicProblem
+    with Stopwatch() as sw:
+        PeriodicProblem(system, "F", args.ntst, args.ncol, **kw)
+    return sw
+
+
 def run_frequency_response(system, args, x_rest=None, **kw):
-    """Frequency response from the CLI options: (FrequencyResponse, Stopwatch)."""
+    """Frequency response from the CLI options: (FrequencyResponse, Stopwatch of the steps).
+
+    The kernels are built first (:func:`build_kernels`, timed apart: ``timer.build``); the
+    returned timer covers the continuation (ramp and Ω run), whose own kernel set-up is then
+    a cache hit, measured as ``fr.build_s`` (wall) and subtracted from the steps' wall time
+    (``timer.steps_wall_s``)."""
     from casfsi.continuation.periodic import frequency_response
+    build = build_kernels(system, args, **kw)
     with Stopwatch() as timer:
         fr = frequency_response(system, args.omega_from, args.omega_to, amplitude=args.F,
                                 x_rest=x_rest, ntst=args.ntst, ncol=args.ncol,
                                 settings=settings_from_args(args), **kw)
+    timer.build = build
+    timer.steps_wall_s = timer.wall_s - fr.build_s
     return fr, timer
 
 

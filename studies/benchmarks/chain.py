@@ -14,9 +14,7 @@ from __future__ import annotations
 
 import time
 
-from casfsi.continuation.periodic import frequency_response
-
-from ._common import CurveOptionError, Stopwatch, add_curve_options, base_parser, chain, \
+from ._common import CurveOptionError, run_frequency_response, Stopwatch, add_curve_options, base_parser, chain, \
     check_curve_options, report, report_curves, run_curves, settings_from_args, steps_of, \
     summary, write_json
 
@@ -43,14 +41,11 @@ def run(args) -> dict:
                    Omega=args.omega_from, k=args.k)
     build_sys = time.perf_counter() - t0
     check_curve_options(args, system)
-    with Stopwatch() as timer:
-        fr = frequency_response(system, args.omega_from, args.omega_to, amplitude=args.F,
-                                ntst=args.ntst, ncol=args.ncol,
-                                settings=settings_from_args(args))
+    fr, timer = run_frequency_response(system, args)
     out = summary(f"chain{args.N}", system, args, {"main": fr.branch, "ramp": fr.ramp},
-                  build_sys + fr.build_s, timer, steps_of(fr.branch, fr.ramp))
+                  build_sys + timer.build.wall_s, timer, steps_of(fr.branch, fr.ramp))
     out["timing"]["build_system_s"] = build_sys
-    out["timing"]["build_collocation_s"] = fr.build_s
+    out["timing"]["build_collocation_s"] = timer.build.wall_s
     if args.torus:
         out["tori"] = tori_from_tr_points(fr.branch, args)
     out["curves"], curve_timing = run_curves(fr.branch, fr.problem, args)

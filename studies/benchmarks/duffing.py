@@ -30,7 +30,7 @@ def run(args) -> dict:
     check_curve_options(args, system)
     fr, timer = run_frequency_response(system, args)
     out = summary("duffing", system, args, {"main": fr.branch, "ramp": fr.ramp},
-                  build + fr.build_s, timer, steps_of(fr.branch, fr.ramp))
+                  build + timer.build.wall_s, timer, steps_of(fr.branch, fr.ramp))
     out["curves"], curve_timing = run_curves(fr.branch, fr.problem, args)
     if curve_timing:
         out["timing"]["curve"] = curve_timing

@@ -56,7 +56,8 @@ def run(args) -> dict:
                              "status": new.status, "points": len(new.points)})
     timer = Stopwatch()
     timer.wall_s, timer.cpu_s = t_main.wall_s + t_sw.wall_s, t_main.cpu_s + t_sw.cpu_s
-    out = summary("mathieu_duffing", system, args, branches, build + fr.build_s, timer,
+    timer.steps_wall_s, timer.build = t_main.steps_wall_s + t_sw.wall_s, t_main.build
+    out = summary("mathieu_duffing", system, args, branches, build + t_main.build.wall_s, timer,
                   steps_of(*branches.values()))
     out["switched"] = switched
     out["curves"], curve_timing = run_curves(fr.branch, fr.problem, args)

@@ -58,7 +58,8 @@ def run(args) -> dict:
             current, problem = new, live_problem(new)
     timer = Stopwatch()
     timer.wall_s, timer.cpu_s = t_main.wall_s + t_sw.wall_s, t_main.cpu_s + t_sw.cpu_s
-    out = summary("twin_well", system, args, branches, build + fr.build_s, timer,
+    timer.steps_wall_s, timer.build = t_main.steps_wall_s + t_sw.wall_s, t_main.build
+    out = summary("twin_well", system, args, branches, build + t_main.build.wall_s, timer,
                   steps_of(*branches.values()))
     out["cascade"] = cascade
     pd = sorted({round(sp["Omega"], 12) for sp in out["special_points"] if sp["kind"] == "PD"},
