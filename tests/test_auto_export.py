@@ -159,3 +159,23 @@ def test_auto07p_continues_the_exported_orbit_through_the_folds(tmp_path):
     ours = sorted(sp.lam for sp in fr.branch.special if sp.kind.name == "LP")
     assert len(ours) == 2 and len(folds) == 2
     np.testing.assert_allclose(folds, ours, rtol=1e-4)
+
+
+def test_codegen_exports_an_example_system(tmp_path, capsys):
+    """``codegen example:NAME --auto`` (a System with no case behind it) writes the AUTO files
+    and a summary naming the example; the constants continue Ω = PAR(4) of the Duffing
+    example's parameter order, with the period 2π/Ω."""
+    import json
+
+    from casfsi import cli
+    js = tmp_path / "cg.json"
+    rc = cli.main(["codegen", "example:duffing", "--auto", "--out", str(tmp_path / "gen"),
+                   "--json", str(js)])
+    assert rc == 0, capsys.readouterr().err
+    s = json.loads(js.read_text())
+    assert s["case"] == "example:duffing"
+    c = parse_constants((tmp_path / "gen" / "c.duffing").read_text())
+    names = list(s["parameters"])
+    k = c["ICP"][0]
+    assert k == names.index("Omega") + 1
+    assert c["PAR"][11] == pytest.approx(2 * np.pi / s["parameters"]["Omega"], rel=1e-14)

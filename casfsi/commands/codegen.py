@@ -76,7 +76,7 @@ def run(args) -> dict:
                 raise CommandError(f"codegen --auto: {err}") from None
     for k, v in files.items():
         print(f"  {k:12s} {v}")
-    return {"case": case.name, "parameters": dict(zip(system.param_names, map(float, p))),
+    return {"case": case.name if case is not None else args.case, "parameters": dict(zip(system.param_names, map(float, p))),
             "n_states": system.n_states, "files": {k: str(v) for k, v in files.items()},
             "inplane": system.meta.get("inplane", args.inplane),
             "timing": timing(build_s=system.meta.get("build_s", sw_build.wall_s),
