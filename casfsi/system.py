@@ -113,11 +113,22 @@ class System:
                    forcing_parameter=forcing_parameter, name=name, observables=observables,
                    compile=compile, meta=meta, jac_x=jac_x)
 
+    #: the case builder behind :meth:`from_case`, registered by the layer above
+    #: (:func:`casfsi.model.from_case.system_from_case`), so that this module imports no model
+    _case_builder = None
+
+    @classmethod
+    def register_case_builder(cls, builder) -> None:
+        """Set the function ``builder(case, **options) -> System`` behind :meth:`from_case`."""
+        cls._case_builder = staticmethod(builder)
+
     @classmethod
     def from_case(cls, case, **overrides) -> "System":
-        """Build the System of a plate or shell case (path, case name or ``Case``)."""
-        from .model.lagrange import system_from_case  # late import: physics is optional here
-        return system_from_case(case, **overrides)
+        """Build the System of a plate or shell case (path, case name or ``Case``), see
+        :func:`casfsi.model.from_case.system_from_case` for the options."""
+        if cls._case_builder is None:
+            raise RuntimeError("no case builder registered: import casfsi.model.from_case")
+        return cls._case_builder(case, **overrides)
 
     # ------------------------------------------------------------------ metadata
     @property

@@ -22,7 +22,7 @@ from casfsi.physics.plate import plate_basis_of_case
 
 @pytest.mark.parametrize("n,e", [(1, 1), (1, 4), (3, 2), (7, 3), (12, 4), (5, 5)])
 def test_combinations_match_itertools_in_order(n, e):
-    got = en._combinations_with_replacement(n, e)
+    got = en.combinations_with_replacement(n, e)
     ref = list(itertools.combinations_with_replacement(range(n), e))
     assert got.shape == (math.comb(n + e - 1, e), e)
     assert [tuple(r) for r in got.tolist()] == ref
@@ -30,8 +30,8 @@ def test_combinations_match_itertools_in_order(n, e):
 
 @pytest.mark.parametrize("n,e", [(4, 1), (6, 2), (9, 3), (11, 4)])
 def test_multinomial_counts(n, e):
-    cmb = en._combinations_with_replacement(n, e)
-    got = en._multinomial_counts(cmb)
+    cmb = en.combinations_with_replacement(n, e)
+    got = en.multinomial_counts(cmb)
     ref = [math.factorial(e) / math.prod(math.factorial(k) for k in Counter(r).values())
            for r in cmb.tolist()]
     assert got.tolist() == ref
@@ -40,7 +40,7 @@ def test_multinomial_counts(n, e):
 
 
 def test_index_type_is_small():
-    assert en._combinations_with_replacement(100, 4).dtype == np.int16
+    assert en.combinations_with_replacement(100, 4).dtype == np.int16
     assert en._index_dtype(40000) == np.int32
 
 

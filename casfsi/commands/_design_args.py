@@ -63,7 +63,7 @@ def system_for(args, design=None):
     the --set values."""
     from .common import load_case_from_args, parse_set
     from .frc import parse_case_set
-    from ..model.lagrange import system_from_case
+    from ..model.from_case import system_from_case
     case = load_case_from_args(args)
     if args.case_set:
         case = case.with_overrides(parse_case_set(args.case_set))

@@ -71,9 +71,9 @@ def convergence_study(case, factors=(1, 2), fields=("u", "v", "w"), n_modes: int
     max_w_over_h, static status), ``table`` (label -> list of ω per level), ``relative_change``
     (to the previous and to the finest level).
     """
-    from .lagrange import _load, system_from_case
+    from .from_case import as_case, system_from_case
     from .modes import run_modes
-    case = _load(case)
+    case = as_case(case)
     levels = []
     for fac in factors:
         c = refine_case(case, fac, fields) if fac != 1 else case

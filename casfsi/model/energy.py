@@ -38,7 +38,7 @@ not with any quadrature rule.
 **Auxiliary coordinates (the alternative the shell uses).** ``ModalBasis.with_auxiliary(shapes)``
 adds displacement shapes a_j X_j Y_j with z indices 2N + j; the model supplies a(q) (here the
 θ-Fourier coefficients of −½Λ_e, quadratic in q). The energy stays of degree ≤ 4 in
-(q, a); :mod:`casfsi.model.lagrange` applies the chain rule through a(q) explicitly.
+(q, a); :mod:`casfsi.model.potential` applies the chain rule through a(q) explicitly.
 
 >>> import casadi as ca
 >>> from casfsi.model.basis import plate_basis
@@ -304,7 +304,7 @@ def _profile_id(prof) -> int:
     return _IDS[prof]
 
 
-_CHUNK = 1 << 18
+CHUNK = 1 << 18
 
 
 def _integrate_monomial(mono, arrays, lx, ly, x_end=None) -> dict:
@@ -321,7 +321,7 @@ def _integrate_monomial(mono, arrays, lx, ly, x_end=None) -> dict:
     (float64): 16·C(n + 3, 4) bytes for a quartic field of n terms with int16 (n = 100:
     71 MB), instead of the C(n + e - 1, e) × n int64 multiplicity matrix held twice
     (16·n·C(n + 3, 4) bytes: 6.9 GiB at n = 100); the products of the fields are then formed
-    in chunks of :data:`_CHUNK` rows (≈ 130 bytes of work arrays per row). Rows keep the
+    in chunks of :data:`CHUNK` rows (≈ 130 bytes of work arrays per row). Rows keep the
     lexicographic order, so the sums, and the results, are those of the full enumeration.
     """
     groups = [(i, mono.count(i)) for i in sorted(set(mono))]
@@ -330,19 +330,19 @@ def _integrate_monomial(mono, arrays, lx, ly, x_end=None) -> dict:
         fa = arrays[i]
         if fa.n == 0:
             return {}
-        cmb = _combinations_with_replacement(fa.n, e)
-        mults.append(_multinomial_counts(cmb))
+        cmb = combinations_with_replacement(fa.n, e)
+        mults.append(multinomial_counts(cmb))
         combos.append(cmb)
         fields += [fa] * e
     sizes = [c.shape[0] for c in combos]
     total = math.prod(sizes)
     keys, vals = [], []
-    for start in range(0, total, _CHUNK):
+    for start in range(0, total, CHUNK):
         if len(combos) == 1:            # one field: the chunk is a slice
-            stop = min(total, start + _CHUNK)
+            stop = min(total, start + CHUNK)
             cols, mult = combos[0][start:stop], mults[0][start:stop]
         else:
-            flat = np.arange(start, min(total, start + _CHUNK), dtype=np.int64)
+            flat = np.arange(start, min(total, start + CHUNK), dtype=np.int64)
             sel = np.unravel_index(flat, sizes)
             cols = np.concatenate([c[s] for c, s in zip(combos, sel)], axis=1)   # term indices
             mult = np.prod(np.stack([m[s] for m, s in zip(mults, sel)], axis=1), axis=1)
@@ -372,12 +372,12 @@ def _index_dtype(n: int):
     return np.int64
 
 
-def _combinations_with_replacement(n: int, e: int) -> np.ndarray:
+def combinations_with_replacement(n: int, e: int) -> np.ndarray:
     """All sorted e-tuples of 0..n-1 (combinations with repetition), as an (C(n+e-1, e), e)
     array in lexicographic order (the order of ``itertools.combinations_with_replacement``),
     built column by column without Python tuples.
 
-    >>> _combinations_with_replacement(3, 2).tolist()
+    >>> combinations_with_replacement(3, 2).tolist()
     [[0, 0], [0, 1], [0, 2], [1, 1], [1, 2], [2, 2]]
     """
     dt = _index_dtype(n)
@@ -392,13 +392,13 @@ def _combinations_with_replacement(n: int, e: int) -> np.ndarray:
     return rows.reshape(-1, max(e, 0))
 
 
-def _multinomial_counts(cmb: np.ndarray) -> np.ndarray:
+def multinomial_counts(cmb: np.ndarray) -> np.ndarray:
     """e!/Π_j k_j! for each sorted row of ``cmb`` (k_j: multiplicity of index j in the row).
 
     Π_j k_j! is the product over the row of the running count of equal neighbours
     (a run of length k contributes 1·2···k = k!), so only the e columns are read.
 
-    >>> _multinomial_counts(np.array([[0, 0, 1, 1], [0, 1, 2, 3], [2, 2, 2, 2]])).tolist()
+    >>> multinomial_counts(np.array([[0, 0, 1, 1], [0, 1, 2, 3], [2, 2, 2, 2]])).tolist()
     [6.0, 24.0, 1.0]
     """
     e = cmb.shape[1]
@@ -412,7 +412,7 @@ def _multinomial_counts(cmb: np.ndarray) -> np.ndarray:
 
 def _integrate_rows(cols, fields, mult, lx, ly, x_end):
     """Sorted z-index rows (padded with -1) and values of the nonzero products in ``cols``."""
-    rows, val = _row_values(cols, fields, mult, lx, ly, x_end)
+    rows, val = row_values(cols, fields, mult, lx, ly, x_end)
     if rows is None:
         return None, None
     d = cols.shape[1]
@@ -421,7 +421,7 @@ def _integrate_rows(cols, fields, mult, lx, ly, x_end):
     return idx, val
 
 
-def _row_values(cols, fields, mult, lx, ly, x_end):
+def row_values(cols, fields, mult, lx, ly, x_end):
     """(positions in ``cols`` of the nonzero products, their values mult · Π coef · ∫X ∫Y),
     or (None, None) when every product vanishes (the selection rules)."""
     d = cols.shape[1]

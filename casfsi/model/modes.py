@@ -17,7 +17,7 @@
 
 Systems built with ``inplane="quasi-static"`` (plates) work the same way on their w
 coordinates: the static system is −∇Π_red(w), Π_red(w) = Π(w, y*(w))
-(:func:`casfsi.model.lagrange.condensed_potential`), so the static states are those of the
+(:func:`casfsi.model.inplane.condensed_potential`), so the static states are those of the
 full model and K_T is the Schur complement of the full one.
 """
 from __future__ import annotations
@@ -30,8 +30,10 @@ import casadi as ca
 import numpy as np
 import scipy.linalg
 
-from .lagrange import (case_signals, condensed_potential, potential_derivatives,
-                       potential_derivatives_mx)
+from .from_case import case_signals
+from .inplane import condensed_potential
+from .mx_backend import potential_derivatives_mx
+from .potential import potential_derivatives
 
 LOAD = "modes.load_factor"
 FLOW = "modes.flow_factor"
@@ -127,7 +129,7 @@ def static_state(system, p=None, flow: str | None = None, ds: float = 0.1,
 
     Parameters
     ----------
-    system : System from :func:`casfsi.model.lagrange.system_from_case`
+    system : System from :func:`casfsi.model.from_case.system_from_case`
     p : parameter vector (default the system defaults)
     flow : "quiescent" | "mean" (default ``case.modes.flow``)
     ds : initial continuation step in the factor

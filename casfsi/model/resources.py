@@ -72,6 +72,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..case import CaseError
+from .energy import (CHUNK, combinations_with_replacement, density_monomials,
+                     multinomial_counts, row_values)
+from .terms import is_direct, term_basis, term_role
 
 #: environment variable raising (or lowering) the memory limit of a build, e.g. "32G"
 ENV_VAR = "CASFSI_MEMORY_LIMIT"
@@ -167,10 +170,8 @@ def _fmt(nbytes: float) -> str:
 def estimate_build(basis, terms, params, max_degree: int = 8, samples: int = 4096,
                    seed: int = 0) -> BuildEstimate:
     """Estimate the products, terms and peak memory of integrating ``terms`` over ``basis``
-    (the arguments of :func:`casfsi.model.lagrange.build_model`; ``params`` the mapping of SX
+    (the arguments of :func:`casfsi.model.assembly.build_model`; ``params`` the mapping of SX
     the terms read). Nothing is integrated (see the module docstring)."""
-    from .energy import density_monomials
-    from .lagrange import _is_direct, term_basis, term_role
     rng = np.random.default_rng(seed)
     by_space: dict = {}
     products = largest = 0
@@ -178,7 +179,7 @@ def estimate_build(basis, terms, params, max_degree: int = 8, samples: int = 409
     peak_monomial = 0.0
     n = basis.n
     for term in terms:
-        if _is_direct(term):
+        if is_direct(term):
             continue
         if hasattr(term, "modal") or not hasattr(term, "expr"):
             n_terms += n * (n + 1) / 2         # a closed-form modal table: one quadratic form
@@ -218,13 +219,11 @@ def _zset_key(fa) -> tuple:
 
 
 def _chunk() -> int:
-    from .energy import _CHUNK
-    return _CHUNK
+    return CHUNK
 
 
 def _monomial_size(mono, arrays, basis, x_end, samples, rng):
     """(products P, stored combinations Σ C(n+e-1, e), estimated surviving products S)."""
-    from .energy import _combinations_with_replacement, _multinomial_counts, _row_values
     groups = [(i, mono.count(i)) for i in sorted(set(mono))]
     sizes = [math.comb(arrays[i].n + e - 1, e) for i, e in groups]
     p = math.prod(sizes)
@@ -233,11 +232,11 @@ def _monomial_size(mono, arrays, basis, x_end, samples, rng):
     if p <= samples:                     # small: the exact count of surviving products
         fields, combos = [], []
         for i, e in groups:
-            combos.append(_combinations_with_replacement(arrays[i].n, e))
+            combos.append(combinations_with_replacement(arrays[i].n, e))
             fields += [arrays[i]] * e
         sel = np.unravel_index(np.arange(p), sizes)
         cols = np.concatenate([c[s] for c, s in zip(combos, sel)], axis=1)
-        rows, _ = _row_values(cols, fields, np.ones(p), basis.lx, basis.ly, x_end)
+        rows, _ = row_values(cols, fields, np.ones(p), basis.lx, basis.ly, x_end)
         return p, sum(sizes), 0.0 if rows is None else float(rows.size)
     # uniform ordered tuples, sorted per field: a sorted product c is drawn with probability
     # Π_fields mult(c_f) / n_f^e_f, so Σ_c [c survives] = Π n^e · E[survives / Π mult]
@@ -246,12 +245,12 @@ def _monomial_size(mono, arrays, basis, x_end, samples, rng):
     for i, e in groups:
         n = arrays[i].n
         draw = np.sort(rng.integers(0, n, size=(samples, e)), axis=1)
-        weight /= _multinomial_counts(draw)
+        weight /= multinomial_counts(draw)
         ordered *= float(n) ** e
         cols.append(draw)
         fields += [arrays[i]] * e
     cols = np.concatenate(cols, axis=1)
-    rows, _ = _row_values(cols, fields, np.ones(samples), basis.lx, basis.ly, x_end)
+    rows, _ = row_values(cols, fields, np.ones(samples), basis.lx, basis.ly, x_end)
     alive = 0.0 if rows is None else float(weight[rows].sum())
     return p, sum(sizes), ordered * alive / samples
 

@@ -98,7 +98,7 @@ def plate_basis_of_case(case):
 def plate_terms(case) -> list:
     """All energy terms of a plate case: structure, channel fluid, loads (physics §1.8, §4.2, §5.1).
 
-    Damping (docs/physics.md §9) is not an energy term; it is added by ``casfsi.model.lagrange``.
+    Damping (docs/physics.md §9) is not an energy term; it is added by ``casfsi.model.equations``.
     """
     from . import channel_flow, plate_loads
     s, mat = case.structure, case.material

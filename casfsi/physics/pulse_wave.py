@@ -272,7 +272,7 @@ class TravellingWallFluid:
 
     def mx_parts(self, coords, P):
         """("B", rows, cols, ΔB entries) and ("K", rows, cols, ΔK entries) (see
-        :func:`casfsi.model.lagrange.direct_terms_mx`)."""
+        :func:`casfsi.model.mx_backend.direct_terms_mx`)."""
         dU = ca.vertcat(*self.source.at(self.x, P)[0])
         k, l = [r for r, _ in self.pairs], [c for _, c in self.pairs]
         return [("B", k, l, ca.mtimes(ca.DM(self.Bg), dU)),

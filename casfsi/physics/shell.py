@@ -4,7 +4,7 @@ docs/physics.md §1.1–1.7. Everything here is a *density*: a plain CasADi expr
 ``fields`` {field-value name: ca.SX} plus constants, independent of how the densities are
 integrated over the modal basis.
 
-Note for engineer "model" (casfsi/model/energy.py, lagrange.py) — what this module provides:
+Note for engineer "model" (casfsi/model/energy.py, assembly.py) — what this module provides:
 
 - field-value names (``FIELDS``): "u", "u_x", "u_th", "v", "v_x", "v_th", "w", "w_x", "w_th",
   "w_xx", "w_xth", "w_thth", "u_dot", "v_dot", "w_dot"; imperfection "w0", "w0_x", "w0_th";

@@ -1,4 +1,4 @@
-"""The parts of a shell model for casfsi.model.lagrange (docs/physics.md §1, §3.1, §4.1, §5.2, §6).
+"""The parts of a shell model for casfsi.model.assembly (docs/physics.md §1, §3.1, §4.1, §5.2, §6).
 
 :func:`shell_model_parts` returns the modal basis (with the û auxiliary coordinates when the
 axial correction is on), the energy terms of :mod:`shell`, :mod:`shell_fluid` and
@@ -37,7 +37,7 @@ def shell_basis_of_case(case):
 
 
 def shell_model_parts(case):
-    """(basis, terms, aux) of a shell case for ``casfsi.model.lagrange.build_model``.
+    """(basis, terms, aux) of a shell case for ``casfsi.model.assembly.build_model``.
 
     aux is None without û; else q -> SX amplitudes of the û modes
     (:func:`casfsi.physics.shell.axial_correction_amplitudes`), the basis carrying the
