@@ -107,7 +107,7 @@ def test_small_build_passes_the_default_guard_and_a_tiny_limit_refuses_it(monkey
 
 
 def test_cli_reports_the_refusal(tmp_path, monkeypatch, capsys):
-    src = (casfsi.case.__file__.rsplit("/", 1)[0]) + "/cases/plate_pulsatile.toml"
+    src = str(casfsi.case.case_path("plate-pulsatile"))
     text = open(src).read().replace(
         "w = [ { m = [1, 2, 3], n = [1, 2, 3] } ]",
         f"w = [ {{ m = {list(range(1, 26))}, n = {list(range(1, 21))} }} ]")
