@@ -9,12 +9,36 @@ from __future__ import annotations
 
 import hashlib
 import time
+from dataclasses import dataclass
 from typing import Mapping, Sequence
 
 import casadi as ca
 import numpy as np
 
 from .model.codegen import compile_functions
+
+
+@dataclass(frozen=True)
+class SystemOrigin:
+    """Where a :class:`System` came from: the model objects behind a System built from a case
+    (:func:`casfsi.model.from_case.system_from_case`); every field None (``design`` empty) for
+    a System built from hand-written expressions.
+
+    Attributes
+    ----------
+    case : casfsi.case.Case
+    basis : casfsi.model.basis.ModalBasis of the full case (also when condensed)
+    model : casfsi.model.assembly.Model of the full case
+    equations : casfsi.model.equations.Equations
+    design : tuple of casfsi.optimize.variables.DesignVariable kept symbolic
+    inplane : casfsi.model.inplane.Condensation (``inplane="quasi-static"``) or None
+    """
+    case: object = None
+    basis: object = None
+    model: object = None
+    equations: object = None
+    design: tuple = ()
+    inplane: object = None
 
 
 class System:
@@ -37,6 +61,12 @@ class System:
     compiled : bool, True when C code was compiled and loaded
     build_s : float, seconds spent building (derivatives, C generation, compilation)
     meta : dict, free-form provenance (case name, basis, ...)
+    origin : :class:`SystemOrigin`, the case and model objects behind the System (their
+        fields are also read as ``system.case``, ``system.basis``, ``system.model``,
+        ``system.equations``, ``system.design``, ``system.inplane``)
+    state_scale : float > 0, the length that makes the states non-dimensional (m for
+        plate/shell cases: the wall thickness h, so x/h are the states in units of h; 1 for
+        systems without a length scale): the floor of relative perturbations in continuation
 
     >>> import casadi as ca
     >>> x = ca.SX.sym("x", 2); p = ca.SX.sym("p", 1); t = ca.SX.sym("t")
@@ -48,7 +78,7 @@ class System:
 
     def __init__(self, f_expr, x, p, t, *, param_names, defaults, labels,
                  forcing_parameter=None, name="system", observables=None, compile=True,
-                 meta=None, jac_x=None):
+                 meta=None, jac_x=None, origin=None, state_scale=None):
         self.name = str(name)
         self.t, self.x, self.p, self.f_expr = t, x, p, f_expr
         self.param_names = tuple(param_names)
@@ -56,6 +86,12 @@ class System:
         self.labels = tuple(labels)
         self.forcing_parameter = forcing_parameter
         self.meta = dict(meta or {})
+        self.origin = SystemOrigin() if origin is None else origin
+        if state_scale is None:
+            state_scale = self.meta.get("state_scale", 1.0)
+        self.state_scale = float(state_scale)
+        if not self.state_scale > 0:
+            raise ValueError(f"state_scale must be > 0, got {state_scale!r}")
         self._check()
         if jac_x is not None and jac_x.shape != (x.numel(), x.numel()):
             raise ValueError(f"jac_x has shape {jac_x.shape}, expected {(x.numel(), x.numel())}")
@@ -85,7 +121,8 @@ class System:
                   defaults: Sequence[float] = (), labels: Sequence[str] | None = None,
                   forcing_parameter: str | None = None, name: str = "system",
                   observables: Mapping[str, ca.SX] | None = None, compile: bool = True,
-                  meta=None, jac_x=None) -> "System":
+                  meta=None, jac_x=None, origin: SystemOrigin | None = None,
+                  state_scale: float | None = None) -> "System":
         """Build a System from CasADi SX expressions.
 
         Parameters
@@ -102,6 +139,9 @@ class System:
         compile : False keeps CasADi's in-memory evaluation (no C compiler needed)
         jac_x : ca.SX (n,n) or None, ∂f/∂x given explicitly (the model builder assembles it
             from its polynomial tables); default: AD of f
+        origin : :class:`SystemOrigin` (the model builder's objects), default empty
+        state_scale : the length scale of the states (see the class docstring), default
+            ``meta["state_scale"]`` or 1
         """
         x = _as_column(x, "x")
         p = ca.SX.sym("p", 0) if p is None else _as_column(p, "p")
@@ -111,7 +151,8 @@ class System:
             labels = [f"x{i}" for i in range(x.numel())]
         return cls(f, x, p, t, param_names=param_names, defaults=defaults, labels=labels,
                    forcing_parameter=forcing_parameter, name=name, observables=observables,
-                   compile=compile, meta=meta, jac_x=jac_x)
+                   compile=compile, meta=meta, jac_x=jac_x, origin=origin,
+                   state_scale=state_scale)
 
     #: the case builder behind :meth:`from_case`, registered by the layer above
     #: (:func:`casfsi.model.from_case.system_from_case`), so that this module imports no model
@@ -129,6 +170,37 @@ class System:
         if cls._case_builder is None:
             raise RuntimeError("no case builder registered: import casfsi.model.from_case")
         return cls._case_builder(case, **overrides)
+
+    # ------------------------------------------------------------------ origin
+    @property
+    def case(self):
+        """The Case the System was built from (None for hand-written systems)."""
+        return self.origin.case
+
+    @property
+    def basis(self):
+        """The modal basis of the full case (None for hand-written systems)."""
+        return self.origin.basis
+
+    @property
+    def model(self):
+        """The :class:`~casfsi.model.assembly.Model` of the full case, or None."""
+        return self.origin.model
+
+    @property
+    def equations(self):
+        """The :class:`~casfsi.model.equations.Equations`, or None."""
+        return self.origin.equations
+
+    @property
+    def design(self) -> tuple:
+        """Design variables kept symbolic (:mod:`casfsi.optimize.variables`), () if none."""
+        return self.origin.design
+
+    @property
+    def inplane(self):
+        """The quasi-static in-plane :class:`~casfsi.model.inplane.Condensation`, or None."""
+        return self.origin.inplane
 
     # ------------------------------------------------------------------ metadata
     @property

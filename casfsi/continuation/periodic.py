@@ -145,8 +145,7 @@ def state_scale(system) -> float:
     """
     val = system.meta.get("state_scale") if isinstance(system.meta, dict) else None
     if val is None:
-        structure = getattr(getattr(system, "case", None), "structure", None)
-        val = getattr(structure, "h", None)
+        val = system.state_scale        # System.state_scale: h (m) for plate/shell cases
     val = 1.0 if val is None else float(val)
     if not val > 0:
         raise ValueError(f"state scale must be > 0, got {val}")

@@ -38,6 +38,8 @@ class Model:
         (:mod:`casfsi.optimize.variables`): the rest stiffness of modal damping takes them at
         their defaults, every other parameter (loads, pre-load) at 0
     forces : list of terms with ``force(coords, q, qd, P)`` (generalized forces, N)
+    pulse_wave : dict describing the pulse-wave terms of a shell case
+        (:func:`casfsi.physics.pulse_wave.describe`), or None
     """
     name: str
     basis: object
@@ -57,6 +59,7 @@ class Model:
         return np.array([v if nm in self.design else 0.0
                          for nm, v in zip(self.param_names, self.defaults)], float)
     forces: list = field(default_factory=list)
+    pulse_wave: dict = None
 
     @property
     def n(self) -> int:

@@ -29,7 +29,7 @@ import warnings
 
 import casadi as ca
 
-from ..system import System
+from ..system import System, SystemOrigin
 from .assembly import Model, as_type, build_model
 from .energy import Role
 from .equations import equations
@@ -71,9 +71,11 @@ def system_from_case(case, *, compile: bool = True, observables=None, name=None,
         whose estimate exceeds it is refused before it starts
         (:class:`~casfsi.model.resources.ResourceLimitError`, see :mod:`casfsi.model.resources`).
 
-    The model (:class:`Model`), the equations (:class:`Equations`) and the basis are attached
-    as ``system.model``, ``system.equations``, ``system.basis`` (model and basis are the full
-    case's also when condensed).
+    The case, the model (:class:`Model`), the equations (:class:`Equations`), the basis, the
+    design variables and the condensation are the System's declared
+    :class:`~casfsi.system.SystemOrigin` (``system.origin``, read as ``system.model``,
+    ``system.equations``, ``system.basis`` ...; model and basis are the full case's also when
+    condensed); ``system.state_scale`` is the wall thickness h (m).
 
     **Why quasi-static.** The plate's u, v modes have ω ≈ 3e4–4e5 rad/s against ω₁ ≈ 10 rad/s
     for w: they make the equations stiff, and collocation cannot resolve them (Gauss
@@ -130,7 +132,7 @@ def system_from_case(case, *, compile: bool = True, observables=None, name=None,
         keep = range(model.n) if cond is None else cond.W
         meta["qlv_zeta"] = {model.basis.labels[k]: float(zeta(k, None, eqs.omegas[i]))
                             for i, k in enumerate(keep)}
-    if getattr(model, "pulse_wave", None):
+    if model.pulse_wave:
         meta["pulse_wave"] = model.pulse_wave
     if cond is not None:
         meta["condensed"] = list(cond.labels_y)
@@ -142,11 +144,11 @@ def system_from_case(case, *, compile: bool = True, observables=None, name=None,
                             forcing_parameter="flow.Omega" if forced else None,
                             name=name or (case.name if cond is None else f"{case.name}_quasistatic"),
                             observables=obs, compile=compile,
-                            meta=meta, jac_x=eqs.J)
+                            meta=meta, jac_x=eqs.J, state_scale=h,
+                            origin=SystemOrigin(case=case, basis=model.basis, model=model,
+                                                equations=eqs, design=tuple(dvars),
+                                                inplane=cond))
     sys_.meta["build_s"] = round(time.perf_counter() - t0, 3)
-    sys_.model, sys_.equations, sys_.basis, sys_.case = model, eqs, model.basis, case
-    sys_.inplane = cond
-    sys_.design = dvars
     if dvars:
         sys_.meta["design"] = [dv.name for dv in dvars]
     return sys_

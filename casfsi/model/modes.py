@@ -87,7 +87,7 @@ def static_system(system, compile: bool = False):
     ``modes.load_factor`` and the flow factor ``modes.flow_factor`` (mean loads, §8.1)."""
     from ..system import System
     model, case = system.model, system.case
-    cond = getattr(system, "inplane", None)
+    cond = system.inplane
     N, npar = _n(system), len(model.param_names)
     mx = system.meta.get("backend", "sx") == "mx"
     if mx:                       # MX inputs must be single symbols
@@ -284,7 +284,7 @@ def static_summary(system, st: StaticState) -> dict:
     basis, case = system.model.basis, system.case
     h = case.structure.h
     labels = system.labels[:_n(system)]
-    cond = getattr(system, "inplane", None)
+    cond = system.inplane
     cols = list(range(basis.n)) if cond is None else list(cond.W)   # w of the kept coordinates
     out = {"status": st.status, "message": st.message, "method": st.method,
            "load_factor": st.load_factor, "flow_factor": st.flow_factor,

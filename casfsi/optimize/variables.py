@@ -208,8 +208,8 @@ def as_design(system, spec=None) -> tuple[DesignVariable, ...]:
     upper, scale} or (lower, upper). Names must be parameters of the System.
     """
     if spec is None:
-        return tuple(getattr(system, "design", ()) or ())
-    built = {dv.name: dv for dv in (getattr(system, "design", ()) or ())}
+        return tuple(system.design)
+    built = {dv.name: dv for dv in system.design}
     items = spec.items() if isinstance(spec, Mapping) else [(s, None) for s in spec]
     out = []
     for name, entry in items:
