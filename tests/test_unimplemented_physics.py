@@ -1,15 +1,9 @@
-"""No silent omission: inputs the model builder does not represent are reported; pulse-wave
-propagation (docs/physics.md §7) is represented now (casfsi.physics.pulse_wave), so nothing is."""
+"""No silent omission: input combinations the model builder does not represent fail loudly
+(the always-empty ``unimplemented_physics`` list was removed: every input the schema accepts is
+modelled, pulse-wave propagation by casfsi.physics.pulse_wave, docs/physics.md §7)."""
 import pytest
 
 from casfsi import load_case
-from casfsi.model.lagrange import unimplemented_physics
-
-
-@pytest.mark.parametrize("name", ["dacron-pulsewave", "dacron-physiological", "shell-isotropic",
-                                  "plate-pulsatile", "dacron-modal"])
-def test_no_case_reports_unrepresented_physics(name):
-    assert unimplemented_physics(load_case(name)) == []
 
 
 def test_unsupported_wave_combinations_fail_loudly():

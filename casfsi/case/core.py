@@ -121,32 +121,14 @@ class Case:
         ``structure.preload_Nx``. Harmonic indices k are **1-based**, as in the formula
         y = ȳ + Σ_{k≥1} a_k cos kΩt + b_k sin kΩt. Flow coefficients are the values after the
         file's rescalings (U_peak, scale); those, the rule inputs (roughness, viscosity) and
-        all switches are build-time inputs, not parameters.
+        all switches are build-time inputs, not parameters. The list is the physics'
+        declaration (:func:`casfsi.physics.parameters.case_parameters`, with units).
 
         >>> list(load_case("plate-pulsatile").runtime_parameters())
         ['flow.U', 'flow.Omega', 'flow.ratio', 'pressure.p_mean', 'damping.zeta']
         """
-        out: dict[str, float] = {"flow.U": self.flow.U, "flow.Omega": self.flow.Omega}
-        if self.flow.waveform == "harmonic":
-            out["flow.ratio"] = self.flow.ratio
-        indexed(out, "flow.a_v", self.flow.a_v)
-        indexed(out, "flow.b_v", self.flow.b_v)
-        if self.flow.wave_speed != "infinite":
-            out["flow.wave_speed"] = self.wave_speed
-        if self.flow.velocity_scale is not None:
-            out["flow.velocity_scale"] = self.flow.velocity_scale
-        out["pressure.p_mean"] = self.pressure.p_mean
-        indexed(out, "pressure.a_p", self.pressure.a_p)
-        indexed(out, "pressure.b_p", self.pressure.b_p)
-        if not self.damping.qlv:
-            out["damping.zeta"] = self.damping.zeta
-            for lab, z in self.damping.per_label:
-                out[f"damping.zeta[{lab}]"] = z
-        if self.viscous is not None:
-            out["viscous.friction_factor"] = self.viscous.friction_factor
-        if self.structure.kind == "shell":
-            out["structure.preload_Nx"] = self.structure.preload_Nx
-        return {k: float(v) for k, v in out.items()}
+        from ..physics.parameters import runtime_parameters
+        return runtime_parameters(self)
 
     def with_overrides(self, overrides: Mapping[str, Any] | None) -> "Case":
         """A new Case with dotted keys replaced (the CLI's ``--set``).
@@ -181,11 +163,6 @@ class Case:
                 "n_states": self.n_states,
                 "coordinates": list(self.basis.labels),
                 "parameters": self.runtime_parameters()}
-
-
-def indexed(out, name, values):
-    for k, v in enumerate(values, start=1):
-        out[f"{name}[{k}]"] = v
 
 
 # ====================================================================== loading

@@ -15,7 +15,9 @@ integration engine, :mod:`casfsi.model.energy`). Declared by a ``[design]`` tabl
 bounds; ``scale`` the typical magnitude used to scale the NLP, |value| if absent) or by names
 (``casfsi identify CASE --design material.E_x``).
 
-Which numbers can be design variables (:data:`BUILD_TIME`, plus every runtime parameter):
+Which numbers can be design variables: those the physics declares ``"designable"`` and every
+runtime parameter (:func:`casfsi.physics.parameters.case_parameters`, the one declaration;
+:func:`valid_names` lists them for a case), e.g.
 
 * materials: ``material.E``, ``material.nu`` (isotropic, shells and plates);
   ``material.E_x``, ``material.E_theta``, ``material.nu_theta_x``, ``material.G``
@@ -24,11 +26,12 @@ Which numbers can be design variables (:data:`BUILD_TIME`, plus every runtime pa
   end penalty ``structure.k_penalty`` (``axial_end = "penalty"``);
 * any runtime parameter (``structure.preload_Nx``, ``pressure.p_mean``, ``damping.zeta``...).
 
-Refused, with a :class:`~casfsi.case.CaseError` naming the key (:data:`NOT_SYMBOLIC`): the
-thickness, densities and geometry (h, ρ, ρ_F, L, R, a, b, H) enter the mass matrix, which the
-builder keeps numeric and inverts once, or the modal basis itself (λ_m = mπ/L, the fluid's
-Bessel ratios); imperfection amplitudes enter the basis as constant field terms. Vary those by
-rebuilding the System (``--case-set`` / a sweep): no exact derivatives there.
+Refused, with a :class:`~casfsi.case.CaseError` naming the key and the declared reason
+(``"build-time"`` parameters): the thickness, densities and geometry (h, ρ, ρ_F, L, R, a, b,
+H) enter the mass matrix, which the builder keeps numeric and inverts once, or the modal basis
+itself (λ_m = mπ/L, the fluid's Bessel ratios); imperfection amplitudes enter the basis as
+constant field terms. Vary those by rebuilding the System (``--case-set`` / a sweep): no exact
+derivatives there.
 
 Default bounds: build-time moduli and stiffnesses (positive numbers) [value/1000, 1000·value];
 runtime parameters unbounded.
@@ -40,30 +43,7 @@ from dataclasses import dataclass
 from typing import Mapping
 
 from ..case import CaseError
-
-#: build-time numbers that may be design variables, with the case attribute they come from
-BUILD_TIME = {
-    "material.E": ("material", "E"), "material.nu": ("material", "nu"),
-    "material.E_x": ("material", "E_x"), "material.E_theta": ("material", "E_theta"),
-    "material.nu_theta_x": ("material", "nu_theta_x"), "material.G": ("material", "G"),
-    "structure.k_axial": ("structure", "k_axial"), "structure.k_rot": ("structure", "k_rot"),
-    "structure.k_penalty": ("structure", "k_penalty"),
-}
-
-#: build-time numbers that cannot be symbolic, and why
-NOT_SYMBOLIC = {
-    "structure.h": "the thickness enters the mass matrix (ρ_S h), which the builder keeps "
-                   "numeric",
-    "material.rho": "the wall density enters the mass matrix, which the builder keeps numeric",
-    "fluid.rho": "the fluid density enters the added-mass matrix, which the builder keeps "
-                 "numeric",
-    "structure.L": "the length enters the modal basis (λ_m = mπ/L) and the mass matrix",
-    "structure.R": "the radius enters the fluid's Bessel ratios and the mass matrix",
-    "structure.a": "the bay length enters the modal basis",
-    "structure.b": "the bay width enters the modal basis",
-    "fluid.H": "the channel height enters the fluid's closed forms and added mass",
-    "imperfection.w0": "imperfection amplitudes enter the basis as constant field terms",
-}
+from ..physics.parameters import case_parameters
 
 _KEYS = ("value", "lower", "upper", "scale")
 
@@ -99,8 +79,9 @@ class DesignVariable:
 
 def valid_names(case) -> list[str]:
     """Names that can be declared design variables of ``case`` (runtime ones included)."""
-    out = [n for n in BUILD_TIME if _nominal(case, n) is not None]
-    return out + [n for n in case.runtime_parameters() if n not in out]
+    decl = case_parameters(case)
+    return [p.name for p in decl if p.kind == "designable"] + \
+        [p.name for p in decl if p.kind == "runtime"]
 
 
 def design_variables(case, spec=None) -> tuple[DesignVariable, ...]:
@@ -116,7 +97,7 @@ def design_variables(case, spec=None) -> tuple[DesignVariable, ...]:
     Raises
     ------
     CaseError naming ``design.<name>`` for unknown names, names that cannot be symbolic
-    (:data:`NOT_SYMBOLIC`), bad bounds or values.
+    (declared ``"build-time"``), bad bounds or values.
     """
     table = _flatten(case.design or {}, "design")
     if spec is None:
@@ -156,16 +137,17 @@ def _variable(case, name, entry) -> DesignVariable:
     unknown = sorted(set(entry) - set(_KEYS))
     if unknown:
         raise CaseError(f"{key}: unknown keys {unknown}; valid: {list(_KEYS)}")
-    base = name.split("[", 1)[0]
-    if name in NOT_SYMBOLIC or base in NOT_SYMBOLIC:
-        raise CaseError(f"{key}: cannot be a symbolic design variable: "
-                        f"{NOT_SYMBOLIC.get(name, NOT_SYMBOLIC.get(base))}; vary it by "
-                        f"rebuilding the System (a sweep over --case-set values)")
+    decl = {p.name: p for p in case_parameters(case)}
+    fixed = decl.get(name, decl.get(name.split("[", 1)[0]))
+    if fixed is not None and fixed.kind == "build-time":
+        raise CaseError(f"{key}: cannot be a symbolic design variable: {fixed.reason}; vary it "
+                        f"by rebuilding the System (a sweep over --case-set values)")
     runtime = case.runtime_parameters()
-    nominal = runtime.get(name, _nominal(case, name))
-    if nominal is None:
+    param = decl.get(name)
+    if param is None or param.value is None:
         raise CaseError(f"{key}: not a design variable of case {case.name!r}; valid: "
                         f"{valid_names(case)}")
+    nominal = param.value
     build = name not in runtime
     for k in _KEYS:
         if k in entry and not _is_number(entry[k]):
@@ -176,24 +158,6 @@ def _variable(case, name, entry) -> DesignVariable:
     scale = float(entry.get("scale", abs(value) or 1.0))
     return DesignVariable(name, value, float(entry.get("lower", lo_default)),
                           float(entry.get("upper", hi_default)), scale, build)
-
-
-def _nominal(case, name):
-    """The case's number behind a build-time design name, or None when it has none."""
-    if name not in BUILD_TIME:
-        return None
-    section, attr = BUILD_TIME[name]
-    obj = getattr(case, section)
-    if not hasattr(obj, attr):
-        return None
-    s = case.structure
-    if attr in ("k_axial", "k_rot") and s.ends != "springs":
-        return None
-    if attr == "k_penalty" and getattr(s, "axial_end", "free") != "penalty":
-        return None
-    if case.structure.kind == "plate" and section == "material" and attr not in ("E", "nu"):
-        return None
-    return float(getattr(obj, attr))
 
 
 def _is_number(v) -> bool:

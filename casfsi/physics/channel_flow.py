@@ -191,3 +191,17 @@ def channel_terms(case) -> list:
         raise ValueError(f"fluid.kind: a plate takes 'channel' or 'none', got {fl.kind!r}")
     return [ChannelAddedMass(fl.rho, fl.H), ChannelFlowStiffness(fl.rho, fl.H, fl.potential),
             ChannelGyroscopic(fl.rho, fl.H, fl.gyroscopic_form, fl.potential)]
+
+
+def channel_parameters(case) -> list:
+    """Build-time numbers of the channel fluid (see :mod:`casfsi.physics.parameters`)."""
+    from .parameters import Parameter
+    fl = case.fluid
+    if fl.kind == "none":
+        return []
+    return [Parameter("fluid.rho", "kg/m^3", "build-time", fl.rho,
+                      reason="the fluid density enters the added-mass matrix, which the "
+                             "builder keeps numeric"),
+            Parameter("fluid.H", "m", "build-time", fl.H,
+                      reason="the channel height enters the fluid's closed forms and added "
+                             "mass")]

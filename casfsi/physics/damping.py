@@ -50,3 +50,16 @@ def damping_acceleration(qd, omegas, zetas):
     """−M⁻¹C q̇ = −2 ζ_j ω_j q̇_j (CasADi; ``zetas`` SX or numbers per coordinate), m/s²."""
     import casadi as ca
     return ca.vertcat(*[-2.0 * zetas[j] * float(omegas[j]) * qd[j] for j in range(len(omegas))])
+
+
+def damping_parameters(case) -> list:
+    """The modal damping ratios of a case (runtime, dimensionless; see
+    :mod:`casfsi.physics.parameters`): ``damping.zeta`` and ``damping.zeta[<label>]`` for a
+    per-label table; none with ``zeta = "qlv"`` (ζ_j = ½ tan δ(ω_j) are then constants)."""
+    from .parameters import DIMENSIONLESS, Parameter
+    d = case.damping
+    if d.qlv:
+        return []
+    return [Parameter("damping.zeta", DIMENSIONLESS, "runtime", d.zeta)] + [
+        Parameter(f"damping.zeta[{lab}]", DIMENSIONLESS, "runtime", z, source="damping.zeta")
+        for lab, z in d.per_label]

@@ -174,3 +174,14 @@ def _check(warn, what, Re, lo, hi):
     if warn and not (lo <= Re <= hi):
         warnings.warn(f"{what}: Re = {Re:.4g} outside its range [{lo:g}, {hi:g}]",
                       FrictionWarning, stacklevel=3)
+
+
+def friction_parameters(case) -> list:
+    """``viscous.friction_factor`` (Darcy f, dimensionless, runtime; the resolved number when
+    the file gave a rule) of a case with a ``[viscous]`` section (see
+    :mod:`casfsi.physics.parameters`)."""
+    from .parameters import DIMENSIONLESS, Parameter
+    if case.viscous is None:
+        return []
+    return [Parameter("viscous.friction_factor", DIMENSIONLESS, "runtime",
+                      case.viscous.friction_factor)]

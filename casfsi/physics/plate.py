@@ -10,6 +10,7 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 from ..model.energy import Role
+from .parameters import DIMENSIONLESS, IMPERFECTION, Parameter, extension_terms
 
 
 def membrane_strains(f):
@@ -53,6 +54,17 @@ class VonKarmanStrainEnergy:
     h: float
     role: ClassVar[Role] = Role.POTENTIAL
 
+    @staticmethod
+    def parameters(case) -> list:
+        """``material.E`` (Pa), ``material.nu`` (-): designable; ``structure.h`` (m)
+        build-time (see :mod:`casfsi.physics.parameters`)."""
+        m = case.material
+        return [Parameter("material.E", "Pa", "designable", m.E),
+                Parameter("material.nu", DIMENSIONLESS, "designable", m.nu),
+                Parameter("structure.h", "m", "build-time", case.structure.h,
+                          reason="the thickness enters the mass matrix (ρ_S h), which the "
+                                 "builder keeps numeric")]
+
     @property
     def D(self) -> float:
         """Bending stiffness Eh³/(12(1−ν²)), N m."""
@@ -84,6 +96,13 @@ class PlateKineticEnergy:
     h: float
     role: ClassVar[Role] = Role.KINETIC
 
+    @staticmethod
+    def parameters(case) -> list:
+        """``material.rho`` (kg/m³): build-time (see :mod:`casfsi.physics.parameters`)."""
+        return [Parameter("material.rho", "kg/m^3", "build-time", case.material.rho,
+                          reason="the wall density enters the mass matrix, which the builder "
+                                 "keeps numeric")]
+
     def expr(self, f, p):
         return 0.5 * self.rho * self.h * (f["u_dot"] ** 2 + f["v_dot"] ** 2 + f["w_dot"] ** 2)
 
@@ -107,4 +126,15 @@ def plate_terms(case) -> list:
     terms = [VonKarmanStrainEnergy(mat.E, mat.nu, s.h), PlateKineticEnergy(mat.rho, s.h)]
     terms += channel_flow.channel_terms(case)
     terms += plate_loads.plate_load_terms(case)
-    return terms
+    return terms + extension_terms(case)
+
+
+def plate_parameters(case) -> list:
+    """The parameters the plate terms declare (:mod:`casfsi.physics.parameters`): the strain
+    and kinetic energies' and the basis' (bay a, b and imperfection amplitudes, build-time)."""
+    s = case.structure
+    basis = [Parameter(f"structure.{k}", "m", "build-time", getattr(s, k),
+                       reason=f"the bay {'length' if k == 'a' else 'width'} enters the modal "
+                              f"basis") for k in ("a", "b")]
+    return VonKarmanStrainEnergy.parameters(case) + PlateKineticEnergy.parameters(case) \
+        + basis + [IMPERFECTION]

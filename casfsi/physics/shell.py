@@ -14,8 +14,8 @@ Note for engineer "model" (casfsi/model/energy.py, assembly.py) — what this mo
   either ``expr(fields, p) -> ca.SX``, the integrand **per dx dθ** over [0, L] x [0, 2π] (the
   R of dA = R dx dθ included), or ``modal(basis, p)`` (end springs and penalty: θ-integrals
   at x = 0, L, computed exactly from ``basis.field_terms``, û included). ``fields`` lists the
-  names read, ``params`` the runtime parameters read from ``p`` (dotted names; absent names
-  take the default stored in the term).
+  names read; ``parameters(case)`` declares the numbers read from ``p`` and from the case
+  (:mod:`casfsi.physics.parameters`; absent names take the default stored in the term).
 - ``shell_energy_terms(case)`` -> list of terms (strain, kinetic, springs / penalty, pre-load);
   :func:`casfsi.physics.shell_model.shell_model_parts` assembles basis, all terms and û.
 - û (§1.7), two exact forms:
@@ -36,6 +36,7 @@ import casadi as ca
 import numpy as np
 
 from ..model.energy import Role
+from .parameters import DIMENSIONLESS, IMPERFECTION, Parameter, extension_terms
 
 #: field-value names read by the shell densities (docs/physics.md §1.1–1.5)
 FIELDS = ("u", "u_x", "u_th", "v", "v_x", "v_th", "w", "w_x", "w_th",
@@ -209,7 +210,23 @@ class ShellStrainEnergy:
     role: ClassVar[Role] = Role.POTENTIAL
     domain: ClassVar[str] = "surface"
     fields: ClassVar[tuple] = FIELDS[:12] + IMPERFECTION_FIELDS
-    params: ClassVar[tuple] = ()
+
+    @staticmethod
+    def parameters(case) -> list:
+        """The moduli (designable: :data:`MATERIAL_DESIGN_KEYS`, Pa or -), the thickness,
+        length and radius (build-time, m); see :mod:`casfsi.physics.parameters`."""
+        m, st = case.material, case.structure
+        out = [Parameter(f"material.{k}", DIMENSIONLESS if k.startswith("nu") else "Pa",
+                         "designable", getattr(m, k)) for k in MATERIAL_DESIGN_KEYS[m.kind]]
+        return out + [
+            Parameter("structure.h", "m", "build-time", st.h,
+                      reason="the thickness enters the mass matrix (ρ_S h), which the builder "
+                             "keeps numeric"),
+            Parameter("structure.L", "m", "build-time", st.L,
+                      reason="the length enters the modal basis (λ_m = mπ/L) and the mass "
+                             "matrix"),
+            Parameter("structure.R", "m", "build-time", st.R,
+                      reason="the radius enters the fluid's Bessel ratios and the mass matrix")]
 
     def expr(self, fields, p=None):
         Q = self.Q if self.material is None else material_Q_of(self.material, p)
@@ -231,7 +248,13 @@ class ShellKineticEnergy:
     role: ClassVar[Role] = Role.KINETIC
     domain: ClassVar[str] = "surface"
     fields: ClassVar[tuple] = ("u_dot", "v_dot", "w_dot")
-    params: ClassVar[tuple] = ()
+
+    @staticmethod
+    def parameters(case) -> list:
+        """``material.rho`` (kg/m³): build-time (see :mod:`casfsi.physics.parameters`)."""
+        return [Parameter("material.rho", "kg/m^3", "build-time", case.material.rho,
+                          reason="the wall density enters the mass matrix, which the builder "
+                                 "keeps numeric")]
 
     def expr(self, fields, p=None):
         return self.R * kinetic_density(fields, self.rho, self.h)
@@ -252,7 +275,12 @@ class ShellPreload:
     role: ClassVar[Role] = Role.POTENTIAL
     domain: ClassVar[str] = "surface"
     fields: ClassVar[tuple] = ("u_x", "v_x", "w_x", "w0_x")
-    params: ClassVar[tuple] = ("structure.preload_Nx",)
+
+    @staticmethod
+    def parameters(case) -> list:
+        """``structure.preload_Nx`` (N/m, runtime; see :mod:`casfsi.physics.parameters`)."""
+        return [Parameter("structure.preload_Nx", "N/m", "runtime",
+                          case.structure.preload_Nx)]
 
     def __post_init__(self):
         if self.form not in PRELOAD_FORMS:
@@ -320,7 +348,16 @@ class ShellEndSprings:
     role: ClassVar[Role] = Role.POTENTIAL
     domain: ClassVar[str] = "end"
     fields: ClassVar[tuple] = ("u_A", "w_x")
-    params: ClassVar[tuple] = ()
+
+    @staticmethod
+    def parameters(case) -> list:
+        """``structure.k_axial`` (N/m²), ``structure.k_rot`` (N/rad): designable, with
+        ``ends = "springs"`` (see :mod:`casfsi.physics.parameters`)."""
+        st = case.structure
+        if st.ends != "springs":
+            return []
+        return [Parameter("structure.k_axial", "N/m^2", "designable", st.k_axial),
+                Parameter("structure.k_rot", "N/rad", "designable", st.k_rot)]
 
     def expr(self, fields, p=None):
         return self.R * end_spring_density(fields, *self._stiffness(p))
@@ -350,7 +387,15 @@ class ShellEndPenalty:
     role: ClassVar[Role] = Role.POTENTIAL
     domain: ClassVar[str] = "end"
     fields: ClassVar[tuple] = ("u",)
-    params: ClassVar[tuple] = ()
+
+    @staticmethod
+    def parameters(case) -> list:
+        """``structure.k_penalty`` (N/m²): designable, with ``axial_end = "penalty"`` (see
+        :mod:`casfsi.physics.parameters`)."""
+        st = case.structure
+        if getattr(st, "axial_end", "free") != "penalty":
+            return []
+        return [Parameter("structure.k_penalty", "N/m^2", "designable", st.k_penalty)]
 
     def expr(self, fields, p=None):
         k_pen = _param(p, "structure.k_penalty", self.k_pen)   # a design variable when declared
@@ -655,4 +700,12 @@ def shell_energy_terms(case) -> list:
         raise ValueError(f"structure.ends: must be 'springs' or 'immovable', got {s.ends!r}")
     terms.append(ShellPreload(R, float(getattr(s, "preload_Nx", 0.0) or 0.0),
                               getattr(s, "preload_form", "prestress") or "prestress"))
-    return terms
+    return terms + extension_terms(case)
+
+
+def shell_parameters(case) -> list:
+    """The parameters the shell terms declare, in the order of the parameter vector for the
+    runtime ones (:mod:`casfsi.physics.parameters`)."""
+    return ShellPreload.parameters(case) + ShellStrainEnergy.parameters(case) \
+        + ShellKineticEnergy.parameters(case) + ShellEndSprings.parameters(case) \
+        + ShellEndPenalty.parameters(case) + [IMPERFECTION]

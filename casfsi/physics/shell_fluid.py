@@ -266,3 +266,13 @@ def shell_fluid_terms(case) -> list:
     U0 = float(getattr(case.flow, "U", 0.0) or 0.0) if getattr(case, "flow", None) else 0.0
     args = (tuple(case.basis.coordinates), float(s.R), float(s.L), float(case.fluid.rho), U0)
     return [FluidKinetic(*args), FluidGyroscopic(*args), FluidFlowStiffness(*args)]
+
+
+def shell_fluid_parameters(case) -> list:
+    """Build-time numbers of the internal fluid (see :mod:`casfsi.physics.parameters`)."""
+    from .parameters import Parameter
+    if case.fluid.kind == "none":
+        return []
+    return [Parameter("fluid.rho", "kg/m^3", "build-time", case.fluid.rho,
+                      reason="the fluid density enters the added-mass matrix, which the "
+                             "builder keeps numeric")]

@@ -533,3 +533,29 @@ def _check_lengths(a, b):
 def _coeffs(a, b):
     _check_lengths(a, b)
     return np.asarray(a, dtype=float).reshape(-1), np.asarray(b, dtype=float).reshape(-1)
+
+
+def signal_parameters(case) -> list:
+    """The parameters of the signals U(t), p(t) of a case (declared here, read by
+    :func:`casfsi.model.from_case.case_signals` and the pulse-wave terms; see
+    :mod:`casfsi.physics.parameters`): ``flow.U`` (m/s), ``flow.Omega`` (rad/s, also when the
+    file gave ``Omega_bpm``), ``flow.ratio`` (harmonic), ``flow.a_v[k]``, ``flow.b_v[k]``
+    (m/s, 1-based), ``flow.wave_speed`` (finite speeds, Moens–Korteweg resolved, m/s),
+    ``flow.velocity_scale`` (when given), ``pressure.p_mean``, ``pressure.a_p[k]``,
+    ``pressure.b_p[k]`` (Pa). All runtime."""
+    from .parameters import DIMENSIONLESS, Parameter, indexed
+    fl, pr = case.flow, case.pressure
+    omega_src = "flow.Omega_bpm" if "Omega_bpm" in (case.raw or {}).get("flow", {}) \
+        else "flow.Omega"
+    out = [Parameter("flow.U", "m/s", "runtime", fl.U),
+           Parameter("flow.Omega", "rad/s", "runtime", fl.Omega, source=omega_src)]
+    if fl.waveform == "harmonic":
+        out.append(Parameter("flow.ratio", DIMENSIONLESS, "runtime", fl.ratio))
+    out += indexed("flow.a_v", "m/s", fl.a_v) + indexed("flow.b_v", "m/s", fl.b_v)
+    if fl.wave_speed != "infinite":
+        out.append(Parameter("flow.wave_speed", "m/s", "runtime", case.wave_speed))
+    if fl.velocity_scale is not None:
+        out.append(Parameter("flow.velocity_scale", DIMENSIONLESS, "runtime",
+                             fl.velocity_scale))
+    out.append(Parameter("pressure.p_mean", "Pa", "runtime", pr.p_mean))
+    return out + indexed("pressure.a_p", "Pa", pr.a_p) + indexed("pressure.b_p", "Pa", pr.b_p)
