@@ -168,6 +168,7 @@ def _with_warnings(summary, collected):
 def _execute(args, collected) -> int:
     try:
         summary = args._run(args)
+        from .commands._units import add_units; add_units(summary, args)  # noqa: E702
         if args.json and summary is not None:
             write_json(args.json, _with_warnings(summary, collected))
     except (CaseError, CommandError) as err:

@@ -67,6 +67,12 @@ class System:
     state_scale : float > 0, the length that makes the states non-dimensional (m for
         plate/shell cases: the wall thickness h, so x/h are the states in units of h; 1 for
         systems without a length scale): the floor of relative perturbations in continuation
+    units : dict name -> unit string (SI; ``"-"`` dimensionless) of parameters, states and
+        observables; for a case, from the physics' declaration
+        (:func:`casfsi.physics.parameters.case_parameters`): parameters as declared (Ω rad/s,
+        U m/s, p Pa, ζ -), states ``"m"`` (modal displacement amplitudes; ``state_scale`` = h
+        makes them x/h) and ``"m/s"`` for the velocities ``*_dot``, observables ``w/h@...``
+        ``"-"``; names without a known unit are absent (``meta["units"]`` is the same dict)
 
     >>> import casadi as ca
     >>> x = ca.SX.sym("x", 2); p = ca.SX.sym("p", 1); t = ca.SX.sym("t")
@@ -78,7 +84,7 @@ class System:
 
     def __init__(self, f_expr, x, p, t, *, param_names, defaults, labels,
                  forcing_parameter=None, name="system", observables=None, compile=True,
-                 meta=None, jac_x=None, origin=None, state_scale=None):
+                 meta=None, jac_x=None, origin=None, state_scale=None, units=None):
         self.name = str(name)
         self.t, self.x, self.p, self.f_expr = t, x, p, f_expr
         self.param_names = tuple(param_names)
@@ -103,6 +109,11 @@ class System:
             ca.Function("jac_p", [t, x, p], [ca.jacobian(f_expr, p)], ["t", "x", "p"], ["Jp"]),
         ]
         self.observables = dict(observables or {})
+        if units is None:       # inherited through meta (a derived System): the names it has
+            known = set(self.param_names) | set(self.labels) | set(self.observables)
+            units = {k: v for k, v in (self.meta.get("units") or {}).items() if k in known}
+        self.units = self._checked_units(units)
+        self.meta["units"] = self.units
         for oname, expr in self.observables.items():
             funs.append(ca.Function(f"obs_{c_name(oname)}", [t, x, p], [expr], ["t", "x", "p"],
                                     ["y"]))
@@ -122,7 +133,8 @@ class System:
                   forcing_parameter: str | None = None, name: str = "system",
                   observables: Mapping[str, ca.SX] | None = None, compile: bool = True,
                   meta=None, jac_x=None, origin: SystemOrigin | None = None,
-                  state_scale: float | None = None) -> "System":
+                  state_scale: float | None = None,
+                  units: Mapping[str, str] | None = None) -> "System":
         """Build a System from CasADi SX expressions.
 
         Parameters
@@ -142,6 +154,9 @@ class System:
         origin : :class:`SystemOrigin` (the model builder's objects), default empty
         state_scale : the length scale of the states (see the class docstring), default
             ``meta["state_scale"]`` or 1
+        units : {parameter, state or observable name: unit string} (SI, ``"-"``
+            dimensionless), e.g. ``{"k": "N/m", "q": "m", "qd": "m/s"}``; names not given have
+            no declared unit
         """
         x = _as_column(x, "x")
         p = ca.SX.sym("p", 0) if p is None else _as_column(p, "p")
@@ -152,7 +167,7 @@ class System:
         return cls(f, x, p, t, param_names=param_names, defaults=defaults, labels=labels,
                    forcing_parameter=forcing_parameter, name=name, observables=observables,
                    compile=compile, meta=meta, jac_x=jac_x, origin=origin,
-                   state_scale=state_scale)
+                   state_scale=state_scale, units=units)
 
     #: the case builder behind :meth:`from_case`, registered by the layer above
     #: (:func:`casfsi.model.from_case.system_from_case`), so that this module imports no model
@@ -275,6 +290,17 @@ class System:
         kind = f"forced by {self.forcing_parameter}" if self.is_forced else "autonomous"
         return (f"System({self.name!r}, {self.n_states} states, {self.n_params} parameters, "
                 f"{kind}, {'compiled' if self.compiled else 'in-memory'})")
+
+    def _checked_units(self, units) -> dict:
+        """{name: unit} with every name a parameter, state or observable (ValueError else)."""
+        known = set(self.param_names) | set(self.labels) | set(self.observables or {})
+        out = {}
+        for name, unit in dict(units or {}).items():
+            if name not in known:
+                raise ValueError(f"units: {name!r} is not a parameter, state or observable; "
+                                 f"valid: {sorted(known)}")
+            out[str(name)] = str(unit)
+        return out
 
     def _check(self):
         n = self.x.numel()

@@ -253,6 +253,7 @@ def system_from_args(args):
     case = load_case_from_args(args)
     from ..system import System  # late import: the model builder is optional
     system = System.from_case(case)
+    from ._units import remember; remember(args, system)  # noqa: E702  (units of the JSON)
     values = {k: v for k, v in parse_set(getattr(args, "set", None)).items()
               if k in system.param_names}
     return case, system, system.params(values)

@@ -1,7 +1,8 @@
 """Show a case: coordinates (labels), runtime parameters, sizes and the model's build time.
 
 ``casfsi info CASE`` loads a case file or a packaged case by name (``casfsi info
-plate-pulsatile``), prints its coordinates and runtime parameters and, when the model builder
+plate-pulsatile``), prints its coordinates and runtime parameters (value and unit, as the physics declares them)
+and, when the model builder
 is available, builds the System and reports its size and build time (exit status 1 if the
 build fails). ``--inplane quasi-static`` builds the plate System with the in-plane inertia
 neglected (u, v condensed, ``System.from_case(case, inplane=...)``). ``casfsi info --list``
@@ -13,6 +14,8 @@ from __future__ import annotations
 import math
 
 from ..case import Case, list_cases, load_case
+from ..physics.parameters import parameter_units
+from ._units import remember
 from .common import (CommandError, CommandFailed, Stopwatch, draw_figure, load_case_from_args,
                      timing)
 
@@ -38,7 +41,7 @@ def run(args) -> dict:
     model = {"available": False, "reason": "not built (--no-build)"}
     build_s = None
     if not args.no_build:
-        model, build_s = _build(case, getattr(args, "inplane", "dynamic"))
+        model, build_s = _build(case, getattr(args, "inplane", "dynamic"), args)
     summary = case.summary()
     summary.update(n_states=model.get("n_states", case.n_states), model=model,
                    timing=timing(build_s=build_s))
@@ -73,12 +76,13 @@ def _print_case(case: Case):
     for i in range(0, len(labels), 10):
         print("    " + " ".join(f"{lab:8s}" for lab in labels[i:i + 10]).rstrip())
     params = case.runtime_parameters()
+    units = parameter_units(case)
     print(f"  runtime parameters ({len(params)}):")
     for name, value in params.items():
-        print(f"    {name:28s} = {value:.6g}")
+        print(f"    {name:28s} = {value:.6g} {units.get(name, '?')}")
 
 
-def _build(case: Case, inplane: str = "dynamic"):
+def _build(case: Case, inplane: str = "dynamic", args=None):
     try:
         from ..system import System
         with Stopwatch() as sw:
@@ -90,6 +94,7 @@ def _build(case: Case, inplane: str = "dynamic"):
         msg = f"{type(err).__name__}: {err}"
         print(f"  model: build failed ({msg})")
         return {"available": False, "error": msg}, None
+    remember(args, system)
     build_s = getattr(system, "build_s", sw.wall_s)
     print(f"  model: {system!r}; built in {sw.wall_s:.2f} s")
     runtime = list(case.runtime_parameters())

@@ -95,7 +95,7 @@ def _fit(args) -> dict:
         raise CommandError(str(err)) from None
     how = f"chosen by tol {fit.tol:g}" if fit.tol is not None else "given"
     print(f"{Path(args.file).name}: {fit.n_samples} samples, period {period:g} s, "
-          f"N = {fit.n_harmonics} ({how}), mean {fit.mean:.6g} {unit}, "
+          f"N = {fit.n_harmonics} ({how}), mean {fit.mean:.6g} {unit or '(record units)'}, "
           f"relative L2 error {100 * fit.rel_error:.3f} %")
     summary = {"file": str(args.file), "quantity": quantity, "unit": unit, **fit.summary()}
     if args.windkessel:

@@ -25,7 +25,6 @@ p_m(t) are the inlet values U(0, t), p_m(0, t), and the pulse-wave terms add the
 from __future__ import annotations
 
 import time
-import warnings
 
 import casadi as ca
 
@@ -96,9 +95,6 @@ def system_from_case(case, *, compile: bool = True, observables=None, name=None,
             f"structure.kind = {case.structure.kind!r}: in the Novozhilov shell strains (physics "
             f"§1.1) u, v enter nonlinearly (v², v w,θ, u,x², and the û correction), so the "
             f"potential is not quadratic in (u, v) and y*(w) has no closed form")
-    notes = unimplemented_physics(case)
-    for note in notes:
-        warnings.warn(note, UserWarning, stacklevel=2)
     from ..optimize.variables import design_variables
     dvars = design_variables(case, design)
     model = model_from_case(case, dvars, memory_limit=memory_limit)
@@ -126,7 +122,7 @@ def system_from_case(case, *, compile: bool = True, observables=None, name=None,
     meta = {"case": case.name, "kind": case.structure.kind, "basis": qlabels,
             "n_coordinates": len(qlabels), "polynomial_terms": model.n_terms(),
             "integration_s": round(model.build_s, 3), "equations_s": round(t2 - t1, 3),
-            "backend": backend, "inplane": inplane, "warnings": notes}
+            "backend": backend, "inplane": inplane}
     if case.damping.qlv:        # ζ_j = ½ tan δ(ω_j), constants of the System (docs/physics.md §9)
         zeta = case_damping(case, model)[1]
         keep = range(model.n) if cond is None else cond.W
@@ -145,6 +141,7 @@ def system_from_case(case, *, compile: bool = True, observables=None, name=None,
                             name=name or (case.name if cond is None else f"{case.name}_quasistatic"),
                             observables=obs, compile=compile,
                             meta=meta, jac_x=eqs.J, state_scale=h,
+                            units=system_units(case, model.param_names, qlabels, obs),
                             origin=SystemOrigin(case=case, basis=model.basis, model=model,
                                                 equations=eqs, design=tuple(dvars),
                                                 inplane=cond))
@@ -154,15 +151,18 @@ def system_from_case(case, *, compile: bool = True, observables=None, name=None,
     return sys_
 
 
-def unimplemented_physics(case) -> list[str]:
-    """Messages for case inputs the model builder does not represent (no silent omission).
-
-    Empty for every input the schema accepts today: a finite ``flow.wave_speed`` is modelled
-    by :mod:`casfsi.physics.pulse_wave` (docs/physics.md §7; its unsupported combinations raise
-    NotImplementedError there). Kept as the one place such notes are collected; they are
-    warned about and recorded in ``system.meta["warnings"]``.
-    """
-    return []
+def system_units(case, param_names, coordinate_labels, observables) -> dict:
+    """{name: unit} of a case System: the parameters as the physics declares them
+    (:func:`casfsi.physics.parameters.case_parameters`), the coordinates ``"m"`` (modal
+    displacement amplitudes), their velocities ``"<label>_dot"`` ``"m/s"``, the observables
+    ``w/h@...`` ``"-"`` (displacement over the thickness)."""
+    from ..physics.parameters import parameter_units
+    declared = parameter_units(case)
+    out = {nm: declared[nm] for nm in param_names if nm in declared}
+    out.update({lab: "m" for lab in coordinate_labels})
+    out.update({f"{lab}_dot": "m/s" for lab in coordinate_labels})
+    out.update({name: "-" for name in observables})
+    return out
 
 
 def as_case(case, overrides=None):

@@ -10,7 +10,7 @@ New code imports from those modules; ``from casfsi.model.lagrange import ...`` k
 from .assembly import Model, as_type, build_model
 from .equations import Equations, equations
 from .from_case import (MX_ABOVE_TERMS, as_case, case_damping, case_signals, default_points,
-                        model_from_case, system_from_case, unimplemented_physics, w_observables)
+                        model_from_case, system_from_case, w_observables)
 from .inplane import INPLANE_OPTIONS, Condensation, condensed_potential, inplane_condensation
 from .mx_backend import direct_terms_mx, potential_derivatives_mx, rest_stiffness_mx
 from .potential import full_mass_matrix, potential_derivatives, rest_stiffness
@@ -18,7 +18,7 @@ from .terms import SIGNALS, coord_objects, integrate_term, is_direct, term_basis
 
 __all__ = ["Model", "as_type", "build_model", "Equations", "equations", "MX_ABOVE_TERMS",
            "as_case", "case_damping", "case_signals", "default_points", "model_from_case",
-           "system_from_case", "unimplemented_physics", "w_observables", "INPLANE_OPTIONS",
+           "system_from_case", "w_observables", "INPLANE_OPTIONS",
            "Condensation", "condensed_potential", "inplane_condensation", "direct_terms_mx",
            "potential_derivatives_mx", "rest_stiffness_mx", "full_mass_matrix",
            "potential_derivatives", "rest_stiffness", "SIGNALS", "coord_objects",
