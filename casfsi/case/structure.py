@@ -63,17 +63,21 @@ def parse_label(s: str) -> Coordinate:
 class PlateStructure:
     """Von Kármán plate bay [0, a] × [0, b], periodically simply supported (docs/physics.md §1.8).
 
-    a : bay length along the flow, m; b : bay width, m; h : thickness, m.
+    a : bay length along the flow, m; b : bay width, m; h : thickness, m; k_f : Winkler
+    foundation stiffness, Pa/m (None: no foundation; :mod:`casfsi.physics.foundation`).
     """
 
     a: float
     b: float
     h: float
     kind: str = "plate"
+    k_f: float | None = None
 
     def __post_init__(self):
         for k in ("a", "b", "h"):
             positive(f"structure.{k}", getattr(self, k))
+        if self.k_f is not None:
+            nonneg("structure.k_f", self.k_f)
 
 
 @dataclass(frozen=True)
@@ -116,7 +120,7 @@ class ShellStructure:
         one_of("structure.preload_form", self.preload_form, ("prestress", "full", "w-only"))
 
 
-_PLATE_KEYS = ("kind", "a", "b", "h")
+_PLATE_KEYS = ("kind", "a", "b", "h", "k_f")
 _SHELL_KEYS = ("kind", "L", "R", "h", "ends", "k_axial", "k_rot", "axial_correction",
                "axial_end", "k_penalty", "preload_Nx", "preload_form", "thickness_coupling")
 
@@ -125,7 +129,8 @@ def parse_structure(data):
     kind = Table(data, "structure", _PLATE_KEYS + _SHELL_KEYS).string("kind", ("plate", "shell"))
     if kind == "plate":
         t = Table(data, "structure", _PLATE_KEYS)
-        return PlateStructure(a=t.number("a"), b=t.number("b"), h=t.number("h"))
+        return PlateStructure(a=t.number("a"), b=t.number("b"), h=t.number("h"),
+                              k_f=t.number("k_f") if t.has("k_f") else None)
     t = Table(data, "structure", _SHELL_KEYS)
     ends = t.string("ends", ("springs", "immovable"))
     springs = ends == "springs"
