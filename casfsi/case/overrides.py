@@ -2,19 +2,14 @@
 from __future__ import annotations
 
 import re
-from typing import TYPE_CHECKING
-
 from .structure import label, parse_label
 from .validation import COEFF_KEYS, fail, is_number
-
-if TYPE_CHECKING:
-    from .core import Case
 
 
 _INDEX_RE = re.compile(r"^([A-Za-z_][\w.]*)\[([^\]]+)\]$")
 
 
-def apply_override(raw: dict, case: Case, key: str, value):
+def apply_override(raw: dict, case, key: str, value):
     """Set one dotted key (runtime name or file key) in the raw mapping ``raw``."""
     base = key.split("[", 1)[0]
     flow = raw.get("flow", {})

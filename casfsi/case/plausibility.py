@@ -1,11 +1,6 @@
 """Plausibility warnings: valid but physically implausible case inputs (:class:`CaseWarning`)."""
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
-if TYPE_CHECKING:
-    from .core import Case
-
 #: Physically plausible ranges (SI) outside which a valid case gets a :class:`CaseWarning`.
 PLAUSIBLE = {
     "modulus": (1e4, 1.2e12, "Pa", "from soft tissue and gels to diamond"),
@@ -19,7 +14,7 @@ HOOP_STRAIN = 0.2      #: p̄ R / (E_θ h) above which the small-strain wall the
 ZETA_MAX = 1.0         #: modal damping ratio above which a mode is overdamped
 
 
-def plausibility_warnings(case: Case) -> list[str]:
+def plausibility_warnings(case) -> list[str]:
     """Messages for the inputs of ``case`` outside physically plausible ranges.
 
     Each starts with the dotted key, gives the value and the range it leaves: moduli and

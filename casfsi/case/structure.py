@@ -4,6 +4,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass, field
 
+from ..model.basis import coordinate_label
 from ..physics import material as material_laws
 from .validation import FAMILIES, FIELDS, Table, fail, is_number, nonneg, one_of, positive
 
@@ -41,8 +42,7 @@ def label(coord: Coordinate) -> str:
     >>> label(Coordinate("w", 1, 2, "c")), label(Coordinate("u", 3, 0))
     ('w1,2,c', 'u3,0')
     """
-    base = f"{coord.field}{coord.m},{coord.n}"
-    return f"{base},{coord.family}" if coord.family else base
+    return coordinate_label(coord.field, coord.m, coord.n, coord.family)
 
 
 def parse_label(s: str) -> Coordinate:

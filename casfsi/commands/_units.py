@@ -5,7 +5,7 @@ One place: :func:`casfsi.commands.common.system_from_args` remembers the System 
 that has no ``"units"`` of its own. The units come from the System (``System.units``: the
 physics' declaration for a case, :func:`casfsi.physics.parameters.case_parameters`); a command
 that built no System through that helper but has a case gets the case's units (parameters as
-declared, coordinates ``"m"``, velocities ``"m/s"``). SI strings, ``"-"`` dimensionless.
+declared, coordinates ``"m"``, velocities ``"m/s"``; the case as named, without --case-set). SI strings, ``"-"`` dimensionless.
 """
 from __future__ import annotations
 
@@ -44,8 +44,8 @@ def units_of_args(args) -> dict | None:
     if not isinstance(name, str) or name.startswith("example:"):
         return None
     try:
-        from .common import load_case_from_args
-        return case_units(load_case_from_args(args))
+        from ..case import load_case
+        return case_units(load_case(name))
     except Exception:           # no loadable case (the command reported its own error)
         return None
 

@@ -53,13 +53,13 @@ class Model:
     build_s: float = 0.0
     cache: dict = field(default_factory=dict, repr=False)
     design: tuple = ()
+    forces: list = field(default_factory=list)
+    pulse_wave: dict = None
 
     def rest_parameters(self) -> np.ndarray:
         """Parameter vector of the rest state (physics §9): 0, design variables at defaults."""
         return np.array([v if nm in self.design else 0.0
                          for nm, v in zip(self.param_names, self.defaults)], float)
-    forces: list = field(default_factory=list)
-    pulse_wave: dict = None
 
     @property
     def n(self) -> int:

@@ -264,13 +264,10 @@ def parse_field(name: str, axis2: str, bases=("u", "v", "w", "w0", "x"), full=Fa
 def coordinate_label(field_name: str, m: int, n: int, family: str | None = None) -> str:
     """Label of a coordinate (docs/physics.md §0): ``w1,2,c``, ``u3,0``, plates ``w1,1``.
 
-    Uses ``casfsi.case.label`` when available so the two never disagree.
+    The one label format of the package (``casfsi.case.label`` formats through it).
     """
-    try:
-        from casfsi.case import Coordinate, label  # noqa: PLC0415
-        return label(Coordinate(field_name, m, n, family))
-    except Exception:  # case.py absent or a different signature: the documented label format
-        return f"{field_name}{m},{n}" + (f",{family}" if family and n != 0 else "")
+    base = f"{field_name}{m},{n}"
+    return f"{base},{family}" if family else base
 
 
 def plate_basis(a: float, b: float, coords, imperfection=()) -> ModalBasis:

@@ -195,7 +195,7 @@ def channel_terms(case) -> list:
 
 def channel_parameters(case) -> list:
     """Build-time numbers of the channel fluid (see :mod:`casfsi.physics.parameters`)."""
-    from .parameters import Parameter
+    from .declare import Parameter
     fl = case.fluid
     if fl.kind == "none":
         return []

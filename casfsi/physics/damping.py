@@ -56,7 +56,7 @@ def damping_parameters(case) -> list:
     """The modal damping ratios of a case (runtime, dimensionless; see
     :mod:`casfsi.physics.parameters`): ``damping.zeta`` and ``damping.zeta[<label>]`` for a
     per-label table; none with ``zeta = "qlv"`` (ζ_j = ½ tan δ(ω_j) are then constants)."""
-    from .parameters import DIMENSIONLESS, Parameter
+    from .declare import DIMENSIONLESS, Parameter
     d = case.damping
     if d.qlv:
         return []

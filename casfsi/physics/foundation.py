@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 from ..model.energy import Role
-from .parameters import Parameter, register_term
+from .declare import Parameter, register_term
 
 KEY = "structure.k_f"
 

@@ -180,7 +180,7 @@ def friction_parameters(case) -> list:
     """``viscous.friction_factor`` (Darcy f, dimensionless, runtime; the resolved number when
     the file gave a rule) of a case with a ``[viscous]`` section (see
     :mod:`casfsi.physics.parameters`)."""
-    from .parameters import DIMENSIONLESS, Parameter
+    from .declare import DIMENSIONLESS, Parameter
     if case.viscous is None:
         return []
     return [Parameter("viscous.friction_factor", DIMENSIONLESS, "runtime",

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 from ..model.energy import Role
-from .parameters import DIMENSIONLESS, IMPERFECTION, Parameter, extension_terms
+from .declare import DIMENSIONLESS, IMPERFECTION, Parameter, extension_terms
 
 
 def membrane_strains(f):

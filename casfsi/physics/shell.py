@@ -36,7 +36,7 @@ import casadi as ca
 import numpy as np
 
 from ..model.energy import Role
-from .parameters import DIMENSIONLESS, IMPERFECTION, Parameter, extension_terms
+from .declare import DIMENSIONLESS, IMPERFECTION, Parameter, extension_terms
 
 #: field-value names read by the shell densities (docs/physics.md §1.1–1.5)
 FIELDS = ("u", "u_x", "u_th", "v", "v_x", "v_th", "w", "w_x", "w_th",

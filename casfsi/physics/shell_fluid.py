@@ -270,7 +270,7 @@ def shell_fluid_terms(case) -> list:
 
 def shell_fluid_parameters(case) -> list:
     """Build-time numbers of the internal fluid (see :mod:`casfsi.physics.parameters`)."""
-    from .parameters import Parameter
+    from .declare import Parameter
     if case.fluid.kind == "none":
         return []
     return [Parameter("fluid.rho", "kg/m^3", "build-time", case.fluid.rho,

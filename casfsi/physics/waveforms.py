@@ -543,7 +543,7 @@ def signal_parameters(case) -> list:
     (m/s, 1-based), ``flow.wave_speed`` (finite speeds, Moens–Korteweg resolved, m/s),
     ``flow.velocity_scale`` (when given), ``pressure.p_mean``, ``pressure.a_p[k]``,
     ``pressure.b_p[k]`` (Pa). All runtime."""
-    from .parameters import DIMENSIONLESS, Parameter, indexed
+    from .declare import DIMENSIONLESS, Parameter, indexed
     fl, pr = case.flow, case.pressure
     omega_src = "flow.Omega_bpm" if "Omega_bpm" in (case.raw or {}).get("flow", {}) \
         else "flow.Omega"
