@@ -181,7 +181,6 @@ class InteriorPotentialFlow:
     role: ClassVar[Role] = Role.GYROSCOPIC   # a Lagrangian density, sign +1
     domain: ClassVar[str] = "surface"
     fields: ClassVar[tuple] = ("psi_dot", "psi_x", "w_dot", "w_x")
-    params: ClassVar[tuple] = ("flow.U",)
 
     def weights(self, coords) -> np.ndarray:
         """Ĩ_k/λ_k per coordinate (0 for u, v): the ψ field weights, m."""
@@ -210,7 +209,6 @@ class _ModalFluid:
     L: float
     rho_F: float
     U_default: float = 0.0
-    params: ClassVar[tuple] = ("flow.U",)
 
     def _check(self, basis):
         if basis.n != len(self.coords):

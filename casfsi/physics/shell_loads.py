@@ -82,7 +82,6 @@ class TransmuralPressure:
     role: ClassVar[Role] = Role.WORK
     domain: ClassVar[str] = "surface"
     fields: ClassVar[tuple] = ("w", "v", "w_th", "u_x")
-    params: ClassVar[tuple] = ("pressure.p_mean",)
 
     def expr(self, fields, p=None):
         p_m = _lookup(fields, p, (P_M_KEY, "pressure.p_mean"), self.p_mean)
@@ -146,7 +145,6 @@ class ViscousLoads:
     role: ClassVar[Role] = Role.WORK
     domain: ClassVar[str] = "surface"
     fields: ClassVar[tuple] = ("x", "w", "u")
-    params: ClassVar[tuple] = ("flow.U", "viscous.friction_factor")
 
     def expr(self, fields, p=None):
         U = _lookup(fields, p, ("U", "flow.U"), self.U_default)
