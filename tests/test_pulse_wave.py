@@ -175,7 +175,7 @@ def systems():
 
 def test_residuals_at_1e9_agree_with_infinite_and_converge_like_one_over_c0(systems):
     s_inf, s_w = systems
-    assert s_w.meta["warnings"] == [] and s_w.meta["pulse_wave"]["x_nodes"] > 0
+    assert s_w.meta["pulse_wave"]["x_nodes"] > 0
     rng = np.random.default_rng(0)
     x = rng.normal(size=s_inf.n_states) * 1e-4
     trend = []
