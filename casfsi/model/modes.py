@@ -17,7 +17,7 @@
 
 Systems built with ``inplane="quasi-static"`` (plates) work the same way on their w
 coordinates: the static system is −∇Π_red(w), Π_red(w) = Π(w, y*(w))
-(:func:`casfsi.model.lagrange.condensed_potential`), so the static states are those of the
+(:func:`casfsi.model.inplane.condensed_potential`), so the static states are those of the
 full model and K_T is the Schur complement of the full one.
 """
 from __future__ import annotations
@@ -30,8 +30,10 @@ import casadi as ca
 import numpy as np
 import scipy.linalg
 
-from .lagrange import (case_signals, condensed_potential, potential_derivatives,
-                       potential_derivatives_mx)
+from .from_case import case_signals
+from .inplane import condensed_potential
+from .mx_backend import potential_derivatives_mx
+from .potential import potential_derivatives
 
 LOAD = "modes.load_factor"
 FLOW = "modes.flow_factor"
@@ -85,7 +87,7 @@ def static_system(system, compile: bool = False):
     ``modes.load_factor`` and the flow factor ``modes.flow_factor`` (mean loads, §8.1)."""
     from ..system import System
     model, case = system.model, system.case
-    cond = getattr(system, "inplane", None)
+    cond = system.inplane
     N, npar = _n(system), len(model.param_names)
     mx = system.meta.get("backend", "sx") == "mx"
     if mx:                       # MX inputs must be single symbols
@@ -127,7 +129,7 @@ def static_state(system, p=None, flow: str | None = None, ds: float = 0.1,
 
     Parameters
     ----------
-    system : System from :func:`casfsi.model.lagrange.system_from_case`
+    system : System from :func:`casfsi.model.from_case.system_from_case`
     p : parameter vector (default the system defaults)
     flow : "quiescent" | "mean" (default ``case.modes.flow``)
     ds : initial continuation step in the factor
@@ -282,7 +284,7 @@ def static_summary(system, st: StaticState) -> dict:
     basis, case = system.model.basis, system.case
     h = case.structure.h
     labels = system.labels[:_n(system)]
-    cond = getattr(system, "inplane", None)
+    cond = system.inplane
     cols = list(range(basis.n)) if cond is None else list(cond.W)   # w of the kept coordinates
     out = {"status": st.status, "message": st.message, "method": st.method,
            "load_factor": st.load_factor, "flow_factor": st.flow_factor,

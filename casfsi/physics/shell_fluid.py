@@ -181,7 +181,6 @@ class InteriorPotentialFlow:
     role: ClassVar[Role] = Role.GYROSCOPIC   # a Lagrangian density, sign +1
     domain: ClassVar[str] = "surface"
     fields: ClassVar[tuple] = ("psi_dot", "psi_x", "w_dot", "w_x")
-    params: ClassVar[tuple] = ("flow.U",)
 
     def weights(self, coords) -> np.ndarray:
         """Ĩ_k/λ_k per coordinate (0 for u, v): the ψ field weights, m."""
@@ -210,7 +209,6 @@ class _ModalFluid:
     L: float
     rho_F: float
     U_default: float = 0.0
-    params: ClassVar[tuple] = ("flow.U",)
 
     def _check(self, basis):
         if basis.n != len(self.coords):
@@ -266,3 +264,13 @@ def shell_fluid_terms(case) -> list:
     U0 = float(getattr(case.flow, "U", 0.0) or 0.0) if getattr(case, "flow", None) else 0.0
     args = (tuple(case.basis.coordinates), float(s.R), float(s.L), float(case.fluid.rho), U0)
     return [FluidKinetic(*args), FluidGyroscopic(*args), FluidFlowStiffness(*args)]
+
+
+def shell_fluid_parameters(case) -> list:
+    """Build-time numbers of the internal fluid (see :mod:`casfsi.physics.parameters`)."""
+    from .declare import Parameter
+    if case.fluid.kind == "none":
+        return []
+    return [Parameter("fluid.rho", "kg/m^3", "build-time", case.fluid.rho,
+                      reason="the fluid density enters the added-mass matrix, which the "
+                             "builder keeps numeric")]
