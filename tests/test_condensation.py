@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from casfsi import System
-from casfsi.continuation import core, floquet
+from casfsi.continuation import bordered, floquet
 from casfsi.continuation.collocation import PeriodicProblem, newton
 from studies.benchmarks._common import chain, oscillator
 
@@ -52,9 +52,9 @@ def check_bordered(prob, u, lam, seed=0):
     assert hasattr(Fu, "factor_bordered")
     rng = np.random.default_rng(seed)
     row = rng.standard_normal(prob.n + 1)
-    fac = core._factor(Fu, Fl, row)
+    fac = bordered.factorize(Fu, Fl, row)
     assert isinstance(fac.lu, type(fac.lu)) and type(fac.lu).__name__ == "CondensedLU"
-    A = core._bordered(Fu, Fl, row).toarray()
+    A = bordered.bordered_matrix(Fu, Fl, row).toarray()
     b = rng.standard_normal(prob.n + 1)
     scale = np.linalg.norm(A, np.inf) * np.linalg.norm(np.linalg.solve(A, b), np.inf)
     np.testing.assert_allclose(fac.solve(b), np.linalg.solve(A, b), atol=1e-11 * scale)

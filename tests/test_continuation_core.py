@@ -14,7 +14,7 @@ import scipy.sparse as sp
 import problems
 from casfsi.continuation import (ContinuationSettings, Corrector, PointKind, continue_branch,
                                  switch_branch)
-from casfsi.continuation import core
+from casfsi.continuation import bordered, stepper
 
 
 def settings(**kw):
@@ -215,7 +215,7 @@ def test_step_grows_to_ds_max_on_an_easy_branch():
 def test_tangent_angle_bounded_by_max_angle(cubic_branch):
     w = np.ones(3)
     pts = cubic_branch.points
-    angles = [core._angle(a.tangent, b.tangent, w) for a, b in zip(pts, pts[1:])]
+    angles = [stepper.tangent_angle(a.tangent, b.tangent, w) for a, b in zip(pts, pts[1:])]
     assert max(angles) <= cubic_branch.settings.max_angle + 1e-12
 
 
@@ -349,7 +349,7 @@ def test_bordered_determinant_sign_and_log_equal_numpy():
         for _ in range(5):
             A = sp.random(n, n, density=0.4, random_state=rng) + sp.identity(n) * rng.normal()
             col, row = rng.normal(size=n), rng.normal(size=n + 1)
-            fac = core._factor(sp.csc_matrix(A), col, row)
+            fac = bordered.factorize(sp.csc_matrix(A), col, row)
             dense = np.block([[A.toarray(), col[:, None]], [row[None, :]]])
             sign, logdet = np.linalg.slogdet(dense)
             assert fac.sign == sign
@@ -713,7 +713,7 @@ def test_plate_divergence_against_an_eigenvalue_root_and_switch():
 
 def test_permutation_parity_against_inversion_count():
     """The LU determinant sign uses the permutation parity; check it against inversions."""
-    from casfsi.continuation.core import _perm_parity
+    from casfsi.continuation.bordered import perm_parity as _perm_parity
 
     def by_inversions(p):
         return (-1) ** sum(p[i] > p[j] for i in range(len(p)) for j in range(i + 1, len(p)))
@@ -816,7 +816,7 @@ def test_lp_bp_location_computes_stability_only_at_the_located_point(monkeypatch
 
     monkeypatch.setattr(type(pr), "stability", counted)
     s = settings(ds=0.1, ds_max=0.3, max_steps=60, lam_min=-4.0, lam_max=4.0)
-    evaluate, complete = core._Stepper.evaluate, core._Stepper.complete
+    evaluate, complete = stepper.Stepper.evaluate, stepper.Stepper.complete
     counts = {"made": 0, "full": 0, "completed": 0}
 
     def counted_evaluate(self, z, t, fac, it, partial=False):
@@ -827,11 +827,11 @@ def test_lp_bp_location_computes_stability_only_at_the_located_point(monkeypatch
         counts["completed"] += st.partial
         return complete(self, st)
 
-    monkeypatch.setattr(core._Stepper, "evaluate", counted_evaluate)
-    monkeypatch.setattr(core._Stepper, "complete", counted_complete)
+    monkeypatch.setattr(stepper.Stepper, "evaluate", counted_evaluate)
+    monkeypatch.setattr(stepper.Stepper, "complete", counted_complete)
     lazy = continue_branch(pr, np.zeros(20), 0.0, s)
     n_lazy, calls["n"], lazy_counts = calls["n"], 0, dict(counts)
-    monkeypatch.setattr(core._Stepper, "evaluate",
+    monkeypatch.setattr(stepper.Stepper, "evaluate",
                         lambda self, z, t, fac, it, partial=False: evaluate(self, z, t, fac, it))
     full = continue_branch(pr, np.zeros(20), 0.0, s)
     n_full = calls["n"]

@@ -18,30 +18,8 @@ from typing import Any
 import numpy as np
 
 from ..atomic import atomic_write
-
-
-class PointKind(enum.Enum):
-    """Kinds of special points: fold (limit point), branch point, Hopf, period doubling,
-    torus (Neimark-Sacker); and the codimension-two points of two-parameter curves
-    (:mod:`casfsi.continuation.curves`): cusp (CP), Bogdanov-Takens (BT), generalized Hopf
-    (GH) of equilibria; cusp of cycles (CPC), fold-flip (LPPD), fold-Neimark-Sacker (LPNS),
-    flip-Neimark-Sacker (PDNS) and the strong resonances 1:1..1:4 (R1-R4) of orbits."""
-    LP = "LP"
-    BP = "BP"
-    HB = "HB"
-    PD = "PD"
-    TR = "TR"
-    CP = "CP"
-    BT = "BT"
-    GH = "GH"
-    CPC = "CPC"
-    LPPD = "LPPD"
-    LPNS = "LPNS"
-    PDNS = "PDNS"
-    R1 = "R1"
-    R2 = "R2"
-    R3 = "R3"
-    R4 = "R4"
+from .problem import rebuild_problem
+from .settings import ContinuationSettings, Corrector, PointKind
 
 
 STATUSES = ("done", "left_range", "max_steps", "min_step", "no_convergence", "adapt_failed",
@@ -421,21 +399,8 @@ def _rebuild_problem(branch: Branch, system, path, kwargs: dict):
         raise ValueError(f"{path}: system= {getattr(system, 'name', '')!r} is not the system "
                          f"the branch was computed for (hash {have[:12]} != "
                          f"{branch.system_hash[:12]})")
-    desc = branch.problem_description or {}
-    kind = desc.get("class")
-    if kind == "PeriodicProblem":
-        from .collocation import PeriodicProblem
-        return PeriodicProblem(system, desc["param"], int(desc["ntst"]), int(desc["ncol"]),
-                               period_multiple=int(desc.get("period_multiple", 1)),
-                               params=np.asarray(desc["base_params"], float),
-                               nodes=desc.get("nodes", "equispaced"),
-                               mesh=np.asarray(desc["mesh"], float), **kwargs)
-    if kind == "EquilibriumProblem":
-        from .equilibria import EquilibriumProblem
-        return EquilibriumProblem(system, desc["param"], t=float(desc.get("t", 0.0)),
-                                  p=np.asarray(desc["p_base"], float), **kwargs)
-    raise ValueError(f"{path}: Branch.load(system=) rebuilds PeriodicProblem and "
-                     f"EquilibriumProblem branches, not {kind!r}: set branch.problem yourself")
+    return rebuild_problem(system, branch.problem_description or {}, where=f"{path}: ",
+                           **kwargs)
 
 
 def _is_number(v) -> bool:
@@ -488,7 +453,7 @@ def _json_clean(obj):
 # Arrays go to the npz file under keys "a<k>"; the JSON header keeps the structure with
 # tagged objects. JSON floats are written with repr, so they round-trip exactly.
 _DATACLASSES = {"BranchPoint": BranchPoint, "SpecialPoint": SpecialPoint, "Branch": Branch,
-                "Stability": Stability}
+                "Stability": Stability, "ContinuationSettings": ContinuationSettings}
 
 
 def _encode(obj, arrays: dict):
@@ -552,15 +517,12 @@ def _decode(obj, arrays: dict):
     raise ValueError(f"Branch.load: unknown tagged object {list(obj)}")
 
 
+_ENUMS = {"PointKind": PointKind, "Corrector": Corrector}
+
+
 def _enum_class(name: str):
-    if name == "PointKind":
-        return PointKind
-    from . import core  # late import: core imports this module
-    return getattr(core, name)
+    return _ENUMS[name]
 
 
 def _dataclass_class(name: str):
-    if name in _DATACLASSES:
-        return _DATACLASSES[name]
-    from . import core
-    return getattr(core, name)
+    return _DATACLASSES[name]

@@ -28,27 +28,35 @@ For SX systems the interval functions inline the right-hand side and take the Ja
 of the scalar graph (fastest C for small models). For MX systems (the shell models, built by
 the MX backend of :mod:`casfsi.model.lagrange`) they are MX graphs that *call* the System's
 ``rhs``, ``jac_x`` and ``jac_p`` Functions at each collocation point, with the chain rule
-written out (:func:`_interval_functions_mx`), so the generated C calls them instead of
+written out (:func:`.collocation_kernels.interval_functions_mx`), so the generated C calls them instead of
 expanding the polynomial into scalar code.
+
+The basis and kernels live in :mod:`.collocation_kernels`, the condensed linear algebra (and
+the Floquet transfer matrices from it) in :mod:`.condensation`; their public names are
+re-exported here.
 """
 from __future__ import annotations
 
 import warnings
 import weakref
-from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
-import scipy
-import scipy.linalg
 import scipy.sparse as sp
 from scipy.sparse.linalg import splu
 
 from ..model.codegen import compile_functions
 from . import floquet
-
+from .bordered import Factor, bordered_matrix
 from .branch import PointKind, Stability  # noqa: F401
-from .core import ContinuationProblem, _bordered, _Factor
+from .collocation_kernels import (CollocationBasis, Kernels, interval_functions, is_mx,  # noqa: F401
+                                  radau_points)
+from .condensation import Condensation, CondensedLU, MeshSystem  # noqa: F401
+from .problem import ContinuationProblem
+
+__all__ = ["PeriodicProblem", "newton", "newton_bordered", "CollocationBasis", "radau_points",
+           "is_mx", "Condensation", "MeshSystem", "CondensedLU", "STIFF_RATIO_WARN",
+           "CONDENSE_MIN_STATES"]
 
 
 #: Warn when max|eig(∂f/∂x)|·h·T exceeds this (the collocation stability function of a mode
@@ -59,587 +67,6 @@ STIFF_RATIO_WARN = 4.0
 #: measured with dense ∂f/∂x, NTST 20, single-threaded BLAS: factor + solve + multipliers 13 vs
 #: 11 ms (sparse LU) at 18 states, 20 vs 29 ms at 32, 38 vs 78 ms at 48
 CONDENSE_MIN_STATES = 24
-
-
-# ---------------------------------------------------------------------------- basis
-@dataclass(frozen=True)
-class CollocationBasis:
-    """Lagrange basis on one mesh interval, ζ ∈ [0, 1].
-
-    Attributes
-    ----------
-    ncol : int, number of Gauss-Legendre collocation points (polynomial degree)
-    nodes : np.ndarray (ncol+1,), interpolation nodes ζ_k (0 and 1 included)
-    z : np.ndarray (ncol,), Gauss-Legendre points on [0, 1]
-    w : np.ndarray (ncol,), Gauss-Legendre weights on [0, 1] (sum 1)
-    L : np.ndarray (ncol, ncol+1), L_k(z_c)
-    D : np.ndarray (ncol, ncol+1), L_k'(z_c) (derivative in ζ)
-    dm : np.ndarray (ncol+1,), the constant ncol-th derivative of L_k
-
-    >>> b = CollocationBasis.make(3)
-    >>> round(float(b.w.sum()), 12)
-    1.0
-    """
-
-    ncol: int
-    nodes: np.ndarray
-    z: np.ndarray
-    w: np.ndarray
-    L: np.ndarray
-    D: np.ndarray
-    dm: np.ndarray
-
-    @staticmethod
-    def make(ncol: int, nodes: str = "equispaced") -> "CollocationBasis":
-        """Basis of degree ``ncol`` with ``nodes`` "equispaced" (AUTO-07p), "lobatto" (both
-        collocated at the Gauss–Legendre points) or "radau" (Radau IIA: interpolation at 0
-        and the ncol right Radau points, collocated at those points; see :func:`radau_points`).
-        """
-        if not 2 <= int(ncol) <= 7:
-            raise ValueError(f"ncol must be in 2..7, got {ncol}")
-        m = int(ncol)
-        if nodes == "equispaced":
-            zeta = np.linspace(0.0, 1.0, m + 1)
-        elif nodes == "lobatto":
-            inner = np.polynomial.legendre.Legendre.basis(m).deriv().roots()
-            zeta = np.concatenate([[0.0], 0.5 * (np.sort(inner.real) + 1.0), [1.0]])
-        elif nodes == "radau":
-            zeta = np.concatenate([[0.0], radau_points(m)[0]])
-        else:
-            raise ValueError(f"nodes must be 'equispaced', 'lobatto' or 'radau', got {nodes!r}")
-        if nodes == "radau":
-            z, w = radau_points(m)
-        else:
-            xg, wg = np.polynomial.legendre.leggauss(m)
-            z, w = 0.5 * (xg + 1.0), 0.5 * wg
-        polys = [_lagrange_poly(zeta, k) for k in range(m + 1)]
-        L = np.array([[np.polyval(pk, zc) for pk in polys] for zc in z])
-        D = np.array([[np.polyval(np.polyder(pk), zc) for pk in polys] for zc in z])
-        dm = np.array([np.polyder(pk, m)[0] for pk in polys])
-        return CollocationBasis(m, zeta, z, w, L, D, dm)
-
-    def values(self, zeta) -> np.ndarray:
-        """Lagrange basis values at points ``zeta`` (array (len(zeta), ncol+1))."""
-        zeta = np.atleast_1d(np.asarray(zeta, float))
-        out = np.ones((zeta.size, self.ncol + 1))
-        for k in range(self.ncol + 1):
-            for l in range(self.ncol + 1):
-                if l != k:
-                    out[:, k] *= (zeta - self.nodes[l]) / (self.nodes[k] - self.nodes[l])
-        return out
-
-
-def radau_points(m: int):
-    """Right Radau points and weights on [0, 1]: the m roots of P_m(2ζ−1) − P_{m−1}(2ζ−1)
-    (ζ = 1 included) and the quadrature weights exact to degree 2m − 2.
-
-    Collocation at these points is the Radau IIA method: order 2m − 1 at the mesh points
-    (Gauss: 2m), stability function the (m−1, m) Padé approximant of exp, R(z) → 0 as
-    z → −∞ (L-stable; Gauss: the (m, m) approximant, |R| → 1), so that a strongly damped fast
-    mode under-resolved by the mesh (|λ|·h·T ≫ 1) gets a multiplier near 0, as exp(λT).
-    """
-    leg = np.polynomial.legendre.Legendre
-    z = 0.5 * (np.sort((leg.basis(m) - leg.basis(m - 1)).roots().real) + 1.0)
-    z[-1] = 1.0
-    V = np.vander(z, m, increasing=True).T                  # rows: moments ζ^k, k < m
-    w = np.linalg.solve(V, 1.0 / np.arange(1, m + 1))
-    return z, w
-
-
-def _lagrange_poly(nodes, k):
-    """Coefficients (np.polyval order) of the k-th Lagrange polynomial on ``nodes``."""
-    others = np.delete(nodes, k)
-    return np.poly(others) / np.prod(nodes[k] - others)
-
-
-# ---------------------------------------------------------------------------- compiled kernels
-def is_mx(system) -> bool:
-    """True when the System's right-hand side is an MX graph (large tabled models)."""
-    return isinstance(system.f_expr, ca.MX)
-
-
-def _interval_functions(system, basis: CollocationBasis):
-    """CasADi Functions of one interval: residual and (residual, ∂/∂xb, ∂/∂T, ∂/∂p).
-
-    SX systems: the right-hand side is inlined and the interval Jacobian is taken by AD of
-    the scalar graph (fastest C for small models). MX systems: :func:`_interval_functions_mx`.
-    """
-    if is_mx(system):
-        return _interval_functions_mx(system, basis)
-    n, m = system.n_states, basis.ncol
-    xb = ca.SX.sym("xb", (m + 1) * n)
-    tau0, h, T = ca.SX.sym("tau0"), ca.SX.sym("h"), ca.SX.sym("T")
-    p = ca.SX.sym("p", system.n_params)
-    X = ca.reshape(xb, n, m + 1)
-    rhs = system.symbolic_functions["rhs"]
-    rows = []
-    for c in range(m):
-        xc = ca.mtimes(X, ca.DM(basis.L[c]))
-        dxc = ca.mtimes(X, ca.DM(basis.D[c]))
-        tc = T * (tau0 + h * basis.z[c])
-        rows.append(dxc - h * T * rhs(tc, xc, p))
-    r = ca.vertcat(*rows)
-    args, names = [xb, tau0, h, T, p], ["xb", "tau0", "h", "T", "p"]
-    res = ca.Function("coll_res", args, [r], names, ["r"])
-    jac = ca.Function("coll_jac", args,
-                      [r, ca.jacobian(r, xb), ca.densify(ca.jacobian(r, T)),
-                       ca.densify(ca.jacobian(r, p))], names, ["r", "J", "JT", "Jp"])
-    return res, jac
-
-
-def _interval_functions_mx(system, basis: CollocationBasis):
-    """The interval Functions of an MX system, as calls of the System's Functions.
-
-    With r_c = Σ_k D_ck x_k − h T f(t_c, x_c, p), t_c = T (τ_0 + h z_c), x_c = Σ_k L_ck x_k
-    (chain rule written out, no AD through the model):
-
-        ∂r_c/∂x_k = D_ck I − h T L_ck ∂f/∂x(t_c, x_c, p)        (the System's ``jac_x``)
-        ∂r_c/∂T   = −h f − h T (τ_0 + h z_c) ∂f/∂t               (``rhs_t``: AD in t only)
-        ∂r_c/∂p   = −h T ∂f/∂p                                   (the System's ``jac_p``)
-
-    ``rhs``, ``jac_x``, ``jac_p`` enter as call nodes, so the generated C calls them once per
-    collocation point instead of inlining the polynomial into scalar code.
-    """
-    n, m = system.n_states, basis.ncol
-    sf = system.symbolic_functions
-    rhs, jac_x, jac_p = sf["rhs"], sf["jac_x"], sf["jac_p"]
-    rhs_t = ca.Function("rhs_t", [system.t, system.x, system.p],
-                        [ca.jacobian(system.f_expr, system.t)], ["t", "x", "p"], ["ft"])
-    xb = ca.MX.sym("xb", (m + 1) * n)
-    tau0, h, T = ca.MX.sym("tau0"), ca.MX.sym("h"), ca.MX.sym("T")
-    p = ca.MX.sym("p", system.n_params)
-    X = ca.reshape(xb, n, m + 1)
-    eye = ca.MX(ca.DM.eye(n))
-    rows, jrows, jT, jp = [], [], [], []
-    for c in range(m):
-        xc = ca.mtimes(X, ca.DM(basis.L[c]))
-        dxc = ca.mtimes(X, ca.DM(basis.D[c]))
-        sc = tau0 + h * basis.z[c]
-        tc = T * sc
-        fc = rhs(tc, xc, p)
-        hT = h * T
-        rows.append(dxc - hT * fc)
-        Jc = jac_x(tc, xc, p)
-        jrows.append(ca.horzcat(*[basis.D[c, k] * eye - (hT * basis.L[c, k]) * Jc
-                                  for k in range(m + 1)]))
-        jT.append(-h * fc - hT * sc * rhs_t(tc, xc, p))
-        jp.append(-hT * jac_p(tc, xc, p))
-    r = ca.vertcat(*rows)
-    args, names = [xb, tau0, h, T, p], ["xb", "tau0", "h", "T", "p"]
-    res = ca.Function("coll_res", args, [r], names, ["r"])
-    jac = ca.Function("coll_jac", args,
-                      [r, ca.vertcat(*jrows), ca.densify(ca.vertcat(*jT)),
-                       ca.densify(ca.vertcat(*jp))], names, ["r", "J", "JT", "Jp"])
-    return res, jac
-
-
-class _Kernels:
-    """Mapped, compiled interval functions with preallocated zero-copy buffers."""
-
-    def __init__(self, jac_fun, res_fun, ntst, n, m, n_params, threads: int = 1):
-        self.ntst, self.nb, self.nr = ntst, (m + 1) * n, m * n
-        if threads > 1:  # CasADi thread map: T and p repeated per interval
-            self.map_jac = jac_fun.map(ntst, "thread", int(threads))
-            self.map_res = res_fun.map(ntst, "thread", int(threads))
-            self.T, self.p = np.zeros(ntst), np.zeros((ntst, n_params))
-        else:
-            rj = [False, False, False, True, True]
-            self.map_jac = jac_fun.map(ntst, rj, [False, False, False, False])
-            self.map_res = res_fun.map(ntst, rj, [False])
-            self.T, self.p = np.zeros(1), np.zeros(n_params)
-        self.sp_block = jac_fun.sparsity_out(1)
-        self.nnz_block = self.sp_block.nnz()
-        self.xb = np.zeros((ntst, self.nb))
-        self.tau0 = np.zeros(ntst)
-        self.h = np.zeros(ntst)
-        self.r = np.zeros((ntst, self.nr))
-        self.J = np.zeros(ntst * self.nnz_block)
-        self.JT = np.zeros((ntst, self.nr))
-        self.Jp = np.zeros((ntst, n_params, self.nr))  # column-major (nr, np) per interval
-        self._jac = self._bind(self.map_jac, [self.r, self.J, self.JT, self.Jp])
-        self._res = self._bind(self.map_res, [self.r])
-
-    def _bind(self, fun, outs):
-        buf, ev = fun.buffer()
-        for i, a in enumerate([self.xb, self.tau0, self.h, self.T, self.p]):
-            buf.set_arg(i, memoryview(a))
-        for i, a in enumerate(outs):
-            buf.set_res(i, memoryview(a))
-        return buf, ev
-
-    def set_inputs(self, blocks, tau0, h, T, p):
-        np.copyto(self.xb, blocks)
-        np.copyto(self.tau0, tau0)
-        np.copyto(self.h, h)
-        self.T[:] = T
-        self.p[...] = p
-
-    def residual(self):
-        self._res[1]()
-        return self.r
-
-    def jacobian(self):
-        self._jac[1]()
-        return self.r, self.J, self.JT, self.Jp
-
-
-# ---------------------------------------------------------------------------- condensation
-#: scipy.linalg's LU and triangular solves take stacks of matrices from SciPy 1.15 on (one
-#: call instead of one per interval: a call costs ~1 ms when OpenBLAS threads wake up on a
-#: loaded machine); older versions loop here
-_BATCHED_LINALG = tuple(int(v) for v in scipy.__version__.split(".")[:2]) >= (1, 15)
-
-
-def _stacked(fun, *arrays, **kw):
-    """``fun`` over a stack of matrices (leading axis): one batched call, or a loop."""
-    if _BATCHED_LINALG:
-        return fun(*arrays, **kw)
-    out = [fun(*args, **kw) for args in zip(*arrays)]
-    if isinstance(out[0], tuple):
-        return tuple(np.stack(parts) for parts in zip(*out))
-    return np.stack(out)
-
-
-#: matrices up to this size are solved by numpy's batched ``solve`` instead of scipy's
-#: triangular solves: scipy's getrs/trtrs cost ~1 ms a call when the BLAS threads wake up on a
-#: loaded machine (measured 20× on a 2-state continuation), numpy's stacked gesv ~10 µs
-_SMALL = 64
-
-
-def _np_solve(A, b):
-    """numpy's stacked solve of A (K, m, m) with b (K, m) or (K, m, k)."""
-    if b.ndim == A.ndim - 1:
-        return np.linalg.solve(A, b[..., None])[..., 0]
-    return np.linalg.solve(A, b)
-
-
-def _tri_solve(T, b, lower: bool, unit_diagonal: bool = False):
-    """Stacked triangular solves T_j⁻¹ b_j (T with its diagonal stored, as scipy's LU gives)."""
-    if T.shape[-1] <= _SMALL:
-        return _np_solve(T, b)
-    return _stacked(scipy.linalg.solve_triangular, T, b, lower=lower,
-                    unit_diagonal=unit_diagonal)
-
-
-def _lu_solve_stacked(lu, piv, b):
-    """B_j⁻¹ b_j from stacked LU factors (lu (K, m, m), piv (K, m)), b (K, m) or (K, m, k)."""
-    if _BATCHED_LINALG:
-        return scipy.linalg.lu_solve((lu, piv), b, check_finite=False)
-    return np.stack([scipy.linalg.lu_solve((a, p), bj, check_finite=False)
-                     for a, p, bj in zip(lu, piv, b)])
-
-
-class _SecondOrder:
-    """B_j⁻¹ for first-order forms of second-order systems, x = (q, v) with q' = v exactly.
-
-    The q rows of an interval block are then D1 ⊗ I (on q_1..q_m) and −hT L1 ⊗ I (on v_1..v_m)
-    (D1, L1: the basis columns of the nodes 1..m), so q = (D1⁻¹ ⊗ I) r_q + hT (K ⊗ I) v with
-    K = D1⁻¹ L1, and only the v rows need an LU: S_v = B_vv + hT B_vq (K ⊗ I), half the size
-    (an eighth of the LU work). det B_j = det(D1)^(n/2) · det S_v (the q/v reordering is the
-    same on rows and columns). Used when every block has that pattern to 1e-12.
-    """
-
-    @staticmethod
-    def detect(blocks, n, basis):
-        N, nr, nb = blocks.shape
-        m = basis.ncol
-        if n % 2 or nr != m * n:
-            return None
-        nq = n // 2
-        Bq = blocks.reshape(N, m, n, m + 1, n)[:, :, :nq]         # q rows (N, m, nq, m+1, n)
-        k = int(np.argmax(np.abs(basis.L[0])))   # L[0, 0] = 0 for nodes="radau"
-        hT = -Bq[:, 0, 0, k, nq] / basis.L[0, k]
-        E = np.zeros_like(Bq)
-        eye = np.eye(nq)
-        E[..., :nq] = basis.D[None, :, None, :, None] * eye[None, None, :, None, :]
-        E[..., nq:] = -(hT[:, None, None, None, None] * basis.L[None, :, None, :, None]) \
-            * eye[None, None, :, None, :]
-        if not np.max(np.abs(Bq - E)) <= 1e-12 * (1.0 + np.max(np.abs(Bq))):
-            return None
-        return _SecondOrder(blocks, n, basis, hT)
-
-    def __init__(self, blocks, n, basis, hT):
-        N = blocks.shape[0]
-        m, nq = basis.ncol, n // 2
-        self.m, self.nq, self.hT = m, nq, hT
-        D1, L1 = basis.D[:, 1:], basis.L[:, 1:]
-        self.Dinv = np.linalg.inv(D1)
-        self.K = self.Dinv @ L1
-        B = blocks[:, :, n:].reshape(N, m, n, m, n)              # rows (c, i), cols (k, i')
-        self.Bvq = np.ascontiguousarray(B[:, :, nq:, :, :nq]).reshape(N, m * nq, m * nq)
-        Bvv = B[:, :, nq:, :, nq:].reshape(N, m * nq, m * nq)
-        BK = np.einsum("nrai,ab->nrbi", self.Bvq.reshape(N, m * nq, m, nq), self.K)
-        Sv = Bvv + hT[:, None, None] * BK.reshape(N, m * nq, m * nq)
-        lu, piv = _stacked(scipy.linalg.lu_factor, Sv, check_finite=False)
-        d = np.diagonal(lu, axis1=1, axis2=2)
-        if not np.all(np.isfinite(d)) or np.any(d == 0):
-            raise np.linalg.LinAlgError("singular interval block of the collocation Jacobian")
-        swaps = np.count_nonzero(piv != np.arange(piv.shape[1])[None, :])
-        sd, ld = np.linalg.slogdet(D1)
-        self.sign = float(np.prod(np.sign(d))) * (-1.0 if swaps % 2 else 1.0) * \
-            float(sd) ** (N * nq)
-        self.logdet = float(np.sum(np.log(np.abs(d)))) + N * nq * float(ld)
-        self.lu, self.piv = lu, piv
-
-    def solve(self, b):
-        vec = b.ndim == 2
-        N = b.shape[0]
-        m, nq = self.m, self.nq
-        r = b.reshape(N, m, 2 * nq, -1)
-        rq, rv = r[:, :, :nq], r[:, :, nq:]
-        Dq = np.einsum("ac,ncik->naik", self.Dinv, rq)              # (D1⁻¹ ⊗ I) r_q
-        y = rv.reshape(N, m * nq, -1) - self.Bvq @ Dq.reshape(N, m * nq, -1)
-        v = _lu_solve_stacked(self.lu, self.piv, y).reshape(N, m, nq, -1)
-        q = Dq + self.hT[:, None, None, None] * np.einsum("ab,nbik->naik", self.K, v)
-        out = np.concatenate([q, v], axis=2).reshape(N, m * 2 * nq, -1)
-        return out[..., 0] if vec else out
-
-
-class Condensation:
-    """The interval blocks of one Jacobian evaluation with their interior unknowns eliminated.
-
-    Interval j's linearised collocation equations (m·n rows, m = ncol) read
-    ``A0_j x_j + B_j w_j + E_j e = b_j`` with w_j = (y_j, x_{j+1}) the interior nodes and the
-    next mesh value, e the extra unknowns (T, λ). One LAPACK LU per interval (``getrf``, partial
-    pivoting; the intervals are independent) gives V_j = B_j⁻¹ A0_j, so that
-
-        w_j = B_j⁻¹ b_j − V_j x_j − B_j⁻¹ E_j e,
-
-    and the transfer matrices of the discretised variational equation, x_{j+1} = M_j x_j with
-    M_j = −(last n rows of V_j), the same as :func:`floquet.transfer_matrices` (the same LU).
-    The bordered Jacobian reduces to the mesh-point system (:class:`CondensedLU`).
-
-    Attributes
-    ----------
-    lu, piv : stacked LU factors of the B_j (:func:`scipy.linalg.lu_factor`)
-    V : array (ntst, m·n, n), B_j⁻¹ A0_j
-    sign, logdet : sign and log|·| of ∏_j det B_j
-    """
-
-    def __init__(self, blocks: np.ndarray, n: int, basis: "CollocationBasis | None" = None):
-        blocks = np.asarray(blocks, float)
-        self.n = int(n)
-        self._B = self._so = None
-        if basis is not None and blocks.shape[1] > _SMALL:
-            self._so = _SecondOrder.detect(blocks, n, basis)
-        if self._so is not None:
-            self.sign, self.logdet = self._so.sign, self._so.logdet
-        else:
-            lu, piv = _stacked(scipy.linalg.lu_factor, np.ascontiguousarray(blocks[:, :, n:]),
-                               check_finite=False)
-            d = np.diagonal(lu, axis1=1, axis2=2)
-            if not np.all(np.isfinite(d)) or np.any(d == 0):
-                raise np.linalg.LinAlgError("singular interval block of the collocation "
-                                            "Jacobian")
-            swaps = np.count_nonzero(piv != np.arange(piv.shape[1])[None, :])
-            self.sign = float(np.prod(np.sign(d))) * (-1.0 if swaps % 2 else 1.0)
-            self.logdet = float(np.sum(np.log(np.abs(d))))
-            self.lu, self.piv = lu, piv
-            if blocks.shape[1] <= _SMALL:
-                self._B = np.ascontiguousarray(blocks[:, :, n:])
-        self.V = self.solve_intervals(blocks[:, :, :n])
-
-    @property
-    def second_order(self) -> bool:
-        """True when the blocks were eliminated with the kinematic rows q' = v (halved LU)."""
-        return self._so is not None
-
-    def solve_intervals(self, b: np.ndarray) -> np.ndarray:
-        """B_j⁻¹ b_j for every interval: b (ntst, m·n) or (ntst, m·n, k)."""
-        if self._so is not None:
-            return self._so.solve(b)
-        if self._B is not None:
-            return _np_solve(self._B, b)
-        return _lu_solve_stacked(self.lu, self.piv, b)
-
-    def transfer(self) -> np.ndarray:
-        """Transfer matrices M_j (ntst, n, n), x_{j+1} = M_j x_j."""
-        return -self.V[:, -self.n:, :]
-
-
-def _parity(p: np.ndarray) -> np.ndarray:
-    """±1, the signs of the permutations in the rows of ``p`` (K, m) (inversion count)."""
-    inv = np.sum(np.triu(p[:, :, None] > p[:, None, :], 1), axis=(1, 2))
-    return np.where(inv % 2, -1.0, 1.0)
-
-
-class MeshSystem:
-    """The mesh-point system of the condensation, by pairwise block elimination.
-
-    Rows ``A_j x_j + B_j x_{j+1} + C_j e = β_j`` (j < NTST; n×n blocks), the periodicity
-    ``x_0 − x_NTST + E e = b`` and ``len(e)`` dense rows ``Σ_k G_k x_k + H e = b_e``. Each level
-    pairs consecutive rows and eliminates their shared mesh value by an LU with partial
-    pivoting of the stacked 2n×n column (AUTO-07p's local pivoting: stable where a product of
-    transfer matrices, single shooting, is not), halving the rows until one row in (x_0,
-    x_NTST) is left; that, the periodicity and the dense rows form a (2n + len(e)) square
-    system, LU-factorised. det S = ∏ (pivot-block det · row-permutation sign) · det(last); each
-    eliminated row group and mesh value are a matched pair, so no other sign enters.
-    """
-
-    def __init__(self, A, B, C, E, G, H):
-        N, n, _ = A.shape
-        self.n, self.N, self.ne = n, N, H.shape[0]
-        G, H = np.array(G, float), np.array(H, float)
-        nodes = np.arange(N + 1)
-        sign, logdet = 1.0, 0.0
-        self.levels = []
-        while A.shape[0] > 1:
-            K = A.shape[0]
-            P = K // 2
-            lft, rgt = slice(0, 2 * P, 2), slice(1, 2 * P, 2)
-            perm, L, U = _stacked(scipy.linalg.lu, np.concatenate([B[lft], A[rgt]], axis=1),
-                                  p_indices=True)
-            d = np.diagonal(U, axis1=1, axis2=2)
-            if not np.all(np.isfinite(d)) or np.any(d == 0):
-                raise np.linalg.LinAlgError("singular mesh-point system")
-            sign *= float(np.prod(np.sign(d)) * np.prod(_parity(perm)))
-            logdet += float(np.sum(np.log(np.abs(d))))
-            q = np.argsort(perm, axis=1)                       # L U = rows q of the stack
-            Z = np.zeros_like(A[lft])
-            other = np.concatenate([np.concatenate([A[lft], Z], axis=1),
-                                    np.concatenate([Z, B[rgt]], axis=1),
-                                    np.concatenate([C[lft], C[rgt]], axis=1)], axis=2)
-            other = np.take_along_axis(other, q[:, :, None], axis=1)
-            L1, L2 = L[:, :n], L[:, n:]
-            top = _tri_solve(L1, other[:, :n], lower=True, unit_diagonal=True)
-            bot = other[:, n:] - L2 @ top
-            left, mid, right = nodes[0:2 * P:2], nodes[1:2 * P:2], nodes[2:2 * P + 1:2]
-            # the dense rows lose x_mid: G_mid U⁻¹ times the pivot rows
-            Zm = np.swapaxes(_tri_solve(np.swapaxes(U, 1, 2), np.moveaxis(G[:, mid], 0, 2),
-                                        lower=True), 1, 2)
-            # Zm (P, ne, n); top rows: U x_mid + T_l x_left + T_r x_right + T_e e
-            G[:, left] -= np.einsum("pen,pnk->epk", Zm, top[:, :, :n])
-            G[:, right] -= np.einsum("pen,pnk->epk", Zm, top[:, :, n:2 * n])
-            H -= np.einsum("pen,pnk->ek", Zm, top[:, :, 2 * n:])
-            G[:, mid] = 0.0
-            self.levels.append({"q": q, "L1": L1, "L2": L2, "U": U, "top": top, "Zm": Zm,
-                                "left": left, "mid": mid, "right": right, "K": K})
-            if K % 2:  # the last row waits for the next level
-                A, B, C = (np.concatenate([bot[:, :, sl], X[-1:]], axis=0) for sl, X in
-                           ((slice(0, n), A), (slice(n, 2 * n), B), (slice(2 * n, None), C)))
-                nodes = np.append(nodes[0:K + 1:2], nodes[K])
-            else:
-                A, B, C = bot[:, :, :n], bot[:, :, n:2 * n], bot[:, :, 2 * n:]
-                nodes = nodes[0:K + 1:2]
-        self._finish(A, B, C, E, G, H, nodes, sign, logdet)
-
-    def _finish(self, A, B, C, E, G, H, nodes, sign, logdet):
-        """LU of the last system: rows (periodicity, the last row, dense rows) in (x_0, x_N, e)."""
-        n, ne = self.n, self.ne
-        eye = np.eye(n)
-        F = np.block([[eye, -eye, E], [A[0], B[0], C[0]], [G[:, 0], G[:, -1], H]])
-        self.lu = scipy.linalg.lu_factor(F, check_finite=False)
-        d = np.diagonal(self.lu[0])
-        if not np.all(np.isfinite(d)) or np.any(d == 0):
-            raise np.linalg.LinAlgError("singular mesh-point system")
-        piv = self.lu[1]
-        self.sign = sign * float(np.prod(np.sign(d))) * (
-            -1.0 if np.count_nonzero(piv != np.arange(piv.size)) % 2 else 1.0)
-        self.logdet = logdet + float(np.sum(np.log(np.abs(d))))
-
-    def solve(self, b_per, beta, b_e):
-        """(x (N+1, n, k), e (ne, k)) for right-hand sides b_per (n, k), β (N, n, k), b_e."""
-        n, N = self.n, self.N
-        b_e = np.array(b_e, float)
-        tops = []
-        for lev in self.levels:
-            P = lev["q"].shape[0]
-            K = lev["K"]
-            r = np.concatenate([beta[0:2 * P:2], beta[1:2 * P:2]], axis=1)
-            r = np.take_along_axis(r, lev["q"][:, :, None], axis=1)
-            top = _tri_solve(lev["L1"], r[:, :n], lower=True, unit_diagonal=True)
-            bot = r[:, n:] - lev["L2"] @ top
-            b_e -= np.einsum("pen,pnk->ek", lev["Zm"], top)
-            tops.append(top)
-            beta = np.concatenate([bot, beta[-1:]], axis=0) if K % 2 else bot
-        sol = scipy.linalg.lu_solve(self.lu, np.concatenate([b_per, beta[0], b_e]),
-                                    check_finite=False)
-        k = sol.shape[1]
-        x = np.zeros((N + 1, n, k))
-        x[0], x[N], e = sol[:n], sol[n:2 * n], sol[2 * n:]
-        for lev, top in zip(reversed(self.levels), reversed(tops)):
-            T = lev["top"]
-            rhs = top - T[:, :, :n] @ x[lev["left"]] - T[:, :, n:2 * n] @ x[lev["right"]] \
-                - np.einsum("pne,ek->pnk", T[:, :, 2 * n:], e)
-            x[lev["mid"]] = _tri_solve(lev["U"], rhs, lower=False)
-        return x, e
-
-
-class CondensedLU:
-    """Solver of the bordered collocation matrix [[F_u, F_λ], [rowᵀ]] by condensation.
-
-    With the interval unknowns w_j eliminated (:class:`Condensation`), what is left is the
-    mesh-point system S in (x_0, ..., x_NTST, e) (e = (T, λ) or λ): the periodicity rows,
-    ``x_{j+1} + V_j' x_j + U_j' e = β_j'`` (primes: the last n rows, U_j = B_j⁻¹ E_j,
-    β_j = B_j⁻¹ b_j) and the phase and border rows with their interior-node terms substituted.
-    S ((NTST+1)·n + len(e) unknowns, n×n blocks) is solved by :class:`MeshSystem`. det of the
-    bordered matrix = ∏_j det B_j · det S (the eliminated rows and columns are matched groups
-    of equal size, so the symmetric reordering does not change the sign). ``solve(b,
-    trans="T")`` (rare: left null vectors at branch points) factorises the full bordered matrix
-    on first use.
-    """
-
-    def __init__(self, problem: "PeriodicProblem", cond: Condensation, F_u, F_lam, row):
-        pr = problem
-        n, N, m = pr.nx, pr.ntst, pr.ncol
-        self.problem, self.cond = pr, cond
-        self.F_u, self.F_lam, self.row = F_u, np.asarray(F_lam, float), np.asarray(row, float)
-        nX, nF = pr.nX, pr.n
-        ne = nF + 1 - nX                      # extra unknowns: (T, λ) or λ
-        self.ne = ne
-        # extra columns of the bordered matrix over the F rows: T column (autonomous), F_λ
-        E = self.F_lam.reshape(-1, 1)
-        if not pr.forced:
-            E = np.hstack([F_u[:, nX:].toarray(), E])
-        r0 = n + N * m * n                    # periodicity and collocation rows
-        E_per, E_coll = E[:n], E[n:r0].reshape(N, m * n, ne)
-        # extra rows: phase (autonomous) and the border row, split into X and e parts
-        Xrows = [self.row[:nX]]
-        Hrows = [self.row[nX:]]
-        if not pr.forced:
-            ph = F_u[nF - 1, :].toarray().ravel()
-            Xrows.insert(0, ph[:nX])
-            Hrows.insert(0, np.append(ph[nX:], E[nF - 1, -1]))
-        G, H = np.array(Xrows), np.array(Hrows)   # (ne, nX), (ne, ne)
-        Gn = G.reshape(ne, pr.nnodes, n)
-        self.Gy = Gn[:, :-1].reshape(ne, N, m, n)[:, :, 1:].reshape(ne, N, (m - 1) * n)
-        Gx = np.concatenate([Gn[:, :-1].reshape(ne, N, m, n)[:, :, 0], Gn[:, -1:]], axis=1)
-        V = cond.V
-        self.U = cond.solve_intervals(E_coll)              # (N, m n, ne)
-        ny = (m - 1) * n
-        Gx[:, :N] -= np.einsum("ejk,jkn->ejn", self.Gy, V[:, :ny, :])
-        He = H - np.einsum("ejk,jkf->ef", self.Gy, self.U[:, :ny, :])
-        # the mesh-point system: rows (periodicity, R_0', ..., R_{N-1}', extra rows),
-        # columns (x_0, ..., x_N, e)
-        self.mesh = MeshSystem(V[:, -n:, :], np.broadcast_to(np.eye(n), (N, n, n)),
-                               self.U[:, -n:, :], E_per, Gx, He)
-        self.sign = cond.sign * self.mesh.sign
-        self.logdet = cond.logdet + self.mesh.logdet
-        self._full = None
-
-    def solve(self, b, trans: str = "N") -> np.ndarray:
-        """Solution of the bordered system (trans "N") or of its transpose ("T")."""
-        b = np.asarray(b, float)
-        if trans != "N":
-            if self._full is None:
-                self._full = splu(_bordered(self.F_u, self.F_lam, self.row),
-                                  permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.1)
-            return self._full.solve(b, trans=trans)
-        pr, cond, ne = self.problem, self.cond, self.ne
-        n, N, m = pr.nx, pr.ntst, pr.ncol
-        vec = b.ndim == 1
-        B = b.reshape(b.shape[0], -1)
-        k = B.shape[1]
-        r0 = n + N * m * n
-        beta = cond.solve_intervals(B[n:r0].reshape(N, m * n, k))       # (N, m n, k)
-        ny = (m - 1) * n
-        x, e = self.mesh.solve(B[:n], beta[:, -n:, :],
-                               B[r0:] - np.einsum("ejk,jkl->el", self.Gy, beta[:, :ny, :]))
-        w = beta - np.einsum("jrn,jnl->jrl", cond.V, x[:N]) \
-            - np.einsum("jre,el->jrl", self.U, e)
-        nodes = np.concatenate([x[:N, None], w[:, :ny].reshape(N, m - 1, n, k)], axis=1)
-        out = np.concatenate([nodes.reshape(N * m * n, k), x[N], e])
-        return out[:, 0] if vec else out
 
 
 # ---------------------------------------------------------------------------- the problem
@@ -747,14 +174,14 @@ class PeriodicProblem(ContinuationProblem):
         self._adapt_calls = 0
         self.mesh = self._check_mesh(mesh)
         self._compile = compile
-        res, jac = _interval_functions(system, self.basis)
+        res, jac = interval_functions(system, self.basis)
         self._res_sym = res  # in-memory graph: differentiable for the IPOPT corrector
         built = compile_functions([res, jac], prefix=f"coll_{_c_name(system.name)}_m{ncol}",
                                   compile=compile)
         self.build_s = built.build_s
         self._res_fun, self._jac_fun = built.functions["coll_res"], built.functions["coll_jac"]
         self.threads = int(threads)
-        self._kernels = _Kernels(self._jac_fun, self._res_fun, self.ntst, self.nx, self.ncol,
+        self._kernels = Kernels(self._jac_fun, self._res_fun, self.ntst, self.nx, self.ncol,
                                  system.n_params, self.threads)
         self._index_maps()
         self._cache = None
@@ -918,13 +345,13 @@ class PeriodicProblem(ContinuationProblem):
         return c["condensation"]
 
     def factor_bordered(self, F_u, F_lam, row, c=None):
-        """Factorisation of [[F_u, F_λ], [rowᵀ]] as the continuation core's ``_Factor``
+        """Factorisation of [[F_u, F_λ], [rowᵀ]] as the continuation core's ``Factor``
         (``lu.solve``, det sign and log|det|), by condensation of the interval blocks of the
         evaluation ``c`` behind ``F_u`` (:class:`CondensedLU`)."""
         if c is None:
             c = self._cache
         lu = CondensedLU(self, self._condensation(c), F_u, F_lam, row)
-        return _Factor(lu, F_u, lu.F_lam, lu.sign, lu.logdet)
+        return Factor(lu, F_u, lu.F_lam, lu.sign, lu.logdet)
 
     def blocks(self, u, lam) -> np.ndarray:
         """Dense interval Jacobians ∂R_j/∂x_block, array (ntst, ncol*n, (ncol+1)*n)."""
@@ -1414,6 +841,15 @@ class PeriodicProblem(ContinuationProblem):
             out = np.append(out, u[-1] * repeat)
         return out
 
+    @classmethod
+    def from_description(cls, system, desc: dict, **kwargs) -> "PeriodicProblem":
+        """The problem that :meth:`describe` gave ``desc`` (to rebuild a loaded branch)."""
+        return cls(system, desc["param"], int(desc["ntst"]), int(desc["ncol"]),
+                   period_multiple=int(desc.get("period_multiple", 1)),
+                   params=np.asarray(desc["base_params"], float),
+                   nodes=desc.get("nodes", "equispaced"),
+                   mesh=np.asarray(desc["mesh"], float), **kwargs)
+
     def __repr__(self):
         kind = f"forced, period {self.k}·2π/Ω" if self.forced else "autonomous"
         return (f"PeriodicProblem({self.system.name!r}, param={self.param!r}, ntst={self.ntst},"
@@ -1443,7 +879,7 @@ def _solver(problem, F_u, F_lam, row):
     if not np.any(row[:-1]) and row[-1] == 1.0:  # λ fixed: F_u alone (as before)
         lu = splu(sp.csc_matrix(F_u))
         return _FixedLambda(lu)
-    return splu(_bordered(F_u, F_lam, row))
+    return splu(bordered_matrix(F_u, F_lam, row))
 
 
 class _FixedLambda:

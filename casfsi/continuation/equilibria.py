@@ -23,7 +23,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from .branch import BranchPoint, PointKind, Stability
-from .core import ContinuationProblem
+from .problem import ContinuationProblem
 
 __all__ = ["EquilibriumProblem", "Equilibrium", "find_equilibrium", "hopf_test",
            "eigen_stability"]
@@ -367,6 +367,12 @@ class EquilibriumProblem(ContinuationProblem):
         return {"class": "EquilibriumProblem", "param": self.param, "n": int(self.n),
                 "t": self.t, "p_base": [float(v) for v in self.p_base],
                 "system": self.system.name}
+
+    @classmethod
+    def from_description(cls, system, desc: dict, **kwargs) -> "EquilibriumProblem":
+        """The problem that :meth:`describe` gave ``desc`` (to rebuild a loaded branch)."""
+        return cls(system, desc["param"], t=float(desc.get("t", 0.0)),
+                   p=np.asarray(desc["p_base"], float), **kwargs)
 
     def __repr__(self):
         return f"EquilibriumProblem({self.system.name!r}, {self.param!r}, n={self.n})"

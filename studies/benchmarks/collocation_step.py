@@ -106,20 +106,22 @@ class _Meter:
 
 def _instrument(prob):
     """A meter over the problem's kernels, the core's factorisation and the multipliers."""
-    from casfsi.continuation import core
+    from casfsi.continuation import bordered, events, stepper
     m = _Meter()
     m.wrap(prob._kernels, "jacobian", "jacobian_s")
-    m.wrap(core, "_factor", "factor_s")
-    m.wrap(core._Factor, "solve", "solve_s")
+    m.wrap(stepper, "factorize", "factor_s")
+    m.wrap(events, "factorize", "factor_s")
+    m.wrap(bordered.Factor, "solve", "solve_s")
     m.wrap(prob, "multipliers", "floquet_s")
     return m
 
 
 def time_steps(prob, u0, lam0, ds, steps: int) -> dict:
     """Median CPU breakdown of ``steps`` continuation steps from the converged (u0, λ0)."""
-    from casfsi.continuation import core
-    stepper = core._Stepper(prob, core.ContinuationSettings(ds=ds, ds_max=ds, progress=False))
-    st, msg = core._initial_state(stepper, u0, lam0, None, 1)
+    from casfsi.continuation import core, stepper as stepper_mod
+    stepper = stepper_mod.Stepper(prob, core.ContinuationSettings(ds=ds, ds_max=ds,
+                                                                  progress=False))
+    st, msg = stepper_mod.initial_state(stepper, u0, lam0, None, 1)
     if st is None:
         raise RuntimeError(f"starting point: {msg}")
     meter = _instrument(prob)

@@ -1,0 +1,241 @@
+"""Collocation basis and the compiled interval kernels of :mod:`.collocation`.
+
+:class:`CollocationBasis` holds the nodes, collocation points, quadrature weights and the
+Lagrange value/derivative matrices of one interval (equispaced or Gauss-Lobatto nodes with
+Gauss-Legendre points, or Radau IIA); :func:`interval_functions` builds the CasADi residual
+and Jacobian of one mesh interval (SX: inlined and differentiated; MX: calls of the System's
+``rhs``/``jac_x``/``jac_p`` with the chain rule written out, :func:`interval_functions_mx`);
+:class:`Kernels` maps them over all intervals through zero-copy buffers.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+__all__ = ["CollocationBasis", "radau_points", "is_mx", "interval_functions",
+           "interval_functions_mx", "Kernels"]
+
+
+# ---------------------------------------------------------------------------- basis
+@dataclass(frozen=True)
+class CollocationBasis:
+    """Lagrange basis on one mesh interval, ζ ∈ [0, 1].
+
+    Attributes
+    ----------
+    ncol : int, number of Gauss-Legendre collocation points (polynomial degree)
+    nodes : np.ndarray (ncol+1,), interpolation nodes ζ_k (0 and 1 included)
+    z : np.ndarray (ncol,), Gauss-Legendre points on [0, 1]
+    w : np.ndarray (ncol,), Gauss-Legendre weights on [0, 1] (sum 1)
+    L : np.ndarray (ncol, ncol+1), L_k(z_c)
+    D : np.ndarray (ncol, ncol+1), L_k'(z_c) (derivative in ζ)
+    dm : np.ndarray (ncol+1,), the constant ncol-th derivative of L_k
+
+    >>> b = CollocationBasis.make(3)
+    >>> round(float(b.w.sum()), 12)
+    1.0
+    """
+
+    ncol: int
+    nodes: np.ndarray
+    z: np.ndarray
+    w: np.ndarray
+    L: np.ndarray
+    D: np.ndarray
+    dm: np.ndarray
+
+    @staticmethod
+    def make(ncol: int, nodes: str = "equispaced") -> "CollocationBasis":
+        """Basis of degree ``ncol`` with ``nodes`` "equispaced" (AUTO-07p), "lobatto" (both
+        collocated at the Gauss–Legendre points) or "radau" (Radau IIA: interpolation at 0
+        and the ncol right Radau points, collocated at those points; see :func:`radau_points`).
+        """
+        if not 2 <= int(ncol) <= 7:
+            raise ValueError(f"ncol must be in 2..7, got {ncol}")
+        m = int(ncol)
+        if nodes == "equispaced":
+            zeta = np.linspace(0.0, 1.0, m + 1)
+        elif nodes == "lobatto":
+            inner = np.polynomial.legendre.Legendre.basis(m).deriv().roots()
+            zeta = np.concatenate([[0.0], 0.5 * (np.sort(inner.real) + 1.0), [1.0]])
+        elif nodes == "radau":
+            zeta = np.concatenate([[0.0], radau_points(m)[0]])
+        else:
+            raise ValueError(f"nodes must be 'equispaced', 'lobatto' or 'radau', got {nodes!r}")
+        if nodes == "radau":
+            z, w = radau_points(m)
+        else:
+            xg, wg = np.polynomial.legendre.leggauss(m)
+            z, w = 0.5 * (xg + 1.0), 0.5 * wg
+        polys = [_lagrange_poly(zeta, k) for k in range(m + 1)]
+        L = np.array([[np.polyval(pk, zc) for pk in polys] for zc in z])
+        D = np.array([[np.polyval(np.polyder(pk), zc) for pk in polys] for zc in z])
+        dm = np.array([np.polyder(pk, m)[0] for pk in polys])
+        return CollocationBasis(m, zeta, z, w, L, D, dm)
+
+    def values(self, zeta) -> np.ndarray:
+        """Lagrange basis values at points ``zeta`` (array (len(zeta), ncol+1))."""
+        zeta = np.atleast_1d(np.asarray(zeta, float))
+        out = np.ones((zeta.size, self.ncol + 1))
+        for k in range(self.ncol + 1):
+            for l in range(self.ncol + 1):
+                if l != k:
+                    out[:, k] *= (zeta - self.nodes[l]) / (self.nodes[k] - self.nodes[l])
+        return out
+
+
+def radau_points(m: int):
+    """Right Radau points and weights on [0, 1]: the m roots of P_m(2ζ−1) − P_{m−1}(2ζ−1)
+    (ζ = 1 included) and the quadrature weights exact to degree 2m − 2.
+
+    Collocation at these points is the Radau IIA method: order 2m − 1 at the mesh points
+    (Gauss: 2m), stability function the (m−1, m) Padé approximant of exp, R(z) → 0 as
+    z → −∞ (L-stable; Gauss: the (m, m) approximant, |R| → 1), so that a strongly damped fast
+    mode under-resolved by the mesh (|λ|·h·T ≫ 1) gets a multiplier near 0, as exp(λT).
+    """
+    leg = np.polynomial.legendre.Legendre
+    z = 0.5 * (np.sort((leg.basis(m) - leg.basis(m - 1)).roots().real) + 1.0)
+    z[-1] = 1.0
+    V = np.vander(z, m, increasing=True).T                  # rows: moments ζ^k, k < m
+    w = np.linalg.solve(V, 1.0 / np.arange(1, m + 1))
+    return z, w
+
+
+def _lagrange_poly(nodes, k):
+    """Coefficients (np.polyval order) of the k-th Lagrange polynomial on ``nodes``."""
+    others = np.delete(nodes, k)
+    return np.poly(others) / np.prod(nodes[k] - others)
+
+
+# ---------------------------------------------------------------------------- compiled kernels
+def is_mx(system) -> bool:
+    """True when the System's right-hand side is an MX graph (large tabled models)."""
+    return isinstance(system.f_expr, ca.MX)
+
+
+def interval_functions(system, basis: CollocationBasis):
+    """CasADi Functions of one interval: residual and (residual, ∂/∂xb, ∂/∂T, ∂/∂p).
+
+    SX systems: the right-hand side is inlined and the interval Jacobian is taken by AD of
+    the scalar graph (fastest C for small models). MX systems: :func:`interval_functions_mx`.
+    """
+    if is_mx(system):
+        return interval_functions_mx(system, basis)
+    n, m = system.n_states, basis.ncol
+    xb = ca.SX.sym("xb", (m + 1) * n)
+    tau0, h, T = ca.SX.sym("tau0"), ca.SX.sym("h"), ca.SX.sym("T")
+    p = ca.SX.sym("p", system.n_params)
+    X = ca.reshape(xb, n, m + 1)
+    rhs = system.symbolic_functions["rhs"]
+    rows = []
+    for c in range(m):
+        xc = ca.mtimes(X, ca.DM(basis.L[c]))
+        dxc = ca.mtimes(X, ca.DM(basis.D[c]))
+        tc = T * (tau0 + h * basis.z[c])
+        rows.append(dxc - h * T * rhs(tc, xc, p))
+    r = ca.vertcat(*rows)
+    args, names = [xb, tau0, h, T, p], ["xb", "tau0", "h", "T", "p"]
+    res = ca.Function("coll_res", args, [r], names, ["r"])
+    jac = ca.Function("coll_jac", args,
+                      [r, ca.jacobian(r, xb), ca.densify(ca.jacobian(r, T)),
+                       ca.densify(ca.jacobian(r, p))], names, ["r", "J", "JT", "Jp"])
+    return res, jac
+
+
+def interval_functions_mx(system, basis: CollocationBasis):
+    """The interval Functions of an MX system, as calls of the System's Functions.
+
+    With r_c = Σ_k D_ck x_k − h T f(t_c, x_c, p), t_c = T (τ_0 + h z_c), x_c = Σ_k L_ck x_k
+    (chain rule written out, no AD through the model):
+
+        ∂r_c/∂x_k = D_ck I − h T L_ck ∂f/∂x(t_c, x_c, p)        (the System's ``jac_x``)
+        ∂r_c/∂T   = −h f − h T (τ_0 + h z_c) ∂f/∂t               (``rhs_t``: AD in t only)
+        ∂r_c/∂p   = −h T ∂f/∂p                                   (the System's ``jac_p``)
+
+    ``rhs``, ``jac_x``, ``jac_p`` enter as call nodes, so the generated C calls them once per
+    collocation point instead of inlining the polynomial into scalar code.
+    """
+    n, m = system.n_states, basis.ncol
+    sf = system.symbolic_functions
+    rhs, jac_x, jac_p = sf["rhs"], sf["jac_x"], sf["jac_p"]
+    rhs_t = ca.Function("rhs_t", [system.t, system.x, system.p],
+                        [ca.jacobian(system.f_expr, system.t)], ["t", "x", "p"], ["ft"])
+    xb = ca.MX.sym("xb", (m + 1) * n)
+    tau0, h, T = ca.MX.sym("tau0"), ca.MX.sym("h"), ca.MX.sym("T")
+    p = ca.MX.sym("p", system.n_params)
+    X = ca.reshape(xb, n, m + 1)
+    eye = ca.MX(ca.DM.eye(n))
+    rows, jrows, jT, jp = [], [], [], []
+    for c in range(m):
+        xc = ca.mtimes(X, ca.DM(basis.L[c]))
+        dxc = ca.mtimes(X, ca.DM(basis.D[c]))
+        sc = tau0 + h * basis.z[c]
+        tc = T * sc
+        fc = rhs(tc, xc, p)
+        hT = h * T
+        rows.append(dxc - hT * fc)
+        Jc = jac_x(tc, xc, p)
+        jrows.append(ca.horzcat(*[basis.D[c, k] * eye - (hT * basis.L[c, k]) * Jc
+                                  for k in range(m + 1)]))
+        jT.append(-h * fc - hT * sc * rhs_t(tc, xc, p))
+        jp.append(-hT * jac_p(tc, xc, p))
+    r = ca.vertcat(*rows)
+    args, names = [xb, tau0, h, T, p], ["xb", "tau0", "h", "T", "p"]
+    res = ca.Function("coll_res", args, [r], names, ["r"])
+    jac = ca.Function("coll_jac", args,
+                      [r, ca.vertcat(*jrows), ca.densify(ca.vertcat(*jT)),
+                       ca.densify(ca.vertcat(*jp))], names, ["r", "J", "JT", "Jp"])
+    return res, jac
+
+
+class Kernels:
+    """Mapped, compiled interval functions with preallocated zero-copy buffers."""
+
+    def __init__(self, jac_fun, res_fun, ntst, n, m, n_params, threads: int = 1):
+        self.ntst, self.nb, self.nr = ntst, (m + 1) * n, m * n
+        if threads > 1:  # CasADi thread map: T and p repeated per interval
+            self.map_jac = jac_fun.map(ntst, "thread", int(threads))
+            self.map_res = res_fun.map(ntst, "thread", int(threads))
+            self.T, self.p = np.zeros(ntst), np.zeros((ntst, n_params))
+        else:
+            rj = [False, False, False, True, True]
+            self.map_jac = jac_fun.map(ntst, rj, [False, False, False, False])
+            self.map_res = res_fun.map(ntst, rj, [False])
+            self.T, self.p = np.zeros(1), np.zeros(n_params)
+        self.sp_block = jac_fun.sparsity_out(1)
+        self.nnz_block = self.sp_block.nnz()
+        self.xb = np.zeros((ntst, self.nb))
+        self.tau0 = np.zeros(ntst)
+        self.h = np.zeros(ntst)
+        self.r = np.zeros((ntst, self.nr))
+        self.J = np.zeros(ntst * self.nnz_block)
+        self.JT = np.zeros((ntst, self.nr))
+        self.Jp = np.zeros((ntst, n_params, self.nr))  # column-major (nr, np) per interval
+        self._jac = self._bind(self.map_jac, [self.r, self.J, self.JT, self.Jp])
+        self._res = self._bind(self.map_res, [self.r])
+
+    def _bind(self, fun, outs):
+        buf, ev = fun.buffer()
+        for i, a in enumerate([self.xb, self.tau0, self.h, self.T, self.p]):
+            buf.set_arg(i, memoryview(a))
+        for i, a in enumerate(outs):
+            buf.set_res(i, memoryview(a))
+        return buf, ev
+
+    def set_inputs(self, blocks, tau0, h, T, p):
+        np.copyto(self.xb, blocks)
+        np.copyto(self.tau0, tau0)
+        np.copyto(self.h, h)
+        self.T[:] = T
+        self.p[...] = p
+
+    def residual(self):
+        self._res[1]()
+        return self.r
+
+    def jacobian(self):
+        self._jac[1]()
+        return self.r, self.J, self.JT, self.Jp
+
