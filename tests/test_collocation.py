@@ -267,7 +267,7 @@ def test_shell_orbit_from_the_static_state_matches_cvodes():
     solution from its own x(0) (measured: collocation ntst 20 vs BDF 1e-8, w to 1.6e-7 m
     on amplitudes of 1.4e-3 m; ~1 min once compiled, ~10 min for the first compile)."""
     from casfsi import System
-    from casfsi.commands.frc import _rest_state
+    from casfsi.commands.frc import rest_state
     from casfsi.continuation.collocation import is_mx
     from casfsi.continuation.periodic import orbit_from_rest
     from casfsi.dynamics.integrate import integrate
@@ -275,7 +275,7 @@ def test_shell_orbit_from_the_static_state_matches_cvodes():
     assert is_mx(s) and s.n_states == 102
     p = s.defaults.copy()
     prob = PeriodicProblem(s, "flow.Omega", ntst=20, ncol=4, params=p)
-    u0 = orbit_from_rest(prob, _rest_state(s, p, "flow.ratio"))
+    u0 = orbit_from_rest(prob, rest_state(s, p, "flow.ratio"))
     u, ok, it = newton(prob, u0, 5.65, tol=1e-10)
     assert ok and it <= 6   # measured 4 (quadratic convergence from the static state)
     X = prob.states(u)

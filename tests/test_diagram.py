@@ -148,9 +148,9 @@ def test_bad_input_names_the_argument():
 
 def test_cli_diagram_writes_json(monkeypatch, tmp_path, capsys):
     system = _twin_well()
-    monkeypatch.setattr(diagram_cmd, "_system", lambda args: (None, system,
+    monkeypatch.setattr(diagram_cmd, "response_system", lambda args: (None, system,
                                                                np.array(system.defaults)))
-    monkeypatch.setattr(diagram_cmd, "_rest_state", lambda system, p, amp: np.array([1.0, 0.0]))
+    monkeypatch.setattr(diagram_cmd, "rest_state", lambda system, p, amp: np.array([1.0, 0.0]))
     path, save = tmp_path / "d.json", tmp_path / "d.npz"
     rc = cli.main(["diagram", "twin-well", "--param", "Omega", "--from", "1.6", "--to", "0.9",
                    "--depth", "1", "--ntst", str(NTST), "--save", str(save),
@@ -169,7 +169,7 @@ def test_cli_diagram_writes_json(monkeypatch, tmp_path, capsys):
 
 def test_cli_rejects_unknown_kind(monkeypatch, capsys):
     system = _twin_well()
-    monkeypatch.setattr(diagram_cmd, "_system", lambda args: (None, system,
+    monkeypatch.setattr(diagram_cmd, "response_system", lambda args: (None, system,
                                                                np.array(system.defaults)))
     rc = cli.main(["diagram", "twin-well", "--param", "Omega", "--from", "1.6", "--to", "0.9",
                    "--kinds", "PD,XX"])

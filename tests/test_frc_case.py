@@ -24,7 +24,7 @@ def forced_pair(omega_fast):
 @pytest.mark.parametrize("omega_fast", [1e3, 2.0])
 def test_frc_reports_under_resolved_fast_modes(omega_fast, monkeypatch, tmp_path, capsys):
     sys_ = forced_pair(omega_fast)
-    monkeypatch.setattr(frc, "_system", lambda args: (None, sys_, sys_.defaults.copy()))
+    monkeypatch.setattr(frc, "response_system", lambda args: (None, sys_, sys_.defaults.copy()))
     path = tmp_path / "frc.json"
     ntst = 10
     rc = cli.main(["frc", "plate-pulsatile", "--param", "Omega", "--from", "1.0", "--to",

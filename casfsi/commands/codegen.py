@@ -55,20 +55,20 @@ def c_identifier(text) -> str:
 
 def run(args) -> dict:
     from ..model.export import export_auto, export_c
-    from .frc import _amplitude_param, _rest_state, _system
+    from .frc import amplitude_param, rest_state, response_system
     with Stopwatch() as sw_build:
-        case, system, p = _system(args)
+        case, system, p = response_system(args)
     with Stopwatch() as sw:
         files = export_c(system, args.out, args.name)
         if args.auto:
             amp = None
             if system.is_forced:
                 try:
-                    amp = _amplitude_param(args, system)
+                    amp = amplitude_param(args, system)
                 except CommandError:
                     if args.amplitude_param is not None:
                         raise
-            x_rest = _rest_state(system, p, amp) if system.is_forced else None
+            x_rest = rest_state(system, p, amp) if system.is_forced else None
             try:
                 files.update(export_auto(system, args.out, args.name, p, ntst=args.ntst,
                                          ncol=args.ncol, x_rest=x_rest, amplitude_param=amp))

@@ -30,7 +30,7 @@ import numpy as np
 from .common import (CommandError, CommandFailed, Stopwatch, continuation_settings,
                      draw_figure, int_range, positive_float, positive_int,
                      timing)
-from .frc import (_amplitude_param, _mesh_defaults, _rest_state, _system,
+from .frc import (amplitude_param, mesh_defaults, rest_state, response_system,
                   add_response_arguments)
 
 
@@ -66,12 +66,12 @@ def add_arguments(parser):
 
 
 def _kinds(text: str) -> tuple:
-    from ..continuation.diagram import _SWITCHABLE
+    from ..continuation.diagram import SWITCHABLE
     kinds = tuple(k.strip().upper() for k in str(text).split(",") if k.strip())
-    bad = [k for k in kinds if k not in _SWITCHABLE]
+    bad = [k for k in kinds if k not in SWITCHABLE]
     if not kinds or bad:
         raise CommandError(f"--kinds {text}: expected a comma-separated list of "
-                           f"{sorted(_SWITCHABLE)}")
+                           f"{sorted(SWITCHABLE)}")
     return kinds
 
 
@@ -92,14 +92,14 @@ def _unit(name: str, system) -> str:
 def run(args) -> dict:
     from ..continuation.diagram import diagram
     with Stopwatch() as sw_build:
-        case, system, p = _system(args)
+        case, system, p = response_system(args)
     if args.param not in system.param_names:
         raise CommandError(f"--param {args.param}: not a parameter; valid: "
                            f"{list(system.param_names)}")
     if args.lam_from == args.lam_to:
         raise CommandError("--from and --to are equal")
     kinds = _kinds(args.kinds)
-    _mesh_defaults(args, getattr(case, "continuation", None) or {})
+    mesh_defaults(args, getattr(case, "continuation", None) or {})
     settings = continuation_settings(ds=min(0.01, args.ds_max), ds_max=args.ds_max,
                                      max_steps=args.max_steps, progress=args.progress)
     kw = {}
@@ -107,8 +107,8 @@ def run(args) -> dict:
         if args.param == system.forcing_parameter and min(args.lam_from, args.lam_to) <= 0.0:
             raise CommandError(f"--from {args.lam_from:g} --to {args.lam_to:g}: the forcing "
                                f"frequency {args.param} must stay > 0 (rad/s)")
-        amp = _amplitude_param(args, system)
-        kw = dict(amplitude_param=amp, x_rest=_rest_state(system, p, amp), ntst=args.ntst,
+        amp = amplitude_param(args, system)
+        kw = dict(amplitude_param=amp, x_rest=rest_state(system, p, amp), ntst=args.ntst,
                   ncol=args.ncol)
     else:
         from ..model.modes import static_state

@@ -208,7 +208,8 @@ def _pulsation(name: str) -> bool:
                                                     "pressure.b_p["))
 
 
-def _amplitude_param(args, system) -> str:
+def amplitude_param(args, system) -> str:
+    """The forcing amplitude parameter: ``--amplitude-param``, else "flow.ratio" or "F"."""
     if args.amplitude_param is not None:
         if args.amplitude_param not in system.param_names:
             raise CommandError(f"--amplitude-param {args.amplitude_param}: not a parameter; "
@@ -220,7 +221,7 @@ def _amplitude_param(args, system) -> str:
     raise CommandError("no forcing amplitude parameter found: give --amplitude-param")
 
 
-def _rest_state(system, p, amp_name):
+def rest_state(system, p, amp_name):
     """State of the unforced system: the loaded static state for cases, else zeros."""
     if getattr(system, "case", None) is None:
         return np.zeros(system.n_states)
@@ -257,7 +258,7 @@ def parse_case_set(items) -> dict:
     return out
 
 
-def _system(args):
+def response_system(args):
     """``(case, system, p)`` as :func:`system_from_args`, with the ``--case-set`` overrides
     and the ``--inplane`` choice."""
     if str(getattr(args, "case", "")).startswith("example:"):
@@ -384,7 +385,7 @@ def resolution_report(problem, branches, condensed: bool = False) -> dict:
             "flagged_points": len(flagged), "points": len(pts), "message": msg}
 
 
-def _mesh_defaults(args, hints: dict):
+def mesh_defaults(args, hints: dict):
     """Fill --ntst, --ncol, --ds-max, --max-steps not given from the case's
     ``[continuation]`` table, else the built-in defaults."""
     for name, default in (("ntst", 40), ("ncol", 4), ("ds_max", 0.05), ("max_steps", 1000)):
@@ -395,7 +396,7 @@ def _mesh_defaults(args, hints: dict):
 def run(args) -> dict:
     from ..continuation.periodic import frequency_response, switch
     with Stopwatch() as sw_build:
-        case, system, p = _system(args)
+        case, system, p = response_system(args)
     if not system.is_forced:
         raise CommandError(f"system {system.name!r} has no forcing parameter: frc needs a "
                            f"forced (pulsatile) case")
@@ -408,9 +409,9 @@ def run(args) -> dict:
         raise CommandError(f"--from {args.lam_from:g} --to {args.lam_to:g}: the forcing "
                            f"frequency {args.param} must stay > 0 (rad/s; 0 is an infinite "
                            f"period)")
-    amp = _amplitude_param(args, system)
+    amp = amplitude_param(args, system)
     check_curve_arguments(args, system)
-    _mesh_defaults(args, getattr(case, "continuation", None) or {})
+    mesh_defaults(args, getattr(case, "continuation", None) or {})
     from ..continuation.core import ContinuationSettings
     if args.ds_max < ContinuationSettings.ds_min:
         raise CommandError(f"--ds-max {args.ds_max:g}: must be >= the smallest step "
@@ -422,7 +423,7 @@ def run(args) -> dict:
         if args.resume:
             fr = _resumed(args, system, p, settings)
         else:
-            x_rest = _rest_state(system, p, amp)
+            x_rest = rest_state(system, p, amp)
             first, ramp = settings, None
             if args.checkpoint:   # the main branch in chunks; the ramp as without checkpoints
                 first = dataclasses.replace(settings, max_steps=min(args.checkpoint_every,

@@ -350,7 +350,7 @@ class Branch:
             },
             "warnings": list(self.warnings),
         }
-        return _json_clean(out)
+        return json_clean(out)
 
     # ------------------------------------------------------------------ save / load
     def save(self, path) -> Path:
@@ -360,7 +360,7 @@ class Branch:
         if path.suffix != ".npz":
             path = path.with_name(path.name + ".npz")
         arrays: dict = {}
-        header = _encode(self, arrays)
+        header = encode(self, arrays)
         header = np.array(json.dumps(header))
         return atomic_write(path, lambda tmp: np.savez(tmp, __header__=header, **arrays),
                             suffix=".tmp.npz")
@@ -380,7 +380,7 @@ class Branch:
                 raise ValueError(f"{path}: not a saved Branch (no JSON header)")
             header = json.loads(str(data["__header__"]))
             arrays = {k: data[k] for k in data.files if k != "__header__"}
-        branch = _decode(header, arrays)
+        branch = decode(header, arrays)
         if not isinstance(branch, Branch):
             raise ValueError(f"{path}: not a saved Branch")
         # a special point's point is the branch point at its index (one object, as when run)
@@ -427,15 +427,15 @@ def _special_summary(sp: SpecialPoint) -> dict:
     return out
 
 
-def _json_clean(obj):
+def json_clean(obj):
     """Recursively replace NaN/inf by None and numpy scalars by Python numbers."""
     if isinstance(obj, dict):
-        return {str(k.value if isinstance(k, enum.Enum) else k): _json_clean(v)
+        return {str(k.value if isinstance(k, enum.Enum) else k): json_clean(v)
                 for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
-        return [_json_clean(v) for v in obj]
+        return [json_clean(v) for v in obj]
     if isinstance(obj, np.ndarray):
-        return _json_clean(obj.tolist())
+        return json_clean(obj.tolist())
     if isinstance(obj, (np.bool_, bool)):
         return bool(obj)
     if isinstance(obj, (np.integer,)):
@@ -456,7 +456,10 @@ _DATACLASSES = {"BranchPoint": BranchPoint, "SpecialPoint": SpecialPoint, "Branc
                 "Stability": Stability, "ContinuationSettings": ContinuationSettings}
 
 
-def _encode(obj, arrays: dict):
+def encode(obj, arrays: dict):
+    """The JSON-ready structure of ``obj`` (arrays stored in ``arrays`` under "a<k>" keys,
+    enums, tuples, frozensets, dicts and the branch dataclasses tagged); :func:`decode`
+    rebuilds ``obj`` exactly."""
     if isinstance(obj, np.ndarray):
         key = f"a{len(arrays)}"
         arrays[key] = obj
@@ -465,18 +468,18 @@ def _encode(obj, arrays: dict):
         return {"__enum__": type(obj).__name__, "value": obj.value}
     if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
         name = type(obj).__name__
-        fields = {f.name: _encode(getattr(obj, f.name), arrays) for f in dataclasses.fields(obj)
+        fields = {f.name: encode(getattr(obj, f.name), arrays) for f in dataclasses.fields(obj)
                   if not (isinstance(obj, Branch) and f.name == "problem")}  # live object
         return {"__dataclass__": name, "module": type(obj).__module__, "fields": fields}
     if isinstance(obj, dict):
-        return {"__dict__": [[_encode(k, arrays), _encode(v, arrays)] for k, v in obj.items()]}
+        return {"__dict__": [[encode(k, arrays), encode(v, arrays)] for k, v in obj.items()]}
     if isinstance(obj, tuple):
-        return {"__tuple__": [_encode(v, arrays) for v in obj]}
+        return {"__tuple__": [encode(v, arrays) for v in obj]}
     if isinstance(obj, (frozenset, set)):
         items = sorted(obj, key=lambda v: str(getattr(v, "value", v)))
-        return {"__frozenset__": [_encode(v, arrays) for v in items]}
+        return {"__frozenset__": [encode(v, arrays) for v in items]}
     if isinstance(obj, list):
-        return [_encode(v, arrays) for v in obj]
+        return [encode(v, arrays) for v in obj]
     if isinstance(obj, (np.bool_, bool)):
         return bool(obj)
     if isinstance(obj, np.integer):
@@ -484,15 +487,16 @@ def _encode(obj, arrays: dict):
     if isinstance(obj, (float, np.floating)):
         return {"__float__": repr(float(obj))} if not np.isfinite(obj) else float(obj)
     if isinstance(obj, (complex, np.complexfloating)):
-        return {"__complex__": [_encode(float(obj.real), arrays), _encode(float(obj.imag), arrays)]}
+        return {"__complex__": [encode(float(obj.real), arrays), encode(float(obj.imag), arrays)]}
     if obj is None or isinstance(obj, (str, int)):
         return obj
     raise TypeError(f"Branch.save: cannot store {type(obj).__name__} ({obj!r:.60})")
 
 
-def _decode(obj, arrays: dict):
+def decode(obj, arrays: dict):
+    """The object :func:`encode` turned into ``obj`` (with its ``arrays``)."""
     if isinstance(obj, list):
-        return [_decode(v, arrays) for v in obj]
+        return [decode(v, arrays) for v in obj]
     if not isinstance(obj, dict):
         return obj
     if "__array__" in obj:
@@ -500,19 +504,19 @@ def _decode(obj, arrays: dict):
     if "__float__" in obj:
         return float(obj["__float__"])
     if "__complex__" in obj:
-        re, im = (_decode(v, arrays) for v in obj["__complex__"])
+        re, im = (decode(v, arrays) for v in obj["__complex__"])
         return complex(re, im)
     if "__enum__" in obj:
         return _enum_class(obj["__enum__"])(obj["value"])
     if "__tuple__" in obj:
-        return tuple(_decode(v, arrays) for v in obj["__tuple__"])
+        return tuple(decode(v, arrays) for v in obj["__tuple__"])
     if "__frozenset__" in obj:
-        return frozenset(_decode(v, arrays) for v in obj["__frozenset__"])
+        return frozenset(decode(v, arrays) for v in obj["__frozenset__"])
     if "__dict__" in obj:
-        return {_decode(k, arrays): _decode(v, arrays) for k, v in obj["__dict__"]}
+        return {decode(k, arrays): decode(v, arrays) for k, v in obj["__dict__"]}
     if "__dataclass__" in obj:
         cls = _dataclass_class(obj["__dataclass__"])
-        fields = {k: _decode(v, arrays) for k, v in obj["fields"].items()}
+        fields = {k: decode(v, arrays) for k, v in obj["fields"].items()}
         return cls(**fields)
     raise ValueError(f"Branch.load: unknown tagged object {list(obj)}")
 

@@ -30,14 +30,15 @@ from pathlib import Path
 import numpy as np
 
 from ..atomic import atomic_write
-from .branch import Branch, PointKind, _decode, _encode, _json_clean
+from .branch import Branch, PointKind, decode, encode, json_clean
 from .core import ContinuationSettings, continue_branch
 
 __all__ = ["BifurcationDiagram", "DiagramNode", "diagram"]
 
 #: kinds switched by default (TR tori are slow: a CVODES-mapped circle per step)
 DEFAULT_KINDS = ("BP", "PD")
-_SWITCHABLE = {"BP", "PD", "TR", "HB"}
+#: the kinds of special point a diagram can switch at
+SWITCHABLE = {"BP", "PD", "TR", "HB"}
 _FORMAT = "casfsi.BifurcationDiagram/1"
 
 
@@ -144,7 +145,7 @@ class BifurcationDiagram:
                          "direction": n.direction, "status": n.branch.status,
                          "message": n.branch.message, "n_points": len(n.branch),
                          "range": [float(lam.min()), float(lam.max())] if lam.size else None})
-        return _json_clean({"param": self.param, "units": self.units,
+        return json_clean({"param": self.param, "units": self.units,
                             "range": list(self.range), "depth": self.depth,
                             "kinds": list(self.kinds), "tol": self.tol,
                             "n_branches": len(self.nodes), "branches": rows,
@@ -167,7 +168,7 @@ class BifurcationDiagram:
                           **_encode_branch(n.branch, arrays, f"n{i}_")})
         head = {"format": _FORMAT, "param": self.param, "range": list(self.range),
                 "depth": self.depth, "kinds": list(self.kinds), "tol": self.tol,
-                "failures": _json_clean(self.failures), "units": self.units, "nodes": nodes,
+                "failures": json_clean(self.failures), "units": self.units, "nodes": nodes,
                 "ramp": None if self.ramp is None else _encode_branch(self.ramp, arrays, "r_")}
         header = np.array(json.dumps(head))
         return atomic_write(path, lambda tmp: np.savez(tmp, __diagram__=header, **arrays),
@@ -309,9 +310,9 @@ def _check_inputs(system, param, range, depth, kinds) -> tuple:
     if int(depth) != depth or depth < 0:
         raise ValueError(f"depth must be an integer >= 0, got {depth!r}")
     kinds = tuple(str(getattr(k, "value", k)).upper() for k in kinds)
-    bad = sorted(set(kinds) - _SWITCHABLE)
+    bad = sorted(set(kinds) - SWITCHABLE)
     if bad:
-        raise ValueError(f"kinds: cannot switch at {bad}; valid: {sorted(_SWITCHABLE)}")
+        raise ValueError(f"kinds: cannot switch at {bad}; valid: {sorted(SWITCHABLE)}")
     return kinds
 
 
@@ -455,7 +456,7 @@ def _encode_branch(br, arrays: dict, prefix: str) -> dict:
     """Header record of one branch; its arrays go to ``arrays`` under ``prefix``."""
     if isinstance(br, Branch):
         own: dict = {}
-        head = _encode(br, own)
+        head = encode(br, own)
         arrays.update({prefix + k: v for k, v in own.items()})
         return {"type": "Branch", "prefix": prefix, "header": head}
     with tempfile.TemporaryDirectory() as tmp:  # TorusBranch: its own JSON file format
@@ -467,7 +468,7 @@ def _decode_branch(rec: dict, arrays: dict):
     if rec["type"] == "Branch":
         pre = rec["prefix"]
         own = {k[len(pre):]: v for k, v in arrays.items() if k.startswith(pre)}
-        br = _decode(rec["header"], own)
+        br = decode(rec["header"], own)
         # a special point's point is the branch point at its index (as Branch.load)
         br.special = [dataclasses.replace(sp, point=br.points[sp.index])
                       if 0 <= sp.index < len(br.points) else sp for sp in br.special]

@@ -72,7 +72,7 @@ import casadi as ca
 import numpy as np
 import scipy.sparse as sp
 
-from .branch import PointKind, Stability, _json_clean
+from .branch import PointKind, Stability, json_clean as _json_clean
 from .core import ContinuationProblem, ContinuationSettings, Corrector, continue_branch
 
 __all__ = ["Torus", "TorusBranch", "TorusProblem", "StroboscopicMap", "continue_torus",

@@ -17,6 +17,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from ..atomic import atomic_write
+from .checkpoint_store import CheckpointStore, register_result_class
 from .integrate import (IntegrationError, IntegratorSettings, integrator_for, param_vector,
                         simulate)
 from ..jsonutil import to_jsonable
@@ -416,6 +417,7 @@ class DiagramSettings:
             raise ValueError(f"samples_per_period={self.samples_per_period}: must be >= 4")
 
 
+@register_result_class
 @dataclass
 class Diagram:
     """Brute-force bifurcation diagram: section points at each parameter value.
@@ -586,7 +588,6 @@ def bifurcation_diagram(system, param: str, values, x0, p=None,
     wall0, cpu0 = time.perf_counter(), time.process_time()
     store = None
     if checkpoint_dir is not None:
-        from .sweep import CheckpointStore
         store = CheckpointStore(checkpoint_dir, (system.hash, system.name, param, base.tolist(),
                                                  repr(settings), repr(ist), x.tolist()))
     points, times, finals, periods, status = [], [], [], [], []
