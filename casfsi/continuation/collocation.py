@@ -52,6 +52,7 @@ from .branch import PointKind, Stability  # noqa: F401
 from .collocation_kernels import (CollocationBasis, Kernels, interval_functions, is_mx,  # noqa: F401
                                   radau_points)
 from .condensation import Condensation, CondensedLU, MeshSystem  # noqa: F401
+from .newton import newton_solve
 from .problem import ContinuationProblem
 
 __all__ = ["PeriodicProblem", "newton", "newton_bordered", "CollocationBasis", "radau_points",
@@ -551,18 +552,12 @@ class PeriodicProblem(ContinuationProblem):
         extra = [1.0] if self.forced else [1.0, 1.0]
         return np.concatenate([w, extra])
 
-    def params_dict(self, lam) -> dict:
-        """Named parameter values at λ."""
-        return {k: float(v) for k, v in zip(self.system.param_names, self.params(lam))}
-
     def describe(self) -> dict:
         """JSON-ready description of the discretisation."""
         return {"class": "PeriodicProblem", "param": self.param, "n": int(self.n),
                 "ntst": self.ntst, "ncol": self.ncol, "nodes": self.nodes,
                 "period_multiple": self.k, "forced": self.forced,
                 "mesh": self.mesh.tolist(), "base_params": self.base_params.tolist()}
-
-    description = describe
 
     def special_data(self, kind, point, F_u=None) -> dict:
         """Multipliers with their accuracy; PD eigenfunction; TR angle.
@@ -893,38 +888,52 @@ class _FixedLambda:
 
 
 def newton(problem, u, lam, tol: float = 1e-10, max_iter: int = 20):
-    """Plain Newton at fixed λ (for starting points and tests): returns (u, converged, iters).
+    """Newton at fixed λ (for starting points and tests): returns (u, converged, iterations),
+    iterations the Newton steps taken (the final one included).
 
-    The step uses a sparse LU of F_u; convergence when max|F| < ``tol`` and the step is
-    below ``tol`` times (1 + |u|_∞).
+    :func:`casfsi.continuation.newton.newton_solve` with the problem's linear algebra (the
+    condensation, or a sparse LU of F_u) and its convergence test at ``tol`` (relative step and
+    max|F|); a RuntimeWarning when it does not converge in ``max_iter`` iterations.
     """
-    u = np.array(u, float)
     fixed = np.zeros(problem.n + 1)
     fixed[-1] = 1.0  # the bordered matrix [[F_u, 0], [0ᵀ, 1]]: the solve of F_u alone
-    for it in range(1, max_iter + 1):
-        Fu, _ = problem.jacobian(u, lam)
-        r = problem.residual(u, lam)
-        du = _solver(problem, Fu, np.zeros(problem.n), fixed).solve(np.append(-r, 0.0))[:-1]
-        u += du
-        if np.max(np.abs(du)) < tol * (1 + np.max(np.abs(u))) and \
-                np.max(np.abs(problem.residual(u, lam))) < tol:
-            return u, True, it
-    warnings.warn(f"newton: no convergence in {max_iter} iterations", RuntimeWarning)
-    return u, False, max_iter
+    zeros = np.zeros(problem.n)
+
+    def lu(v):
+        return _OnlyU(_solver(problem, problem.jacobian(v, lam)[0], zeros, fixed))
+
+    res = newton_solve(lambda v: problem.residual(v, lam), lu, u, tol=tol, max_iter=max_iter)
+    if not res.converged:
+        warnings.warn(f"newton: no convergence in {max_iter} iterations ({res.message})",
+                      RuntimeWarning)
+    return res.z, res.converged, res.iterations + 1 if res.converged else max_iter
+
+
+class _OnlyU:
+    """``solve`` of F_u from a solver of [[F_u, ·], [e_λᵀ]] (δλ = 0)."""
+
+    def __init__(self, bordered):
+        self.bordered = bordered
+
+    def solve(self, b):
+        return self.bordered.solve(np.append(b, 0.0))[:-1]
 
 
 def newton_bordered(problem, u, lam, tangent, tol: float = 1e-11, max_iter: int = 20):
-    """Newton on F(u, λ) = 0 and tangentᵀ((u, λ) − (u0, λ0)) = 0: returns (u, λ, converged)."""
+    """Newton on F(u, λ) = 0 and tangentᵀ((u, λ) − (u0, λ0)) = 0: returns (u, λ, converged).
+
+    :func:`casfsi.continuation.newton.newton_solve` at step tolerance ``tol`` and residual
+    tolerance 10·tol."""
     y0 = np.append(np.asarray(u, float), float(lam))
-    y = y0.copy()
     t = np.asarray(tangent, float)
     n = problem.n
-    for _ in range(max_iter):
+
+    def residual(y):
+        return np.append(problem.residual(y[:n], y[n]), t @ (y - y0))
+
+    def lu(y):
         Fu, Fl = problem.jacobian(y[:n], y[n])
-        r = np.append(problem.residual(y[:n], y[n]), t @ (y - y0))
-        dy = _solver(problem, Fu, Fl, t).solve(-r)
-        y += dy
-        if np.max(np.abs(dy)) < tol * (1 + np.max(np.abs(y))) and \
-                np.max(np.abs(problem.residual(y[:n], y[n]))) < 10 * tol:
-            return y[:n], float(y[n]), True
-    return y[:n], float(y[n]), False
+        return _solver(problem, Fu, Fl, t)
+
+    res = newton_solve(residual, lu, y0, tol=tol, ftol=10 * tol, max_iter=max_iter)
+    return res.z[:n], float(res.z[n]), res.converged

@@ -14,6 +14,7 @@ compiled ``jac_x``/``jac_p``), eigenvalue stability and the Hopf test function;
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import casadi as ca
@@ -23,6 +24,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from .branch import BranchPoint, PointKind, Stability
+from .newton import newton_solve
 from .problem import ContinuationProblem
 
 __all__ = ["EquilibriumProblem", "Equilibrium", "find_equilibrium", "hopf_test",
@@ -108,14 +110,14 @@ class EquilibriumProblem(ContinuationProblem):
                  n_eigs: int = 12, weights=None):
         self.system = system
         self.param = str(param)
-        self.ip = system.param_index(self.param)
+        self.iparam = system.param_index(self.param)
         self.t = float(t)
         if isinstance(p, dict):
-            self.p_base = system.params(p)
+            self.base_params = system.params(p)
         else:
-            self.p_base = system.params(None, base=p)
-        if self.p_base.size != system.n_params:
-            raise ValueError(f"p has {self.p_base.size} values, the system has "
+            self.base_params = system.params(None, base=p)
+        if self.base_params.size != system.n_params:
+            raise ValueError(f"p has {self.base_params.size} values, the system has "
                              f"{system.n_params} parameters")
         self.n = system.n_states
         if int(dense_max) < 0 or int(n_eigs) < 1:
@@ -134,8 +136,8 @@ class EquilibriumProblem(ContinuationProblem):
 
     # ------------------------------------------------------------------ the contract
     def params(self, lam) -> np.ndarray:
-        p = self.p_base.copy()
-        p[self.ip] = float(lam)
+        p = self.base_params.copy()
+        p[self.iparam] = float(lam)
         return p
 
     def residual(self, u, lam) -> np.ndarray:
@@ -144,7 +146,7 @@ class EquilibriumProblem(ContinuationProblem):
     def jacobian(self, u, lam):
         p = self.params(lam)
         F_u = _sparse(self._jx(self.t, u, p))
-        F_lam = np.asarray(ca.DM(self._jp(self.t, u, p))[:, self.ip].full()).reshape(-1)
+        F_lam = np.asarray(ca.DM(self._jp(self.t, u, p))[:, self.iparam].full()).reshape(-1)
         return F_u, F_lam
 
     def eigenvalues(self, F_u) -> tuple[np.ndarray, tuple]:
@@ -214,8 +216,8 @@ class EquilibriumProblem(ContinuationProblem):
     def casadi_residual(self) -> ca.Function:
         u = ca.SX.sym("u", self.n)
         lam = ca.SX.sym("lam")
-        p = ca.SX(self.p_base)
-        p[self.ip] = lam
+        p = ca.SX(self.base_params)
+        p[self.iparam] = lam
         f = self.system.symbolic_functions["rhs"](self.t, u, p)
         return ca.Function("equilibrium_residual", [u, lam], [f], ["u", "lam"], ["F"])
 
@@ -249,8 +251,8 @@ class EquilibriumProblem(ContinuationProblem):
             c = ca.SX.sym("c", n)
             x, lam, om = y[:n], y[n], y[n + 1]
             vr, vi = y[n + 2:2 * n + 2], y[2 * n + 2:]
-            p = ca.SX(self.p_base)
-            p[self.ip] = lam
+            p = ca.SX(self.base_params)
+            p[self.iparam] = lam
             f = self.system.symbolic_functions["rhs"](self.t, x, p)
             J = self.system.symbolic_functions["jac_x"](self.t, x, p)
             G = ca.vertcat(f, ca.mtimes(J, vr) + om * vi, ca.mtimes(J, vi) - om * vr,
@@ -284,20 +286,17 @@ class EquilibriumProblem(ContinuationProblem):
         c = v.real / float(v.real @ v.real)
         y = np.concatenate([z, [vals[k].imag], v.real / float(c @ v.real), v.imag / float(c @ v.real)])
         fun = self._hopf_function()
-        converged = False
-        for _ in range(max_iter):
-            G, dG = fun(y, c)
-            G = np.asarray(G).reshape(-1)
-            try:
-                dy = spla.splu(_sparse(dG)).solve(-G)
-            except RuntimeError:
-                return None
-            y = y + dy
-            if not np.all(np.isfinite(y)):
-                return None
-            if np.max(np.abs(dy)) <= tol * (1 + np.max(np.abs(y))):
-                converged = True  # quadratic convergence: the residual is now O(tol²)
-                break
+        last = {}
+
+        def G_dG(yy):  # one evaluation of the Hopf system per iterate
+            if "y" not in last or not np.array_equal(last["y"], yy):
+                last["y"], last["G"] = yy.copy(), fun(yy, c)
+            return last["G"]
+
+        res = newton_solve(lambda yy: np.asarray(G_dG(yy)[0]).reshape(-1),
+                           lambda yy: spla.splu(_sparse(G_dG(yy)[1])), y, tol=tol,
+                           ftol=math.inf, max_iter=max_iter)  # residual O(tol²) by then
+        y, converged = res.z, res.converged and bool(np.all(np.isfinite(res.z)))
         lam, om = float(y[n]), float(y[n + 1])
         lo, hi = min(za[n], zb[n]), max(za[n], zb[n])
         slack = 0.1 * (hi - lo) + 1e-12 * (1 + abs(lam))
@@ -365,8 +364,18 @@ class EquilibriumProblem(ContinuationProblem):
 
     def describe(self) -> dict:
         return {"class": "EquilibriumProblem", "param": self.param, "n": int(self.n),
-                "t": self.t, "p_base": [float(v) for v in self.p_base],
+                "t": self.t, "p_base": [float(v) for v in self.base_params],
                 "system": self.system.name}
+
+    @property
+    def p_base(self) -> np.ndarray:
+        """Alias of ``base_params`` (the name PeriodicProblem uses; kept for old callers)."""
+        return self.base_params
+
+    @property
+    def ip(self) -> int:
+        """Alias of ``iparam`` (the name PeriodicProblem uses; kept for old callers)."""
+        return self.iparam
 
     @classmethod
     def from_description(cls, system, desc: dict, **kwargs) -> "EquilibriumProblem":
@@ -463,35 +472,23 @@ def find_equilibrium(system, x0, p=None, *, t: float = 0.0, tol: float = 1e-10,
     if x.size != system.n_states:
         raise ValueError(f"x0 has {x.size} entries, the system has {system.n_states} states")
     rhs, jx = system.functions["rhs"], system.functions["jac_x"]
-    f = np.asarray(rhs(t, x, pv)).reshape(-1)
-    message = f"no convergence in {max_iter} iterations: try a better x0 or continuation"
-    success = False
-    it = 0
-    for it in range(1, int(max_iter) + 1):
-        if not np.all(np.isfinite(f)):
-            message = "f is not finite at the iterate: try a better x0"
-            break
-        J = _sparse(jx(t, x, pv))
-        try:
-            dx = spla.splu(J).solve(-f)
-        except RuntimeError:
-            message = ("singular Jacobian ∂f/∂x (a fold or branch point?): start from another "
-                       "x0 or use continuation")
-            break
-        step, fn = 1.0, np.max(np.abs(f))
-        while True:  # backtracking: accept the first step that reduces ‖f‖∞
-            x_new = x + step * dx
-            f_new = np.asarray(rhs(t, x_new, pv)).reshape(-1)
-            if np.all(np.isfinite(f_new)) and np.max(np.abs(f_new)) < fn or step < 1e-4:
-                break
-            step *= 0.5
-        x, f = x_new, f_new
-        if np.max(np.abs(f)) <= tol and step * np.max(np.abs(dx)) <= tol * (1 + np.max(np.abs(x))):
-            success, message = True, f"converged in {it} iterations"
-            break
-        if np.max(np.abs(f)) <= 1e-3 * tol:
-            success, message = True, f"converged in {it} iterations"
-            break
+
+    def f_of(v):
+        return np.asarray(rhs(t, v, pv)).reshape(-1)
+
+    sol = newton_solve(f_of, lambda v: spla.splu(_sparse(jx(t, v, pv))), x, tol=tol,
+                       max_iter=int(max_iter), backtrack=True, jacobian_name="∂f/∂x")
+    x, success, it = sol.z, sol.converged, sol.iterations
+    f = f_of(x)
+    if success:
+        message = f"converged in {it} iterations"
+    elif sol.message == "residual is not finite":
+        message = "f is not finite at the iterate: try a better x0"
+    elif sol.message.startswith("singular"):
+        message = ("singular Jacobian ∂f/∂x (a fold or branch point?): start from another "
+                   "x0 or use continuation")
+    else:
+        message = f"no convergence in {max_iter} iterations: try a better x0 or continuation"
     res = float(np.max(np.abs(f))) if np.all(np.isfinite(f)) else float("inf")
     stab = None
     if success:

@@ -214,9 +214,7 @@ def switch_period_doubling(branch, special_point, settings: ContinuationSettings
     ev = special_point.data.get("eigenvector")
     prob2, u0, tangent = period_doubled_start(problem, pt.u, pt.lam, ev, amplitude, relative)
     settings = dataclasses.replace(settings, ds=abs(settings.ds), direction=1)
-    new = continue_branch(prob2, u0, pt.lam, settings, tangent=tangent)
-    new._problem = prob2  # the live (doubled) problem, as continue_branch keeps its own
-    return new
+    return continue_branch(prob2, u0, pt.lam, settings, tangent=tangent)  # new.problem: prob2
 
 
 def inherit_bounds(branch, settings: ContinuationSettings | None) -> ContinuationSettings:
@@ -234,10 +232,8 @@ def inherit_bounds(branch, settings: ContinuationSettings | None) -> Continuatio
 
 def live_problem(branch) -> PeriodicProblem | None:
     """The PeriodicProblem that computed ``branch`` (None after ``Branch.load``)."""
-    for live in (getattr(branch, "problem", None), getattr(branch, "_problem", None)):
-        if isinstance(live, PeriodicProblem):
-            return live
-    return None
+    live = getattr(branch, "problem", None)
+    return live if isinstance(live, PeriodicProblem) else None
 
 
 def _live_problem(branch, problem):

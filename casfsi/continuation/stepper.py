@@ -16,6 +16,7 @@ import casadi as ca
 import numpy as np
 
 from .bordered import Factor, factorize, wnorm
+from .newton import newton_solve
 from .problem import ContinuationProblem
 from .settings import ContinuationSettings, Corrector, PointKind
 from .branch import BranchPoint, Stability
@@ -86,38 +87,19 @@ class Stepper:
         return np.append(F, g)
 
     def _correct_newton(self, z, row, rhs_value, z_base):
-        s = self.settings
         n = self.n
-        z = np.array(z, float)
-        dz_prev = math.inf
-        for it in range(s.newton_max_iter + 1):
-            G = self._augmented(z, row, rhs_value, z_base)
-            if not np.all(np.isfinite(G)):
-                return None, None, it, "residual is not finite"
-            F_u, F_lam = self.problem.jacobian(z[:n], z[n])
-            try:
-                fac = factorize(F_u, F_lam, row)
-            except np.linalg.LinAlgError:
-                return None, None, it, "singular augmented Jacobian"
-            dz = fac.solve(-G)
-            if it > 0 and np.max(np.abs(G)) <= s.newton_tol \
-                    and np.max(np.abs(dz)) > dz_prev:
-                # converged residual and a non-contracting update: at a (nearly) singular
-                # point, e.g. a BP, further steps only amplify rounding errors
-                return z, fac, it, ""
-            dz_prev = np.max(np.abs(dz))
-            step = np.max(np.abs(dz)) / (1.0 + np.max(np.abs(z)))
-            # converged: a small step and a small residual, or a step far below the tolerance
-            # (then the residual is the rounding error of a badly scaled F)
-            if step <= s.newton_tol and (np.max(np.abs(G)) <= s.newton_tol
-                                         or step <= 1e-3 * s.newton_tol):
-                return z + dz, fac, it, ""
-            if it == s.newton_max_iter:
-                break
-            z = z + dz
-        return None, None, s.newton_max_iter, (
-            f"Newton did not converge in {s.newton_max_iter} iterations "
-            f"(‖G‖∞={np.max(np.abs(G)):.2e})")
+
+        def bordered_factor(zz):
+            F_u, F_lam = self.problem.jacobian(zz[:n], zz[n])
+            return factorize(F_u, F_lam, row)
+
+        res = newton_solve(lambda zz: self._augmented(zz, row, rhs_value, z_base),
+                           bordered_factor, z, tol=self.settings.newton_tol,
+                           max_iter=self.settings.newton_max_iter,
+                           jacobian_name="augmented Jacobian")
+        if not res.converged:
+            return None, None, res.iterations, res.message
+        return res.z, res.factor, res.iterations, ""
 
     def _build_ipopt(self):
         n = self.n

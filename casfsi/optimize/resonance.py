@@ -26,7 +26,7 @@ amplitude the max over the period of |a|.
 Objectives: ``"amplitude"`` (minimize the largest amplitude over all orbits, epigraph ε) or
 ``("minimize" | "maximize", design name)`` with ``max_amplitude`` a bound on every orbit's
 amplitude. Further constraints (compliance window, minimum natural frequency) plug in as
-objects with ``add_to(nlp, params_of)`` (see :mod:`casfsi.optimize.graft`).
+objects with ``add_to(nlp, params_of)`` (see :mod:`casfsi.optimize.static`).
 
 Exact derivatives of the amplitudes with respect to d at fixed d
 (:meth:`ResonanceDesign.amplitude_gradient`) follow from the implicit-function theorem on the
