@@ -31,8 +31,8 @@ __all__ = ["curve_record", "curve_info", "no_start_record", "samples_from_summar
            "samples_from_branch", "UnstableRegion", "unstable_region", "stability_chart",
            "StabilityChart", "axis_label"]
 
-#: default units of parameter names (others: dimensionless)
-UNITS = {"Omega": "rad/s", "flow.Omega": "rad/s", "flow.U": "m/s", "omega": "rad/s"}
+from .units import UNITS  # noqa: F401  (kept importable from here)
+from .units import axis_label as _axis_label
 
 
 # ------------------------------------------------------------------ JSON of a curve
@@ -189,10 +189,8 @@ def unstable_region(curves, samples, x: str, y: str, *, grid: int = 300,
 
 # ------------------------------------------------------------------ drawing
 def axis_label(name: str, units: dict | None = None) -> str:
-    """``"Omega (rad/s)"``-style label; dimensionless parameters get ``"(–)"``."""
-    unit = (units or {}).get(name, UNITS.get(name, "–"))
-    shown = "Ω" if name == "Omega" else name
-    return f"{shown} ({unit})"
+    """``"Ω (rad/s)"``-style label: :func:`casfsi.units.axis_label` (kept here as an alias)."""
+    return _axis_label(name, units)
 
 
 @dataclass

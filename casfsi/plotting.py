@@ -14,7 +14,10 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-__all__ = ["plot_branch", "save_plot", "branch_xy", "MARKERS"]
+from .units import axis_label, display_name, unit_of, units_of
+
+__all__ = ["plot_branch", "save_plot", "save_figure", "place_labels", "special_label",
+           "branch_xy", "MARKERS", "DPI"]
 
 #: Marker style per special-point kind (value of PointKind).
 MARKERS = {"LP": ("o", "tab:red"), "BP": ("s", "tab:green"), "HB": ("D", "tab:purple"),
@@ -81,10 +84,40 @@ def _runs(stable):
     return runs
 
 
+def _branch_units(branch) -> dict:
+    """The {name: unit} declared by the System behind a branch (``System.units``), or {}."""
+    problem = getattr(branch, "problem", None)
+    return units_of(getattr(problem, "system", None)) or units_of(branch)
+
+
+def _y_label(y, branches, units) -> str:
+    """Vertical label of :func:`plot_branch`: the quantity with its unit."""
+    if callable(y):
+        return axis_label(getattr(y, "__name__", "y"), units)
+    if y == "norm" or ":" in y:
+        return axis_label(y, units)
+    first = next((b for b in branches if b.points), None)
+    periodic = first is not None and "period" in first.points[0].record
+    shown, unit = display_name(y, units), unit_of(y, units)
+    return f"max |{shown}| ({unit})" if periodic else f"|{shown}| ({unit})"
+
+
+def _stable_dots(stable):
+    """Indices of stable points that no solid segment covers (an isolated stable point
+    between unstable ones), drawn as dots so that a short stable stretch stays visible."""
+    stable = np.asarray(stable, dtype=bool)
+    covered = np.zeros(stable.size, dtype=bool)
+    for i0, i1, st in _runs(stable):
+        if st:
+            covered[i0:i1] = True
+    return np.flatnonzero(stable & ~covered)
+
+
 def plot_branch(branches, y: str = "norm", x: str | None = None, ax=None,
                 x_scale: float | str | Callable | None = None, *, names: Sequence[str] | None = None,
                 colors: Sequence[str] | None = None, annotate: bool = True, title: str | None = None,
-                y_label: str | None = None):
+                y_label: str | None = None, x_label: str | None = None,
+                units: dict | None = None):
     """Draw a bifurcation diagram.
 
     Parameters
@@ -97,15 +130,20 @@ def plot_branch(branches, y: str = "norm", x: str | None = None, ax=None,
     ax : matplotlib Axes or None (a new figure)
     x_scale : None; a number multiplying x (e.g. ``1/(2*np.pi)`` for rad/s → Hz); a callable
         mapping the x array; or ``"log"``/``"linear"`` for the axis scale
-    names : legend entries, one per branch
+    names : legend entries, one per branch (default "branch 1", "branch 2", ... when several
+        branches are drawn; None entries are left out of the legend)
     colors : line colours, one per branch
-    annotate : write the kind (LP, BP, HB, PD, TR) beside each special point
+    annotate : write the kind (LP, BP, HB, PD, TR) beside each special point (labels of nearby
+        points are moved apart, :func:`place_labels`)
     title : axes title
-    y_label : vertical axis label (default from ``y``)
+    y_label, x_label : axis labels (default from ``y``, ``x`` with their units,
+        :func:`casfsi.units.axis_label`)
+    units : {name: unit} overriding the unit table (default: the System's ``units`` when the
+        branch carries its live problem)
 
     Returns
     -------
-    matplotlib Axes (stable parts solid, unstable dashed, special points marked)
+    matplotlib Axes (stable parts solid and on top, unstable dashed, special points marked)
     """
     import matplotlib.pyplot as plt
 
@@ -117,6 +155,10 @@ def plot_branch(branches, y: str = "norm", x: str | None = None, ax=None,
         raise ValueError(f"x_scale must be a number, a callable, 'log' or 'linear'; got {x_scale!r}")
     if ax is None:
         _, ax = plt.subplots(figsize=(6.4, 4.4))
+    units = {**(_branch_units(branches[0]) if branches else {}), **(units or {})}
+    legend_names = names
+    if names is None and sum(1 for b in branches if b.points) > 1:
+        legend_names = [f"branch {k + 1}" for k in range(len(branches))]
     scale = _x_transform(x_scale)
     cycle = plt.rcParams["axes.prop_cycle"].by_key().get("color", ["k"])
     seen_kinds = set()
@@ -126,10 +168,17 @@ def plot_branch(branches, y: str = "norm", x: str | None = None, ax=None,
         color = colors[k] if colors is not None else cycle[k % len(cycle)]
         xs, ys, stable = branch_xy(br, y, x)
         xs = scale(xs)
+        named = False
         for i0, i1, st in _runs(stable):
             style = ("-" if st else "--") if i1 - i0 > 1 else "."
-            ax.plot(xs[i0:i1], ys[i0:i1], style, color=color, lw=1.6,
-                    label=(names[k] if names is not None and i0 == 0 else None))
+            label = None
+            if legend_names is not None and not named:
+                label, named = legend_names[k], True
+            ax.plot(xs[i0:i1], ys[i0:i1], style, color=color, lw=1.8 if st else 1.3,
+                    zorder=3 if st else 2, label=label)
+        dots = _stable_dots(stable)
+        if dots.size:
+            ax.plot(xs[dots], ys[dots], "o", color=color, ms=3.5, zorder=3)
         for spt in getattr(br, "special", []):
             kind = getattr(spt.kind, "value", str(spt.kind))
             marker, mcolor = MARKERS.get(kind, ("x", "k"))
@@ -139,16 +188,18 @@ def plot_branch(branches, y: str = "norm", x: str | None = None, ax=None,
                     label=(kind if kind not in seen_kinds else None) if names is None else None)
             seen_kinds.add(kind)
             if annotate:
-                ax.annotate(kind, (px, py), textcoords="offset points", xytext=(5, 5),
-                            fontsize=9, color=mcolor)
+                special_label(ax, kind, (px, py), color=mcolor)
     first = branches[0]
     xname = x or _param_name(first) or "λ"
     if isinstance(x_scale, str):
         ax.set_xscale(x_scale)
-    elif x_scale is not None and not callable(x_scale) and float(x_scale) != 1.0:
-        xname = f"{xname} × {x_scale:g}"
-    ax.set_xlabel(xname)
-    ax.set_ylabel(y_label or ("‖x‖" if y == "norm" else getattr(y, "__name__", str(y))))
+    if x_label is None:
+        x_label = axis_label(xname, units)
+        if x_scale is not None and not isinstance(x_scale, str) and not callable(x_scale) \
+                and float(x_scale) != 1.0:
+            x_label = f"{display_name(xname, units)} × {x_scale:g} ({unit_of(xname, units)})"
+    ax.set_xlabel(x_label)
+    ax.set_ylabel(y_label or _y_label(y, branches, units))
     if title:
         ax.set_title(title)
     ax.grid(True, alpha=0.3)
@@ -157,13 +208,108 @@ def plot_branch(branches, y: str = "norm", x: str | None = None, ax=None,
     handles += [Line2D([], [], color="k", ls="-"), Line2D([], [], color="k", ls="--")]
     labels += ["stable", "unstable"]
     ax.legend(handles, labels, fontsize=8, loc="best")
+    place_labels(ax)
     return ax
 
 
-def save_plot(branches, path, y: str = "norm", x: str | None = None, *, dpi: int = 120,
-              **kwargs):
+# ---------------------------------------------------------------------- labels of points
+#: gid of the annotations that :func:`place_labels` moves apart
+LABEL_GID = "casfsi-point-label"
+#: candidate offsets (points) of a label from its point, tried in this order
+_OFFSETS = [(5, 5), (5, -13), (-5, 5), (-5, -13)] + \
+    [(dx, sgn * (5 + 11 * k)) for k in range(1, 8) for sgn in (1, -1) for dx in (5, -5)]
+
+
+def special_label(ax, text: str, xy, *, color="k", fontsize: float = 9):
+    """Label a special point at ``xy`` (data coordinates): an annotation that
+    :func:`place_labels` moves away from the others when their boxes would collide; a thin
+    leader joins a moved label to its point."""
+    ann = ax.annotate(text, xy, textcoords="offset points", xytext=_OFFSETS[0],
+                      fontsize=fontsize, color=color, ha="left", va="bottom", zorder=6,
+                      arrowprops=dict(arrowstyle="-", lw=0.5, color=color, shrinkA=0,
+                                      shrinkB=4, alpha=0.0))
+    ann.set_gid(LABEL_GID)
+    return ann
+
+
+def _renderer(fig):
+    canvas = fig.canvas
+    if not hasattr(canvas, "get_renderer"):
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        canvas = FigureCanvasAgg(fig)
+    return canvas.get_renderer()
+
+
+def place_labels(ax, pad: float = 1.0) -> list:
+    """Move the special-point labels of ``ax`` (made by :func:`special_label`) so that no two
+    boxes overlap, in display coordinates: labels taken in order of their point (left to
+    right, then bottom to top), each given the first offset of a fixed list (up-right,
+    down-right, up-left, down-left, then further up/down) whose box meets no box already
+    placed; deterministic (the same figure gives the same placement). Call again after the
+    layout changes (``save_figure`` does). Returns the labels' boxes (display units)."""
+    fig = ax.figure
+    renderer = _renderer(fig)
+    anns = [t for t in ax.texts if t.get_gid() == LABEL_GID]
+    anchor = {id(a): ax.transData.transform(a.xy) for a in anns}
+    anns.sort(key=lambda a: (round(float(anchor[id(a)][0]), 3), float(anchor[id(a)][1])))
+    placed = []
+    for ann in anns:
+        for dx, dy in _OFFSETS:
+            ann.xyann = (dx, dy)
+            ann.set_horizontalalignment("left" if dx > 0 else "right")
+            ann.set_verticalalignment("bottom" if dy > 0 else "top")
+            ann.update_positions(renderer)
+            box = ann.get_window_extent(renderer).padded(pad)
+            if not any(box.overlaps(b) for b in placed):
+                break
+        placed.append(box)
+        if ann.arrow_patch is not None:   # the leader shows only for a moved label
+            ann.arrow_patch.set_alpha(0.0 if (dx, dy) == _OFFSETS[0] else 0.8)
+    return placed
+
+
+# ---------------------------------------------------------------------- saving
+#: resolution of raster figures (PNG, ...): print quality
+DPI = 300
+VECTOR = (".pdf", ".svg", ".eps", ".ps")
+
+
+def save_figure(fig, path, *, dpi: int = DPI, formats: Sequence[str] = (), tight: bool = True):
+    """Save ``fig`` (a Figure or Axes) to ``path``: PNG and other raster formats at ``dpi``
+    (300 by default), PDF/SVG/EPS as vector graphics (format from the suffix), plus one file
+    per extra format in ``formats`` (e.g. ("pdf", "svg")) beside it. The layout is tightened
+    and the special-point labels re-placed (:func:`place_labels`) before writing. Returns the
+    list of paths written (``path`` first)."""
+    from pathlib import Path
+    fig = getattr(fig, "figure", fig) if not hasattr(fig, "savefig") else fig
+    path = Path(path)
+    if tight and not fig.get_layout_engine():
+        fig.tight_layout()
+    _replace_all(fig)
+    written = [path]
+    fig.savefig(path, dpi=dpi)
+    for ext in formats:
+        ext = "." + str(ext).strip().lstrip(".")
+        if ext != "." and ext != path.suffix:
+            other = path.with_suffix(ext)
+            fig.savefig(other, dpi=dpi)
+            written.append(other)
+    return written
+
+
+def _replace_all(fig):
+    if fig.get_layout_engine():      # constrained layout: positions fixed at draw time
+        fig.draw_without_rendering()
+    for ax in fig.axes:
+        if any(t.get_gid() == LABEL_GID for t in ax.texts):
+            place_labels(ax)
+
+
+def save_plot(branches, path, y: str = "norm", x: str | None = None, *, dpi: int = DPI,
+              formats: Sequence[str] = (), **kwargs):
     """Draw :func:`plot_branch` on a new figure with the Agg backend, save it to ``path``
-    (format from the suffix, e.g. ``.png``, ``.pdf``), close it and return the path.
+    (format from the suffix: ``.png`` at ``dpi``, 300 by default; ``.pdf``/``.svg`` vector;
+    extra ``formats`` beside it), close it and return the path.
 
     >>> # save_plot(branch, "static.png", y="w1,1")
     """
@@ -174,11 +320,9 @@ def save_plot(branches, path, y: str = "norm", x: str | None = None, *, dpi: int
     import matplotlib.pyplot as plt
 
     ax = plot_branch(branches, y=y, x=x, **kwargs)
-    path = Path(path)
-    ax.figure.tight_layout()
-    ax.figure.savefig(path, dpi=dpi)
+    save_figure(ax.figure, path, dpi=dpi, formats=formats)
     plt.close(ax.figure)
-    return path
+    return Path(path)
 
 
 def _x_transform(x_scale):

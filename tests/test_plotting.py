@@ -57,7 +57,8 @@ def test_line_styles_markers_and_png(tmp_path):
     marks = [ln for ln in ax.get_lines() if len(ln.get_xdata()) == 1 and ln.get_label() == "LP"]
     assert len(marks) == 1 and marks[0].get_xdata()[0] == 0.0
     assert any(t.get_text() == "LP" for t in ax.texts)
-    assert ax.get_xlabel().startswith("lam") and ax.get_ylabel() == "x"
+    # labels with units (casfsi.units): the example quantities are non-dimensional
+    assert ax.get_xlabel() == "lam × 2 (–)" and ax.get_ylabel() == "|x| (–)"
     out = tmp_path / "diagram.png"
     ax.figure.savefig(out, dpi=80)
     assert out.stat().st_size > 1000
