@@ -227,6 +227,8 @@ def stability_chart(curves, ax=None, *, samples=None, x: str | None = None,
     StabilityChart (``.ax``, ``.region``: None when nothing was sampled).
     """
     import matplotlib.pyplot as plt
+
+    from .plotting import place_labels, special_label
     recs = [r for r in map(_as_record, curves)
             if r.get("status") != "no_start" and r["params"]
             and len(next(iter(r["params"].values()))) > 0]
@@ -254,11 +256,11 @@ def stability_chart(curves, ax=None, *, samples=None, x: str | None = None,
         for sp in r.get("special_points", ()):
             px, py = sp["params"][x], sp["params"][y]
             ax.plot([px], [py], "k*", ms=9, zorder=3)
-            ax.annotate(sp["kind"], (px, py), textcoords="offset points", xytext=(5, 5),
-                        fontsize=9)
+            special_label(ax, sp["kind"], (px, py))
     ax.set_xlabel(axis_label(x, units))
     ax.set_ylabel(axis_label(y, units))
     if title:
         ax.set_title(title)
     ax.legend(loc="best", fontsize=8)
+    place_labels(ax)
     return StabilityChart(ax, x, y, region)

@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .units import axis_label, display_name, unit_of, units_of
+
 __all__ = ["plot_torus", "plot_torus_branch", "stroboscopic_points"]
 
 
@@ -26,9 +28,12 @@ def stroboscopic_points(system, torus, periods: int = 300, transient: float = 10
     return np.asarray(tr.x)
 
 
-def _axis_label(label: str, units) -> str:
-    unit = (units or {}).get(label) if isinstance(units, dict) else units
-    return f"{label} ({unit})" if unit else f"{label} (state units)"
+def _axis_label(label: str, units, system=None) -> str:
+    """Label with unit: ``units`` one unit for all (str) or {label: unit} over the System's
+    declared units and the table of :mod:`casfsi.units`."""
+    if isinstance(units, str):
+        return f"{display_name(label)} ({units})"
+    return axis_label(label, {**units_of(system), **(units or {})})
 
 
 def plot_torus(torus_branch, x: str, y: str, *, indices=None, system=None, points=None,
@@ -43,8 +48,8 @@ def plot_torus(torus_branch, x: str, y: str, *, indices=None, system=None, point
     system : System; with it, brute-force stroboscopic points are simulated at each drawn
         circle (``periods`` after ``transient`` forcing periods, started on the circle)
     points : dict index -> array (m, n) of stroboscopic points instead of simulating
-    units : unit of the coordinates (str, or dict label -> unit) for the axis labels,
-        e.g. "m" or "dimensionless"
+    units : unit of the coordinates (str, or dict label -> unit over the System's declared
+        units and the table of :mod:`casfsi.units`) for the axis labels, e.g. "m"
     ax : matplotlib Axes (default a new figure)
     """
     import matplotlib.pyplot as plt
@@ -67,7 +72,7 @@ def plot_torus(torus_branch, x: str, y: str, *, indices=None, system=None, point
         U = np.vstack([U, U[:1]])
         col = colors[c % len(colors)]
         ax.plot(U[:, ix], U[:, iy], "-" if t.stable else "--", color=col, lw=1.4,
-                label=f"{tb.param} = {t.lam:.6g}, ρ = {t.rotation_number:.5f}"
+                label=f"{display_name(tb.param)} = {t.lam:.6g}, ρ = {t.rotation_number:.5f}"
                       f" ({'stable' if t.stable else 'unstable'})")
         P = None
         if points is not None and i in points:
@@ -79,15 +84,15 @@ def plot_torus(torus_branch, x: str, y: str, *, indices=None, system=None, point
     x0 = tb.start.get("x0")
     if x0 is not None:
         ax.plot([x0[ix]], [x0[iy]], "v", color="tab:brown", label="TR orbit x*(0)")
-    ax.set_xlabel(_axis_label(x, units))
-    ax.set_ylabel(_axis_label(y, units))
+    ax.set_xlabel(_axis_label(x, units, system))
+    ax.set_ylabel(_axis_label(y, units, system))
     ax.set_title("invariant circles at t = 0 mod T (lines), CVODES stroboscopic points (dots)",
                  fontsize=9)
     ax.legend(fontsize=7, loc="best")
     return ax
 
 
-def plot_torus_branch(torus_branch, *, units=None, axes=None):
+def plot_torus_branch(torus_branch, *, units=None, axes=None, system=None):
     """Amplitude (top) and rotation number (bottom) against the continuation parameter;
     stable solid, unstable dashed. Returns the two Axes."""
     import matplotlib.pyplot as plt
@@ -100,10 +105,11 @@ def plot_torus_branch(torus_branch, *, units=None, axes=None):
         axes[0].plot(lam[k:k + 2], amp[k:k + 2], style, color="tab:blue")
         axes[1].plot(lam[k:k + 2], rho[k:k + 2], style, color="tab:blue")
     axes[0].plot([tb.start["lam"]], [0.0], "v", color="tab:brown", label="TR")
-    unit = units.get(tb.amplitude_label) if isinstance(units, dict) else units
-    axes[0].set_ylabel(f"torus amplitude max|{tb.amplitude_label} − c0| "
-                       f"({unit or 'state units'})")
-    axes[1].set_ylabel("rotation number (turns per forcing period)")
-    axes[1].set_xlabel(f"{tb.param} (rad/s)" if tb.param == "Omega" else tb.param)
+    table = {**units_of(system), **(units if isinstance(units, dict) else {})}
+    unit = units if isinstance(units, str) else unit_of(tb.amplitude_label, table)
+    axes[0].set_ylabel(f"torus amplitude max|{display_name(tb.amplitude_label, table)} − c0| "
+                       f"({unit})")
+    axes[1].set_ylabel("rotation number ρ (turns per forcing period)")
+    axes[1].set_xlabel(axis_label(tb.param, table))
     axes[0].legend(fontsize=8)
     return axes

@@ -26,6 +26,7 @@ frequencies, rad/s).
 from __future__ import annotations
 
 import re
+from collections.abc import Mapping
 
 __all__ = ["axis_label", "display_name", "unit_of", "units_of", "PARAMETERS", "DIMENSIONLESS",
            "UNITS"]
@@ -58,10 +59,19 @@ _PREFIX = {"max": "max", "min": "min", "amplitude": "max |{}|", "amp": "max |{}|
            "mean": "mean", "rms": "rms", "derived": ""}
 
 
-def units_of(system) -> dict:
-    """The {name: unit} a System declares (``system.units``), {} when it declares none."""
-    units = getattr(system, "units", None)
-    return dict(units) if isinstance(units, dict) else {}
+def units_of(source) -> dict:
+    """The {name: unit} declared by ``source``: a System (its ``units``), or a mapping, flat
+    ({name: unit}) or grouped one level deep (e.g. a JSON summary's ``"units"``:
+    {"parameters": {...}, "states": {...}}); {} when nothing is declared."""
+    declared = source if isinstance(source, Mapping) else getattr(source, "units", None)
+    if not isinstance(declared, Mapping):
+        return {}
+    flat = {}
+    for key, value in declared.items():
+        if isinstance(value, Mapping):
+            flat.update({k: v for k, v in value.items() if isinstance(v, str)})
+    flat.update({k: v for k, v in declared.items() if isinstance(v, str)})
+    return flat
 
 
 def _coordinate(name: str):

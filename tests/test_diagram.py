@@ -130,8 +130,9 @@ def test_plot_has_one_legend_entry_per_depth(depth2):
     ax = depth2.plot()
     labels = [t.get_text() for t in ax.get_legend().get_texts()]
     assert labels == ["depth 0", "depth 1", "depth 2", "stable", "unstable"]
-    assert ax.get_xlabel() == "Omega (-)"
-    assert ax.get_ylabel() == "max |x| over a period (state units)"
+    # units from casfsi.units: Ω in rad/s, the twin-well states non-dimensional
+    assert ax.get_xlabel() == "Ω (rad/s)"
+    assert ax.get_ylabel() == "max |x| (–)"
     assert {"PD"} <= {t.get_text() for t in ax.texts}
     plt.close(ax.figure)
 

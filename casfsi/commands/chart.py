@@ -88,8 +88,13 @@ def run(args) -> dict:
     from ..charts import samples_from_branch, samples_from_summary, stability_chart
     if not args.plot:
         raise CommandError("--plot PATH is required (the chart is a figure)")
-    units = _units(args.units)
     data = [_read_branch(f) if str(f).endswith(".npz") else _read(f) for f in args.files]
+    # units the summaries declare ({name: unit}), then --units over them
+    from ..units import units_of
+    units = {}
+    for d in data:
+        units.update(units_of(d.get("units")))
+    units.update(_units(args.units))
     curves = [c for d in data for c in d["curves"]
               if c.get("status") != "no_start" and c.get("params")
               and len(next(iter(c["params"].values()), [])) > 1]
@@ -119,7 +124,8 @@ def run(args) -> dict:
                                 title=args.title)
         out["filled"] = bool(chart.region is not None and chart.region.unstable.any())
         out["xlabel"], out["ylabel"] = chart.ax.get_xlabel(), chart.ax.get_ylabel()
-        chart.ax.figure.savefig(path, dpi=120, bbox_inches="tight")
+        from ..plotting import save_figure
+        save_figure(chart.ax.figure, path)
         plt.close(chart.ax.figure)
 
     draw_figure(args, out, draw)

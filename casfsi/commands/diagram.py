@@ -148,7 +148,7 @@ def _save_figure(d, path):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from ..plotting import save_figure
     ax = d.plot()
-    ax.figure.tight_layout()
-    ax.figure.savefig(path, dpi=120)
+    save_figure(ax.figure, path)
     plt.close(ax.figure)

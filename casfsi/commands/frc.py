@@ -473,9 +473,14 @@ def run(args) -> dict:
     elif args.switch:
         out["switched"] = {"status": "no_point", "message": f"no {args.switch} point found"}
     from ..plotting import save_plot
-    drawn = [b for b in (fr.branch, switched) if b is not None and b.points]
-    # amplitude max |x_0| over a period
-    draw_figure(args, out, lambda path: save_plot(drawn, path, y=system.labels[0]))
+    from ..units import units_of
+    drawn = [(b, n) for b, n in ((fr.branch, "frequency response"),
+                                 (switched, f"switched at {args.switch}"))
+             if b is not None and b.points]
+    # amplitude max |x_0| over a period, its unit from the System (casfsi.units)
+    draw_figure(args, out, lambda path: save_plot(
+        [b for b, _ in drawn], path, y=system.labels[0], units=units_of(system),
+        names=[n for _, n in drawn] if len(drawn) > 1 else None))
     print(f"{args.param}: {args.lam_from:g} -> {args.lam_to:g}: {len(fr.branch.points)} points,"
           f" status {fr.branch.status}; special points: "
           f"{[(sp['kind'], sp.get('params', {}).get(args.param)) for sp in summ['special_points']]}")

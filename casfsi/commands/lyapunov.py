@@ -96,7 +96,8 @@ def run(args) -> dict:
         if sec is not None:
             lab = system.labels
             plots.section_plot(sec, lab[0], lab[len(lab) // 2] if len(lab) > 1 else lab[0],
-                               ax=axs[1], title=f"{name}: section ({cls.label})")
+                               ax=axs[1], title=f"{name}: section ({cls.label})",
+                               system=system)
         plots.save(fig, path)
     draw_figure(args, summary, draw)
     if res.status != "ok":
@@ -142,7 +143,8 @@ def _sweep(args, name, system, p, spec) -> dict:
                "scheduler": args.scheduler}
     def draw(path):
         from ..dynamics import plots
-        ax = plots.exponent_diagram(res.results, args.param)
+        from ..units import units_of
+        ax = plots.exponent_diagram(res.results, args.param, units=units_of(system))
         ax.set_title(f"{name}: Lyapunov exponent over {args.param}")
         plots.save(ax, path)
     if rows:

@@ -57,8 +57,9 @@ def _plot(res, path, name):
     f = [m["f_hz"] for m in res["modes"]]
     ax.bar(range(1, len(f) + 1), f)
     ax.set_xticks(range(1, len(f) + 1), [m["dominant"] for m in res["modes"]], rotation=60)
+    ax.set_xlabel("mode (dominant coordinate)")
     ax.set_ylabel("f (Hz)")
     ax.set_title(f"{name}: natural frequencies")
-    fig.tight_layout()
-    fig.savefig(path)
+    from ..plotting import save_figure
+    save_figure(fig, path)
     plt.close(fig)

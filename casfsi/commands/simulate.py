@@ -88,7 +88,8 @@ def run(args) -> dict:
     if args.out:
         # the checked target: a symlink's file is written, the link kept
         summary["trajectory_file"] = str(tr.save(os.path.realpath(args.out)))
-    draw_figure(args, summary, lambda path: _plot(tr, system, names, path, args.samples))
+    draw_figure(args, summary, lambda path: _plot(tr, system, names, path, args.samples,
+                                                          args.transient))
     print(f"simulate {name}: {tr.t.size} samples, t in [{tr.t[0]:.6g}, {tr.t[-1]:.6g}] s, "
           f"{tr.stats.get('steps', 0)} steps, {sw.wall_s:.2f} s wall, status {tr.status}")
     for nm, e in signals.items():
@@ -98,7 +99,10 @@ def run(args) -> dict:
     return summary
 
 
-def _plot(tr, system, names, path, samples):
+def _plot(tr, system, names, path, samples, transient=0.0):
+    """Time history (t in s), phase portrait, spectrum and stroboscopic section; when no
+    ``--transient`` was discarded, the first half of the recorded periods is left out of the
+    section and phase-portrait dots (it is the transient from the start state)."""
     from ..dynamics import plots
     from ..dynamics.spectra import amplitude_spectrum, signal
     fig, axs = plots.new_axes(2, 2)
@@ -106,17 +110,21 @@ def _plot(tr, system, names, path, samples):
     lab = list(tr.labels)
     n = len(lab) // 2
     xl, yl = (lab[0], lab[n]) if len(lab) % 2 == 0 and n else (lab[0], lab[min(1, len(lab) - 1)])
-    strobe = None
+    strobe, skip = None, 0
     if system.is_forced:
         strobe = tr.after(tr.t[0])
         strobe.t, strobe.x = tr.t[::samples], tr.x[::samples]
-    plots.phase_portrait(tr, xl, yl, ax=axs[1], section=strobe)
+        skip = strobe.t.size // 2 if not transient and strobe.t.size >= 4 else 0
+    settled = None
+    if strobe is not None:
+        settled = strobe.after(strobe.t[skip]) if skip else strobe
+    plots.phase_portrait(tr, xl, yl, ax=axs[1], section=settled, system=system)
     y = signal(tr, names[0], system)
     spec = amplitude_spectrum(tr.t[:-1], y[:-1], name=names[0])
     plots.spectrum_plot(spec, 2 * np.pi / tr.meta["period"] if system.is_forced else None,
-                        ax=axs[2])
+                        ax=axs[2], system=system)
     if strobe is not None:
-        plots.section_plot(strobe, xl, yl, ax=axs[3])
+        plots.section_plot(strobe, xl, yl, ax=axs[3], system=system, skip=skip)
     else:
         plots.time_history(tr, [yl], system, ax=axs[3])
     plots.save(fig, path)

@@ -142,10 +142,11 @@ def run(args) -> dict:
         print(f"WARNING: {w}")
     out["timing"] = timing(build_s=system.meta.get("build_s", sw_build.wall_s),
                            wall_s=sw.wall_s, cpu_s=sw.cpu_s, steps=steps)
+    from ..units import units_of
     draw_figure(args, out, lambda path: save_plot(
         [branch] + ([switched[1]] if switched is not None else []), path, y=system.labels[0],
         names=["branch"] + ([f"switched at {args.switch}"] if switched is not None else []),
-        title=f"{case.name}: equilibria over {args.param}"))
+        title=f"{case.name}: equilibria over {args.param}", units=units_of(system)))
     if no_point is not None:
         out["switched"] = {"status": "no_point", "message": no_point}
         raise CommandError(no_point, out)  # bad input (exit 2), the branch written all the same

@@ -196,15 +196,19 @@ class BifurcationDiagram:
 
     # ------------------------------------------------------------------ figure
     def plot(self, ax=None, y: str | None = None, y_label: str | None = None,
-             y_units: str = "state units"):
+             y_units: str | None = None, units: dict | None = None):
         """Draw the tree on one Axes: one colour and legend entry per depth, stable solid,
-        unstable dashed, special points marked and labelled (``plotting.plot_branch``); tori
-        as their amplitude (first-harmonic size of the invariant circle). ``y``: an amplitude
-        label (default the first state's) or "norm"; ``y_units``: its unit in the default
-        vertical label (e.g. "m"; default "state units", those of the System's states)."""
+        unstable dashed, special points marked and labelled (``plotting.plot_branch``, labels
+        of nearby points kept apart); tori as their amplitude (first-harmonic size of the
+        invariant circle). ``y``: an amplitude label (default the first state's) or "norm";
+        ``y_units``: its unit in the default vertical label (e.g. "m"; default from ``units``
+        {name: unit}, the System's declared units, then the table of :mod:`casfsi.units`).
+        The horizontal label is the parameter with the diagram's ``units`` (when given,
+        else the table's unit)."""
         import matplotlib.pyplot as plt
 
-        from ..plotting import plot_branch
+        from ..plotting import place_labels, plot_branch
+        from ..units import axis_label, display_name, unit_of, units_of
         if ax is None:
             _, ax = plt.subplots(figsize=(6.4, 4.4))
         cycle = plt.rcParams["axes.prop_cycle"].by_key().get("color", ["k"])
@@ -217,23 +221,28 @@ class BifurcationDiagram:
             seen.add(n.depth)
             colors.append(cycle[n.depth % len(cycle)])
         if orbits:
+            problem = getattr(orbits[0].branch, "problem", None)
+            units = {**units_of(getattr(problem, "system", None)), **(units or {})}
             periodic = _family_name(orbits[0]) == "periodic"
-            default = "‖x‖" if y == "norm" else (f"max |{y}| over a period" if periodic
-                                                 else f"|{y}|")
-            default += f" ({y_units})"
+            shown = display_name(y, units)
+            default = "‖x‖" if y == "norm" else (f"max |{shown}|" if periodic else f"|{shown}|")
+            default += f" ({y_units or unit_of(y, units)})"
             plot_branch([n.branch for n in orbits], y=y, ax=ax, names=names, colors=colors,
-                        y_label=y_label or default)
+                        y_label=y_label or default, units=units)
         for n in self.nodes:
             if n.is_torus and len(n.branch):
                 _plot_torus(ax, n, cycle[n.depth % len(cycle)],
                             f"depth {n.depth}" if n.depth not in seen else None)
                 seen.add(n.depth)
-        ax.set_xlabel(f"{self.param} ({self.units})")
+        given = self.units not in (None, "", "-", "–")
+        ax.set_xlabel(f"{display_name(self.param)} ({self.units})" if given
+                      else axis_label(self.param, units))
         from matplotlib.lines import Line2D
         handles, labels = ax.get_legend_handles_labels()
         handles += [Line2D([], [], color="k", ls="-"), Line2D([], [], color="k", ls="--")]
         labels += ["stable", "unstable"]
         ax.legend(handles, labels, fontsize=8, loc="best")
+        place_labels(ax)
         return ax
 
 
@@ -447,8 +456,8 @@ def _plot_torus(ax, node, color, label):
     for j in range(len(lam) - 1):
         ax.plot(lam[j:j + 2], amp[j:j + 2], "-" if stable[j] else "--", color=color, lw=1.2,
                 label=label if j == 0 else None)
-    ax.annotate("torus", (lam[-1], amp[-1]), textcoords="offset points", xytext=(4, -10),
-                fontsize=8, color=color)
+    from ..plotting import special_label
+    special_label(ax, "torus", (lam[-1], amp[-1]), color=color, fontsize=8)
 
 
 def _encode_branch(br, arrays: dict, prefix: str) -> dict:
