@@ -162,20 +162,21 @@ def plot_branch(branches, y: str = "norm", x: str | None = None, ax=None,
     scale = _x_transform(x_scale)
     cycle = plt.rcParams["axes.prop_cycle"].by_key().get("color", ["k"])
     seen_kinds = set()
+    color_of = [colors[k] if colors is not None else cycle[k % len(cycle)]
+                for k in range(len(branches))]
+    for k, br in enumerate(branches):  # legend: one solid entry per branch, branches first
+        if br.points and legend_names is not None and legend_names[k] is not None:
+            ax.plot([], [], "-", color=color_of[k], lw=1.8, label=legend_names[k])
     for k, br in enumerate(branches):
         if not br.points:
             continue
-        color = colors[k] if colors is not None else cycle[k % len(cycle)]
+        color = color_of[k]
         xs, ys, stable = branch_xy(br, y, x)
         xs = scale(xs)
-        named = False
         for i0, i1, st in _runs(stable):
             style = ("-" if st else "--") if i1 - i0 > 1 else "."
-            label = None
-            if legend_names is not None and not named:
-                label, named = legend_names[k], True
             ax.plot(xs[i0:i1], ys[i0:i1], style, color=color, lw=1.8 if st else 1.3,
-                    zorder=3 if st else 2, label=label)
+                    zorder=3 if st else 2)
         dots = _stable_dots(stable)
         if dots.size:
             ax.plot(xs[dots], ys[dots], "o", color=color, ms=3.5, zorder=3)
@@ -252,20 +253,34 @@ def place_labels(ax, pad: float = 1.0) -> list:
     anns = [t for t in ax.texts if t.get_gid() == LABEL_GID]
     anchor = {id(a): ax.transData.transform(a.xy) for a in anns}
     anns.sort(key=lambda a: (round(float(anchor[id(a)][0]), 3), float(anchor[id(a)][1])))
+    frame = ax.get_window_extent(renderer)
     placed = []
     for ann in anns:
+        free = []                         # (inside the axes, offset, box) of free offsets
         for dx, dy in _OFFSETS:
-            ann.xyann = (dx, dy)
-            ann.set_horizontalalignment("left" if dx > 0 else "right")
-            ann.set_verticalalignment("bottom" if dy > 0 else "top")
-            ann.update_positions(renderer)
-            box = ann.get_window_extent(renderer).padded(pad)
+            box = _try_offset(ann, dx, dy, renderer, pad)
             if not any(box.overlaps(b) for b in placed):
-                break
+                inside = frame.contains(box.x0, box.y0) and frame.contains(box.x1, box.y1)
+                free.append((inside, (dx, dy), box))
+                if inside:
+                    break
+        # the first free offset inside the axes, else the first free one, else the last tried
+        inside = [f for f in free if f[0]]
+        choice = inside[0] if inside else (free[0] if free else (False, (dx, dy), box))
+        offset, box = choice[1], _try_offset(ann, *choice[1], renderer, pad)
         placed.append(box)
         if ann.arrow_patch is not None:   # the leader shows only for a moved label
-            ann.arrow_patch.set_alpha(0.0 if (dx, dy) == _OFFSETS[0] else 0.8)
+            ann.arrow_patch.set_alpha(0.0 if offset == _OFFSETS[0] else 0.8)
     return placed
+
+
+def _try_offset(ann, dx, dy, renderer, pad):
+    """Put ``ann`` at offset (dx, dy) points from its point; its box (display units)."""
+    ann.xyann = (dx, dy)
+    ann.set_horizontalalignment("left" if dx > 0 else "right")
+    ann.set_verticalalignment("bottom" if dy > 0 else "top")
+    ann.update_positions(renderer)
+    return ann.get_window_extent(renderer).padded(pad)
 
 
 # ---------------------------------------------------------------------- saving

@@ -17,19 +17,14 @@ def pyplot():
 
 
 def save_figure(fig, path: Path, files: list, log=print, formats=()) -> Path:
-    """Lay out, save (PNG at ``path``, 120 dpi, plus one file per extra format in ``formats``,
-    e.g. ("svg", "pdf"), beside it), close and record a figure in ``files``; ``log`` the paths
-    (``log=None``: silent). Returns the PNG path."""
+    """Lay out, save (PNG at ``path``, 300 dpi, plus one file per extra format in ``formats``,
+    e.g. ("svg", "pdf"), beside it, vector), close and record a figure in ``files``; ``log``
+    the paths (``log=None``: silent). The writer is :func:`casfsi.plotting.save_figure`
+    (labels of nearby special points kept apart). Returns the PNG path."""
+    from casfsi.plotting import save_figure as write_figure
     path = Path(path)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    files.append(str(path))
-    for ext in formats:
-        ext = ext.strip().lstrip(".")
-        if ext and ext != path.suffix.lstrip("."):
-            other = path.with_suffix("." + ext)
-            fig.savefig(other, dpi=120)
-            files.append(str(other))
+    written = write_figure(fig, path, formats=formats)
+    files.extend(str(p) for p in written)
     pyplot().close(fig)
     if log:
         log(f"  figure {path}" + (f" (+ {', '.join(formats)})" if formats else ""))

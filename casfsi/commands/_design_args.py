@@ -180,28 +180,71 @@ def _frequencies(raw, key):
 
 # ---------------------------------------------------------------------------- figures
 def plot_identification(summary: dict, path, title: str):
-    """Measured vs start vs fitted frequencies, and the design-variable history."""
+    """Write :func:`identification_figure` to ``path`` (300 dpi PNG, or vector by suffix)."""
+    import matplotlib.pyplot as plt
+
+    from ..plotting import save_figure
+    fig = identification_figure(summary, title)
+    save_figure(fig, path)
+    plt.close(fig)
+
+
+def identification_figure(summary: dict, title: str):
+    """Measured vs start vs fitted frequencies, their relative error to the measurement (%)
+    with the 95 % band of the measurement, and the design-variable history (a Figure)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
     res = summary["identification"]
     fr = res["frequencies"]
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 3.8))
+    fig, (a1, a2, a3) = plt.subplots(1, 3, figsize=(14, 3.8))
     x = np.arange(len(fr))
+    labels = [f["label"] for f in fr]
     for k, (key, lab) in enumerate((("measured_hz", "measured"), ("start_hz", "start"),
                                     ("fitted_hz", "fitted"))):
         a1.bar(x + (k - 1) * 0.27, [f[key] for f in fr], 0.27, label=lab)
     a1.errorbar(x - 0.27, [f["measured_hz"] for f in fr], [1.96 * f["sigma_hz"] for f in fr],
                 fmt="none", ecolor="k", capsize=3)
-    a1.set_xticks(x, [f["label"] for f in fr])
+    a1.set_xticks(x, labels)
+    a1.set_xlabel("mode")
     a1.set_ylabel("f (Hz)")
-    a1.legend()
+    a1.legend(fontsize=8)
     a1.set_title("natural frequencies")
-    _history(a2, res["history"], res["design_start"])
+    _relative_errors(a2, fr, x, labels)
+    _history(a3, res["history"], res["design_start"])
     fig.suptitle(title)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+    return fig
+
+
+def relative_errors(fr) -> tuple:
+    """(start, fitted, band) in % of the measured frequency per mode: (f − f_measured) /
+    f_measured × 100 and the half-width 1.96 σ / f_measured × 100 of the 95 % band."""
+    meas = np.array([f["measured_hz"] for f in fr], float)
+    start = (np.array([f["start_hz"] for f in fr], float) - meas) / meas * 100.0
+    fitted = (np.array([f["fitted_hz"] for f in fr], float) - meas) / meas * 100.0
+    band = 1.96 * np.array([f["sigma_hz"] for f in fr], float) / meas * 100.0
+    return start, fitted, band
+
+
+def _relative_errors(ax, fr, x, labels):
+    """Bars of the relative error (%) of the start and fitted frequencies, the fitted values
+    written on their bars, the measurement's 95 % band as error bars around zero."""
+    start, fitted, band = relative_errors(fr)
+    ax.bar(x - 0.2, start, 0.4, color="C1", label="start")
+    bars = ax.bar(x + 0.2, fitted, 0.4, color="C2", label="fitted")
+    ax.errorbar(x, np.zeros_like(x, dtype=float), band, fmt="none", ecolor="k", capsize=4,
+                lw=0.8, label="95 % band of the measurement")
+    for bar, value in zip(bars, fitted):
+        ax.annotate(f"{value:+.2f} %", (bar.get_x() + bar.get_width() / 2, bar.get_height()),
+                    textcoords="offset points", xytext=(0, 3 if value >= 0 else -10),
+                    ha="center", fontsize=7)
+    ax.axhline(0.0, color="k", lw=0.6)
+    ax.set_xticks(x, labels)
+    ax.set_xlabel("mode")
+    ax.set_ylabel("relative error of f (%)")
+    ax.legend(fontsize=7, loc="best")
+    ax.set_title("error against the measurement")
 
 
 def plot_design(summary: dict, path, title: str):
@@ -224,13 +267,16 @@ def plot_design(summary: dict, path, title: str):
     a1.plot(np.array(om)[order], np.array([a["amplitude"] for a in amps])[order], "C1s",
             label="optimized design (NLP orbits)")
     a1.set_xlabel("Ω (rad/s)")
-    a1.set_ylabel(f"amplitude of {summary['amplitude']}")
+    from ..units import display_name, unit_of, units_of
+    units = units_of(summary.get("units"))
+    a1.set_ylabel(f"max |{display_name(summary['amplitude'], units)}| over a period "
+                  f"({unit_of(summary['amplitude'], units)})")
     a1.legend()
     a1.set_title("response over the band")
     _history(a2, res["history"], res["design_start"])
     fig.suptitle(title)
-    fig.tight_layout()
-    fig.savefig(path)
+    from ..plotting import save_figure
+    save_figure(fig, path)
     plt.close(fig)
 
 
@@ -240,6 +286,6 @@ def _history(ax, history, start):
             continue
         ax.plot(np.arange(len(vals)), np.array(vals) / (start[name] or 1.0), label=name)
     ax.set_xlabel("IPOPT iteration")
-    ax.set_ylabel("value / start value")
+    ax.set_ylabel("value / start value (–)")
     ax.set_title("design variables")
     ax.legend(fontsize=8)
