@@ -16,7 +16,7 @@ import numpy as np
 
 from .units import axis_label, display_name, unit_of, units_of
 
-__all__ = ["plot_branch", "save_plot", "save_figure", "place_labels", "special_label",
+__all__ = ["plot_branch", "save_plot", "save_figure", "place_labels", "special_label", "label_box",
            "branch_xy", "MARKERS", "DPI"]
 
 #: Marker style per special-point kind (value of PointKind).
@@ -250,6 +250,7 @@ def place_labels(ax, pad: float = 1.0) -> list:
     layout changes (``save_figure`` does). Returns the labels' boxes (display units)."""
     fig = ax.figure
     renderer = _renderer(fig)
+    ax.get_xlim(), ax.get_ylim()          # apply pending autoscaling: transData up to date
     anns = [t for t in ax.texts if t.get_gid() == LABEL_GID]
     anchor = {id(a): ax.transData.transform(a.xy) for a in anns}
     anns.sort(key=lambda a: (round(float(anchor[id(a)][0]), 3), float(anchor[id(a)][1])))
@@ -280,7 +281,13 @@ def _try_offset(ann, dx, dy, renderer, pad):
     ann.set_horizontalalignment("left" if dx > 0 else "right")
     ann.set_verticalalignment("bottom" if dy > 0 else "top")
     ann.update_positions(renderer)
-    return ann.get_window_extent(renderer).padded(pad)
+    return label_box(ann, renderer).padded(pad)
+
+
+def label_box(ann, renderer):
+    """The box of a label's text (display units), without its leader line."""
+    from matplotlib.text import Text
+    return Text.get_window_extent(ann, renderer)
 
 
 # ---------------------------------------------------------------------- saving

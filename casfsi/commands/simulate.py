@@ -102,7 +102,8 @@ def run(args) -> dict:
 def _plot(tr, system, names, path, samples, transient=0.0):
     """Time history (t in s), phase portrait, spectrum and stroboscopic section; when no
     ``--transient`` was discarded, the first half of the recorded periods is left out of the
-    section and phase-portrait dots (it is the transient from the start state)."""
+    section and phase-portrait dots (it is the transient from the start state). Returns the
+    Figure."""
     from ..dynamics import plots
     from ..dynamics.spectra import amplitude_spectrum, signal
     fig, axs = plots.new_axes(2, 2)
@@ -128,3 +129,4 @@ def _plot(tr, system, names, path, samples, transient=0.0):
     else:
         plots.time_history(tr, [yl], system, ax=axs[3])
     plots.save(fig, path)
+    return fig
