@@ -36,6 +36,15 @@ def save(ax_or_fig, path, dpi: int = 300, formats=()) -> Path:
     return path
 
 
+#: above this many samples a curve is rasterized inside vector files (PDF/SVG stay small;
+#: axes, labels and text remain vector)
+DENSE = 20000
+
+
+def _dense(values) -> bool:
+    return int(np.size(values)) > DENSE
+
+
 def _ax(ax):
     return new_axes()[1] if ax is None else ax
 
@@ -65,7 +74,8 @@ def time_history(traj, names=None, system=None, ax=None, in_periods: bool = Fals
     T = traj.meta.get("period") if in_periods else None
     t = traj.t / T if T else traj.t
     for name in names:
-        ax.plot(t, signal(traj, name, system), lw=0.8, label=axis_label(name, units))
+        ax.plot(t, signal(traj, name, system), lw=0.8, label=axis_label(name, units),
+                rasterized=_dense(t))
     ax.set_xlabel("t / T (–)" if T else "t (s)")
     ax.set_ylabel(_values_label(names, units))
     ax.legend(loc="upper right", fontsize="small")
@@ -77,7 +87,7 @@ def phase_portrait(traj, x: str, y: str, ax=None, section=None, units=None, syst
     """Trajectory in the (x, y) plane; optional section points (Trajectory) as dots."""
     ax = _ax(ax)
     units = _units(system, units)
-    ax.plot(traj[x], traj[y], lw=0.5, color="0.4")
+    ax.plot(traj[x], traj[y], lw=0.5, color="0.4", rasterized=_dense(traj.t))
     if section is not None:
         ax.plot(section[x], section[y], "o", ms=3, color="C3", label="Poincaré section")
         ax.legend(loc="upper right", fontsize="small")
@@ -149,7 +159,8 @@ def diagram_plot(diagrams, label: str, ax=None, branches=(), branch_key: str = "
         pv, xv = d.coordinate(label) if label in d.labels or system is None \
             else d.observable(system, label)
         color = "C0" if d.direction == "up" else "C1"
-        ax.plot(pv, xv, ".", ms=1.5, color=color, label=f"{d.direction} sweep")
+        ax.plot(pv, xv, ".", ms=1.5, color=color, label=f"{d.direction} sweep",
+                rasterized=_dense(pv))
     if branches:
         overlay_branches(ax, branches, label, param=diagrams[0].param if diagrams else None,
                          key=branch_key)
