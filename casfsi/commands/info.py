@@ -129,5 +129,5 @@ def _plot(case: Case, path):
     ax2.set_xlabel("t (s)")
     ax1.set_title(f"{case.name}: one pulsation period")
     fig.tight_layout()
-    fig.savefig(path)
+    fig.savefig(path, dpi=300)
     plt.close(fig)

@@ -45,7 +45,7 @@ def plot_fit(t, y, fit: FourierFit, quantity: str = "y", unit: str = "",
     bottom.plot(phase, y - fit(t), "o", ms=2.5, color="C3")
     bottom.axhline(0.0, color="0.5", lw=0.7)
     bottom.set_ylabel(f"residual ({unit})" if unit else "residual")
-    bottom.set_xlabel("t / T")
+    bottom.set_xlabel("t / T (–)")
     bottom.set_xlim(0.0, 1.0)
     return fig
 
@@ -54,5 +54,5 @@ def save_fit_plot(path, t, y, fit: FourierFit, **kwargs) -> Path:
     """Write :func:`plot_fit` to ``path`` (PNG, SVG, PDF by suffix); returns the path."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    plot_fit(t, y, fit, **kwargs).savefig(path, dpi=150)
+    plot_fit(t, y, fit, **kwargs).savefig(path, dpi=300)
     return path
