@@ -101,9 +101,10 @@ def plot_torus_branch(torus_branch, *, units=None, axes=None, system=None):
         axes = plt.subplots(2, 1, sharex=True, figsize=(6.0, 5.5))[1]
     lam, amp, rho, st = tb.lam, tb.amplitude, tb.rotation_number, tb.stable
     for k in range(len(tb) - 1):
-        style = "-" if (st[k] and st[k + 1]) else "--"
-        axes[0].plot(lam[k:k + 2], amp[k:k + 2], style, color="tab:blue")
-        axes[1].plot(lam[k:k + 2], rho[k:k + 2], style, color="tab:blue")
+        solid = bool(st[k] and st[k + 1])
+        style, z = ("-", 3) if solid else ("--", 2)     # a stable stretch drawn on top
+        axes[0].plot(lam[k:k + 2], amp[k:k + 2], style, color="tab:blue", zorder=z)
+        axes[1].plot(lam[k:k + 2], rho[k:k + 2], style, color="tab:blue", zorder=z)
     axes[0].plot([tb.start["lam"]], [0.0], "v", color="tab:brown", label="TR")
     table = {**units_of(system), **(units if isinstance(units, dict) else {})}
     unit = units if isinstance(units, str) else unit_of(tb.amplitude_label, table)

@@ -43,6 +43,12 @@ PARAMETERS = {
     "pressure.b_p": ("b_p", "Pa"),
     "damping.zeta": ("ζ", DIMENSIONLESS), "viscous.friction_factor": ("f", DIMENSIONLESS),
     "structure.preload_Nx": ("Nₓ", "N/m"),
+    # design variables (casfsi.optimize.variables)
+    "material.E": ("E", "Pa"), "material.nu": ("ν", DIMENSIONLESS),
+    "material.E_x": ("Eₓ", "Pa"), "material.E_theta": ("E_θ", "Pa"),
+    "material.nu_theta_x": ("ν_θx", DIMENSIONLESS), "material.G": ("G", "Pa"),
+    "structure.k_axial": ("k_axial", "N/m²"), "structure.k_rot": ("k_rot", "N/rad"),
+    "structure.k_penalty": ("k_penalty", "N/m²"),
     "Omega": ("Ω", "rad/s"), "omega": ("ω", "rad/s"), "omega0": ("ω₀", "rad/s"),
     "zeta": ("ζ", DIMENSIONLESS), "alpha": ("α", DIMENSIONLESS), "beta": ("β", DIMENSIONLESS),
     "sigma": ("σ", DIMENSIONLESS), "rho": ("ρ", DIMENSIONLESS), "mu": ("μ", DIMENSIONLESS),

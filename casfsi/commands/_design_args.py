@@ -281,10 +281,12 @@ def plot_design(summary: dict, path, title: str):
 
 
 def _history(ax, history, start):
+    from ..units import display_name
     for name, vals in history.items():
         if name == "objective" or not vals:
             continue
-        ax.plot(np.arange(len(vals)), np.array(vals) / (start[name] or 1.0), label=name)
+        ax.plot(np.arange(len(vals)), np.array(vals) / (start[name] or 1.0),
+                label=display_name(name))
     ax.set_xlabel("IPOPT iteration")
     ax.set_ylabel("value / start value (–)")
     ax.set_title("design variables")
