@@ -264,3 +264,20 @@ def test_dynamics_and_study_writers_are_300_dpi(tmp_path):
     save_figure(f2, tmp_path / "s.png", files, log=None, formats=("svg",))
     assert abs(_png_dpi(tmp_path / "s.png") - 300) < 0.5
     assert files == [str(tmp_path / "s.png"), str(tmp_path / "s.svg")]
+
+
+def test_stable_stretch_of_a_mostly_unstable_branch_stays_visible():
+    """Points 10-12 stable (a solid run on top of the dashed ones) and the single stable
+    point 16 (no stable segment: drawn as a dot) of a 21-point unstable branch."""
+    from casfsi.plotting import plot_branch
+    flags = [i in (10, 11, 12, 16) for i in range(21)]
+    pts = [NS(lam=i / 20, params={"Omega": i / 20}, record={"norm": 1.0 + i / 20},
+              stability=NS(stable=f)) for i, f in enumerate(flags)]
+    ax = plot_branch(NS(points=pts, special=[], param="Omega"), y="norm")
+    solid = [ln for ln in ax.lines if ln.get_linestyle() == "-" and len(ln.get_xdata()) > 1]
+    dashed = [ln for ln in ax.lines if ln.get_linestyle() == "--"]
+    assert len(solid) == 1 and np.allclose(solid[0].get_xdata(), [0.5, 0.55, 0.6])
+    assert solid[0].get_zorder() > max(ln.get_zorder() for ln in dashed)
+    dots = [ln for ln in ax.lines if ln.get_marker() == "o" and ln.get_linestyle() == "None"]
+    assert len(dots) == 1 and np.allclose(dots[0].get_xdata(), [0.8])
+    plt.close(ax.figure)
