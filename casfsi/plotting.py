@@ -230,7 +230,31 @@ def special_label(ax, text: str, xy, *, color="k", fontsize: float = 9):
                       arrowprops=dict(arrowstyle="-", lw=0.5, color=color, shrinkA=0,
                                       shrinkB=4, alpha=0.0))
     ann.set_gid(LABEL_GID)
+    if not any(isinstance(a, _LabelPlacer) for a in ax.artists):
+        ax.add_artist(_LabelPlacer())
     return ann
+
+
+def _placer_class():
+    from matplotlib.artist import Artist
+
+    class LabelPlacer(Artist):
+        """Invisible artist drawn first in its Axes: re-places the labels with the renderer of
+        each draw, so any savefig (any size, layout or dpi) keeps them apart."""
+        zorder = -1e9
+
+        def __init__(self):
+            super().__init__()
+            self.set_in_layout(False)
+
+        def draw(self, renderer):
+            if self.axes is not None:
+                place_labels(self.axes, renderer=renderer)
+
+    return LabelPlacer
+
+
+_LabelPlacer = _placer_class()
 
 
 def _renderer(fig):
@@ -241,15 +265,16 @@ def _renderer(fig):
     return canvas.get_renderer()
 
 
-def place_labels(ax, pad: float = 1.0) -> list:
+def place_labels(ax, pad: float = 1.0, renderer=None) -> list:
     """Move the special-point labels of ``ax`` (made by :func:`special_label`) so that no two
     boxes overlap, in display coordinates: labels taken in order of their point (left to
     right, then bottom to top), each given the first offset of a fixed list (up-right,
     down-right, up-left, down-left, then further up/down) whose box meets no box already
-    placed; deterministic (the same figure gives the same placement). Call again after the
-    layout changes (``save_figure`` does). Returns the labels' boxes (display units)."""
-    fig = ax.figure
-    renderer = _renderer(fig)
+    placed, inside the axes when one is; deterministic (the same figure gives the same
+    placement). Runs again at every draw (an invisible helper artist that
+    :func:`special_label` adds), so the placement follows the layout, size and dpi of each
+    savefig. Returns the labels' boxes (display units)."""
+    renderer = renderer or _renderer(ax.figure)
     ax.get_xlim(), ax.get_ylim()          # apply pending autoscaling: transData up to date
     anns = [t for t in ax.texts if t.get_gid() == LABEL_GID]
     anchor = {id(a): ax.transData.transform(a.xy) for a in anns}
@@ -300,14 +325,13 @@ def save_figure(fig, path, *, dpi: int = DPI, formats: Sequence[str] = (), tight
     """Save ``fig`` (a Figure or Axes) to ``path``: PNG and other raster formats at ``dpi``
     (300 by default), PDF/SVG/EPS as vector graphics (format from the suffix), plus one file
     per extra format in ``formats`` (e.g. ("pdf", "svg")) beside it. The layout is tightened
-    and the special-point labels re-placed (:func:`place_labels`) before writing. Returns the
-    list of paths written (``path`` first)."""
+    (unless the figure has a layout engine) before writing; special-point labels are placed
+    at draw time (:func:`place_labels`). Returns the list of paths written (``path`` first)."""
     from pathlib import Path
     fig = getattr(fig, "figure", fig) if not hasattr(fig, "savefig") else fig
     path = Path(path)
     if tight and not fig.get_layout_engine():
         fig.tight_layout()
-    _replace_all(fig)
     written = [path]
     fig.savefig(path, dpi=dpi)
     for ext in formats:
@@ -317,14 +341,6 @@ def save_figure(fig, path, *, dpi: int = DPI, formats: Sequence[str] = (), tight
             fig.savefig(other, dpi=dpi)
             written.append(other)
     return written
-
-
-def _replace_all(fig):
-    if fig.get_layout_engine():      # constrained layout: positions fixed at draw time
-        fig.draw_without_rendering()
-    for ax in fig.axes:
-        if any(t.get_gid() == LABEL_GID for t in ax.texts):
-            place_labels(ax)
 
 
 def save_plot(branches, path, y: str = "norm", x: str | None = None, *, dpi: int = DPI,

@@ -183,12 +183,14 @@ def _label_boxes(ax):
     return [Text.get_window_extent(t, r) for t in ax.texts if t.get_gid() == LABEL_GID]
 
 
-def _two_special_points(dx=1e-3):
-    """A branch with an LP and a PD almost at the same place (drawn "PPD" before)."""
+def _two_special_points(dx=1e-3, dy=None):
+    """A branch with an LP and a PD almost at the same place (drawn "PPD" before): the PD
+    (dx, dy) away from the LP (dy = dx by default)."""
     kind = lambda v: NS(value=v)  # noqa: E731
+    dy = dx if dy is None else dy
     pts = [NS(lam=v, params={"Omega": v}, record={"norm": 1 + v, "period": 1.0},
               stability=NS(stable=v < 0.5)) for v in np.linspace(0, 1, 21)]
-    near = NS(lam=0.5 + dx, params={"Omega": 0.5 + dx}, record={"norm": 1.5 + dx},
+    near = NS(lam=0.5 + dx, params={"Omega": 0.5 + dx}, record={"norm": 1.5 + dy},
               stability=NS(stable=False))
     special = [NS(kind=kind("LP"), index=10, point=pts[10]),
                NS(kind=kind("PD"), index=10, point=near)]
@@ -280,4 +282,29 @@ def test_stable_stretch_of_a_mostly_unstable_branch_stays_visible():
     assert solid[0].get_zorder() > max(ln.get_zorder() for ln in dashed)
     dots = [ln for ln in ax.lines if ln.get_marker() == "o" and ln.get_linestyle() == "None"]
     assert len(dots) == 1 and np.allclose(dots[0].get_xdata(), [0.8])
+    plt.close(ax.figure)
+
+
+def test_labels_stay_apart_through_a_plain_savefig_after_resizing(tmp_path):
+    """The placement runs at every draw: a figure shrunk after plot_branch and written by
+    matplotlib's own savefig (bbox_inches="tight", 300 dpi) keeps the labels apart."""
+    from casfsi.plotting import plot_branch
+    # PD 0.06 to the right of the LP at the same height: apart on the 6.4 in figure (labels
+    # not moved), on top of each other once the figure is 2.5 in wide
+    ax = plot_branch(_two_special_points(dx=0.06, dy=0.0), y="norm")
+    assert [t.xyann for t in ax.texts] == [(5, 5), (5, 5)]
+    ax.figure.set_size_inches(2.5, 2.0)
+    ax.figure.savefig(tmp_path / "small.png", dpi=300, bbox_inches="tight")
+    ax.figure.canvas.draw()                 # the boxes as drawn at the figure's own dpi
+    boxes = _label_boxes(ax)
+    assert not boxes[0].overlaps(boxes[1])
+    # without the placement at draw time the two labels collide at this size
+    for artist in list(ax.artists):
+        artist.remove()
+    for t in ax.texts:
+        t.xyann = (5, 5)
+        t.set_horizontalalignment("left"), t.set_verticalalignment("bottom")
+    ax.figure.canvas.draw()
+    boxes = _label_boxes(ax)
+    assert boxes[0].overlaps(boxes[1])
     plt.close(ax.figure)
