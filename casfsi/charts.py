@@ -18,8 +18,9 @@ rectangle (``grid`` × ``grid`` cells; the curves are barriers, connected compon
 without samples stay unfilled (neither side is claimed). Between two fold (LP) curves the
 family is multivalued (three coexisting orbits, two stable, one unstable): the vote there shows
 what most branch points are (stable, for a hysteresis loop), so the fill marks loss of
-stability of a single-valued family (PD tongues, TR boundaries), not coexistence. Units: Ω in
-rad/s; other parameters in the units given (default: dimensionless, shown as "–").
+stability of a single-valued family (PD tongues, TR boundaries), not coexistence. Axis
+labels: :func:`casfsi.units.axis_label` (Ω in rad/s, U in m/s, ...; ``units`` overrides the
+table; names it does not know are shown as non-dimensional, "–").
 """
 from __future__ import annotations
 
@@ -29,7 +30,7 @@ import numpy as np
 
 __all__ = ["curve_record", "curve_info", "no_start_record", "samples_from_summary",
            "samples_from_branch", "UnstableRegion", "unstable_region", "stability_chart",
-           "StabilityChart", "axis_label"]
+           "StabilityChart", "axis_label", "UNITS"]
 
 from .units import UNITS  # noqa: F401  (kept importable from here)
 from .units import axis_label as _axis_label
