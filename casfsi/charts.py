@@ -18,8 +18,9 @@ rectangle (``grid`` × ``grid`` cells; the curves are barriers, connected compon
 without samples stay unfilled (neither side is claimed). Between two fold (LP) curves the
 family is multivalued (three coexisting orbits, two stable, one unstable): the vote there shows
 what most branch points are (stable, for a hysteresis loop), so the fill marks loss of
-stability of a single-valued family (PD tongues, TR boundaries), not coexistence. Units: Ω in
-rad/s; other parameters in the units given (default: dimensionless, shown as "–").
+stability of a single-valued family (PD tongues, TR boundaries), not coexistence. Axis
+labels: :func:`casfsi.units.axis_label` (Ω in rad/s, U in m/s, ...; ``units`` overrides the
+table; names it does not know are shown as non-dimensional, "–").
 """
 from __future__ import annotations
 
@@ -29,10 +30,10 @@ import numpy as np
 
 __all__ = ["curve_record", "curve_info", "no_start_record", "samples_from_summary",
            "samples_from_branch", "UnstableRegion", "unstable_region", "stability_chart",
-           "StabilityChart", "axis_label"]
+           "StabilityChart", "axis_label", "UNITS"]
 
-#: default units of parameter names (others: dimensionless)
-UNITS = {"Omega": "rad/s", "flow.Omega": "rad/s", "flow.U": "m/s", "omega": "rad/s"}
+from .units import UNITS  # noqa: F401  (kept importable from here)
+from .units import axis_label as _axis_label
 
 
 # ------------------------------------------------------------------ JSON of a curve
@@ -189,10 +190,8 @@ def unstable_region(curves, samples, x: str, y: str, *, grid: int = 300,
 
 # ------------------------------------------------------------------ drawing
 def axis_label(name: str, units: dict | None = None) -> str:
-    """``"Omega (rad/s)"``-style label; dimensionless parameters get ``"(–)"``."""
-    unit = (units or {}).get(name, UNITS.get(name, "–"))
-    shown = "Ω" if name == "Omega" else name
-    return f"{shown} ({unit})"
+    """``"Ω (rad/s)"``-style label: :func:`casfsi.units.axis_label` (kept here as an alias)."""
+    return _axis_label(name, units)
 
 
 @dataclass
@@ -229,6 +228,8 @@ def stability_chart(curves, ax=None, *, samples=None, x: str | None = None,
     StabilityChart (``.ax``, ``.region``: None when nothing was sampled).
     """
     import matplotlib.pyplot as plt
+
+    from .plotting import place_labels, special_label
     recs = [r for r in map(_as_record, curves)
             if r.get("status") != "no_start" and r["params"]
             and len(next(iter(r["params"].values()))) > 0]
@@ -256,11 +257,11 @@ def stability_chart(curves, ax=None, *, samples=None, x: str | None = None,
         for sp in r.get("special_points", ()):
             px, py = sp["params"][x], sp["params"][y]
             ax.plot([px], [py], "k*", ms=9, zorder=3)
-            ax.annotate(sp["kind"], (px, py), textcoords="offset points", xytext=(5, 5),
-                        fontsize=9)
+            special_label(ax, sp["kind"], (px, py))
     ax.set_xlabel(axis_label(x, units))
     ax.set_ylabel(axis_label(y, units))
     if title:
         ax.set_title(title)
     ax.legend(loc="best", fontsize=8)
+    place_labels(ax)
     return StabilityChart(ax, x, y, region)
