@@ -27,7 +27,6 @@ UPPER = ("casfsi.commands", "casfsi.cli")
 #: circle is gone; the test then fails if it comes back): model/lagrange <-> resources <->
 #: system (parameters and model split), curves <-> curves_ns (two-parameter curves).
 KNOWN_CIRCLES = [
-    {"casfsi.model.lagrange", "casfsi.model.resources", "casfsi.system"},
     {"casfsi.continuation.curves", "casfsi.continuation.curves_ns"},
 ]
 #: Upward imports (library -> commands/cli) and private-name imports (module, name) in the
