@@ -94,3 +94,82 @@ def test_equilibrium_curve_bad_input_names_the_point():
     lp = eq.of_kind("LP")[0]
     with pytest.raises(ValueError, match=r"unknown parameter 'nope'.*LP point at beta1=0\.38"):
         switch(eq, lp, "nope", to=1.0)
+
+
+def _z2_system():
+    # a' = μa + d − a³ + εac, b' = ε − b − b³ + a², c' = b − 2c + ad, d' = εa − d + d³:
+    # equivariant under (a, d) ↦ (−a, −d). On the fixed subspace a = d = 0: b = s with
+    # s + s³ = ε, c = s/2, and the odd block [[μ + εc, 1], [ε, −1]] is singular on
+    # μ = −ε(1 + s/2): the pitchfork locus in closed (parametric) form.
+    def f(x, p):
+        a, b, c, d = (x[i] for i in range(4))
+        mu, eps = p[0], p[1]
+        return ca.vertcat(mu * a + d - a ** 3 + eps * a * c, eps - b - b ** 3 + a ** 2,
+                          b - 2 * c + a * d, eps * a - d + d ** 3)
+    x, p = ca.SX.sym("x", 4), ca.SX.sym("p", 2)
+    return System.from_expr(f(x, p), x, p, param_names=["mu", "eps"], defaults=[-2.0, 0.5],
+                            labels=["a", "b", "c", "d"], name="z2_pitchfork", compile=False)
+
+
+def _symmetric_branch(s, eps0=0.5):
+    r = np.roots([1, 0, 1, -eps0])
+    b0 = float(r[np.abs(r.imag) < 1e-12][0].real)
+    prob = EquilibriumProblem(s, "mu")
+    return continue_branch(prob, [0.0, b0, b0 / 2, 0.0], -2.0,
+                           ContinuationSettings(**ST, lam_min=-2.0, lam_max=0.0)), b0
+
+
+def test_symmetry_breaking_pitchfork_curve_is_the_closed_form_locus():
+    s = _z2_system()
+    eq, b0 = _symmetric_branch(s)
+    bps = eq.of_kind("BP")
+    assert len(bps) == 1 and abs(bps[0].lam + 0.5 * (1 + b0 / 2)) < 1e-8
+    for to in (2.0, -0.9):
+        cv = switch(eq, bps[0], "eps", to=to, symmetry=["a", "d"],
+                    settings=ContinuationSettings(ds=0.1, ds_max=0.2, max_steps=200))
+        assert cv.status == "left_range" and cv.points[-1].lam == pytest.approx(to, abs=1e-9)
+        assert len(cv.points) > 10
+        cp = cv._problem
+        for p in cv.points:
+            x = cp.state(p.u)
+            b, eps, mu = x[1], p.params["eps"], p.params["mu"]
+            assert x[0] == 0.0 and x[3] == 0.0
+            assert abs(b + b ** 3 - eps) < 1e-10
+            assert abs(x[2] - b / 2) < 1e-10
+            assert abs(mu + eps * (1 + b / 2)) < 1e-10
+            # the full Jacobian is singular there (an eigenvalue 0, from the odd block)
+            assert np.min(np.abs(p.stability.values)) < 1e-8
+        assert cv.curve["kind"] == "BP" and cv.special == []
+    # the odd block's trace μ + εc − 1 = −ε − 1 vanishes at ε = −1: a double zero eigenvalue,
+    # the Z2-symmetric Bogdanov–Takens point (b³ + b + 1 = 0 there), crossed by the curve
+    cv = switch(eq, bps[0], "eps", to=-1.5, symmetry=["a", "d"],
+                settings=ContinuationSettings(ds=0.1, ds_max=0.2, max_steps=200))
+    assert cv.status == "left_range"
+    bts = cv.of_kind("BT")
+    assert len(bts) == 1 and bts[0].status == "located"
+    r = np.roots([1, 0, 1, 1.0])
+    b_bt = float(r[np.abs(r.imag) < 1e-12][0].real)
+    assert abs(bts[0].point.params["eps"] + 1.0) < 1e-8
+    assert abs(bts[0].point.params["mu"] - (1 + b_bt / 2)) < 1e-8
+
+
+def test_symmetry_declaration_errors_name_the_point():
+    s = _z2_system()
+    eq, _ = _symmetric_branch(s)
+    bp = eq.of_kind("BP")[0]
+    with pytest.raises(ValueError, match=r"BP point at mu=-0\.6.*needs symmetry="):
+        switch(eq, bp, "eps", to=1.0)
+    with pytest.raises(ValueError, match=r"symmetry: unknown state 'q'"):
+        switch(eq, bp, "eps", to=1.0, symmetry=["q"])
+    with pytest.raises(ValueError, match=r"not equivariant under the sign change of \['a'\]"):
+        switch(eq, bp, "eps", to=1.0, symmetry=["a"])
+    with pytest.raises(ValueError, match=r"not equivariant under the sign change of \['b'\]"):
+        switch(eq, bp, "eps", to=1.0, symmetry=["b"])
+    import dataclasses
+    regular = dataclasses.replace(bp, point=eq.points[0])
+    with pytest.raises(ValueError, match=r"BP point at mu=-2 does not break the declared "
+                                         r"symmetry.*smallest singular value"):
+        switch(eq, regular, "eps", to=1.0, symmetry=["a", "d"])
+    lp_like = dataclasses.replace(bp, kind=type(bp.kind)("LP"))
+    with pytest.raises(ValueError, match=r"symmetry= applies to BP curves only, not to the LP"):
+        switch(eq, lp_like, "eps", to=1.0, symmetry=["a", "d"])

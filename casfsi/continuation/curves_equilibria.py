@@ -1,4 +1,5 @@
-"""Two-parameter fold (LP) and Hopf (HB) curves of equilibria, with CP, BT and GH points.
+"""Two-parameter fold (LP), Hopf (HB) and symmetry-breaking pitchfork (BP) curves of
+equilibria, with CP, BT and GH points.
 
 Same scheme as :mod:`casfsi.continuation.curves` (orbits): the curve of a fold or Hopf point
 found on a one-parameter branch in α is continued in (α, β) by the core's predictor–corrector
@@ -18,8 +19,17 @@ Derivatives are exact: g_z = −wᵀ A_z v with A_z = f_xz (LP) or f_xz f_x + f_
 one compiled CasADi Function, the gradient in (x, p) of a₁ᵀ f_x b₁ + a₂ᵀ f_x b₂ (Jacobian-vector
 products of f, AD of the System's right-hand side).
 
+* BP under a declared Z2 symmetry x ↦ Sx (S = diag(±1), the user names the states that change
+  sign; f(Sx) = S f(x) is checked): on the fixed subspace Fix(S) = {x_odd = 0} the Jacobian is
+  block diagonal, so a symmetry-breaking pitchfork is a fold of the odd block f_x[odd, odd]
+  alone. Unknowns (x_even, α), equations f_even(x_even, 0, α, β) = 0 (f_odd vanishes on
+  Fix(S) identically) and g = 0 from the LP bordering of the odd block: a regular system where
+  the full f_x is singular (Golubitsky, Stewart & Schaeffer, *Singularities and groups in
+  bifurcation theory II*, ch. XIII; AUTO's "ISW = −1" restriction to the symmetric subspace).
+
 Codimension-two tests: CP (cusp) ψᵀ f_xx[φ, φ] and BT ψᵀφ on LP curves (φ, ψ the right and
-left null vectors, normalised);
+left null vectors, normalised); BT ψᵀφ on BP curves (a double zero eigenvalue of the odd block;
+CP is identically zero there by the symmetry, and is not tested);
 BT κ and GH (generalized Hopf) the first Lyapunov coefficient ℓ₁ on HB curves (Kuznetsov,
 *Elements of applied bifurcation theory*, 3rd ed., eq. (3.20), with f_xx, f_xxx by AD).
 """
@@ -38,10 +48,54 @@ from .core import ContinuationProblem, ContinuationSettings
 from .curves import run_curve
 from .equilibria import EquilibriumProblem
 
-__all__ = ["EquilibriumCurveProblem", "continue_curve"]
+__all__ = ["EquilibriumCurveProblem", "continue_curve", "odd_states"]
 
 CODIM2 = {PointKind.LP: (PointKind.CP, PointKind.BT),
-          PointKind.HB: (PointKind.BT, PointKind.GH)}
+          PointKind.HB: (PointKind.BT, PointKind.GH),
+          PointKind.BP: (PointKind.BT,)}
+
+
+def odd_states(system, symmetry) -> np.ndarray:
+    """Boolean mask of the states that change sign under the declared Z2 symmetry.
+
+    ``symmetry``: state labels or indices (a sequence, or one label), e.g. ``["w2", "v2"]``:
+    the involution x ↦ Sx flips these and keeps the others. ValueError (one line, naming the
+    entry) for an unknown label, an index out of range, or an empty declaration.
+    """
+    items = [symmetry] if isinstance(symmetry, (str, int, np.integer)) else list(symmetry)
+    if not items:
+        raise ValueError("symmetry: no state declared odd (give the labels or indices of the "
+                         "states that change sign under the symmetry)")
+    labels, n = list(system.labels), system.n_states
+    odd = np.zeros(n, bool)
+    for it in items:
+        if isinstance(it, (int, np.integer)) and not isinstance(it, bool):
+            if not -n <= int(it) < n:
+                raise ValueError(f"symmetry: state index {it} out of range (n_states = {n})")
+            odd[int(it)] = True
+        elif it in labels:
+            odd[labels.index(it)] = True
+        else:
+            raise ValueError(f"symmetry: unknown state {it!r}; valid: {labels}")
+    return odd
+
+
+def check_equivariant(system, odd, x0, params, t: float = 0.0, tol: float = 1e-9) -> None:
+    """ValueError (one line) unless f(Sx) = S f(x) at a few points around ``x0`` (S flips the
+    ``odd`` states): the declared symmetry must be one of the equations."""
+    rhs = system.symbolic_functions["rhs"]
+    S = np.where(odd, -1.0, 1.0)
+    rng = np.random.default_rng(3)
+    x0 = np.asarray(x0, float)
+    for _ in range(3):
+        x = x0 + rng.standard_normal(x0.size) * (0.1 + 0.1 * np.abs(x0))
+        fx = np.asarray(ca.DM(rhs(t, x, params))).ravel()
+        fs = np.asarray(ca.DM(rhs(t, S * x, params))).ravel()
+        err = float(np.max(np.abs(fs - S * fx)))
+        if err > tol * (1.0 + float(np.max(np.abs(fx)))):
+            names = [lab for lab, o in zip(system.labels, odd) if o]
+            raise ValueError(f"symmetry: the equations are not equivariant under the sign "
+                             f"change of {names} (|f(Sx) - S f(x)| = {err:.3g} at a test point)")
 
 
 def _kernels(system, t: float):
@@ -81,20 +135,25 @@ class EquilibriumCurveProblem(ContinuationProblem):
     param2 : str, β (the curve's continuation parameter)
     x0, alpha0 : the starting special point; params : full parameter vector there
     omega0 : HB only, the Hopf angular frequency ω (rad/s) there
+    symmetry : BP only, the states that change sign under the Z2 symmetry (labels or
+        indices, see :func:`odd_states`); the unknowns are then (x_even, α)
     """
 
     def __init__(self, problem: EquilibriumProblem, kind, param2: str, x0, alpha0: float,
-                 params=None, omega0: float | None = None):
+                 params=None, omega0: float | None = None, symmetry=None):
         kind = PointKind(kind)
         if kind not in CODIM2:
             raise ValueError(f"no two-parameter curve of equilibria from a {kind.value} point "
-                             f"(LP and HB only)")
+                             f"(LP, HB; BP with symmetry=)")
         system = problem.system
         if param2 not in system.param_names:
             raise ValueError(f"param2: unknown parameter {param2!r}; valid: "
                              f"{list(system.param_names)}")
         if param2 == problem.param:
             raise ValueError(f"param2={param2!r} is the branch's own parameter; choose another")
+        if kind is PointKind.BP and symmetry is None:
+            raise ValueError("a BP curve of equilibria needs symmetry=, the states that change "
+                             "sign under the Z2 symmetry broken at the pitchfork")
         if kind is PointKind.HB and not omega0:
             raise ValueError("an HB curve needs omega0, the Hopf frequency (rad/s)")
         self.kind, self.system = kind, system
@@ -104,7 +163,15 @@ class EquilibriumCurveProblem(ContinuationProblem):
         self.eq = EquilibriumProblem(system, self.alpha_name, problem.t, p=base,
                                      dense_max=problem.dense_max, n_eigs=problem.n_eigs)
         self.ia, self.ib = system.param_index(self.alpha_name), system.param_index(self.param)
-        self.nx = system.n_states
+        n_states = system.n_states
+        odd = odd_states(system, symmetry) if kind is PointKind.BP else np.ones(n_states, bool)
+        #: states that are unknowns (the even ones under a symmetry) and the critical block
+        self.free = np.flatnonzero(~odd) if kind is PointKind.BP else np.arange(n_states)
+        self.crit = np.flatnonzero(odd)
+        self.odd = odd if kind is PointKind.BP else None
+        self.n_states = n_states
+        self.nx = self.free.size             # state unknowns
+        self.nc = self.crit.size             # size of the bordered (critical) block
         self.n_orbit = self.nx               # position of α in the unknowns (as for orbits)
         self.hopf = kind is PointKind.HB
         self.n = self.nx + (2 if self.hopf else 1)
@@ -112,7 +179,7 @@ class EquilibriumCurveProblem(ContinuationProblem):
         self._cache = None
         self.B = self.C = None
         self.pair = None
-        z0 = np.append(np.asarray(x0, float), float(alpha0))
+        z0 = np.append(np.asarray(x0, float)[self.free], float(alpha0))
         if self.hopf:
             z0 = np.append(z0, float(omega0) ** 2)
         self.z0 = z0
@@ -122,6 +189,29 @@ class EquilibriumCurveProblem(ContinuationProblem):
     def split(self, z):
         z = np.asarray(z, float)
         return z[:self.nx], float(z[self.nx]), (float(z[self.nx + 1]) if self.hopf else None)
+
+    def state(self, z) -> np.ndarray:
+        """Full state vector (n_states,) of the unknowns z (odd states 0 on a BP curve)."""
+        x = np.zeros(self.n_states)
+        x[self.free] = np.asarray(z, float)[:self.nx]
+        return x
+
+    def _embed_crit(self, v) -> np.ndarray:
+        out = np.zeros(self.n_states)
+        out[self.crit] = v
+        return out
+
+    def _blocks(self, x, alpha, beta):
+        """(F, J, A, F_a) at the full state x: residual and Jacobian on the free states, the
+        critical block A of f_x, the α-column on the free states."""
+        F = self._at(beta).residual(x, alpha)
+        J, F_a = self.eq.jacobian(x, alpha)
+        J = sp.csr_matrix(J)
+        F_a = np.asarray(F_a, float).ravel()
+        if self.odd is None:
+            return F, sp.csc_matrix(J), sp.csc_matrix(J), F_a
+        Jf = sp.csc_matrix(J[self.free][:, self.free])
+        return F[self.free], Jf, sp.csc_matrix(J[self.crit][:, self.crit]), F_a[self.free]
 
     def full_params(self, alpha, beta):
         p = self.eq.p_base.copy()
@@ -136,24 +226,24 @@ class EquilibriumCurveProblem(ContinuationProblem):
         self.eq.p_base[self.ib] = float(beta)
         return self.eq
 
-    def _matrix(self, J, kappa):
+    def _matrix(self, A, kappa):
         if not self.hopf:
-            return sp.csc_matrix(J)
-        J = sp.csc_matrix(J)
-        return sp.csc_matrix(J @ J + kappa * sp.identity(self.nx, format="csc"))
+            return sp.csc_matrix(A)
+        A = sp.csc_matrix(A)
+        return sp.csc_matrix(A @ A + kappa * sp.identity(self.nc, format="csc"))
 
     def set_bordering(self, z, beta) -> None:
         """Border with the (block) null vectors of A at z: inverse iteration at the start,
         the bordered solve afterwards."""
         x, alpha, kappa = self.split(z)
-        J, _ = self._at(beta).jacobian(x, alpha)
-        A = self._matrix(J, kappa)
+        _, _, Ac, _ = self._blocks(self.state(z), alpha, beta)
+        A = self._matrix(Ac, kappa)
         k = 2 if self.hopf else 1
         if self.B is None:
             shift = 1e-10 * max(1.0, abs(A).max())
-            lu = splu(sp.csc_matrix(A + shift * sp.identity(self.nx, format="csc")))
+            lu = splu(sp.csc_matrix(A + shift * sp.identity(self.nc, format="csc")))
             rng = np.random.default_rng(11)
-            V, W = rng.standard_normal((self.nx, k)), rng.standard_normal((self.nx, k))
+            V, W = rng.standard_normal((self.nc, k)), rng.standard_normal((self.nc, k))
             for _ in range(4):
                 V = np.linalg.qr(np.column_stack([lu.solve(V[:, i]) for i in range(k)]))[0]
                 W = np.linalg.qr(np.column_stack([lu.solve(W[:, i], trans="T")
@@ -165,7 +255,7 @@ class EquilibriumCurveProblem(ContinuationProblem):
         self._cache = None
 
     def _bordered(self, A):
-        n, k = self.nx, self.B.shape[1]
+        n, k = self.nc, self.B.shape[1]
         M = sp.bmat([[A, sp.csc_matrix(self.B)], [sp.csc_matrix(self.C.T), None]], format="csc")
         lu = splu(M)
         E = np.zeros((n + k, k))
@@ -180,31 +270,31 @@ class EquilibriumCurveProblem(ContinuationProblem):
         c = self._cache
         if c is not None and c["beta"] == beta and np.array_equal(c["z"], z):
             return c
-        x, alpha, kappa = self.split(z)
-        eq = self._at(beta)
+        _, alpha, kappa = self.split(z)
+        x = self.state(z)
         p = self.full_params(alpha, beta)
-        F = eq.residual(x, alpha)
-        J, F_a = eq.jacobian(x, alpha)
-        J = sp.csc_matrix(J)
-        G, V, W = self._bordered(self._matrix(J, kappa))
-        zero = np.zeros(self.nx)
+        F, J, Ac, F_a = self._blocks(x, alpha, beta)
+        G, V, W = self._bordered(self._matrix(Ac, kappa))
+        zero = np.zeros(self.n_states)
+        e = self._embed_crit
         entries = [(0, 0)] if not self.hopf else [(i, j) for i in range(2) for j in range(2)]
         grads = {}
         f_p = None
         for (i, j) in entries:
-            if self.hopf:   # W_iᵀ (J_z J + J J_z) V_j
-                args = (W[:, i], J @ V[:, j], J.T @ W[:, i], V[:, j])
+            if self.hopf:   # W_iᵀ (A_z A + A A_z) V_j
+                args = (e(W[:, i]), e(Ac @ V[:, j]), e(Ac.T @ W[:, i]), e(V[:, j]))
             else:
-                args = (W[:, 0], V[:, 0], zero, zero)
+                args = (e(W[:, 0]), e(V[:, 0]), zero, zero)
             fp, gx, gp = self._d2(x, p, *args)
             f_p = np.asarray(fp) if f_p is None else f_p
             gp = np.asarray(gp).ravel()
             g_k = -float(W[:, i] @ V[:, j]) if self.hopf else None
-            grads[(i, j)] = (-np.asarray(gx).ravel(), -gp[self.ia], -gp[self.ib], g_k)
+            grads[(i, j)] = (-np.asarray(gx).ravel()[self.free], -gp[self.ia], -gp[self.ib],
+                             g_k)
         if self.hopf and self.pair is None:
             self.pair = self._choose_pair(grads)
         c = {"z": z.copy(), "beta": float(beta), "alpha": alpha, "kappa": kappa, "F": F,
-             "J": J, "F_a": np.asarray(F_a, float).ravel(), "F_b": f_p[:, self.ib].ravel(),
+             "J": J, "F_a": F_a, "F_b": f_p[self.free, self.ib].ravel(),
              "G": G, "V": V, "W": W, "grads": grads}
         self._cache = c
         return c
@@ -250,7 +340,7 @@ class EquilibriumCurveProblem(ContinuationProblem):
 
     def weights(self):
         w = self.eq.weights()
-        w = np.ones(self.nx) if w is None else np.asarray(w, float)[:self.nx]
+        w = np.ones(self.nx) if w is None else np.asarray(w, float)[self.free]
         return np.concatenate([w, np.ones(self.n - self.nx + 1)])
 
     def adapt(self, u, lam):
@@ -261,8 +351,8 @@ class EquilibriumCurveProblem(ContinuationProblem):
     # ------------------------------------------------------------------ stability, tests
     def stability(self, u, lam, F_u=None) -> Stability:
         """Eigenvalues of f_x; ``n_unstable`` without the critical ones (0 or ±iω)."""
-        x, alpha, kappa = self.split(u)
-        st = self._at(lam).stability(x, alpha)
+        _, alpha, kappa = self.split(u)
+        st = self._at(lam).stability(self.state(u), alpha)
         ev = np.asarray(st.values, complex)
         if self.hopf:
             om = np.sqrt(abs(kappa))
@@ -325,8 +415,8 @@ class EquilibriumCurveProblem(ContinuationProblem):
         return float(val.real / (2 * om))
 
     def record(self, u, lam) -> dict:
-        x, alpha, kappa = self.split(u)
-        rec = self._at(lam).record(x, alpha)
+        _, alpha, kappa = self.split(u)
+        rec = self._at(lam).record(self.state(u), alpha)
         rec["curve"] = {"kind": self.kind.value, self.alpha_name: alpha, self.param: float(lam)}
         if self.hopf:
             rec["curve"]["kappa"] = kappa
@@ -346,21 +436,33 @@ class EquilibriumCurveProblem(ContinuationProblem):
         d = self.eq.describe()
         d.update({"class": "EquilibriumCurveProblem", "curve": self.kind.value,
                   "param": self.param, "param1": self.alpha_name, "n": int(self.n)})
+        if self.odd is not None:
+            d["symmetry"] = [lab for lab, o in zip(self.system.labels, self.odd) if o]
         return d
 
 
 def continue_curve(branch, special_point, param2: str, to: float | None = None,
                    settings: ContinuationSettings | None = None,
-                   problem: EquilibriumProblem | None = None, **_ignored) -> Branch:
-    """Continue the LP or HB curve of equilibria through ``special_point`` in
-    (branch.param, param2); the rules of :func:`casfsi.continuation.curves.continue_curve`
-    (``to``, settings, both parameters in ``point.params``). Special points: CP, BT on LP
-    curves; BT (κ = ω² through 0) and GH (ℓ₁ = 0) on HB curves."""
+                   problem: EquilibriumProblem | None = None, symmetry=None,
+                   **_ignored) -> Branch:
+    """Continue the LP, HB or (symmetry-breaking) BP curve of equilibria through
+    ``special_point`` in (branch.param, param2); the rules of
+    :func:`casfsi.continuation.curves.continue_curve` (``to``, settings, both parameters in
+    ``point.params``). Special points: CP, BT on LP curves; BT (κ = ω² through 0) and GH
+    (ℓ₁ = 0) on HB curves; BT on BP curves (ψᵀφ = 0: a double zero eigenvalue of the odd
+    block, the Z2-symmetric Bogdanov–Takens point).
+
+    ``symmetry`` (BP points only, required there): the states that change sign under the Z2
+    symmetry x ↦ Sx of the equations (labels or indices, e.g. ``["w2", "v2"]``). The BP point
+    must lie on the fixed subspace (those states 0) with the odd block of f_x singular — a
+    pitchfork that breaks the declared symmetry; the curve's points carry (x_even, α) in
+    ``point.u`` (``branch._problem.state(point.u)`` is the full state, odd states 0).
+    """
     sp_ = special_point
     where = f"{sp_.kind.value} point at {getattr(branch, 'param', 'λ')}={sp_.lam:.10g}"
     if sp_.kind not in CODIM2:
-        raise ValueError(f"no two-parameter curve of equilibria from the {where} (LP and HB "
-                         f"only)")
+        raise ValueError(f"no two-parameter curve of equilibria from the {where} (LP, HB; BP "
+                         f"with symmetry=)")
     prob = problem if problem is not None else getattr(branch, "problem", None)
     if not isinstance(prob, EquilibriumProblem):
         raise ValueError(f"the branch of the {where} has no live EquilibriumProblem: pass "
@@ -370,7 +472,31 @@ def continue_curve(branch, special_point, param2: str, to: float | None = None,
                          f"valid: {list(prob.system.param_names)}")
     pt = sp_.point
     params = prob.system.params(pt.params) if pt.params else prob.params(pt.lam)
+    if sp_.kind is PointKind.BP:
+        if symmetry is None:
+            raise ValueError(f"a curve from the {where} needs symmetry=, the states that change "
+                             f"sign under the Z2 symmetry the pitchfork breaks")
+        _check_symmetry_breaking(prob, pt, params, odd_states(prob.system, symmetry), where)
+    elif symmetry is not None:
+        raise ValueError(f"symmetry= applies to BP curves only, not to the {where}")
     omega = sp_.data.get("omega") if sp_.kind is PointKind.HB else None
     cp = EquilibriumCurveProblem(prob, sp_.kind, param2, pt.u, pt.lam, params=params,
-                                 omega0=omega)
+                                 omega0=omega, symmetry=symmetry)
     return run_curve(cp, cp.z0, float(params[cp.ib]), branch, settings, to, CODIM2[cp.kind])
+
+
+def _check_symmetry_breaking(prob, pt, params, odd, where, tol: float = 1e-6) -> None:
+    """ValueError (one line, naming the point) unless the equations are equivariant, the
+    point lies on Fix(S) and the odd block of f_x is singular there (relative smallest
+    singular value below ``tol``)."""
+    x = np.asarray(pt.u, float)
+    check_equivariant(prob.system, odd, x, params, prob.t)
+    off = float(np.max(np.abs(x[odd])))
+    if off > tol * (1.0 + float(np.max(np.abs(x)))):
+        raise ValueError(f"the {where} is off the symmetric subspace of the declared symmetry "
+                         f"(max |odd state| = {off:.3g}): not a symmetry-breaking pitchfork")
+    J = sp.csr_matrix(prob.jacobian(x, float(pt.lam))[0]).toarray()
+    sv = np.linalg.svd(J[np.ix_(odd, odd)], compute_uv=False)
+    if sv[-1] > tol * max(1.0, sv[0]):
+        raise ValueError(f"the {where} does not break the declared symmetry: the odd block of "
+                         f"the Jacobian is regular there (smallest singular value {sv[-1]:.3g})")

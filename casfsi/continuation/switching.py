@@ -9,6 +9,7 @@ TR (orbits)                the bifurcating torus (``casfsi.continuation.torus.co
 HB (equilibria)            the branch of periodic orbits born there
 LP, PD, TR + ``param2``    the two-parameter curve of orbits (:func:`curves.continue_curve`)
 LP, HB + ``param2``        the two-parameter curve of equilibria (``curves_equilibria``)
+BP + param2 + symmetry     the pitchfork curve breaking a declared Z2 symmetry (same)
 =========================  ==========================================================
 
 A switched branch inherits the parent's parameter bounds unless ``settings`` gives its own
@@ -84,12 +85,12 @@ def switch(branch, special_point, param2: str | None = None, *, to: float | None
             from .curves import continue_curve
             return continue_curve(branch, sp_, param2, to=to, settings=settings,
                                   problem=problem)
-        if kind in (PointKind.LP, PointKind.HB):
+        if kind in (PointKind.LP, PointKind.HB, PointKind.BP):  # BP: with symmetry=
             fun = _optional("curves_equilibria", "continue_curve",
                             f"the two-parameter {kind.value} curve of equilibria")
             return fun(branch, sp_, param2, to=to, settings=settings, problem=problem, **kwargs)
         raise ValueError(f"no two-parameter curve from the {_where(branch, sp_)} of an "
-                         f"equilibrium branch (LP and HB only)")
+                         f"equilibrium branch (LP, HB; BP with symmetry=)")
     if kind is PointKind.BP:
         settings = inherit_bounds(branch, settings)
         live = problem if problem is not None else (live_problem(branch) or branch.problem)
