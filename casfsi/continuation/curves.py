@@ -1,7 +1,7 @@
-"""Two-parameter continuation of codimension-one bifurcations of forced periodic orbits.
+"""Two-parameter continuation of codimension-one bifurcations of periodic orbits.
 
 A fold (LP, a Floquet multiplier +1), a flip (PD, multiplier −1) or a Neimark–Sacker point
-(TR, multipliers e^{±iθ}; see :mod:`.curves_ns`) of a forced periodic orbit
+(TR, multipliers e^{±iθ}; see :mod:`.curves_ns`) of a forced or autonomous periodic orbit
 found on a one-parameter branch (parameter α, e.g. Ω) is continued in two parameters (α, β)
 by the same pseudo-arclength predictor–corrector (:func:`casfsi.continuation.core.
 continue_branch`), with β as the continuation parameter λ and α as one more unknown.
@@ -22,6 +22,15 @@ of the scalar wᵀ(∂r/∂x_b) v (a Jacobian-vector product of the interval res
 of the same interval graph as :class:`PeriodicProblem`'s kernel) with respect to the interval
 nodes and the full parameter vector (the period T = k·2π/Ω depends on Ω inside the graph, so
 derivatives in Ω include dT/dΩ). No finite differences.
+
+Autonomous orbits (the period T an unknown, the integral phase condition of
+:class:`PeriodicProblem`): for LP, A is the orbit's full Jacobian with the T column and the
+phase row — regular on a branch, singular exactly at a cyclic fold (the trivial multiplier is
+taken care of by T and the phase row; Govaerts 2000 and the MatCont LPC system); for PD and TR
+only the node block (periodic/anti-periodic and collocation rows, node columns): −1 and
+e^{±iθ} are not the trivial multiplier. The kernel then also differentiates in T, and the
+phase reference is refreshed at every accepted point. The tests drop the trivial multiplier;
+LP curves of autonomous orbits have no R1 test (+1 is double along the whole curve).
 
 Codimension-two test functions on the curves (sign changes located by the core):
 
@@ -68,11 +77,13 @@ CODIM2 = {PointKind.LP: (PointKind.CPC, PointKind.LPPD, PointKind.LPNS, PointKin
 
 # ---------------------------------------------------------------------------- compiled kernel
 def _second_derivative_function(prob: PeriodicProblem, pairs: int = 1) -> ca.Function:
-    """Per-interval Function (xb, tau0, h, p, v_1, w_1[, v_2, w_2]) -> (r_p, g_x, g_p).
+    """Per-interval Function (xb, tau0, h, T, p, v_1, vT_1, w_1[, ...]) -> (r_p, g_x, g_p, g_T).
 
-    r_p = ∂r/∂p (nr × n_params, T = k·2π/Ω inside for forced orbits), g_x, g_p the gradients
-    of the scalar Σ_k w_kᵀ (∂r/∂x_b) v_k with respect to the interval nodes x_b and to p
-    (two pairs: the two copies of the Neimark–Sacker system of :mod:`.curves_ns`).
+    r_p = ∂r/∂p (nr × n_params; forced orbits: T = k·2π/Ω inside, the input T unused), g_x,
+    g_p, g_T the gradients of the scalar Σ_k w_kᵀ (∂r/∂x_b v_k + ∂r/∂T vT_k) with respect to
+    the interval nodes x_b, p and T (autonomous orbits: T is an unknown, vT_k the T-entry of
+    v_k in the LP bordering, 0 otherwise; two pairs: the two copies of the Neimark–Sacker
+    system of :mod:`.curves_ns`).
     """
     system, basis = prob.system, prob.basis
     S = ca.MX if is_mx(system) else ca.SX
@@ -81,25 +92,25 @@ def _second_derivative_function(prob: PeriodicProblem, pairs: int = 1) -> ca.Fun
     xb = S.sym("xb", nb)
     vs = [S.sym(f"v{k}", nb) for k in range(pairs)]
     ws = [S.sym(f"w{k}", nr) for k in range(pairs)]
-    tau0, h = S.sym("tau0"), S.sym("h")
+    vTs = [S.sym(f"vT{k}") for k in range(pairs)]
+    tau0, h, Tsym = S.sym("tau0"), S.sym("h"), S.sym("T")
     p = S.sym("p", system.n_params)
-    if not prob.forced:
-        raise ValueError("two-parameter curves of autonomous orbits are not implemented "
-                         "(forced systems only)")
-    T = prob.k * 2 * np.pi / ca.fabs(p[prob.iomega])
+    T = prob.k * 2 * np.pi / ca.fabs(p[prob.iomega]) if prob.forced else Tsym
     r = prob._res_sym(xb, tau0, h, T, p)
-    s = sum((ca.dot(w, ca.jtimes(r, xb, v)) for v, w in zip(vs, ws)), 0)
+    xT = ca.vertcat(xb, Tsym)
+    s = sum((ca.dot(w, ca.jtimes(r, xT, ca.vertcat(v, vT))) for v, vT, w in zip(vs, vTs, ws)),
+            0)
     outs = [ca.densify(ca.jacobian(r, p)), ca.densify(ca.gradient(s, xb)),
-            ca.densify(ca.gradient(s, p))]
-    vw = [a for pair in zip(vs, ws) for a in pair]
-    names = [a for k in range(pairs) for a in (f"v{k}", f"w{k}")]
-    return ca.Function(f"curve_d2_{pairs}", [xb, tau0, h, p] + vw, outs,
-                       ["xb", "tau0", "h", "p"] + names, ["rp", "gx", "gp"])
+            ca.densify(ca.gradient(s, p)), ca.densify(ca.gradient(s, Tsym))]
+    vw = [a for trip in zip(vs, vTs, ws) for a in trip]
+    names = [a for k in range(pairs) for a in (f"v{k}", f"vT{k}", f"w{k}")]
+    return ca.Function(f"curve_d2_{pairs}", [xb, tau0, h, Tsym, p] + vw, outs,
+                       ["xb", "tau0", "h", "T", "p"] + names, ["rp", "gx", "gp", "gT"])
 
 
 # ---------------------------------------------------------------------------- the problem
 class PeriodicCurveProblem(ContinuationProblem):
-    """LP, PD or TR curve of a forced periodic orbit in two parameters (α, β).
+    """LP, PD or TR curve of a forced or autonomous periodic orbit in two parameters (α, β).
 
     Parameters
     ----------
@@ -111,8 +122,12 @@ class PeriodicCurveProblem(ContinuationProblem):
     params : full parameter vector there (default ``problem.base_params`` with α = alpha0)
     theta0 : float, TR only: angle θ (rad) of the critical multipliers e^{±iθ} there
 
-    Unknowns: (u, α) for LP/PD; λ = β. Arclength weights: the orbit's (L2 in τ), 1 for α and
-    β. TR curves are the subclass :class:`~casfsi.continuation.curves_ns.
+    Unknowns: (u, α) for LP/PD; λ = β (autonomous orbits: u ends with the period T, and the
+    orbit's integral phase condition is refreshed at every accepted point). The bordered
+    matrix A: LP the orbit's full Jacobian (autonomous: with the T column and the phase row,
+    singular exactly at a cyclic fold); PD the collocation rows with anti-periodic boundary
+    rows, without T column and phase row (the trivial multiplier is not −1). Arclength
+    weights: the orbit's (L2 in τ, 1 for T), 1 for α and β. TR curves are the subclass :class:`~casfsi.continuation.curves_ns.
     NeimarkSackerCurveProblem` (unknowns (u, α, κ = cos θ)), which shares this set-up.
     """
 
@@ -122,9 +137,6 @@ class PeriodicCurveProblem(ContinuationProblem):
         if kind not in CURVE_KINDS:
             raise ValueError(f"no two-parameter curve of orbits from a {kind.value} point "
                              f"(valid: {[k.value for k in CURVE_KINDS]})")
-        if not problem.forced:
-            raise ValueError("two-parameter curves of autonomous orbits are not implemented "
-                             "(forced systems only)")
         system = problem.system
         if param2 not in system.param_names:
             raise ValueError(f"param2: unknown parameter {param2!r}; valid: "
@@ -141,6 +153,9 @@ class PeriodicCurveProblem(ContinuationProblem):
         base[problem.iparam] = float(alpha0)
         self.orbit = problem.with_mesh(params=base)
         self.orbit.mesh = problem.mesh.copy()
+        self.forced = self.orbit.forced
+        if not self.forced:
+            self.orbit.set_reference(np.asarray(u0, float)[:self.orbit.n])
         self.ia = system.param_index(self.alpha_name)
         self.ib = system.param_index(self.param)
         self.nX, self.nx = self.orbit.nX, self.orbit.nx
@@ -155,13 +170,14 @@ class PeriodicCurveProblem(ContinuationProblem):
         self.build_s = built.build_s
         N = self.orbit.ntst
         self._d2 = built.functions[fun.name()].map(
-            N, [False, False, False, True] + [False] * (2 * pairs), [False, False, True])
+            N, [False, False, False, True, True] + [False, True, False] * pairs,
+            [False, False, True, True])
         m, nx = self.orbit.ncol, self.nx
         self._blk = (np.arange(N)[:, None] * m * nx + np.arange((m + 1) * nx)[None, :])
         # periodicity rows: +1 at x_0, −1 at x_N; PD flips the x_N entries
         per = np.arange(nx)
         self._antiperiodic = sp.csc_matrix((np.full(nx, 2.0), (per, self.nX - nx + per)),
-                                           shape=(self.n_orbit, self.n_orbit))
+                                           shape=(self.nX, self.nX))
         self._cache = None
         self.b = self.c = None
         z0 = np.append(np.asarray(u0, float), float(alpha0))
@@ -200,8 +216,13 @@ class PeriodicCurveProblem(ContinuationProblem):
     # ------------------------------------------------------------------ bordered test
     def _matrix(self, F_u, extra=None):
         if self.kind is PointKind.PD:
-            return sp.csc_matrix(F_u + self._antiperiodic)
+            return sp.csc_matrix(self._node_block(F_u) + self._antiperiodic)
         return sp.csc_matrix(F_u)
+
+    def _node_block(self, F_u):
+        """Periodicity and collocation rows, node columns (autonomous: without the T column
+        and the phase row)."""
+        return F_u if self.forced else sp.csc_matrix(F_u)[:self.nX, :self.nX]
 
     def set_bordering(self, z_u, beta) -> None:
         """Border with the right/left null vectors of A at the point (inverse iteration at
@@ -249,19 +270,23 @@ class PeriodicCurveProblem(ContinuationProblem):
         return vg[-1], vg[:n], wg[:n]
 
     # ------------------------------------------------------------------ evaluation
-    def _d2_eval(self, X, alpha, beta, pairs):
+    def _d2_eval(self, X, alpha, beta, pairs, T: float = 0.0):
         """Kernel over all intervals for real pairs [(v, w_coll), ...]:
-        (∂r/∂p stacked (N, nr, n_params), Σ g_x assembled (n_orbit,), Σ g_p (n_params,))."""
-        N, m, nx = self.orbit.ntst, self.orbit.ncol, self.nx
-        args = [X[self._blk].T, self.orbit.mesh[:-1], np.diff(self.orbit.mesh),
+        (∂r/∂p stacked (N, nr, n_params), Σ g_x assembled (n_orbit,; autonomous: with the
+        T-entry), Σ g_p (n_params,)); ``T`` the period (autonomous orbits; unused if forced)."""
+        N, m, nx, nX = self.orbit.ntst, self.orbit.ncol, self.nx, self.nX
+        args = [X[self._blk].T, self.orbit.mesh[:-1], np.diff(self.orbit.mesh), T,
                 self.full_params(alpha, beta)]
-        for v, w in pairs:
-            args += [v[:self.nX][self._blk].T, w[nx:].reshape(N, m * nx).T]
-        rp, gx, gp = self._d2(*args)
+        for v, w in pairs:   # v[nX]: the T-entry (autonomous LP); w[nx:nX]: collocation rows
+            vT = float(v[nX]) if v.size > nX else 0.0
+            args += [v[:nX][self._blk].T, vT, w[nx:nX].reshape(N, m * nx).T]
+        rp, gx, gp, gT = self._d2(*args)
         npar = self.system.n_params
         rp = np.asarray(rp).reshape(m * nx, N, npar).transpose(1, 0, 2)
         g_u = np.zeros(self.n_orbit)
         np.add.at(g_u, self._blk.ravel(), np.asarray(gx).T.ravel())
+        if not self.forced:
+            g_u[nX] = float(gT)
         return rp, g_u, np.asarray(gp).ravel()
 
     def _evaluate(self, z_u, beta):
@@ -277,10 +302,10 @@ class PeriodicCurveProblem(ContinuationProblem):
         X = u[:self.nX]
         c = {"z": z_u.copy(), "beta": float(beta), "alpha": alpha, "F": F,
              "F_u": F_u, "F_a": np.asarray(F_a, float), "g": g, "v": v, "w": w}
-        rp, gu, gp = self._d2_eval(X, alpha, beta, [(v, w)])
+        rp, gu, gp = self._d2_eval(X, alpha, beta, [(v, w)], prob.period(u, alpha))
         c.update(g_u=-gu, g_a=-float(gp[self.ia]), g_b=-float(gp[self.ib]))
         F_b = np.zeros(self.n_orbit)
-        F_b[self.nx:] = rp[:, :, self.ib].ravel()
+        F_b[self.nx:self.nX] = rp[:, :, self.ib].ravel()
         c["F_b"] = F_b
         self._cache = c
         return c
@@ -308,7 +333,11 @@ class PeriodicCurveProblem(ContinuationProblem):
         return np.concatenate([self.orbit.weights()[:-1], np.ones(self.n - self.n_orbit + 1)])
 
     def adapt(self, u, lam):
-        """Re-border with the null vectors at the accepted point (the curve is unchanged)."""
+        """Re-border with the null vectors at the accepted point (the curve is unchanged);
+        autonomous orbits: the phase condition's reference becomes this orbit first."""
+        if not self.forced:
+            self.orbit.set_reference(self.split(u)[0])
+            self._cache = None
         self.set_bordering(u, float(lam))
         return None
 
@@ -320,7 +349,7 @@ class PeriodicCurveProblem(ContinuationProblem):
         orbit, alpha, theta = self.split(u)
         stab = self._orbit_at(lam).stability(orbit, alpha)
         mu = np.asarray(stab.values, complex)
-        rest = self._noncritical(mu, theta)
+        rest = floquet.nontrivial(self._noncritical(mu, theta), not self.forced)
         n_unstable = int(np.sum(np.abs(rest) > 1.0))
         return dataclasses.replace(stab, n_unstable=n_unstable, stable=n_unstable == 0)
 
@@ -342,17 +371,19 @@ class PeriodicCurveProblem(ContinuationProblem):
         mu = np.asarray(stab.values, complex)
         out = {PointKind.LP: 1.0, PointKind.BP: 1.0}
         rest = self._noncritical(mu, self.split(u)[2])
+        aut = not self.forced     # the tests drop the trivial multiplier of autonomous orbits
         if self.kind is PointKind.LP:
             c = self._evaluate(u, lam)
             v, w = c["v"], c["w"]
             out[PointKind.CPC] = -float(c["g_u"] @ v) / (np.linalg.norm(w) *
                                                          np.linalg.norm(v) ** 2)
-            out[PointKind.LPPD] = floquet.pd_test(rest, False)
-            out[PointKind.LPNS] = floquet.tr_test(rest, False)
-            out[PointKind.R1] = _cluster_test(mu, 1.0)   # a second multiplier +1
+            out[PointKind.LPPD] = floquet.pd_test(rest, aut)
+            out[PointKind.LPNS] = floquet.tr_test(rest, aut)
+            if self.forced:   # autonomous: +1 is double on the whole curve (trivial, fold)
+                out[PointKind.R1] = _cluster_test(mu, 1.0)   # a second multiplier +1
         else:
-            out[PointKind.LPPD] = floquet.fold_test(rest, False)
-            out[PointKind.PDNS] = floquet.tr_test(rest, False)
+            out[PointKind.LPPD] = floquet.fold_test(rest, aut)
+            out[PointKind.PDNS] = floquet.tr_test(rest, aut)
             out[PointKind.R2] = _cluster_test(mu, -1.0)  # a second multiplier −1
         return out
 
@@ -378,7 +409,7 @@ class PeriodicCurveProblem(ContinuationProblem):
                 return None
             data["double_multiplier_error"] = float(d[1])
         elif kind in (PointKind.LPNS, PointKind.PDNS):
-            if not floquet.is_torus(mu, False, tol=1e-3):
+            if not floquet.is_torus(mu, not self.forced, tol=1e-3):
                 return None
             cpx = mu[mu.imag > 1e-8]
             m = cpx[np.argmin(np.abs(np.abs(cpx) - 1.0))]
@@ -473,7 +504,10 @@ def continue_curve(branch, special_point, param2: str, to: float | None = None,
     """
     cp, z0, beta0 = curve_start(branch, special_point, param2, problem)
     stop = {PointKind.R1, PointKind.R2} if cp.kind is PointKind.TR else set()
-    return run_curve(cp, z0, beta0, branch, settings, to, CODIM2[cp.kind], stop)
+    codim2 = CODIM2[cp.kind]
+    if not cp.forced and cp.kind is PointKind.LP:
+        codim2 = tuple(k for k in codim2 if k is not PointKind.R1)
+    return run_curve(cp, z0, beta0, branch, settings, to, codim2, stop)
 
 
 def run_curve(cp, z0, beta0, branch, settings, to, codim2, stop=()) -> Branch:

@@ -1,4 +1,4 @@
-"""Neimark–Sacker curves of forced orbits in the real κ = cos θ formulation.
+"""Neimark–Sacker curves of forced and autonomous orbits in the real κ = cos θ formulation.
 
 The critical multipliers e^{±iθ} of a Neimark–Sacker (TR) point are the roots of
 μ² − 2κμ + 1 = 0, κ = cos θ. With the linearised collocation equations C on two copies v, w
@@ -41,7 +41,9 @@ def _orthonormal_like(V, ref):
 
 
 class NeimarkSackerCurveProblem(PeriodicCurveProblem):
-    """TR curve of a forced orbit in (α, β): unknowns (u, α, κ = cos θ), λ = β."""
+    """TR curve of an orbit in (α, β): unknowns (u, α, κ = cos θ), λ = β (autonomous: u ends
+    with T; A uses the collocation rows on the node columns only, the trivial multiplier 1
+    solving μ² − 2κμ + 1 = 0 only at κ = 1, the R1 end)."""
 
     def __init__(self, problem, param2: str, u0, alpha0: float, params=None,
                  theta0: float | None = None):
@@ -57,7 +59,7 @@ class NeimarkSackerCurveProblem(PeriodicCurveProblem):
 
     def _matrix(self, F_u, kappa):
         nX, nx = self.nX, self.nx
-        Fu = sp.csr_matrix(F_u)
+        Fu = sp.csr_matrix(self._node_block(F_u))
         C = Fu[nx:, :]
         eye = sp.identity(nx, format="csr")
 
@@ -116,14 +118,14 @@ class NeimarkSackerCurveProblem(PeriodicCurveProblem):
         for i in range(2):
             for j in range(2):
                 pairs = [(V[:nX, j], W[:nX, i]), (V[nX:, j], W[nX:, i])]
-                rp_, gu, gp = self._d2_eval(X, alpha, beta, pairs)
+                rp_, gu, gp = self._d2_eval(X, alpha, beta, pairs, prob.period(u, alpha))
                 rp = rp_ if rp is None else rp
                 g_k = 2.0 * float(W[nX:nX + nx, i] @ V[nX:nX + nx, j])
                 grads[(i, j)] = (-gu, -float(gp[self.ia]), -float(gp[self.ib]), g_k)
         if self._pair is None:
             self._pair = _best_pair(grads)
         F_b = np.zeros(self.n_orbit)
-        F_b[nx:] = rp[:, :, self.ib].ravel()
+        F_b[nx:nX] = rp[:, :, self.ib].ravel()
         c = {"z": z_u.copy(), "beta": float(beta), "alpha": alpha, "theta": kappa, "F": F,
              "F_u": F_u, "F_a": np.asarray(F_a, float), "F_b": F_b, "G": G, "V": V, "W": W,
              "grads": grads}
@@ -160,9 +162,10 @@ class NeimarkSackerCurveProblem(PeriodicCurveProblem):
             stab = self.stability(u, lam)
         kappa = self.split(u)[2]
         rest = self._noncritical(np.asarray(stab.values, complex), kappa)
+        aut = not self.forced
         out = {PointKind.LP: 1.0, PointKind.BP: 1.0,
-               PointKind.LPNS: floquet.fold_test(rest, False),
-               PointKind.PDNS: floquet.pd_test(rest, False)}
+               PointKind.LPNS: floquet.fold_test(rest, aut),
+               PointKind.PDNS: floquet.pd_test(rest, aut)}
         for kind, k0 in RESONANCES_KAPPA.items():
             out[kind] = kappa - k0
         return out
