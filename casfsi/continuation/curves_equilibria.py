@@ -41,8 +41,8 @@ import casadi as ca
 import numpy as np
 import scipy.linalg
 import scipy.sparse as sp
-from scipy.sparse.linalg import splu
 
+from .bordering import best_pair, bordered_solve, null_vectors, orthonormal_like
 from .branch import Branch, PointKind, Stability
 from .core import ContinuationProblem, ContinuationSettings
 from .curves import run_curve
@@ -114,15 +114,6 @@ def _kernels(system, t: float):
     Cabc = ca.jtimes(Bab, x, c)
     d3 = ca.Function("eqcurve_d3", [x, p, a1, b1, c], [ca.densify(Bab), ca.densify(Cabc)])
     return d2, d3
-
-
-def _orthonormal_like(V, ref):
-    """Orthonormal basis of span(V) (one column: V/‖V‖), column signs as in ``ref``: the
-    bordering changes smoothly, so the signs of the test functions do not jump."""
-    Q = V / np.linalg.norm(V) if V.shape[1] == 1 else np.linalg.qr(V)[0]
-    signs = np.sign(np.sum(Q * ref, axis=0))
-    signs[signs == 0] = 1.0
-    return Q * signs
 
 
 class EquilibriumCurveProblem(ContinuationProblem):
@@ -240,29 +231,12 @@ class EquilibriumCurveProblem(ContinuationProblem):
         A = self._matrix(Ac, kappa)
         k = 2 if self.hopf else 1
         if self.B is None:
-            shift = 1e-10 * max(1.0, abs(A).max())
-            lu = splu(sp.csc_matrix(A + shift * sp.identity(self.nc, format="csc")))
-            rng = np.random.default_rng(11)
-            V, W = rng.standard_normal((self.nc, k)), rng.standard_normal((self.nc, k))
-            for _ in range(4):
-                V = np.linalg.qr(np.column_stack([lu.solve(V[:, i]) for i in range(k)]))[0]
-                W = np.linalg.qr(np.column_stack([lu.solve(W[:, i], trans="T")
-                                                  for i in range(k)]))[0]
+            V, W = null_vectors(A, k, seed=11)
         else:
-            _, V, W = self._bordered(A)
-            V, W = _orthonormal_like(V, self.C), _orthonormal_like(W, self.B)
+            _, V, W = bordered_solve(A, self.B, self.C)
+            V, W = orthonormal_like(V, self.C), orthonormal_like(W, self.B)
         self.C, self.B = V, W
         self._cache = None
-
-    def _bordered(self, A):
-        n, k = self.nc, self.B.shape[1]
-        M = sp.bmat([[A, sp.csc_matrix(self.B)], [sp.csc_matrix(self.C.T), None]], format="csc")
-        lu = splu(M)
-        E = np.zeros((n + k, k))
-        E[n:, :] = np.eye(k)
-        VG = np.column_stack([lu.solve(E[:, i]) for i in range(k)])
-        WH = np.column_stack([lu.solve(E[:, i], trans="T") for i in range(k)])
-        return VG[n:, :], VG[:n, :], WH[:n, :]
 
     # ------------------------------------------------------------------ evaluation
     def _evaluate(self, z, beta):
@@ -274,7 +248,7 @@ class EquilibriumCurveProblem(ContinuationProblem):
         x = self.state(z)
         p = self.full_params(alpha, beta)
         F, J, Ac, F_a = self._blocks(x, alpha, beta)
-        G, V, W = self._bordered(self._matrix(Ac, kappa))
+        G, V, W = bordered_solve(self._matrix(Ac, kappa), self.B, self.C)
         zero = np.zeros(self.n_states)
         e = self._embed_crit
         entries = [(0, 0)] if not self.hopf else [(i, j) for i in range(2) for j in range(2)]
@@ -292,27 +266,12 @@ class EquilibriumCurveProblem(ContinuationProblem):
             grads[(i, j)] = (-np.asarray(gx).ravel()[self.free], -gp[self.ia], -gp[self.ib],
                              g_k)
         if self.hopf and self.pair is None:
-            self.pair = self._choose_pair(grads)
+            self.pair = best_pair(grads)
         c = {"z": z.copy(), "beta": float(beta), "alpha": alpha, "kappa": kappa, "F": F,
              "J": J, "F_a": F_a, "F_b": f_p[self.free, self.ib].ravel(),
              "G": G, "V": V, "W": W, "grads": grads}
         self._cache = c
         return c
-
-    @staticmethod
-    def _choose_pair(grads):
-        """The two entries of G whose (α, κ) derivatives are best conditioned."""
-        keys = list(grads)
-        best, best_val = None, -1.0
-        for a in range(len(keys)):
-            for b in range(a + 1, len(keys)):
-                ga, gb = grads[keys[a]], grads[keys[b]]
-                m = np.array([[ga[1], ga[3]], [gb[1], gb[3]]])
-                sv = np.linalg.svd(m, compute_uv=False)
-                val = sv[-1] / max(sv[0], 1e-300)
-                if val > best_val:
-                    best, best_val = (keys[a], keys[b]), val
-        return best
 
     def _keys(self):
         return [(0, 0)] if not self.hopf else list(self.pair)

@@ -22,22 +22,15 @@ import math
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse.linalg import splu
 
 from . import floquet
+from .bordering import best_pair, bordered_solve, null_vectors, orthonormal_like
 from .branch import PointKind
-from .curves import PeriodicCurveProblem
+from .curves_periodic import PeriodicCurveProblem, fold_test
 
 #: κ = cos θ at the strong resonances 1:1, 1:2, 1:3, 1:4
 RESONANCES_KAPPA = {PointKind.R1: 1.0, PointKind.R2: -1.0, PointKind.R3: -0.5,
                     PointKind.R4: 0.0}
-
-
-def _orthonormal_like(V, ref):
-    Q = np.linalg.qr(V)[0]
-    signs = np.sign(np.sum(Q * ref, axis=0))
-    signs[signs == 0] = 1.0
-    return Q * signs
 
 
 class NeimarkSackerCurveProblem(PeriodicCurveProblem):
@@ -75,32 +68,13 @@ class NeimarkSackerCurveProblem(PeriodicCurveProblem):
         u, alpha, kappa = self.split(z_u)   # at the start (b unset) the slot holds θ0
         F_u, _ = self._orbit_at(beta).jacobian(u, alpha)
         A = self._matrix(F_u, self._kappa0 if self.b is None else kappa)
-        n = A.shape[0]
         if self.b is None:
-            shift = 1e-10 * max(1.0, abs(A).max())
-            lu = splu(sp.csc_matrix(A + shift * sp.identity(n, format="csc")))
-            rng = np.random.default_rng(5)
-            V, W = rng.standard_normal((n, 2)), rng.standard_normal((n, 2))
-            for _ in range(4):
-                V = np.linalg.qr(np.column_stack([lu.solve(V[:, i]) for i in range(2)]))[0]
-                W = np.linalg.qr(np.column_stack([lu.solve(W[:, i], trans="T")
-                                                  for i in range(2)]))[0]
+            V, W = null_vectors(A, 2, seed=5)
         else:
-            _, V, W = self._bordered(A)
-            V, W = _orthonormal_like(V, self.c), _orthonormal_like(W, self.b)
+            _, V, W = bordered_solve(A, self.b, self.c)
+            V, W = orthonormal_like(V, self.c), orthonormal_like(W, self.b)
         self.c, self.b = V, W
         self._cache = None
-
-    def _bordered(self, A):
-        n = A.shape[0]
-        M = sp.bmat([[A, sp.csc_matrix(self.b)], [sp.csc_matrix(self.c.T), None]],
-                    format="csc")
-        lu = splu(M, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.1)
-        E = np.zeros((n + 2, 2))
-        E[n:, :] = np.eye(2)
-        VG = np.column_stack([lu.solve(E[:, i]) for i in range(2)])
-        WH = np.column_stack([lu.solve(E[:, i], trans="T") for i in range(2)])
-        return VG[n:, :], VG[:n, :], WH[:n, :]
 
     def _evaluate(self, z_u, beta):
         z_u = np.asarray(z_u, float)
@@ -111,7 +85,7 @@ class NeimarkSackerCurveProblem(PeriodicCurveProblem):
         prob = self._orbit_at(beta)
         F = prob.residual(u, alpha)
         F_u, F_a = prob.jacobian(u, alpha)
-        G, V, W = self._bordered(self._matrix(F_u, kappa))
+        G, V, W = bordered_solve(self._matrix(F_u, kappa), self.b, self.c)
         X = u[:self.nX]
         nX, nx = self.nX, self.nx
         grads, rp = {}, None
@@ -123,7 +97,7 @@ class NeimarkSackerCurveProblem(PeriodicCurveProblem):
                 g_k = 2.0 * float(W[nX:nX + nx, i] @ V[nX:nX + nx, j])
                 grads[(i, j)] = (-gu, -float(gp[self.ia]), -float(gp[self.ib]), g_k)
         if self._pair is None:
-            self._pair = _best_pair(grads)
+            self._pair = best_pair(grads)
         F_b = np.zeros(self.n_orbit)
         F_b[nx:nX] = rp[:, :, self.ib].ravel()
         c = {"z": z_u.copy(), "beta": float(beta), "alpha": alpha, "theta": kappa, "F": F,
@@ -164,7 +138,7 @@ class NeimarkSackerCurveProblem(PeriodicCurveProblem):
         rest = self._noncritical(np.asarray(stab.values, complex), kappa)
         aut = not self.forced
         out = {PointKind.LP: 1.0, PointKind.BP: 1.0,
-               PointKind.LPNS: floquet.fold_test(rest, aut),
+               PointKind.LPNS: fold_test(rest, aut),
                PointKind.PDNS: floquet.pd_test(rest, aut)}
         for kind, k0 in RESONANCES_KAPPA.items():
             out[kind] = kappa - k0
@@ -189,16 +163,3 @@ class NeimarkSackerCurveProblem(PeriodicCurveProblem):
             data["double_multiplier_error"] = float(np.sort(np.abs(mu - target))[1])
         return data
 
-
-def _best_pair(grads):
-    keys = list(grads)
-    best, best_val = None, -1.0
-    for a in range(len(keys)):
-        for b in range(a + 1, len(keys)):
-            ga, gb = grads[keys[a]], grads[keys[b]]
-            m = np.array([[ga[1], ga[3]], [gb[1], gb[3]]])
-            sv = np.linalg.svd(m, compute_uv=False)
-            val = sv[-1] / max(sv[0], 1e-300)
-            if val > best_val:
-                best, best_val = (keys[a], keys[b]), val
-    return best
