@@ -141,3 +141,32 @@ def test_autonomous_tr_curve_kappa_and_its_codim2_points(branch):
     ref = {"R3": a_r3, "LPNS": A_LPNS, "PDNS": A_PDNS}
     for sp in cv.special:
         assert abs(sp.point.params["a"] - ref[sp.kind.value]) < 1e-9, sp.kind
+
+
+def test_from_the_equilibria_through_hopf_to_the_cyclic_fold_curve():
+    """The user's path on the plain quintic Hopf normal form (2 states): equilibria in μ →
+    subcritical HB at μ = 0 → switch onto the cycles → their fold → switch with param2 onto
+    the LP curve, which is μ = −a²/4 (closed form) to 1e-10."""
+    from casfsi.continuation import switch
+    from casfsi.continuation.equilibria import EquilibriumProblem
+    z, p = ca.SX.sym("z", 2), ca.SX.sym("p", 2)
+    mu, a = p[0], p[1]
+    r2 = z[0] ** 2 + z[1] ** 2
+    g, w = mu + a * r2 - r2 ** 2, OM + B * r2
+    s = System.from_expr(ca.vertcat(g * z[0] - w * z[1], w * z[0] + g * z[1]), z, p,
+                         param_names=["mu", "a"], defaults=[0.1, 0.25], labels=["x", "y"],
+                         name="hopf_quintic", compile=False)
+    eq = continue_branch(EquilibriumProblem(s, "mu"), [0.0, 0.0], 0.1,
+                         ContinuationSettings(ds=-0.05, ds_max=0.1, max_steps=50, lam_min=-0.2,
+                                              lam_max=0.2))
+    hb = eq.of_kind("HB")[0]
+    assert abs(hb.lam) < 1e-10
+    cyc = switch(eq, hb, settings=ContinuationSettings(ds=0.005, ds_max=0.02, max_steps=200,
+                                                       lam_min=-0.2, lam_max=0.1,
+                                                       stop_at={"LP"}), ntst=20)
+    lp = cyc.of_kind("LP")[0]
+    assert abs(lp.lam + 0.25 ** 2 / 4) < 1e-9
+    cv = switch(cyc, lp, "a", to=0.4)
+    assert cv.status == "left_range" and cv.points[-1].lam == pytest.approx(0.4, abs=1e-9)
+    for pt in cv.points:
+        assert abs(pt.params["mu"] + pt.params["a"] ** 2 / 4) < 1e-10
