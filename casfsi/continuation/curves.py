@@ -137,10 +137,7 @@ def continue_curve(branch, special_point, param2: str, to: float | None = None,
     """
     cp, z0, beta0 = curve_start(branch, special_point, param2, problem)
     stop = {PointKind.R1, PointKind.R2} if cp.kind is PointKind.TR else set()
-    codim2 = CODIM2[cp.kind]
-    if not cp.forced and cp.kind is PointKind.LP:
-        codim2 = tuple(k for k in codim2 if k is not PointKind.R1)
-    return run_curve(cp, z0, beta0, branch, settings, to, codim2, stop)
+    return run_curve(cp, z0, beta0, branch, settings, to, CODIM2[cp.kind], stop)
 
 
 def run_curve(cp, z0, beta0, branch, settings, to, codim2, stop=()) -> Branch:

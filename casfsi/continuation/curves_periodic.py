@@ -314,7 +314,9 @@ class PeriodicCurveProblem(ContinuationProblem):
                                                          np.linalg.norm(v) ** 2)
             out[PointKind.LPPD] = floquet.pd_test(rest, aut)
             out[PointKind.LPNS] = floquet.tr_test(rest, aut)
-            if self.forced:   # autonomous: +1 is double on the whole curve (trivial, fold)
+            # autonomous: +1 is double on the whole curve (trivial, fold): no R1 test (a
+            # kind without a test value is never detected by the core)
+            if self.forced:
                 out[PointKind.R1] = _cluster_test(mu, 1.0)   # a second multiplier +1
         else:
             out[PointKind.LPPD] = fold_test(rest, aut)
