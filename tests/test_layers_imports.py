@@ -23,22 +23,13 @@ LIBRARY = ("casfsi.model", "casfsi.physics", "casfsi.continuation", "casfsi.dyna
            "casfsi.optimize")
 UPPER = ("casfsi.commands", "casfsi.cli")
 
-#: Circles in modules other helpers are refactoring this session (remove an entry once its
-#: circle is gone; the test then fails if it comes back): model/lagrange <-> resources <->
-#: system (parameters and model split), curves <-> curves_ns (two-parameter curves).
-KNOWN_CIRCLES = [
-    {"casfsi.continuation.curves", "casfsi.continuation.curves_ns"},
-]
-#: Upward imports (library -> commands/cli) and private-name imports (module, name) in the
-#: model package, for the same reason (listed so that the lead can remove them after merging).
-KNOWN_UPWARD = {("casfsi.dynamics.cli_support", "casfsi.commands"),
-                ("casfsi.optimize.cli_support", "casfsi.commands")}
-KNOWN_PRIVATE = {("casfsi.model.resources", "_combinations_with_replacement"),
-                 ("casfsi.model.resources", "_multinomial_counts"),
-                 ("casfsi.model.resources", "_row_values"),
-                 ("casfsi.model.resources", "_CHUNK"),
-                 ("casfsi.model.resources", "_is_direct"),
-                 ("casfsi.model.convergence", "_load")}
+#: Known import circles (none left: the model/resources/system and curves/curves_ns circles
+#: were removed in the refactor of issue 18); an entry here must still be a circle.
+KNOWN_CIRCLES: list = []
+#: Allowed exceptions: upward imports (library -> commands/cli) and private-name imports
+#: (module, name) — none left.
+KNOWN_UPWARD: set = set()
+KNOWN_PRIVATE: set = set()
 
 
 def _module_name(path: Path) -> str:
@@ -190,13 +181,13 @@ def test_no_import_circle():
     assert not unknown, f"import circles: {unknown}"
 
 
-@pytest.mark.parametrize("known", KNOWN_CIRCLES, ids=lambda k: "+".join(sorted(k)))
-def test_known_circles_still_exist(known):
+def test_known_circles_still_exist():
     """Fails once a listed circle is gone: then delete it from KNOWN_CIRCLES."""
-    if not all(m in MODULES for m in known):
-        pytest.fail(f"{sorted(known)}: a module was renamed; update KNOWN_CIRCLES")
-    assert any(known <= c for c in _cycles(_graph())), \
-        f"{sorted(known)} is no longer a circle: remove it from KNOWN_CIRCLES"
+    cycles = _cycles(_graph())
+    for known in KNOWN_CIRCLES:
+        assert all(m in MODULES for m in known), f"{sorted(known)}: a module was renamed"
+        assert any(known <= c for c in cycles), \
+            f"{sorted(known)} is no longer a circle: remove it from KNOWN_CIRCLES"
 
 
 def test_library_does_not_import_the_command_line():
