@@ -9,8 +9,16 @@ NAME = A; the pulsation amplitude P (default ``flow.ratio``) is ramped from 0 to
 value by continuation, then NAME is continued from A to B with
 :class:`casfsi.continuation.collocation.PeriodicProblem` (orthogonal collocation, Floquet
 multipliers by condensation), locating LP/BP/PD/TR points. ``--switch PD|BP`` then follows
-the branch emanating from the first point of that kind. ``--checkpoint``/``--resume`` work as
-in ``casfsi static`` for the main branch (the ramp and a switched branch are recomputed).
+the branch emanating from the first point of that kind.
+
+**Checkpoints.** ``--checkpoint PATH`` saves every continuation of the run in chunks of
+``--checkpoint-every`` steps, atomically: the main branch in PATH, the amplitude ramp in
+``PATH.ramp.npz``, the ``--switch`` branch in ``PATH.switched.npz``, the ``--curve`` in
+``PATH.curve.npz`` and the torus of the N-th TR point in ``PATH.torus-N.npz`` (``PATH.npz``
+stem). After Ctrl-C or a kill, the same command with ``--resume PATH`` reuses the finished
+runs, continues the interrupted one and computes those not begun: the result is that of the
+uninterrupted ``--checkpoint`` run, bit for bit (see
+:mod:`casfsi.continuation.checkpoint`).
 
 **Two-parameter curves and tori.** ``--curve LP|PD|TR --param2 NAME --to2 VALUE`` continues
 the curve of the first point of that kind on the main branch in (NAME of ``--param``, NAME)
@@ -59,6 +67,7 @@ here) and unreliable.
 from __future__ import annotations
 
 import dataclasses
+import os
 import time
 
 import numpy as np
@@ -67,7 +76,8 @@ from .common import (CommandError, CommandFailed, Stopwatch, continuation_settin
                      draw_figure, finite_float, int_range, load_case_from_args, parse_set,
                      positive_float, positive_int, system_from_args, timing)
 from ..continuation.checkpoint import continue_checkpointed
-from .static import check_checkpoint_every, check_resumable, read_checkpoint_branch
+from .static import (check_checkpoint_every, check_resumable, checkpointing, derived,
+                     read_checkpoint_branch)
 
 _SWITCHABLE = ("PD", "BP")
 
@@ -175,8 +185,9 @@ def curves_and_tori(args, branch, problem, settings) -> dict:
             from ..continuation import continue_curve
             st = dataclasses.replace(settings, lam_min=-np.inf, lam_max=np.inf)
             try:
-                cv = continue_curve(branch, pts[0], args.param2, to=args.to2, settings=st,
-                                    problem=problem)
+                cv = derived(args, "curve", lambda ck: continue_curve(
+                    branch, pts[0], args.param2, to=args.to2, settings=st, problem=problem,
+                    checkpoint=ck))
             except ValueError as err:
                 raise CommandError(f"--curve {args.curve}: {err}") from None
             out["curves"] = [curve_record(cv)]
@@ -186,15 +197,16 @@ def curves_and_tori(args, branch, problem, settings) -> dict:
         from ..continuation import continue_torus, torus_summary
         lo, hi = sorted([args.lam_from, args.lam_to])
         out["tori"] = []
-        for sp in branch.of_kind("TR"):
+        for k, sp in enumerate(branch.of_kind("TR"), start=1):
             eps = 1e-3 * max(max(sp.point.record.get("amplitude", {}).values(), default=0.0),
                              1e-3)
             ts = dataclasses.replace(settings, ds=eps, ds_min=1e-4 * eps, ds_max=settings.ds_max,
                                      max_steps=args.torus_steps, newton_tol=1e-8,
                                      newton_max_iter=12, lam_min=lo, lam_max=hi)
             try:
-                tb = continue_torus(branch, sp, ts, harmonics=args.torus_harmonics,
-                                    amplitude0=eps)
+                tb = derived(args, f"torus-{k}", lambda ck: continue_torus(
+                    branch, sp, ts, harmonics=args.torus_harmonics, amplitude0=eps,
+                    checkpoint=ck))
             except ValueError as err:
                 raise CommandError(f"--torus: {err}") from None
             out["tori"].append(torus_summary(tb))
@@ -326,9 +338,11 @@ def _main_settings(args, settings):
 
 def _resumed(args, system, p, settings):
     """``--resume``: the main branch continued from its checkpoint, as a FrequencyResponse
-    without ramp (the ramp is done: the problem is rebuilt from the checkpoint's mesh and
-    parameters). Only the main branch is checkpointed: a run interrupted during the ramp has
-    no checkpoint yet and is rerun without ``--resume``."""
+    (the problem is rebuilt from the checkpoint's mesh and parameters; the finished ramp is
+    read from ``PATH.ramp.npz`` when it is there). A run interrupted before the main branch's
+    first checkpoint resumes through :func:`frequency_response` instead (its ramp resumed)."""
+    from ..continuation.branch import Branch
+    from ..continuation.checkpoint import sibling_path
     from ..continuation.collocation import PeriodicProblem
     from ..continuation.periodic import FrequencyResponse
     saved = read_checkpoint_branch(args.resume)
@@ -345,7 +359,39 @@ def _resumed(args, system, p, settings):
     branch = continue_checkpointed(problem, None, None, _main_settings(args, settings),
                                    checkpoint=args.checkpoint, every=args.checkpoint_every,
                                    resume=check_resumable(saved, problem, args.resume))
-    return FrequencyResponse(None, branch, problem, time.perf_counter() - t0)
+    ramp_path, ramp = sibling_path(args.resume, "ramp"), None
+    if os.path.exists(ramp_path):
+        try:
+            ramp = Branch.load(ramp_path)
+        except (OSError, KeyError, TypeError, ValueError) as err:
+            raise CommandError(f"--resume {args.resume}: {ramp_path} not readable "
+                               f"({err})") from None
+        ramp.problem_description.pop("restart_state", None)
+    return FrequencyResponse(ramp, branch, problem, time.perf_counter() - t0)
+
+
+def _fresh(args, system, p, settings, amp):
+    """The ramp and the main branch from the rest state (:func:`frequency_response`); with
+    checkpoints the ramp is checkpointed in ``PATH.ramp.npz`` (and resumed from there) and
+    the main branch runs in chunks saved to PATH."""
+    from ..continuation.periodic import frequency_response
+    ck = checkpointing(args)
+    x_rest = _rest_state(system, p, amp)
+    first, ramp = settings, None
+    if ck is not None:
+        first = dataclasses.replace(settings, max_steps=min(args.checkpoint_every,
+                                                            settings.max_steps))
+        ramp = _ramp_settings(settings, float(p[system.param_index(amp)]))
+    fr = derived(args, "ramp", lambda ramp_ck: frequency_response(
+        system, args.lam_from, args.lam_to, amplitude_param=amp, x_rest=x_rest,
+        ntst=args.ntst, ncol=args.ncol, settings=first, ramp_settings=ramp, params=p,
+        param=None if args.param == system.forcing_parameter else args.param,
+        ramp_checkpoint=ramp_ck))
+    if ck is not None and fr.branch is not None:
+        fr.branch = continue_checkpointed(
+            fr.problem, None, None, _main_settings(args, settings), first=fr.branch,
+            checkpoint=args.checkpoint, every=args.checkpoint_every)
+    return fr
 
 
 def resolution_report(problem, branches, condensed: bool = False) -> dict:
@@ -393,7 +439,7 @@ def _mesh_defaults(args, hints: dict):
 
 
 def run(args) -> dict:
-    from ..continuation.periodic import frequency_response, switch
+    from ..continuation import switch
     with Stopwatch() as sw_build:
         case, system, p = _system(args)
     if not system.is_forced:
@@ -419,24 +465,12 @@ def run(args) -> dict:
                                      max_steps=args.max_steps, progress=args.progress)
     check_checkpoint_every(args)
     with Stopwatch() as sw:
-        if args.resume:
+        from ..continuation.checkpoint import sibling_path
+        if args.resume and (os.path.exists(args.resume)
+                            or not os.path.exists(sibling_path(args.resume, "ramp"))):
             fr = _resumed(args, system, p, settings)
         else:
-            x_rest = _rest_state(system, p, amp)
-            first, ramp = settings, None
-            if args.checkpoint:   # the main branch in chunks; the ramp as without checkpoints
-                first = dataclasses.replace(settings, max_steps=min(args.checkpoint_every,
-                                                                    settings.max_steps))
-                ramp = _ramp_settings(settings, float(p[system.param_index(amp)]))
-            fr = frequency_response(system, args.lam_from, args.lam_to, amplitude_param=amp,
-                                    x_rest=x_rest, ntst=args.ntst, ncol=args.ncol,
-                                    settings=first, ramp_settings=ramp, params=p,
-                                    param=None if args.param == system.forcing_parameter
-                                    else args.param)
-            if args.checkpoint and fr.branch is not None:
-                fr.branch = continue_checkpointed(
-                    fr.problem, None, None, _main_settings(args, settings), first=fr.branch,
-                    checkpoint=args.checkpoint, every=args.checkpoint_every)
+            fr = _fresh(args, system, p, settings, amp)
         branches = {"ramp": fr.ramp, "main": fr.branch}
         if fr.branch is None:
             _ramp_failed(args, case, system, fr, amp, sw_build)
@@ -446,7 +480,8 @@ def run(args) -> dict:
             if sps:
                 lo, hi = sorted([args.lam_from, args.lam_to])
                 st = dataclasses.replace(settings, lam_min=lo, lam_max=hi)
-                switched = switch(fr.branch, sps[0], st, problem=fr.problem)
+                switched = derived(args, "switched", lambda ck: switch(
+                    fr.branch, sps[0], settings=st, problem=fr.problem, checkpoint=ck))
                 branches["switched"] = switched
     steps = sum(b.timing.get("steps", 0) for b in branches.values() if b is not None)
     condensed = system.meta.get("inplane") == "quasi-static"

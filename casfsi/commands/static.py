@@ -58,18 +58,22 @@ def add_checkpoint_arguments(parser):
     """``--checkpoint PATH``, ``--checkpoint-every K``, ``--resume PATH`` (static and frc)."""
     parser.add_argument("--checkpoint", metavar="PATH",
                         help="save the branch to PATH (.npz, atomically) every "
-                             "--checkpoint-every steps and at the end")
+                             "--checkpoint-every steps and at the end; the runs derived "
+                             "from it (amplitude ramp, --switch, --curve, --torus) go to "
+                             "PATH.ramp.npz, PATH.switched.npz, PATH.curve.npz, "
+                             "PATH.torus-N.npz")
     parser.add_argument("--checkpoint-every", type=int, default=10, metavar="K",
                         help="steps between checkpoints (default 10; each costs one extra "
                              "point evaluation at the restart)")
     parser.add_argument("--resume", metavar="PATH",
-                        help="continue the branch saved by --checkpoint in PATH (same "
-                             "options as the interrupted run); with --checkpoint the "
-                             "resumed run goes on saving")
+                        help="continue the branch saved by --checkpoint in PATH and the "
+                             "derived runs saved beside it (finished ones are reused, missing "
+                             "ones computed; same options as the interrupted run); with "
+                             "--checkpoint the resumed run goes on saving")
 
 
 def run(args) -> dict:
-    from ..continuation.core import continue_branch, switch_branch
+    from ..continuation.core import continue_branch
     from ..continuation.equilibria import EquilibriumProblem
     from ..model.modes import static_state
     from ..plotting import save_plot
@@ -112,7 +116,7 @@ def run(args) -> dict:
                             f"{settings.lam_max:g}]; the branch is kept in the summary")
             else:
                 bp = bps[args.switch_index - 1]
-                switched = (bp, switch_branch(branch, bp, settings))
+                switched = (bp, _switched(args, branch, bp, settings, problem))
     summ = branch.summary()
     print(f"{args.param}: {lam0:g} -> {args.to:g}: {len(branch.points)} points, status "
           f"{branch.status}; special points: "
@@ -169,6 +173,36 @@ def _settings(args, case, lam0, span):
         ds=ds, ds_max=hi, ds_min=lo,
         max_steps=args.max_steps if args.max_steps is not None else hints.get("max_steps", 300),
         direction=1 if span > 0 else -1, lam_min=min(lam0, args.to), lam_max=max(lam0, args.to))
+
+
+def checkpointing(args):
+    """The :class:`casfsi.continuation.checkpoint.Checkpointing` of ``--checkpoint``,
+    ``--checkpoint-every`` and ``--resume`` (None when neither path is given)."""
+    from ..continuation.checkpoint import Checkpointing
+    if not (args.checkpoint or args.resume):
+        return None
+    return Checkpointing(args.checkpoint, args.checkpoint_every, args.resume)
+
+
+def derived(args, tag: str, run):
+    """``run(ck)`` with ``ck`` the checkpointing of the run derived from the main branch
+    (``tag``: ``switched``, ``curve``, ``torus-1``, ...: files ``PATH.TAG.npz`` beside
+    ``--checkpoint``/``--resume`` PATH); a checkpoint of another run is a CommandError."""
+    ck = checkpointing(args)
+    try:
+        return run(None if ck is None else ck.sibling(tag))
+    except ValueError as err:
+        if ck is None or "checkpoint" not in str(err):
+            raise
+        raise CommandError(f"--resume {args.resume or args.checkpoint}: {err}") from None
+
+
+def _switched(args, branch, bp, settings, problem):
+    """The branch switched at ``bp``, checkpointed in ``PATH.switched.npz`` with the main
+    branch's ``--checkpoint``/``--resume`` PATH."""
+    from ..continuation import switch
+    return derived(args, "switched", lambda ck: switch(branch, bp, settings=settings,
+                                                       problem=problem, checkpoint=ck))
 
 
 def check_checkpoint_every(args) -> None:

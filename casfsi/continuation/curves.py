@@ -447,7 +447,7 @@ def curve_start(branch, special_point, param2: str, problem: PeriodicProblem | N
 
 def continue_curve(branch, special_point, param2: str, to: float | None = None,
                    settings: ContinuationSettings | None = None,
-                   problem: PeriodicProblem | None = None) -> Branch:
+                   problem: PeriodicProblem | None = None, checkpoint=None) -> Branch:
     """Continue the LP, PD or TR curve through ``special_point`` in (branch.param, param2).
 
     Parameters
@@ -461,6 +461,8 @@ def continue_curve(branch, special_point, param2: str, to: float | None = None,
     settings : ContinuationSettings (default: the branch's, with its λ bounds dropped — they
         bounded α, not β — and ``detect`` extended by the codimension-two kinds)
     problem : the branch's PeriodicProblem (default: the live one)
+    checkpoint : :class:`casfsi.continuation.checkpoint.Checkpointing` or None: save the
+        curve in chunks, resume it (the curve problem is rebuilt from the special point)
 
     Returns
     -------
@@ -473,10 +475,10 @@ def continue_curve(branch, special_point, param2: str, to: float | None = None,
     """
     cp, z0, beta0 = curve_start(branch, special_point, param2, problem)
     stop = {PointKind.R1, PointKind.R2} if cp.kind is PointKind.TR else set()
-    return run_curve(cp, z0, beta0, branch, settings, to, CODIM2[cp.kind], stop)
+    return run_curve(cp, z0, beta0, branch, settings, to, CODIM2[cp.kind], stop, checkpoint)
 
 
-def run_curve(cp, z0, beta0, branch, settings, to, codim2, stop=()) -> Branch:
+def run_curve(cp, z0, beta0, branch, settings, to, codim2, stop=(), checkpoint=None) -> Branch:
     """Run a curve problem ``cp`` (unknowns z0, λ = β0) with the settings rules of
     :func:`continue_curve`; point params get α = z0-component ``cp.n_orbit``."""
     param2 = cp.param
@@ -494,7 +496,8 @@ def run_curve(cp, z0, beta0, branch, settings, to, codim2, stop=()) -> Branch:
         kw.update(lam_min=min(beta0, to), lam_max=max(beta0, to), direction=1 if to > beta0
                   else -1, ds=abs(s.ds))
     s = dataclasses.replace(s, **kw)
-    curve = continue_branch(cp, z0, beta0, s)
+    from .checkpoint import run_checkpointed
+    curve = run_checkpointed(checkpoint, cp, z0, beta0, s)
     for pt in curve.points:
         pt.params[cp.alpha_name] = float(pt.u[cp.n_orbit])
         pt.params[cp.param] = float(pt.lam)

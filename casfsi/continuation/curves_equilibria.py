@@ -351,10 +351,11 @@ class EquilibriumCurveProblem(ContinuationProblem):
 
 def continue_curve(branch, special_point, param2: str, to: float | None = None,
                    settings: ContinuationSettings | None = None,
-                   problem: EquilibriumProblem | None = None, **_ignored) -> Branch:
+                   problem: EquilibriumProblem | None = None, checkpoint=None,
+                   **_ignored) -> Branch:
     """Continue the LP or HB curve of equilibria through ``special_point`` in
     (branch.param, param2); the rules of :func:`casfsi.continuation.curves.continue_curve`
-    (``to``, settings, both parameters in ``point.params``). Special points: CP, BT on LP
+    (``to``, settings, both parameters in ``point.params``, ``checkpoint``). Special points: CP, BT on LP
     curves; BT (κ = ω² through 0) and GH (ℓ₁ = 0) on HB curves."""
     sp_ = special_point
     where = f"{sp_.kind.value} point at {getattr(branch, 'param', 'λ')}={sp_.lam:.10g}"
@@ -373,4 +374,5 @@ def continue_curve(branch, special_point, param2: str, to: float | None = None,
     omega = sp_.data.get("omega") if sp_.kind is PointKind.HB else None
     cp = EquilibriumCurveProblem(prob, sp_.kind, param2, pt.u, pt.lam, params=params,
                                  omega0=omega)
-    return run_curve(cp, cp.z0, float(params[cp.ib]), branch, settings, to, CODIM2[cp.kind])
+    return run_curve(cp, cp.z0, float(params[cp.ib]), branch, settings, to, CODIM2[cp.kind],
+                     checkpoint=checkpoint)

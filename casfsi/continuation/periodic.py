@@ -198,12 +198,13 @@ def period_doubled_start(problem: PeriodicProblem, u, lam, eigenvector=None,
 
 def switch_period_doubling(branch, special_point, settings: ContinuationSettings | None = None,
                            amplitude: float | None = None, problem: PeriodicProblem | None = None,
-                           relative: float = PD_RELATIVE_AMPLITUDE):
+                           relative: float = PD_RELATIVE_AMPLITUDE, checkpoint=None):
     """Follow the period-doubled branch from a PD special point; returns the new Branch.
 
     The start is the PD orbit traversed twice plus a perturbation along the doubled PD
     eigenfunction of size ``amplitude`` (state units) or, by default, ``relative`` times
-    max(‖orbit‖_∞, :func:`state_scale`) (see :func:`period_doubled_start`).
+    max(‖orbit‖_∞, :func:`state_scale`) (see :func:`period_doubled_start`). ``checkpoint``:
+    a :class:`casfsi.continuation.checkpoint.Checkpointing` (chunks saved, resumable).
     """
     if special_point.kind is not PointKind.PD:
         raise ValueError(f"switch_period_doubling needs a PD point, got "
@@ -214,7 +215,8 @@ def switch_period_doubling(branch, special_point, settings: ContinuationSettings
     ev = special_point.data.get("eigenvector")
     prob2, u0, tangent = period_doubled_start(problem, pt.u, pt.lam, ev, amplitude, relative)
     settings = dataclasses.replace(settings, ds=abs(settings.ds), direction=1)
-    new = continue_branch(prob2, u0, pt.lam, settings, tangent=tangent)
+    from .checkpoint import run_checkpointed
+    new = run_checkpointed(checkpoint, prob2, u0, pt.lam, settings, tangent=tangent)
     new._problem = prob2  # the live (doubled) problem, as continue_branch keeps its own
     return new
 
@@ -287,7 +289,7 @@ def frequency_response(system, omega_from: float, omega_to: float, *, amplitude_
                        ncol: int = 4, settings: ContinuationSettings | None = None,
                        ramp_settings: ContinuationSettings | None = None, params=None,
                        period_multiple: int = 1, param: str | None = None,
-                       **problem_kwargs) -> FrequencyResponse:
+                       ramp_checkpoint=None, **problem_kwargs) -> FrequencyResponse:
     """Frequency response of a forced system, started from rest.
 
     At Ω = ``omega_from`` the rest state (x_rest, zeros by default) is a periodic orbit for
@@ -301,6 +303,7 @@ def frequency_response(system, omega_from: float, omega_to: float, *, amplitude_
     ``settings.lam_min``/``lam_max`` the user gave (ValueError when omega_from lies outside
     them); the ramp's bounds are those of the amplitude ([−|A| − 1, A]: the settings' λ
     bounds, which are of Ω, are replaced there, and the ramp branch's warnings say so).
+    ``ramp_checkpoint``: a :class:`casfsi.continuation.checkpoint.Checkpointing` of the ramp.
     """
     if not system.is_forced:
         raise ValueError("frequency_response needs a forced system (forcing_parameter set)")
@@ -326,7 +329,9 @@ def frequency_response(system, omega_from: float, omega_to: float, *, amplitude_
     _run_bounds(settings, omega_from, omega_to, om)  # bad bounds fail before any work
     u0 = orbit_from_rest(ramp_prob, x_rest)
     _warn_if_unstable_rest(system, ramp_prob.states(u0)[0], ramp_prob.params(0.0))
-    ramp = continue_branch(ramp_prob, u0, 0.0, ramp_settings) if target != 0 else None
+    from .checkpoint import run_checkpointed
+    ramp = run_checkpointed(ramp_checkpoint, ramp_prob, u0, 0.0, ramp_settings) \
+        if target != 0 else None
     if ramp is not None and (math.isfinite(settings.lam_min) or math.isfinite(settings.lam_max)):
         ramp.warnings.append(f"ramp of {amplitude_param}: the settings' bounds [lam_min, lam_max]"
                              f" = [{settings.lam_min:g}, {settings.lam_max:g}] (of {om}) "

@@ -13,13 +13,16 @@ LP, HB + ``param2``        the two-parameter curve of equilibria (``curves_equil
 
 A switched branch inherits the parent's parameter bounds unless ``settings`` gives its own
 (:func:`periodic.inherit_bounds`); a two-parameter curve is bounded in ``param2`` by ``to``.
+Every one of them can be checkpointed and resumed (``checkpoint=``, a
+:class:`casfsi.continuation.checkpoint.Checkpointing`): the problem of the new branch is built
+again from the special point and the saved chunks are continued.
 """
 from __future__ import annotations
 
 import importlib
 
 from .branch import PointKind
-from .core import continue_branch, switch_branch
+from .core import switch_branch
 
 __all__ = ["switch"]
 
@@ -56,7 +59,7 @@ def _optional(module: str, name: str, what: str):
 
 
 def switch(branch, special_point, param2: str | None = None, *, to: float | None = None,
-           settings=None, problem=None, **kwargs):
+           settings=None, problem=None, checkpoint=None, **kwargs):
     """Follow what starts at ``special_point`` of ``branch``; returns a Branch.
 
     Parameters
@@ -69,6 +72,10 @@ def switch(branch, special_point, param2: str | None = None, *, to: float | None
     settings : ContinuationSettings or None (default: the parent's); the parent's λ bounds are
         kept unless these give their own
     problem : the live problem of ``branch`` (default: the one kept on the branch)
+    checkpoint : :class:`casfsi.continuation.checkpoint.Checkpointing` or None: the new
+        branch (curve, torus) is saved in chunks of ``checkpoint.every`` steps to
+        ``checkpoint.path`` and continued from ``checkpoint.resume`` when that exists (the
+        result is that of the uninterrupted checkpointed run, bit for bit)
     kwargs : passed on (e.g. ``amplitude=`` of the PD/HB start, ``ntst=`` for HB)
 
     Raises ValueError (one line, naming the point) when nothing starts from the point in the
@@ -83,19 +90,21 @@ def switch(branch, special_point, param2: str | None = None, *, to: float | None
         if family == "periodic":
             from .curves import continue_curve
             return continue_curve(branch, sp_, param2, to=to, settings=settings,
-                                  problem=problem)
+                                  problem=problem, checkpoint=checkpoint)
         if kind in (PointKind.LP, PointKind.HB):
             fun = _optional("curves_equilibria", "continue_curve",
                             f"the two-parameter {kind.value} curve of equilibria")
-            return fun(branch, sp_, param2, to=to, settings=settings, problem=problem, **kwargs)
+            return fun(branch, sp_, param2, to=to, settings=settings, problem=problem,
+                       checkpoint=checkpoint, **kwargs)
         raise ValueError(f"no two-parameter curve from the {_where(branch, sp_)} of an "
                          f"equilibrium branch (LP and HB only)")
     if kind is PointKind.BP:
         settings = inherit_bounds(branch, settings)
         live = problem if problem is not None else (live_problem(branch) or branch.problem)
-        return switch_branch(branch, sp_, settings, problem=live)
+        return _switch_bp(branch, sp_, settings, live, checkpoint)
     if kind is PointKind.PD and family == "periodic":
-        return switch_period_doubling(branch, sp_, settings, problem=problem, **kwargs)
+        return switch_period_doubling(branch, sp_, settings, problem=problem,
+                                      checkpoint=checkpoint, **kwargs)
     if kind is PointKind.TR and family == "periodic":
         if not (sp_.data or {}).get("theta"):
             raise ValueError(f"no torus from the {_where(branch, sp_)}: no complex multiplier "
@@ -103,10 +112,10 @@ def switch(branch, special_point, param2: str | None = None, *, to: float | None
         fun = _optional("torus", "continue_torus", "torus continuation from a TR point")
         if problem is not None:  # the torus needs only the System (its own stroboscopic map)
             kwargs.setdefault("system", problem.system)
-        return fun(branch, sp_, settings=settings, **kwargs)
+        return fun(branch, sp_, settings=settings, checkpoint=checkpoint, **kwargs)
     if kind is PointKind.HB and family == "equilibria":
         return _periodic_from_hopf(branch, sp_, inherit_bounds(branch, settings), problem,
-                                   **kwargs)
+                                   checkpoint=checkpoint, **kwargs)
     hint = "give param2= for its two-parameter curve" if kind in (
         PointKind.LP, PointKind.PD, PointKind.TR, PointKind.HB) else "nothing starts there"
     what = "a periodic-orbit" if family == "periodic" else "an equilibrium"
@@ -114,8 +123,24 @@ def switch(branch, special_point, param2: str | None = None, *, to: float | None
                      f"({hint})")
 
 
+def _switch_bp(branch, bp, settings, problem, checkpoint):
+    """``core.switch_branch`` at a BP; checkpointed: its first chunk of
+    ``checkpoint.every`` steps, then :func:`checkpoint.continue_checkpointed`."""
+    if checkpoint is None:
+        return switch_branch(branch, bp, settings, problem=problem)
+    import dataclasses
+
+    from .checkpoint import continue_checkpointed
+    resume = checkpoint.load(problem)
+    first = None if resume is not None else switch_branch(
+        branch, bp, dataclasses.replace(settings, checkpoint=None, max_steps=min(
+            checkpoint.every, settings.max_steps)), problem=problem)
+    return continue_checkpointed(problem, None, None, settings, checkpoint=checkpoint.path,
+                                 every=checkpoint.every, resume=resume, first=first)
+
+
 def _periodic_from_hopf(branch, hb, settings, problem=None, amplitude: float = 1e-3,
-                        ntst: int = 40, ncol: int = 4, **kwargs):
+                        ntst: int = 40, ncol: int = 4, checkpoint=None, **kwargs):
     """The branch of periodic orbits born at a Hopf point of an equilibrium branch."""
     from .periodic import hopf_start_from_point
     live = problem if problem is not None else getattr(branch, "problem", None)
@@ -125,6 +150,7 @@ def _periodic_from_hopf(branch, hb, settings, problem=None, amplitude: float = 1
     prob, u0, lam, tangent = hopf_start_from_point(live.system, hb, amplitude,
                                                    param=branch.param, ntst=ntst, ncol=ncol,
                                                    **kwargs)
-    new = continue_branch(prob, u0, lam, settings, tangent=tangent)
+    from .checkpoint import run_checkpointed
+    new = run_checkpointed(checkpoint, prob, u0, lam, settings, tangent=tangent)
     new._problem = prob
     return new

@@ -608,7 +608,7 @@ def continue_torus(branch, special_point, settings: ContinuationSettings | None 
                    smooth_tol: float = 1e-4, max_denominator: int = 8,
                    locking_tol: float = 1e-3, stability_iterations: int = 2000,
                    amplitude_label: str | None = None, integrator=None,
-                   system=None) -> TorusBranch:
+                   system=None, checkpoint=None) -> TorusBranch:
     """Continue the invariant circle (quasi-periodic torus) born at a TR point.
 
     Parameters
@@ -632,6 +632,8 @@ def continue_torus(branch, special_point, settings: ContinuationSettings | None 
     amplitude_label : state whose amplitude is recorded (default the first state)
     integrator : IntegratorSettings of the map (default BDF, rtol 1e-11, atol 1e-13)
     system : the System, when ``branch`` was loaded from disk (``branch.problem`` is None)
+    checkpoint : :class:`casfsi.continuation.checkpoint.Checkpointing` or None: save the
+        circles' run in chunks, resume it (the torus problem is rebuilt from the TR point)
 
     Returns
     -------
@@ -691,7 +693,8 @@ def continue_torus(branch, special_point, settings: ContinuationSettings | None 
     tangent = np.append(tp.pack(dC, 0.0), 0.0)
     tp.set_reference(u0)
     settings = _torus_settings(branch, settings, eps)
-    run = continue_branch(tp, u0, lam_tr, settings, tangent=tangent)
+    from .checkpoint import run_checkpointed
+    run = run_checkpointed(checkpoint, tp, u0, lam_tr, settings, tangent=tangent)
     start = {"kind": "TR", "param": branch.param, "lam": lam_tr,
              "Omega": float(params[system.param_index(system.forcing_parameter)]),
              "params": dict(pt.params), "multiplier": [float(mu.real), float(mu.imag)],
