@@ -337,3 +337,27 @@ def test_frc_killed_by_sigint_and_resumed_equals_uninterrupted(tmp_path):
     assert sp == sp_ref and any(k == "PD" and abs(lam - 7.3092) < 1e-3 for k, lam in sp)
     a, r = (json.loads((tmp_path / n).read_text()) for n in ("a.json", "r.json"))
     assert a["special_points"] == r["special_points"] and a["branch"] == r["branch"]
+
+
+# ---------------------------------------------------------------------- Ctrl-C in the
+# ---------------------------------------------------------------------- continuation's CVODES
+@pytest.mark.parametrize("where", ["orbit_from_simulation", "monodromy_by_integration"])
+def test_ctrl_c_in_the_continuations_cvodes_calls_is_an_interrupt(ueda, where):
+    """The CVODES calls of the periodic-orbit start and of the monodromy check: Ctrl-C is a
+    KeyboardInterrupt (CasADi made it a RuntimeError 'rhs failed'), the handler restored."""
+    from casfsi.continuation.collocation import PeriodicProblem
+    from casfsi.continuation.floquet import monodromy_by_integration
+    from casfsi.continuation.periodic import orbit_from_simulation
+    before = signal.getsignal(signal.SIGINT)
+    timer = sigint_after(0.3)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            if where == "orbit_from_simulation":
+                prob = PeriodicProblem(ueda, "B", 10, 3, compile=False)
+                orbit_from_simulation(prob, 7.5, [1.0, 0.0], periods=10 ** 5, tol=1e-13)
+            else:
+                monodromy_by_integration(ueda, [1.0, 0.0], ueda.defaults, 1e6 * ueda.period(),
+                                         tol=1e-13)
+    finally:
+        timer.cancel()
+    assert signal.getsignal(signal.SIGINT) is before

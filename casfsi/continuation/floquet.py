@@ -385,7 +385,8 @@ def monodromy_by_integration(system, x0, p, T: float, t0: float = 0.0, tol: floa
     opts = {"abstol": tol, "reltol": tol, "max_num_steps": 200000}
     F = ca.integrator("variational", "cvodes", dae, 0.0, float(T), opts)
     z0 = np.concatenate([np.asarray(x0, float), np.eye(n).ravel(order="F")])
-    zT = np.asarray(F(x0=z0, p=np.asarray(p, float))["xf"]).ravel()
+    from ..dynamics.integrate import call_interruptible   # Ctrl-C: KeyboardInterrupt
+    zT = np.asarray(call_interruptible(F, x0=z0, p=np.asarray(p, float))["xf"]).ravel()
     return zT[n:].reshape(n, n, order="F"), zT[:n]
 
 

@@ -62,11 +62,13 @@ def orbit_from_simulation(problem: PeriodicProblem, lam, x0, periods: int = 100,
     t_start = (periods - 1) * T
     opts = {"abstol": tol, "reltol": tol, "max_num_steps": 10 ** 6}
     x_start = np.asarray(x0, float)
+    from ..dynamics.integrate import call_interruptible   # Ctrl-C: KeyboardInterrupt
     if periods > 1:
         F0 = ca.integrator("transient", "cvodes", dae, 0.0, t_start, opts)
-        x_start = np.asarray(F0(x0=x_start, p=problem.params(lam))["xf"]).ravel()
+        x_start = np.asarray(call_interruptible(F0, x0=x_start, p=problem.params(lam))["xf"]
+                             ).ravel()
     F1 = ca.integrator("sample", "cvodes", dae, t_start, grid[1:], opts)
-    xs = np.asarray(F1(x0=x_start, p=problem.params(lam))["xf"]).T
+    xs = np.asarray(call_interruptible(F1, x0=x_start, p=problem.params(lam))["xf"]).T
     X = np.vstack([x_start, xs])
     X[-1] = X[0]
     u = X.ravel()
