@@ -14,6 +14,15 @@ constraint values, IPOPT status and history, and ``"band_response"``: the freque
 over the band (continuation in Ω between the band orbits) at the start and the optimized
 design (spec ``band_response = false`` skips it). ``--plot``: the response over the band
 before/after and the design-variable history.
+
+**Checkpoints.** ``--checkpoint DIR`` stores each finished stage of the run in DIR
+(:class:`casfsi.stages.StageCache`: ``start.npz``, the starting orbits; ``solve.npz``, the
+IPOPT result; ``band.npz``, the band responses), keyed by a hash of the spec, the options and
+the model; after Ctrl-C or a kill, the same command with ``--resume DIR`` reuses the stored
+stages and computes the rest. IPOPT itself restarts from the stored starting orbits (its
+iterate, barrier parameter and filter are not saved), so a run interrupted inside IPOPT
+repeats its iterations; IPOPT being deterministic, the optimum is that of the uninterrupted
+run bit for bit.
 """
 from __future__ import annotations
 
@@ -26,32 +35,31 @@ def add_arguments(parser):
                         help="design specification (TOML/JSON, see casfsi.commands._design_args)")
     parser.add_argument("--warm", metavar="BRANCH", default=None,
                         help="warm start: a saved frequency-response Branch (.npz)")
+    parser.add_argument("--checkpoint", metavar="DIR", default=None,
+                        help="store each finished stage (starting orbits, IPOPT result, band "
+                             "responses) in DIR")
+    parser.add_argument("--resume", metavar="DIR", default=None,
+                        help="reuse the stages stored by --checkpoint DIR (same spec and "
+                             "options) and compute the rest")
     add_design_arguments(parser)
 
 
 def run(args) -> dict:
-    import numpy as np
+    import dataclasses
 
     from ._design_args import command_summary, load_design_spec, plot_design, system_for
-    from ..optimize.resonance import ResonanceDesign
+    from ..optimize.resonance import DesignResult, Orbit, ResonanceDesign
     from ..optimize.static import Compliance, MinFrequency
     spec = load_design_spec(args.spec)
     with Stopwatch() as sw_build:     # --design wins over the spec's [design] table
         case, system, p = system_for(args, None if args.design else spec["design"])
+    stages = _stages(args, spec, system, p)
     with Stopwatch() as sw:
         rd = ResonanceDesign(system, None, spec["amplitude"], omegas=spec["omegas"],
                              peak=spec["peak"], ntst=spec["ntst"],
                              ncol=spec["ncol"], params=p, measure=spec["measure"])
-        branch = None
-        if args.warm:
-            from ..continuation.branch import Branch
-            branch = Branch.load(args.warm)
-        x_rest = None
-        if branch is None and spec["amplitude_param"] is None:
-            from ..model.modes import static_state
-            st = static_state(system, p)
-            x_rest = np.concatenate([st.q, np.zeros(st.q.size)])
-        rd.start(branch=branch, x_rest=x_rest, amplitude_param=spec["amplitude_param"])
+        rd.orbits = [Orbit(**o) for o in stages.run("start", lambda: [
+            dataclasses.asdict(o) for o in _start(args, spec, rd, system, p)])]
         if spec["compliance"]:
             c = spec["compliance"]
             rd.constraints.append(Compliance(system, c.get("lower"), c.get("upper"), c.get("x")))
@@ -59,14 +67,62 @@ def run(args) -> dict:
             m = spec["min_frequency"]
             rd.constraints.append(MinFrequency(system, m["label"], m["f_hz"]))
         kw = {"tol": args.tol} if args.tol else {}
-        res = rd.solve(spec["objective"], max_amplitude=spec["max_amplitude"],
-                       max_iter=args.max_iter, expand=spec["expand"], **kw)
-        band = _band_responses(rd, res) if spec["band_response"] else None
+        res = DesignResult(**stages.run("solve", lambda: dataclasses.asdict(rd.solve(
+            spec["objective"], max_amplitude=spec["max_amplitude"], max_iter=args.max_iter,
+            expand=spec["expand"], **kw))))
+        band = stages.run("band", lambda: _band_responses(rd, res)) \
+            if spec["band_response"] else None
     _print(res)
     return command_summary(case, system, p, sw_build, sw, res, "design",
                            {"amplitude": spec["amplitude"], "spec": str(args.spec),
                             "band_response": band},
                            plot_after_json(args, plot_design), args.plot, "design against resonance")
+
+
+def _start(args, spec, rd, system, p):
+    """The starting orbits (``ResonanceDesign.start``): from ``--warm``, a frequency response
+    ramping ``amplitude_param`` or Newton from the static state."""
+    import numpy as np
+    branch = None
+    if args.warm:
+        from ..continuation.branch import Branch
+        branch = Branch.load(args.warm)
+    x_rest = None
+    if branch is None and spec["amplitude_param"] is None:
+        from ..model.modes import static_state
+        st = static_state(system, p)
+        x_rest = np.concatenate([st.q, np.zeros(st.q.size)])
+    return rd.start(branch=branch, x_rest=x_rest, amplitude_param=spec["amplitude_param"])
+
+
+def _stages(args, spec, system, p):
+    """The run's :class:`casfsi.stages.StageCache` (``--checkpoint``/``--resume`` DIR; a
+    cache in memory only without them), keyed by the spec, the options and the model."""
+    import os
+
+    from ..stages import StageCache
+    from .common import CommandError
+    if args.resume and args.checkpoint and os.path.abspath(args.resume) != \
+            os.path.abspath(args.checkpoint):
+        raise CommandError(f"--resume {args.resume} --checkpoint {args.checkpoint}: give the "
+                           f"same folder (the stages are continued in place)")
+    if args.resume and not os.path.isdir(args.resume):
+        raise CommandError(f"--resume {args.resume}: no such folder of stored stages (a run "
+                           f"interrupted before its first stage: rerun without --resume)")
+    folder = args.resume or args.checkpoint
+    key = {"spec": spec, "system": str(system.hash), "params": [float(v) for v in p],
+           "max_iter": args.max_iter, "tol": args.tol, "warm": args.warm}
+    if folder is None:
+        return _NoStages()
+    return StageCache(folder, key, resume=bool(args.resume))
+
+
+class _NoStages:
+    """Stages computed in turn, nothing stored (no --checkpoint)."""
+
+    @staticmethod
+    def run(name, compute):
+        return compute()
 
 
 def _band_responses(rd, res):

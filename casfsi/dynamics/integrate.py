@@ -407,7 +407,9 @@ def call_interruptible(fn: ca.Function, **inputs) -> dict:
     ``CV_RHSFUNC_FAIL``), indistinguishable from a numerical one. During the call SIGINT is
     recorded by a handler that then runs the previous one (which raises KeyboardInterrupt and so
     still stops CVODES at once); a failure after a recorded SIGINT is re-raised as the
-    interrupt, so that no caller stores an interrupted run as a result. Signals only reach the
+    interrupt, so that no caller stores an interrupted run as a result; so is a normal return
+    after a recorded SIGINT (IPOPT stops with User_Requested_Stop when the KeyboardInterrupt
+    is raised in its Python iteration callback). Signals only reach the
     main thread: in other threads the call is plain.
     """
     prev = signal.getsignal(signal.SIGINT) \
@@ -425,7 +427,10 @@ def call_interruptible(fn: ca.Function, **inputs) -> dict:
 
     signal.signal(signal.SIGINT, record)
     try:
-        return fn(**inputs)
+        out = fn(**inputs)
+        if received:    # a solver that returns on an exception in a callback (IPOPT:
+            raise KeyboardInterrupt   # User_Requested_Stop) must stop the run as well
+        return out
     except RuntimeError as err:
         if received:
             raise KeyboardInterrupt from None

@@ -199,9 +199,11 @@ class NLPBuilder:
         solver = ca.nlpsol("design_nlp", "ipopt", {"x": x, "f": objective, "g": g}, opts)
         g_start = np.asarray(ca.Function("g0", [x], [g])(self.x0())).ravel()
         w0, c0 = time.perf_counter(), time.process_time()
-        sol = solver(x0=self.x0(), lbx=np.concatenate(self._lbx), ubx=np.concatenate(self._ubx),
-                     lbg=np.concatenate(self._lbg) if self._lbg else [],
-                     ubg=np.concatenate(self._ubg) if self._ubg else [])
+        from ..dynamics.integrate import call_interruptible   # Ctrl-C: KeyboardInterrupt
+        sol = call_interruptible(solver, x0=self.x0(), lbx=np.concatenate(self._lbx),
+                                 ubx=np.concatenate(self._ubx),
+                                 lbg=np.concatenate(self._lbg) if self._lbg else [],
+                                 ubg=np.concatenate(self._ubg) if self._ubg else [])
         wall, cpu = time.perf_counter() - w0, time.process_time() - c0
         stats = solver.stats()
         status = str(stats.get("return_status", "unknown"))

@@ -1,0 +1,137 @@
+"""Stage caches (casfsi.stages.StageCache): ``design --checkpoint/--resume`` and the studies'
+``--resume``; Ctrl-C inside IPOPT stops the run.
+
+The reference of every resume test is the same run uninterrupted; the stored stages are
+checked to be reused (not recomputed) and a cache of other settings to be recomputed.
+"""
+import json
+import os
+import signal
+import sys
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from casfsi.cli import main
+from casfsi.stages import StageCache
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from test_optimize_cli import _graft_case  # noqa: E402
+
+SPEC = ('amplitude = "w/h@x=0.09,th=0"\nobjective = "amplitude"\nomegas_bpm = [130, 200]\n'
+        'ntst = 24\n[compliance]\nlower = 3.0\n'
+        '[design]\n"material.E_theta" = { lower = 5.0e6, upper = 3.0e7 }\n')
+
+
+def without_times(obj):
+    if isinstance(obj, dict):
+        return {k: without_times(v) for k, v in obj.items()
+                if k not in ("timing", "wall_s", "cpu_s", "spec")}
+    if isinstance(obj, list):
+        return [without_times(v) for v in obj]
+    return obj
+
+
+def test_stage_cache_round_trip_reuse_and_other_settings(tmp_path):
+    """A stage is computed once, read back exactly (arrays, NaN, tuples, a Branch); with
+    other settings or without resume it is computed again, with a message."""
+    from casfsi import System
+    from casfsi.continuation import ContinuationSettings, EquilibriumProblem, continue_branch
+    x, p = ca.SX.sym("x"), ca.SX.sym("lam")
+    s = System.from_expr(p + x ** 2, x, p, param_names=["lam"], defaults=[-1.0], compile=False)
+    br = continue_branch(EquilibriumProblem(s, "lam"), [-1.0], -1.0,
+                         ContinuationSettings(ds=0.05, lam_min=-1.0, lam_max=1.0))
+    calls, msgs = [], []
+
+    def data():
+        calls.append("data")
+        return {"a": np.arange(4.0), "t": (1, float("nan")), "s": "x"}
+
+    def branch():
+        calls.append("branch")
+        return br
+
+    first = StageCache(tmp_path, {"n": 1}, resume=True, log=msgs.append)
+    d1, b1 = first.run("data", data), first.run("fold", branch)
+    again = StageCache(tmp_path, {"n": 1}, resume=True, log=msgs.append)
+    d2, b2 = again.run("data", data), again.run("fold", branch)
+    assert calls == ["data", "branch"] and again.loaded == ["data", "fold"]
+    assert np.array_equal(d2["a"], d1["a"]) and d2["t"][0] == 1 and np.isnan(d2["t"][1])
+    assert np.array_equal([p.z for p in b2.points], [p.z for p in b1.points])
+    assert [sp.kind.value for sp in b2.special] == ["LP"]
+    assert abs(b2.special[0].lam) < 1e-10           # the fold of λ + x² = 0 at λ = 0
+    other = StageCache(tmp_path, {"n": 2}, resume=True, log=msgs.append)
+    other.run("data", data)
+    assert calls[-1] == "data" and "other settings" in msgs[-1]
+    StageCache(tmp_path, {"n": 1}, resume=False, log=msgs.append).run("data", data)
+    assert calls.count("data") == 3
+
+
+def test_ctrl_c_inside_ipopt_is_a_keyboard_interrupt():
+    """A real SIGINT during IPOPT (sent from its iteration callback): IPOPT would stop with
+    User_Requested_Stop, a failed result; it must be a KeyboardInterrupt."""
+    import casfsi.optimize.nlp as nlp_mod
+
+    class SigintAtThirdIterate(nlp_mod.IterationHistory):
+        def eval(self, arg):
+            if len(self.f) == 2:
+                os.kill(os.getpid(), signal.SIGINT)
+            return super().eval(arg)
+
+    nlp = nlp_mod.NLPBuilder()
+    x = nlp.variable("x", 2, [-1.2, 1.0])   # 22 IPOPT iterations
+    real = nlp_mod.IterationHistory
+    nlp_mod.IterationHistory = SigintAtThirdIterate
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            nlp.solve((1 - x[0]) ** 2 + 100 * (x[1] - x[0] ** 2) ** 2, print_level=0)
+    finally:
+        nlp_mod.IterationHistory = real
+    res = nlp.solve((1 - x[0]) ** 2 + 100 * (x[1] - x[0] ** 2) ** 2, print_level=0)
+    assert res.success and np.allclose(res.x, [1.0, 1.0], atol=1e-8)   # Rosenbrock's minimum
+
+
+def test_design_interrupted_in_ipopt_and_resumed_equals_uninterrupted(tmp_path, monkeypatch,
+                                                                       capsys):
+    """Ctrl-C in IPOPT (after the starting orbits are stored): exit 130, no JSON; --resume
+    reuses the starting orbits and ends at the optimum of the uninterrupted run bit for bit
+    (IPOPT restarts from the same start and is deterministic); the compliance bound binds
+    (3 % per 100 mmHg, as the independent check of test_optimize_cli)."""
+    import casfsi.optimize.nlp as nlp_mod
+    case = _graft_case(tmp_path)
+    spec = tmp_path / "spec.toml"
+    spec.write_text(SPEC)
+    base = ["design", str(case), "--spec", str(spec)]
+    ck = tmp_path / "ck"
+    assert main([*base, "--json", str(tmp_path / "r.json")]) == 0
+    real = nlp_mod.NLPBuilder.solve
+
+    def interrupted(self, *a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(nlp_mod.NLPBuilder, "solve", interrupted)
+    args = [*base, "--checkpoint", str(ck), "--json", str(tmp_path / "a.json")]
+    assert main(args) == 130 and not (tmp_path / "a.json").exists()
+    assert sorted(p.name for p in ck.iterdir()) == ["start.npz"]
+    monkeypatch.setattr(nlp_mod.NLPBuilder, "solve", real)
+    capsys.readouterr()
+    assert main([*args, "--resume", str(ck)]) == 0
+    assert "stage start: loaded" in capsys.readouterr().err
+    assert sorted(p.name for p in ck.iterdir()) == ["band.npz", "solve.npz", "start.npz"]
+    a, r = (json.loads((tmp_path / n).read_text()) for n in ("a.json", "r.json"))
+    assert without_times(a) == without_times(r)
+    comp = a["design"]["constraints"]["compliance_percent_per_100mmHg"]["value"][0]
+    assert comp == pytest.approx(3.0, rel=1e-7)
+    # everything stored: a second resume computes nothing and gives the same JSON
+    assert main([*args, "--resume", str(ck)]) == 0
+    assert without_times(json.loads((tmp_path / "a.json").read_text())) == without_times(r)
+
+
+def test_design_resume_of_a_missing_folder_is_a_clean_error(tmp_path, capsys):
+    spec = tmp_path / "spec.toml"
+    spec.write_text(SPEC)
+    rc = main(["design", str(_graft_case(tmp_path)), "--spec", str(spec),
+               "--resume", str(tmp_path / "nope")])
+    assert rc == 2 and "--resume" in capsys.readouterr().err
