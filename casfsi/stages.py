@@ -13,7 +13,8 @@ Storage, in ``directory`` (no pickle anywhere: a cache folder from elsewhere can
 format of the sweep checkpoints, :class:`casfsi.dynamics.sweep.CheckpointStore`); a
 :class:`casfsi.continuation.branch.Branch` result goes to ``NAME.branch.npz``
 (:meth:`Branch.save`). A result may hold arrays, numbers (NaN/inf, complex), strings, None,
-lists, tuples, dicts and Branches (at the top level). The key is a SHA-256 hash of the
+lists, tuples, dicts and Branches (at the top level); another result is used but not
+stored (with a message). The key is a SHA-256 hash of the
 settings (any JSON-able value: dict, dataclass, list); a stored stage of other settings is
 recomputed, with a message saying so.
 """
@@ -122,7 +123,10 @@ class StageCache:
             stored = {"__branch__": file}
         else:
             stored = result
-        _file(self.path(name), self.key).save(0, name, stored)
+        try:
+            _file(self.path(name), self.key).save(0, name, stored)
+        except TypeError as err:     # e.g. a live object in the result: computed, not stored
+            self.log(f"stage {name}: not stored ({err}); a resumed run computes it again")
 
 
 def _safe(name: str) -> str:

@@ -115,3 +115,34 @@ def special_summary(sp, branch_name: str, extra: dict | None = None) -> dict:
         d.update(extra)
     return d
 
+
+
+# ---------------------------------------------------------------------- stage cache (--resume)
+def add_resume_argument(ap) -> None:
+    """``--resume``: reuse the stages an interrupted run with the same settings stored."""
+    ap.add_argument("--resume", action="store_true",
+                    help="reuse the stages finished by an earlier (interrupted) run with the "
+                         "same settings, stored in OUT_DIR/stages; the others are computed")
+
+
+class StudyStages:
+    """The finished sections of a study, stored in ``out_dir/stages`` after each one
+    (:class:`casfsi.stages.StageCache`, keyed by a hash of ``settings``) with the files they
+    wrote; with ``resume`` the stored sections of the same settings are reused (their files
+    listed again) and only the others computed."""
+
+    def __init__(self, out_dir, settings, resume: bool = False, log=print):
+        from casfsi.stages import StageCache
+        self.cache = StageCache(Path(out_dir) / "stages", settings, resume=resume, log=log)
+
+    def run(self, name: str, compute, files: list):
+        """``compute()`` (a section writing its files into ``files``), or its stored result."""
+        n0 = len(files)
+
+        def section():
+            result = compute()
+            return {"result": result, "files": list(files[n0:])}
+        out = self.cache.run(name, section)
+        if name in self.cache.loaded:
+            files.extend(out["files"])
+        return out["result"]

@@ -42,7 +42,8 @@ import numpy as np
 import scipy.linalg
 
 import casfsi
-from studies._common import pyplot, save_figure, save_json, study_parser, write_summary
+from studies._common import (StudyStages, add_resume_argument, pyplot, save_figure, save_json,
+                             study_parser, write_summary)
 
 DEFAULT_OUT_DIR = Path("out/studies/convergence")
 PLATE = "plate-pulsatile"
@@ -437,9 +438,11 @@ def _fold_figure(out, path, files):
 
 # ====================================================================== run
 def run(quick: bool = False, out_dir=DEFAULT_OUT_DIR, settings: StudySettings | None = None,
-        steps=("plate_frequencies", "plate_divergence", "shell_frequencies", "folds")) -> dict:
+        steps=("plate_frequencies", "plate_divergence", "shell_frequencies", "folds"),
+        resume: bool = False) -> dict:
     """Run the study (the named ``steps``); returns the JSON summary (docs/architecture.md schema plus
-    study keys)."""
+    study keys). Each step is stored in ``out_dir/stages``; ``resume`` reuses those of the
+    same settings (:class:`studies._common.StudyStages`)."""
     wall0, cpu0 = time.perf_counter(), time.process_time()
     st = settings or (QUICK if quick else StudySettings())
     out_dir = Path(out_dir)
@@ -453,9 +456,10 @@ def run(quick: bool = False, out_dir=DEFAULT_OUT_DIR, settings: StudySettings | 
     res, timing = {}, {}
     funcs = {"plate_frequencies": plate_frequencies, "plate_divergence": plate_divergence,
              "shell_frequencies": shell_frequencies, "folds": response_folds}
+    stages = StudyStages(out_dir, {"study": "convergence", "settings": st}, resume, log)
     for name in steps:
         t1 = time.perf_counter()
-        res[name] = funcs[name](st, out_dir, files)
+        res[name] = stages.run(name, lambda: funcs[name](st, out_dir, files), files)
         timing[name] = time.perf_counter() - t1
         log(f"  {name}: {timing[name]:.1f} s")
     folds = res.get("folds", {}).get("rows", [])
@@ -499,6 +503,7 @@ def main(argv=None) -> dict:
                     help="refine this case's m-lists (whole basis) instead of the reference "
                          "shells; runs the frequency step only (docs/physics.md §3.4: any case)")
     ap.add_argument("--factors", default="1,2", help="refinement factors with --case (1,2)")
+    add_resume_argument(ap)
     args = ap.parse_args(argv)
     kw = {"steps": tuple(args.steps.split(","))} if args.steps else {}
     if args.case:
@@ -506,7 +511,7 @@ def main(argv=None) -> dict:
         kw = {"steps": ("shell_frequencies",), "settings": dataclasses.replace(
             QUICK if args.quick else StudySettings(), shell_cases=((args.case, factors),),
             kr_values=(), shell_part=False)}
-    out = run(quick=args.quick, out_dir=args.out_dir, **kw)
+    out = run(quick=args.quick, out_dir=args.out_dir, resume=args.resume, **kw)
     write_summary(out, args.json, args.out_dir, "convergence", log)
     return out
 

@@ -36,7 +36,8 @@ from pathlib import Path
 import numpy as np
 
 import casfsi
-from studies._common import pyplot, save_figure, save_json, study_parser, write_summary
+from studies._common import (StudyStages, add_resume_argument, pyplot, save_figure, save_json,
+                             study_parser, write_summary)
 
 DEFAULT_OUT_DIR = Path("out/studies/modal_validation")
 CASE = "dacron-modal"
@@ -585,8 +586,10 @@ def _variants_figure(rows, path, files):
 
 # ====================================================================== run
 def run(quick: bool = False, out_dir=DEFAULT_OUT_DIR, model: str | None = None,
-        settings: StudySettings | None = None) -> dict:
-    """Run the study; returns the JSON summary (docs/architecture.md schema plus study keys)."""
+        settings: StudySettings | None = None, resume: bool = False) -> dict:
+    """Run the study; returns the JSON summary (docs/architecture.md schema plus study keys).
+    Each section is stored in ``out_dir/stages``; ``resume`` reuses those of the same
+    settings and model (:class:`studies._common.StudyStages`)."""
     wall0, cpu0 = time.perf_counter(), time.process_time()
     st = settings or (QUICK if quick else StudySettings())
     out_dir = Path(out_dir)
@@ -597,15 +600,20 @@ def run(quick: bool = False, out_dir=DEFAULT_OUT_DIR, model: str | None = None,
     build_s = time.perf_counter() - t0
     log(f"case {case.name}: {system.n_states // 2} dof, built in {build_s:.1f} s "
         f"({'quick' if quick else 'full'} run)")
-    table = modal_table(case, system, st, out_dir, files)
-    deco = decomposition(case, st, out_dir, files)
-    pres = pressure_sweep(case, system, st, out_dir, files)
-    pre = preload_sweep(case, system, st, out_dir, files)
-    crimp = crimp_sweep(case, st, out_dir, files)
-    basis = basis_sweep(case, st, out_dir, files)
-    shear = shear_modulus_sweep(case, st, out_dir, files)
-    sens = normalized_sensitivities(case, system, st, out_dir, files)
-    variants = model_variants(case, st, out_dir, files)
+    stages = StudyStages(out_dir, {"study": "modal_validation", "settings": st,
+                                   "system": str(system.hash)}, resume, log)
+
+    def stage(name, fun, *inputs):
+        return stages.run(name, lambda: fun(*inputs, st, out_dir, files), files)
+    table = stage("modal_table", modal_table, case, system)
+    deco = stage("decomposition", decomposition, case)
+    pres = stage("pressure_sweep", pressure_sweep, case, system)
+    pre = stage("preload_sweep", preload_sweep, case, system)
+    crimp = stage("crimp_sweep", crimp_sweep, case)
+    basis = stage("basis_sweep", basis_sweep, case)
+    shear = stage("shear_modulus_sweep", shear_modulus_sweep, case)
+    sens = stage("normalized_sensitivities", normalized_sensitivities, case, system)
+    variants = stage("model_variants", model_variants, case)
     cpu = time.process_time() - cpu0
     steps = table["static"]["steps"]
     summary = {
@@ -634,8 +642,9 @@ def run(quick: bool = False, out_dir=DEFAULT_OUT_DIR, model: str | None = None,
 def main(argv=None) -> dict:
     ap = study_parser(__doc__, quick="fewer sweep points, smaller bases", out_dir=DEFAULT_OUT_DIR,
                       outputs="sweeps and figures", model_default=CASE)
+    add_resume_argument(ap)
     args = ap.parse_args(argv)
-    out = run(quick=args.quick, out_dir=args.out_dir, model=args.model)
+    out = run(quick=args.quick, out_dir=args.out_dir, model=args.model, resume=args.resume)
     write_summary(out, args.json, args.out_dir, "modal_validation", log)
     return out
 

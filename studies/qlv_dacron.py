@@ -39,7 +39,8 @@ from pathlib import Path
 
 import numpy as np
 
-from studies._common import parse_formats, save_json, study_parser, write_summary
+from studies._common import (StudyStages, add_resume_argument, parse_formats, save_json,
+                             study_parser, write_summary)
 from casfsi.viscoelastic import fit as F
 from casfsi.viscoelastic import plots
 from casfsi.viscoelastic.histories import uniaxial_stress_history
@@ -423,8 +424,10 @@ def findings(summary: dict) -> dict:
     return {"confirmed": conf, "not_confirmed": notc}
 
 
-def run(quick: bool = False, out_dir=DEFAULT_OUT_DIR, settings: StudySettings | None = None) -> dict:
-    """Run the study; returns the JSON summary."""
+def run(quick: bool = False, out_dir=DEFAULT_OUT_DIR, settings: StudySettings | None = None,
+        resume: bool = False) -> dict:
+    """Run the study; returns the JSON summary. Each section is stored in ``out_dir/stages``;
+    ``resume`` reuses those of the same settings (:class:`studies._common.StudyStages`)."""
     wall0, cpu0 = time.perf_counter(), time.process_time()
     st = settings or (QUICK if quick else StudySettings())
     out_dir = Path(out_dir)
@@ -437,14 +440,13 @@ def run(quick: bool = False, out_dir=DEFAULT_OUT_DIR, settings: StudySettings | 
                               "ramps": {d: dataclasses.asdict(r)
                                         for d, r in F.PUBLISHED_RAMPS.items()}},
                "settings": dataclasses.asdict(st)}
-    summary["relaxation"] = relaxation_section(st, out_dir, files)
-    summary["dynamic_moduli"] = moduli_section(st, out_dir, files)
-    summary["fit"] = fit_section(st, out_dir, files)
-    if st.n_seeds:
-        summary["coverage"] = coverage_section(st, out_dir, files)
-    if st.table_6_2_check:
-        summary["table_6_2_check"] = table_6_2_section(st, out_dir, files)
-    summary["damping"] = damping_section(st, out_dir, files)
+    stages = StudyStages(out_dir, {"study": "qlv_dacron", "settings": st}, resume, log)
+    sections = [("relaxation", relaxation_section), ("dynamic_moduli", moduli_section),
+                ("fit", fit_section)] + ([("coverage", coverage_section)] if st.n_seeds else []) \
+        + ([("table_6_2_check", table_6_2_section)] if st.table_6_2_check else []) \
+        + [("damping", damping_section)]
+    for key, section in sections:
+        summary[key] = stages.run(key, lambda: section(st, out_dir, files), files)
     summary["n_states"] = summary["damping"].get("n_states")
     summary["findings"] = findings(summary)
     cpu = time.process_time() - cpu0
@@ -463,13 +465,14 @@ def main(argv=None) -> dict:
                     "(png, svg, pdf)")
     ap.add_argument("--n-seeds", type=int, default=None, help="noise samples of the coverage "
                     "check (full run)")
+    add_resume_argument(ap)
     args = ap.parse_args(argv)
     st = QUICK if args.quick else StudySettings()
     changes = {"formats": parse_formats(args.formats)}
     if args.n_seeds is not None:
         changes["n_seeds"] = args.n_seeds
     st = dataclasses.replace(st, **changes)
-    out = run(quick=args.quick, out_dir=args.out_dir, settings=st)
+    out = run(quick=args.quick, out_dir=args.out_dir, settings=st, resume=args.resume)
     write_summary(out, args.json, args.out_dir, "qlv_dacron", log)
     return out
 

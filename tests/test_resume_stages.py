@@ -135,3 +135,41 @@ def test_design_resume_of_a_missing_folder_is_a_clean_error(tmp_path, capsys):
     rc = main(["design", str(_graft_case(tmp_path)), "--spec", str(spec),
                "--resume", str(tmp_path / "nope")])
     assert rc == 2 and "--resume" in capsys.readouterr().err
+
+
+# ---------------------------------------------------------------------- studies
+def _basenames(summary):
+    return {**summary, "files": sorted(Path(f).name for f in summary["files"])}
+
+
+def test_study_interrupted_and_resumed_equals_uninterrupted(tmp_path, monkeypatch):
+    """studies.convergence (quick, two steps): Ctrl-C in the second step; the resumed run
+    loads the first step (it is not recomputed) and gives the summary of an uninterrupted
+    run (a stage of other settings is recomputed: test_stage_cache_round_trip...)."""
+    import studies.convergence as conv
+    steps = ("plate_frequencies", "plate_divergence")
+    ref = conv.run(quick=True, out_dir=tmp_path / "ref", steps=steps)
+    real_div = conv.plate_divergence
+
+    def interrupted(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(conv, "plate_divergence", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        conv.run(quick=True, out_dir=tmp_path / "a", steps=steps)
+    assert sorted(p.name for p in (tmp_path / "a" / "stages").iterdir()) == \
+        ["plate_frequencies.npz"]
+    monkeypatch.setattr(conv, "plate_divergence", real_div)
+
+    def must_not_run(*a, **k):
+        raise AssertionError("a stored stage was recomputed")
+
+    monkeypatch.setattr(conv, "plate_frequencies", must_not_run)
+    out = conv.run(quick=True, out_dir=tmp_path / "a", steps=steps, resume=True)
+    assert without_times(_basenames(out)) == without_times(_basenames(ref))
+
+
+def test_study_command_resume_of_a_study_without_stages_is_a_clean_error(tmp_path, capsys):
+    rc = main(["study", "shell_pulsatile", "--resume", "--out-dir", str(tmp_path)])
+    err = capsys.readouterr().err
+    assert rc == 2 and "--resume" in err and "convergence" in err

@@ -32,6 +32,9 @@ def add_arguments(parser):
     parser.add_argument("--out-dir", default="out/studies", metavar="DIR",
                         help="folder for the study's outputs (default: out/studies)")
     parser.add_argument("--list", action="store_true", help="list the available studies")
+    parser.add_argument("--resume", action="store_true",
+                        help="reuse the sections an interrupted run of the same study and "
+                             "settings stored in OUT_DIR/stages (studies with a stage cache)")
 
 
 def available_studies() -> list[str]:
@@ -42,6 +45,20 @@ def available_studies() -> list[str]:
         return []
     return sorted(m.name for m in pkgutil.iter_modules(pkg.__path__)
                   if not m.name.startswith("_"))
+
+
+def _resumable() -> list[str]:
+    """The studies whose run() takes ``resume`` (a stage cache in OUT_DIR/stages)."""
+    import inspect
+    out = []
+    for name in available_studies():
+        try:
+            fun = getattr(importlib.import_module(f"studies.{name}"), "run", None)
+        except Exception:   # noqa: BLE001 - a study that does not import is not listed
+            continue
+        if callable(fun) and "resume" in inspect.signature(fun).parameters:
+            out.append(name)
+    return out
 
 
 def run(args) -> dict:
@@ -68,7 +85,14 @@ def run(args) -> dict:
     quick = not args.full
     print(f"study {name}: " + ("quick run (reduced bases, coarse settings; --full for the "
                                "complete reproduction)" if quick else "complete reproduction"))
-    summary = module.run(quick=quick, out_dir=out_dir)
+    kw = {}
+    if getattr(args, "resume", False):
+        import inspect
+        if "resume" not in inspect.signature(module.run).parameters:
+            raise CommandError(f"--resume: study {name} has no stage cache (studies with one: "
+                               f"{', '.join(_resumable())})")
+        kw["resume"] = True
+    summary = module.run(quick=quick, out_dir=out_dir, **kw)
     if args.json is None:
         path = write_json(out_dir / f"{name}.json", summary)
         print(f"study {name}: summary written to {path}")

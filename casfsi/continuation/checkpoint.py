@@ -5,10 +5,28 @@ of ``every`` steps; after each chunk the whole branch is saved (atomically, by
 :meth:`casfsi.continuation.branch.Branch.save`) with status ``"checkpoint"``, and the next chunk
 restarts from its last point with the step the uninterrupted run would take
 (:func:`casfsi.continuation.core.next_step_size`). A run interrupted (Ctrl-C, a kill) and
-resumed from its checkpoint therefore gives the branch of the uninterrupted run. The commands
-``static`` and ``frc`` expose it as ``--checkpoint PATH`` / ``--resume PATH``; reading and
-checking a checkpoint given on the command line (errors naming ``--resume``) stays in
-:mod:`casfsi.commands.static`.
+resumed from its checkpoint therefore gives the branch of the uninterrupted run (with the same
+``every``; against an unchunked run the points agree to rounding).
+
+Every continuation of the library that starts from a point of another branch takes
+``checkpoint=`` (a :class:`Checkpointing`: path, chunk size, checkpoint to resume) and makes
+its one ``continue_branch`` call through :func:`run_checkpointed`: switched branches
+(:func:`casfsi.continuation.switch`, ``periodic.switch_period_doubling``, BP, HB), the
+two-parameter curves (``curves.continue_curve``, ``curves_equilibria.continue_curve``), tori
+(``torus.continue_torus``) and the amplitude ramp (``frequency_response(ramp_checkpoint=)``).
+The resumed run builds its problem again from the special point (the curve problem from the
+parent point and ``param2``, the torus from the TR point, the doubled orbit from the PD
+point); the state a problem carries from one accepted point to the next (:data:`RESTART_STATE`)
+is saved with every checkpoint and restored into it, so the result is bit for bit that of the
+uninterrupted checkpointed run.
+
+The commands ``static`` and ``frc`` expose this as ``--checkpoint PATH`` / ``--resume PATH``:
+the main branch in PATH, the derived runs beside it (:func:`sibling_path`: ``PATH.ramp.npz``,
+``PATH.switched.npz``, ``PATH.curve.npz``, ``PATH.torus-N.npz``); ``--resume PATH`` reuses
+the finished ones, continues the interrupted one and computes those not begun (a missing
+derived file means "not begun"). Reading and checking the main checkpoint given on the command
+line (errors naming ``--resume``) stays in :mod:`casfsi.commands.static`. Computations made of
+stages rather than one branch (``design``, the studies) use :class:`casfsi.stages.StageCache`.
 """
 from __future__ import annotations
 
