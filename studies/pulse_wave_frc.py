@@ -149,6 +149,8 @@ def main(argv=None):
     ap.add_argument("--tag", default="", help="suffix of the output file names")
     ap.add_argument("--backend", default="mx", choices=("sx", "mx"),
                     help="model backend (same numbers; MX compiles the §7 tables compactly)")
+    from studies._common import StudyStages, add_resume_argument
+    add_resume_argument(ap)
     args = ap.parse_args(argv)
     OUT.mkdir(parents=True, exist_ok=True)
     kw = {"ntst": 20, "ds_max": 6.0} if args.quick else {}
@@ -163,7 +165,9 @@ def main(argv=None):
     for c0, flux in runs:
         name = f"c0_{c0}{'_flux' if flux else ''}{args.tag}"
         print(f"== {name}", flush=True)
-        _, rec = response(study_case(c0, flux), backend=args.backend, **kw)
+        rec = StudyStages(OUT, {"study": "pulse_wave_frc", "kw": kw, "backend": args.backend},
+                          args.resume).run(name, lambda: response(
+                              study_case(c0, flux), backend=args.backend, **kw)[1], [])
         (OUT / f"{name}.json").write_text(json.dumps(rec, indent=1))
         print(json.dumps({k: rec[k] for k in ("status", "special_points", "peak w1,0/h",
                                               "peak w2,0/h", "build_s", "continuation_s")}),
