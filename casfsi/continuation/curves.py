@@ -53,7 +53,7 @@ from ..model.codegen import compile_functions
 from . import floquet
 from .branch import Branch, PointKind, Stability
 from .collocation import PeriodicProblem, is_mx
-from .core import ContinuationProblem, ContinuationSettings, continue_branch
+from .core import ContinuationProblem, ContinuationSettings
 
 __all__ = ["PeriodicCurveProblem", "continue_curve", "curve_start", "CURVE_KINDS"]
 

@@ -355,8 +355,8 @@ def continue_curve(branch, special_point, param2: str, to: float | None = None,
                    **_ignored) -> Branch:
     """Continue the LP or HB curve of equilibria through ``special_point`` in
     (branch.param, param2); the rules of :func:`casfsi.continuation.curves.continue_curve`
-    (``to``, settings, both parameters in ``point.params``, ``checkpoint``). Special points: CP, BT on LP
-    curves; BT (κ = ω² through 0) and GH (ℓ₁ = 0) on HB curves."""
+    (``to``, settings, ``checkpoint``, both parameters in ``point.params``). Special points:
+    CP, BT on LP curves; BT (κ = ω² through 0) and GH (ℓ₁ = 0) on HB curves."""
     sp_ = special_point
     where = f"{sp_.kind.value} point at {getattr(branch, 'param', 'λ')}={sp_.lam:.10g}"
     if sp_.kind not in CODIM2:

@@ -73,7 +73,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .branch import PointKind, Stability, _json_clean
-from .core import ContinuationProblem, ContinuationSettings, Corrector, continue_branch
+from .core import ContinuationProblem, ContinuationSettings, Corrector
 
 __all__ = ["Torus", "TorusBranch", "TorusProblem", "StroboscopicMap", "continue_torus",
            "torus_summary", "fourier_basis", "TORUS_STATUSES"]
