@@ -403,11 +403,12 @@ class EquilibriumCurveProblem(ContinuationProblem):
 def continue_curve(branch, special_point, param2: str, to: float | None = None,
                    settings: ContinuationSettings | None = None,
                    problem: EquilibriumProblem | None = None, symmetry=None,
+                   checkpoint=None,
                    **_ignored) -> Branch:
     """Continue the LP, HB or (symmetry-breaking) BP curve of equilibria through
     ``special_point`` in (branch.param, param2); the rules of
-    :func:`casfsi.continuation.curves.continue_curve` (``to``, settings, both parameters in
-    ``point.params``). Special points: CP, BT on LP curves; BT (κ = ω² through 0) and GH
+    :func:`casfsi.continuation.curves.continue_curve` (``to``, settings, ``checkpoint``,
+    both parameters in ``point.params``). Special points: CP, BT on LP curves; BT (κ = ω² through 0) and GH
     (ℓ₁ = 0) on HB curves; BT on BP curves (ψᵀφ = 0: a double zero eigenvalue of the odd
     block, the Z2-symmetric Bogdanov–Takens point).
 
@@ -441,7 +442,8 @@ def continue_curve(branch, special_point, param2: str, to: float | None = None,
     omega = sp_.data.get("omega") if sp_.kind is PointKind.HB else None
     cp = EquilibriumCurveProblem(prob, sp_.kind, param2, pt.u, pt.lam, params=params,
                                  omega0=omega, symmetry=symmetry)
-    return run_curve(cp, cp.z0, float(params[cp.ib]), branch, settings, to, CODIM2[cp.kind])
+    return run_curve(cp, cp.z0, float(params[cp.ib]), branch, settings, to, CODIM2[cp.kind],
+                     checkpoint=checkpoint)
 
 
 def _check_symmetry_breaking(prob, pt, params, odd, where, tol: float = 1e-6) -> None:
