@@ -30,8 +30,10 @@ import warnings
 
 from . import __version__
 from .case import CaseError, CaseWarning
-from .commands.common import (CommandError, CommandFailed, figure_file, output_file,
-                              write_json)
+from . import verbosity
+from .commands.common import (CommandError, CommandFailed, add_model_arguments,
+                              add_verbosity_arguments, apply_set_parameters, figure_file,
+                              output_file, summary_line, write_json)
 
 COMMANDS = ("info", "modes", "static", "frc", "simulate", "poincare", "lyapunov", "codegen",
             "study")
@@ -100,9 +102,12 @@ def build_parser() -> argparse.ArgumentParser:
         short, long = _doc(mod)
         p = sub.add_parser(name, help=short, description=long,
                            formatter_class=argparse.RawDescriptionHelpFormatter)
-        _add_common(p, getattr(mod, "CASE_ARGUMENT", "required"), getattr(mod, "FIGURE", True))
+        case_argument = getattr(mod, "CASE_ARGUMENT", "required")
+        _add_case(p, case_argument)
         mod.add_arguments(p)
-        p.set_defaults(_run=mod.run)
+        _add_common(p, case_argument, getattr(mod, "FIGURE", True),
+                    getattr(mod, "MODEL", case_argument != "none"))
+        p.set_defaults(_run=mod.run, _set_parameters=getattr(mod, "SET_PARAMETERS", None))
     for name, reason in errors.items():
         p = sub.add_parser(name, help=f"(not available: {reason})", add_help=False)
         p.add_argument("rest", nargs=argparse.REMAINDER)
@@ -110,24 +115,48 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _add_common(p, case_argument: str, figure: bool = True):
+def _add_case(p, case_argument: str):
+    """The positional CASE and ``--set`` on the case's runtime parameters (before the
+    command's own arguments, so that CASE is the first positional)."""
     if case_argument not in ("required", "optional", "none"):
         raise ValueError(f"CASE_ARGUMENT must be 'required', 'optional' or 'none', "
                          f"got {case_argument!r}")
     if case_argument != "none":
         p.add_argument("case", metavar="CASE", nargs=None if case_argument == "required" else "?",
-                       help="case file (TOML) or packaged case name, e.g. plate-pulsatile")
+                       help="case file (TOML) or packaged case name, e.g. plate-pulsatile; "
+                            "example:NAME for a reference system (dynamics commands, frc)")
         p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                        help="override a runtime parameter by its dotted name, e.g. "
                             "flow.U=0.2 (repeatable)")
-    p.add_argument("--json", metavar="PATH", type=output_file(),
-                   help="write the JSON summary to PATH")
-    if figure:
+
+
+def _has(p, option: str) -> bool:
+    return option in p._option_string_actions
+
+
+def _add_common(p, case_argument: str, figure: bool = True, model: bool = False):
+    """The options every command has, added after its own (an option the command defines
+    itself, with its own help, is kept): ``--set`` (commands without a CASE: the command's
+    ``SET_PARAMETERS``, else an error listing none), ``--json``, ``--plot``, ``--quiet``,
+    ``--verbose``, and ``--case-set``/``--inplane`` when the command builds a model."""
+    if not _has(p, "--set"):
+        p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                       help="set a parameter of the command by name (repeatable); the valid "
+                            "names are listed when a wrong one is given")
+    if not _has(p, "--json"):
+        p.add_argument("--json", metavar="PATH", type=output_file(),
+                       help="write the JSON summary to PATH (keys: docs/json.md)")
+    if _has(p, "--plot"):
+        pass
+    elif figure:
         p.add_argument("--plot", metavar="PATH", type=figure_file,
                        help="write a figure to PATH (.png, .pdf, .svg, ...)")
     else:  # the command draws nothing: --plot is an error, not silently ignored
         p.add_argument("--plot", nargs="?", action=_NoFigure, default=None,
                        help=argparse.SUPPRESS)
+    add_verbosity_arguments(p)
+    if model:
+        add_model_arguments(p)
 
 
 def main(argv=None) -> int:
@@ -143,6 +172,11 @@ def main(argv=None) -> int:
     if hasattr(args, "_unavailable"):
         print(f"casfsi: error: command {args.command!r} is not available: {args._unavailable}",
               file=sys.stderr)
+        return 2
+    try:
+        apply_set_parameters(args, args._set_parameters)
+    except CommandError as err:
+        print(f"casfsi: error: {args.command}: {err}", file=sys.stderr)
         return 2
     collected: list[str] = []
     with warnings.catch_warnings():
@@ -166,8 +200,17 @@ def _with_warnings(summary, collected):
 
 
 def _execute(args, collected) -> int:
+    level = getattr(args, "verbosity", verbosity.NORMAL)
+    with verbosity.using(level):
+        status = _execute_run(args, collected)
+    return status
+
+
+def _execute_run(args, collected) -> int:
     try:
         summary = args._run(args)
+        if verbosity.is_quiet() and not verbosity.summary_shown() and isinstance(summary, dict):
+            summary_line(f"{args.command}: " + _status_text(summary))
         if args.json and summary is not None:
             write_json(args.json, _with_warnings(summary, collected))
     except (CaseError, CommandError) as err:
@@ -190,6 +233,13 @@ def _execute(args, collected) -> int:
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 1
     return 0
+
+
+def _status_text(summary: dict) -> str:
+    """The fallback summary line of a quiet run whose command printed none."""
+    status = summary.get("status", "done")
+    msg = summary.get("message")
+    return f"status {status}" + (f" ({msg})" if msg else "")
 
 
 if __name__ == "__main__":

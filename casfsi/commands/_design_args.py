@@ -21,9 +21,8 @@ def add_design_arguments(parser):
                         metavar="NAME[=LO:HI[:START]]",
                         help="declare a design variable (repeatable; bounds and start optional), "
                              "e.g. material.E_x=1e5:5e6; default: the case's [design] table")
-    parser.add_argument("--case-set", action="append", default=None, metavar="KEY=VALUE",
-                        help="override any dotted key of the case file before the model is "
-                             "built (VALUE a TOML literal, e.g. a reduced basis); repeatable")
+    from .common import add_model_arguments
+    add_model_arguments(parser)  # --case-set, --inplane
     parser.add_argument("--max-iter", type=int, default=200, help="IPOPT iterations (200)")
     parser.add_argument("--tol", type=float, default=None, help="IPOPT tolerance")
 
@@ -62,12 +61,10 @@ def system_for(args, design=None):
     variables of --design (else ``design``, else the case's [design] table), parameters with
     the --set values."""
     from .common import load_case_from_args, parse_set
-    from .frc import parse_case_set
     from ..model.lagrange import system_from_case
-    case = load_case_from_args(args)
-    if args.case_set:
-        case = case.with_overrides(parse_case_set(args.case_set))
-    system = system_from_case(case, design=parse_design(args.design) or design)
+    case = load_case_from_args(args)    # --case-set and --set applied
+    system = system_from_case(case, design=parse_design(args.design) or design,
+                              inplane=getattr(args, "inplane", None) or "dynamic")
     if not system.design:
         raise CaseError("design: no design variables; give --design NAME or a [design] table")
     values = {k: v for k, v in parse_set(getattr(args, "set", None)).items()

@@ -11,7 +11,8 @@ import numpy as np
 
 from ..dynamics.examples import SystemSpec
 from ..dynamics.integrate import IntegratorSettings, Method
-from .common import CommandError, load_case_from_args, parse_set
+from .common import (CommandError, check_no_model_options, load_case_from_args,
+                     parse_case_set, parse_set, positive_float)
 from .common import system_from_args as system_from_case_args
 
 #: Initial states of the example systems (a point in the basin of the usual attractor).
@@ -27,10 +28,17 @@ def spec_from_args(args) -> SystemSpec:
         ex = name.split(":", 1)[1]
         if ex not in EXAMPLES:
             raise CommandError(f"unknown example {ex!r}; valid: {list(EXAMPLES)}")
+        check_no_model_options(args, name)
         return SystemSpec(f"casfsi.dynamics.examples:{ex}")
-    load_case_from_args(args)  # validates the case and the --set names
-    return SystemSpec("casfsi.dynamics.cli_support:case_system",
-                      {"case": name, "overrides": tuple(sorted(parse_set(args.set).items()))})
+    load_case_from_args(args)  # validates the case, the --case-set and --set names
+    kwargs = {"case": name, "overrides": tuple(sorted(parse_set(args.set).items()))}
+    # only when given: the spec of a default build hashes as before (sweep items reusable)
+    case_set = parse_case_set(getattr(args, "case_set", None))
+    if case_set:
+        kwargs["case_set"] = tuple(sorted(case_set.items()))
+    if getattr(args, "inplane", "dynamic") not in (None, "dynamic"):
+        kwargs["inplane"] = args.inplane
+    return SystemSpec("casfsi.dynamics.cli_support:case_system", kwargs)
 
 
 def system_from_args(args):
@@ -67,15 +75,25 @@ def initial_state(system, items) -> np.ndarray:
     return x
 
 
-def add_integrator_arguments(parser, rtol=1e-8, atol=1e-10, method="bdf"):
-    """``--method``, ``--rtol``, ``--atol`` options."""
-    parser.add_argument("--method", choices=[m.value for m in Method], default=method,
-                        help=f"CVODES multistep family (default {method}; bdf for stiff "
-                             "structural models)")
-    parser.add_argument("--rtol", type=float, default=rtol, help=f"relative tolerance "
-                                                                  f"(default {rtol:g})")
-    parser.add_argument("--atol", type=float, default=atol, help=f"absolute tolerance "
-                                                                  f"(default {atol:g})")
+#: The integrator defaults of every dynamics command (``simulate``, ``poincare``,
+#: ``lyapunov``): one set, stated in each ``--help``. BDF suits the stiff structural models
+#: (and the examples alike); rtol 1e-9 keeps the Poincaré period detection (tolerance 1e-6)
+#: and the Lyapunov trace identity well resolved.
+INTEGRATOR_DEFAULTS = {"method": "bdf", "rtol": 1e-9, "atol": 1e-11}
+
+
+def add_integrator_arguments(parser):
+    """``--method``, ``--rtol``, ``--atol`` options, defaults :data:`INTEGRATOR_DEFAULTS`."""
+    d = INTEGRATOR_DEFAULTS
+    same = "; the same defaults for simulate, poincare and lyapunov"
+    parser.add_argument("--method", choices=[m.value for m in Method], default=d["method"],
+                        help=f"CVODES multistep family (default {d['method']}{same}; adams "
+                             f"for non-stiff systems)")
+    parser.add_argument("--rtol", type=positive_float, default=d["rtol"],
+                        help=f"relative tolerance (default {d['rtol']:g}{same})")
+    parser.add_argument("--atol", type=positive_float, default=d["atol"],
+                        help=f"absolute tolerance, in the units of the states (default "
+                             f"{d['atol']:g}{same})")
     parser.add_argument("--x0", action="append", default=[], metavar="LABEL=VALUE",
                         help="initial state component (repeatable; default: zeros or the "
                              "example's usual start; a purely parametric excitation needs a "

@@ -26,6 +26,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from ..verbosity import summary_line
 from .common import CommandError, draw_figure
 
 CASE_ARGUMENT = "none"
@@ -123,6 +124,6 @@ def run(args) -> dict:
         plt.close(chart.ax.figure)
 
     draw_figure(args, out, draw)
-    print(f"chart ({x}, {y}): {len(out['curves'])} curves, {len(samples)} branch samples, "
+    summary_line(f"chart ({x}, {y}): {len(out['curves'])} curves, {len(samples)} branch samples, "
           f"unstable region {'filled' if out.get('filled') else 'not filled'} -> {args.plot}")
     return out

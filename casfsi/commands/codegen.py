@@ -17,7 +17,8 @@ from __future__ import annotations
 import argparse
 import re
 
-from .common import CommandError, Stopwatch, int_range, output_dir, timing
+from .common import (CommandError, Stopwatch, add_model_arguments, int_range, output_dir,
+                     timing)
 
 FIGURE = False  # no --plot option
 
@@ -30,12 +31,7 @@ def add_arguments(parser):
                              "orbit at the --set parameters, flow.Omega > 0)")
     parser.add_argument("--name", default=None, type=c_identifier,
                         help="base name of the files and C functions (default: the case's)")
-    parser.add_argument("--inplane", choices=("dynamic", "quasi-static"), default="dynamic",
-                        help="in-plane coordinates of a plate: 'dynamic' (with inertia) or "
-                             "'quasi-static' (condensed exactly, w coordinates only)")
-    parser.add_argument("--case-set", action="append", metavar="KEY=VALUE", default=None,
-                        help="override a build-time key of the case file, VALUE a TOML "
-                             "literal (e.g. pressure.gradient_load=false); repeatable")
+    add_model_arguments(parser)  # --case-set, --inplane (as in casfsi frc)
     parser.add_argument("--ntst", type=int_range(2), default=40,
                         help="collocation mesh intervals of the AUTO start orbit and NTST (40)")
     parser.add_argument("--ncol", type=int_range(2, 7), default=4,

@@ -1,5 +1,7 @@
-"""Helpers shared by the ``casfsi`` subcommands: case and system from the arguments, --set
-parsing, argument types that validate values at parse time (:func:`positive_int`,
+"""Helpers shared by the ``casfsi`` subcommands: the common options
+(:func:`add_model_arguments`, :func:`add_verbosity_arguments`, :func:`apply_set_parameters`),
+case and system from the arguments (``--set``, ``--case-set``, ``--inplane``), argument types
+that validate values at parse time (:func:`positive_int`,
 :func:`positive_float`, :func:`output_file`, :func:`figure_file`, :func:`output_dir`), JSON
 summaries written before figures (:func:`draw_figure`)."""
 from __future__ import annotations
@@ -13,9 +15,11 @@ import time
 from pathlib import Path
 from typing import Iterable
 
+from .. import verbosity
 from ..atomic import atomic_write
 from ..case import Case, CaseError, load_case
 from ..jsonutil import to_jsonable  # noqa: F401  (re-exported: the commands' JSON cleaner)
+from ..verbosity import summary_line  # noqa: F401  (re-exported: shown even with --quiet)
 
 
 class CommandError(Exception):
@@ -180,6 +184,71 @@ output_dir = _arg_type(check_output_dir, "output_dir")
 output_dir.__doc__ = "argparse type: an output directory checked by :func:`check_output_dir`."
 
 
+# ---------------------------------------------------------------- common options
+INPLANE_CHOICES = ("dynamic", "quasi-static")
+
+
+def add_verbosity_arguments(parser):
+    """``--quiet`` / ``--verbose`` (exclusive), stored as ``args.verbosity``
+    (:mod:`casfsi.verbosity` levels; default normal)."""
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument("--quiet", "-q", dest="verbosity", action="store_const",
+                       const=verbosity.QUIET, default=verbosity.NORMAL,
+                       help="print only the summary line and errors")
+    group.add_argument("--verbose", "-v", dest="verbosity", action="store_const",
+                       const=verbosity.VERBOSE,
+                       help="also print progress and the solvers' logs (IPOPT's iterations)")
+
+
+def add_model_arguments(parser):
+    """``--case-set KEY=VALUE`` and ``--inplane dynamic|quasi-static``: how the model of the
+    case is built (commands that build one; an option the command defines itself is kept)."""
+    if "--case-set" not in parser._option_string_actions:
+        parser.add_argument("--case-set", action="append", metavar="KEY=VALUE", default=None,
+                            help="override any dotted key of the case file before the model "
+                                 "is built, VALUE a TOML literal (e.g. "
+                                 "pressure.gradient_load=false); repeatable")
+    if "--inplane" not in parser._option_string_actions:
+        parser.add_argument("--inplane", choices=INPLANE_CHOICES, default="dynamic",
+                            help="in-plane coordinates of a plate: 'dynamic' (with inertia, "
+                                 "the default; their fast modes are under-resolved by "
+                                 "collocation) or 'quasi-static' (condensed exactly, w "
+                                 "coordinates only)")
+
+
+def apply_set_parameters(args, spec) -> None:
+    """``--set`` of a command without a CASE: ``spec`` (its module's ``SET_PARAMETERS``) is a
+    mapping ``{name: argument dest}`` or a callable ``spec(args)`` returning one; each
+    ``--set NAME=VALUE`` sets that argument (as its own option would). ``spec == "run"``:
+    the command applies ``--set`` itself. ``None``: the command has no runtime parameters,
+    any ``--set`` is a :class:`CommandError` saying so. Commands with a CASE: nothing here
+    (the case's runtime parameters, :func:`load_case_from_args`)."""
+    items = getattr(args, "set", None)
+    if hasattr(args, "case") or not items or spec == "run":
+        return
+    values = parse_set(items)
+    names = dict(spec(args) if callable(spec) else (spec or {}))
+    for name, value in values.items():
+        if name not in names:
+            valid = sorted(names) if names else "none (it has no runtime parameters)"
+            raise CommandError(f"--set {name}: not a parameter of this command; valid: {valid}")
+        dest = names[name]
+        given = getattr(args, dest, None)
+        if given is not None and given != value:
+            raise CommandError(f"--set {name}={value:g} and --{dest.replace('_', '-')} "
+                               f"{given:g} disagree: give one")
+        setattr(args, dest, value)
+
+
+def show_progress(args, default: bool = True) -> bool:
+    """Whether a command shows progress: never with ``--quiet``, always with ``--verbose``
+    (or its own ``--progress``), else ``default``."""
+    level = getattr(args, "verbosity", verbosity.NORMAL)
+    if level <= verbosity.QUIET:
+        return False
+    return bool(default or level >= verbosity.VERBOSE or getattr(args, "progress", False))
+
+
 def continuation_settings(**kw):
     """``ContinuationSettings(**kw)``; its ValueError becomes a CommandError (exit 2)."""
     from ..continuation.core import ContinuationSettings
@@ -232,27 +301,73 @@ def check_set_names(case: Case, values: dict[str, float]) -> None:
                             f"valid: {list(valid)}")
 
 
+def parse_case_set(items) -> dict:
+    """``--case-set KEY=VALUE`` items as case overrides, VALUE a TOML literal.
+
+    >>> parse_case_set(["pressure.gradient_load=false", "structure.h=0.001"])
+    {'pressure.gradient_load': False, 'structure.h': 0.001}
+    """
+    import tomllib
+    out = {}
+    for item in items or ():
+        key, sep, value = str(item).partition("=")
+        key, value = key.strip(), value.strip()
+        if not sep or not key or not value:
+            raise CommandError(f"--case-set {item!r}: expected KEY=VALUE, e.g. "
+                               f"pressure.gradient_load=false")
+        try:
+            out[key] = tomllib.loads(f"v = {value}")["v"]
+        except tomllib.TOMLDecodeError:
+            raise CommandError(f"--case-set {key}: VALUE must be a TOML value (true, false, "
+                               f"a number, a quoted string, a list), got {value!r}") from None
+    return out
+
+
 def load_case_from_args(args) -> Case:
-    """The case named by ``args.case`` with the ``args.set`` overrides applied (validated)."""
+    """The case named by ``args.case`` with the ``--case-set`` overrides (any key of the
+    case file) and the ``--set`` overrides (runtime parameters) applied, validated."""
     case_arg = getattr(args, "case", None)
     if case_arg is None:
         raise CommandError("a CASE (file or packaged name) is required")
     case = load_case(case_arg)
+    overrides = parse_case_set(getattr(args, "case_set", None))
+    if overrides:
+        case = case.with_overrides(overrides)
     values = parse_set(getattr(args, "set", None))
     check_set_names(case, values)
     return case.with_overrides(values)
 
 
+def check_no_model_options(args, what: str) -> None:
+    """CommandError when ``--case-set`` or a non-default ``--inplane`` is given for a
+    system that is not built from a case file (``what``, e.g. ``example:duffing``)."""
+    if getattr(args, "case_set", None):
+        raise CommandError(f"--case-set: {what} is not built from a case file; --case-set "
+                           f"applies to cases (use --set on its parameters)")
+    if getattr(args, "inplane", "dynamic") not in (None, "dynamic"):
+        raise CommandError(f"--inplane {args.inplane}: {what} has no in-plane coordinates "
+                           f"(plates only)")
+
+
 def system_from_args(args):
-    """``(case, system, p)``: the case, its System (``casfsi.System.from_case``) and the
-    parameter vector with the ``--set`` values.
+    """``(case, system, p)``: the case (``--case-set`` applied), its System
+    (``casfsi.System.from_case(case, inplane=--inplane)``) and the parameter vector with the
+    ``--set`` values.
 
     Raises whatever the model builder raises (NotImplementedError/ImportError when the model
-    of this case is not available).
+    of this case is not available); an ``--inplane`` the case does not support is a
+    CommandError.
     """
     case = load_case_from_args(args)
     from ..system import System  # late import: the model builder is optional
-    system = System.from_case(case)
+    inplane = getattr(args, "inplane", None) or "dynamic"
+    try:
+        system = (System.from_case(case) if inplane == "dynamic"
+                  else System.from_case(case, inplane=inplane))
+    except ValueError as exc:
+        if inplane == "dynamic":
+            raise
+        raise CommandError(f"--inplane {inplane}: {exc}") from exc
     values = {k: v for k, v in parse_set(getattr(args, "set", None)).items()
               if k in system.param_names}
     return case, system, system.params(values)

@@ -17,6 +17,7 @@ before/after and the design-variable history.
 """
 from __future__ import annotations
 
+from ..verbosity import summary_line
 from .common import Stopwatch, plot_after_json
 
 
@@ -85,7 +86,7 @@ def _band_responses(rd, res):
 
 
 def _print(res):
-    print(f"IPOPT: {res.status} after {res.iterations} iterations ({res.wall_s:.2f} s)")
+    summary_line(f"IPOPT: {res.status} after {res.iterations} iterations ({res.wall_s:.2f} s)")
     for name, v in res.design.items():
         print(f"  {name:24s} {v:.6g}  (start {res.design_start[name]:.6g})")
     for a, a0 in zip(res.amplitudes, res.amplitudes_start):

@@ -27,9 +27,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .common import (CommandError, CommandFailed, Stopwatch, continuation_settings,
-                     draw_figure, int_range, positive_float, positive_int,
-                     timing)
+from ..verbosity import summary_line
+from .common import (CommandError, CommandFailed, Stopwatch, add_model_arguments,
+                     continuation_settings, draw_figure, int_range, positive_float, positive_int,
+                     show_progress, timing)
 from .frc import (_amplitude_param, _mesh_defaults, _rest_state, _system,
                   add_response_arguments)
 
@@ -57,12 +58,9 @@ def add_arguments(parser):
                         help="stop switching beyond this many branches (default 50)")
     parser.add_argument("--save", type=Path, default=None, metavar="PATH",
                         help="write the whole tree of branches to this .npz file")
-    parser.add_argument("--progress", action="store_true", help="print progress lines")
-    parser.add_argument("--inplane", choices=("dynamic", "quasi-static"), default="dynamic",
-                        help="in-plane coordinates of a plate (as in casfsi frc)")
-    parser.add_argument("--case-set", action="append", metavar="KEY=VALUE", default=None,
-                        help="override a dotted key of the case file before the model is "
-                             "built (TOML literal); repeatable")
+    parser.add_argument("--progress", action="store_true",
+                        help="print progress lines (also with --verbose; never with --quiet)")
+    add_model_arguments(parser)  # --case-set, --inplane (as in casfsi frc)
 
 
 def _kinds(text: str) -> tuple:
@@ -101,7 +99,8 @@ def run(args) -> dict:
     kinds = _kinds(args.kinds)
     _mesh_defaults(args, getattr(case, "continuation", None) or {})
     settings = continuation_settings(ds=min(0.01, args.ds_max), ds_max=args.ds_max,
-                                     max_steps=args.max_steps, progress=args.progress)
+                                     max_steps=args.max_steps,
+                                     progress=show_progress(args, default=False))
     kw = {}
     if system.is_forced:
         if args.param == system.forcing_parameter and min(args.lam_from, args.lam_to) <= 0.0:
@@ -138,7 +137,7 @@ def run(args) -> dict:
         out["saved"] = str(d.save(args.save))
     draw_figure(args, out, lambda path: _save_figure(d, path))
     kinds_found = [(sp["kind"], round(sp["value"], 8)) for sp in out["special_points"]]
-    print(f"{args.param}: {args.lam_from:g} -> {args.lam_to:g}, depth {args.depth}: "
+    summary_line(f"{args.param}: {args.lam_from:g} -> {args.lam_to:g}, depth {args.depth}: "
           f"{len(d.nodes)} branches; special points {kinds_found}"
           + (f"; {len(d.failures)} switch(es) failed" if d.failures else ""))
     return out

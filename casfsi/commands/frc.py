@@ -17,7 +17,7 @@ the curve of the first point of that kind on the main branch in (NAME of ``--par
 until NAME reaches VALUE (either direction): JSON ``"curves": [{"kind", "start", "params":
 {PARAM: [...], NAME: [...]}, "special_points": [{"kind", "params"}], "status", "message"}]``
 (status ``no_start`` when the branch has no such point); draw them with ``casfsi chart``.
-``--torus`` continues the invariant torus born at each TR point (``--torus-steps``,
+``--torus`` continues the invariant torus born at each TR point (``--torus-max-steps``,
 ``--torus-harmonics``), within ``--from``/``--to``: JSON ``"tori"`` (rotation number in turns
 per forcing period, amplitude, stability, invariant circles at t = 0 mod T). CASE may be a
 reference system ``example:NAME`` (e.g. ``example:duffing``, ``example:van_der_pol``)::
@@ -63,10 +63,12 @@ import time
 
 import numpy as np
 
-from .common import (CommandError, CommandFailed, Stopwatch, continuation_settings,
-                     draw_figure, finite_float, int_range, load_case_from_args, parse_set,
-                     positive_float, positive_int, system_from_args, timing)
+from .common import (CommandError, CommandFailed, Stopwatch, add_model_arguments,
+                     continuation_settings, draw_figure, finite_float, int_range,
+                     parse_case_set, positive_float, positive_int, show_progress,
+                     system_from_args, timing)
 from ..continuation.checkpoint import continue_checkpointed
+from ..verbosity import summary_line
 from .static import check_checkpoint_every, check_resumable, read_checkpoint_branch
 
 _SWITCHABLE = ("PD", "BP")
@@ -102,15 +104,9 @@ def add_arguments(parser):
     parser.add_argument("--max-steps", type=positive_int, default=None,
                         help="continuation steps (default: [continuation] max_steps, else "
                              "1000)")
-    parser.add_argument("--progress", action="store_true", help="print progress lines")
-    parser.add_argument("--inplane", choices=("dynamic", "quasi-static"), default="dynamic",
-                        help="in-plane coordinates of a plate: 'dynamic' (with inertia; their "
-                             "fast modes are under-resolved by collocation) or 'quasi-static' "
-                             "(condensed exactly, w coordinates only: recommended)")
-    parser.add_argument("--case-set", action="append", metavar="KEY=VALUE", default=None,
-                        help="override any dotted key of the case file before the model is "
-                             "built, VALUE a TOML literal (e.g. pressure.gradient_load=false); "
-                             "repeatable")
+    parser.add_argument("--progress", action="store_true",
+                        help="print progress lines (also with --verbose; never with --quiet)")
+    add_model_arguments(parser)  # --case-set, --inplane (also added by cli for every model)
     from .static import add_checkpoint_arguments
     add_checkpoint_arguments(parser)
     add_curve_arguments(parser)
@@ -121,7 +117,7 @@ _CURVE_KINDS = ("LP", "PD", "TR")
 
 
 def add_curve_arguments(parser):
-    """``--curve KIND --param2 NAME --to2 VALUE`` and ``--torus [--torus-steps K]
+    """``--curve KIND --param2 NAME --to2 VALUE`` and ``--torus [--torus-max-steps K]
     [--torus-harmonics H]``."""
     parser.add_argument("--curve", choices=_CURVE_KINDS, default=None,
                         help="continue the two-parameter curve of the first point of this kind "
@@ -134,8 +130,10 @@ def add_curve_arguments(parser):
     parser.add_argument("--torus", action="store_true",
                         help="continue the invariant torus (circle of the stroboscopic map) "
                              "born at each TR point of the main branch, within --from/--to")
-    parser.add_argument("--torus-steps", type=positive_int, default=40,
-                        help="continuation steps per torus branch (default 40)")
+    parser.add_argument("--torus-max-steps", "--torus-steps", dest="torus_steps",
+                        type=positive_int, default=40, metavar="K",
+                        help="continuation steps per torus branch (default 40; --torus-steps "
+                             "is the same option, as --max-steps of the main branch)")
     parser.add_argument("--torus-harmonics", type=int_range(1), default=8,
                         help="Fourier harmonics K of the invariant circle (default 8)")
 
@@ -235,48 +233,12 @@ def _rest_state(system, p, amp_name):
     return np.concatenate([st.q, np.zeros(system.n_states - st.q.size)])
 
 
-def parse_case_set(items) -> dict:
-    """``--case-set KEY=VALUE`` items as case overrides, VALUE a TOML literal.
-
-    >>> parse_case_set(["pressure.gradient_load=false", "structure.h=0.001"])
-    {'pressure.gradient_load': False, 'structure.h': 0.001}
-    """
-    import tomllib
-    out = {}
-    for item in items or ():
-        key, sep, value = str(item).partition("=")
-        key, value = key.strip(), value.strip()
-        if not sep or not key or not value:
-            raise CommandError(f"--case-set {item!r}: expected KEY=VALUE, e.g. "
-                               f"pressure.gradient_load=false")
-        try:
-            out[key] = tomllib.loads(f"v = {value}")["v"]
-        except tomllib.TOMLDecodeError:
-            raise CommandError(f"--case-set {key}: VALUE must be a TOML value (true, false, "
-                               f"a number, a quoted string, a list), got {value!r}") from None
-    return out
-
-
 def _system(args):
-    """``(case, system, p)`` as :func:`system_from_args`, with the ``--case-set`` overrides
-    and the ``--inplane`` choice."""
+    """``(case, system, p)`` as :func:`system_from_args` (``--case-set``, ``--inplane``), or
+    ``(None, system, p)`` for a reference system ``example:NAME``."""
     if str(getattr(args, "case", "")).startswith("example:"):
         return _example_system(args)
-    inplane = getattr(args, "inplane", "dynamic")
-    overrides = parse_case_set(getattr(args, "case_set", None))
-    if inplane == "dynamic" and not overrides:
-        return system_from_args(args)
-    case = load_case_from_args(args)
-    if overrides:
-        case = case.with_overrides(overrides)
-    from ..system import System
-    try:
-        system = System.from_case(case, inplane=inplane)
-    except ValueError as exc:
-        raise CommandError(f"--inplane {inplane}: {exc}") from exc
-    values = {k: v for k, v in parse_set(getattr(args, "set", None)).items()
-              if k in system.param_names}
-    return case, system, system.params(values)
+    return system_from_args(args)
 
 
 def _example_system(args):
@@ -384,6 +346,19 @@ def resolution_report(problem, branches, condensed: bool = False) -> dict:
             "flagged_points": len(flagged), "points": len(pts), "message": msg}
 
 
+def switched_text(kind, branch) -> str:
+    """The summary line's account of ``--switch KIND``: ``"; switched at PD (Omega=1.2):
+    41 points, status min_step"`` (the switched branch's status, e.g. a stop on min_step,
+    shown beside the main one's), ``"; switched at PD: no PD point"``, or ``""``."""
+    if not kind:
+        return ""
+    if branch is None:
+        return f"; switched at {kind}: no {kind} point on the branch"
+    start = f" ({branch.param}={branch.points[0].lam:.6g})" if branch.points else ""
+    return (f"; switched at {kind}{start}: {len(branch.points)} points, status "
+            f"{branch.status}")
+
+
 def _mesh_defaults(args, hints: dict):
     """Fill --ntst, --ncol, --ds-max, --max-steps not given from the case's
     ``[continuation]`` table, else the built-in defaults."""
@@ -416,7 +391,8 @@ def run(args) -> dict:
         raise CommandError(f"--ds-max {args.ds_max:g}: must be >= the smallest step "
                            f"ds_min = {ContinuationSettings.ds_min:g}")
     settings = continuation_settings(ds=min(0.01, args.ds_max), ds_max=args.ds_max,
-                                     max_steps=args.max_steps, progress=args.progress)
+                                     max_steps=args.max_steps,
+                                     progress=show_progress(args, default=False))
     check_checkpoint_every(args)
     with Stopwatch() as sw:
         if args.resume:
@@ -476,9 +452,11 @@ def run(args) -> dict:
     drawn = [b for b in (fr.branch, switched) if b is not None and b.points]
     # amplitude max |x_0| over a period
     draw_figure(args, out, lambda path: save_plot(drawn, path, y=system.labels[0]))
-    print(f"{args.param}: {args.lam_from:g} -> {args.lam_to:g}: {len(fr.branch.points)} points,"
-          f" status {fr.branch.status}; special points: "
-          f"{[(sp['kind'], sp.get('params', {}).get(args.param)) for sp in summ['special_points']]}")
+    found = [(sp["kind"], sp.get("params", {}).get(args.param))
+             for sp in summ["special_points"]]
+    summary_line(f"{args.param}: {args.lam_from:g} -> {args.lam_to:g}: "
+                 f"{len(fr.branch.points)} points, status {fr.branch.status}; special points: "
+                 f"{found}" + switched_text(args.switch, switched))
     if resolution["under_resolved"]:
         bar = "!" * 78
         print(f"{bar}\nWARNING: {resolution['message']}\n{bar}")

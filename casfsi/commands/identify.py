@@ -18,6 +18,7 @@ Example (the modal-test graft, docs/physics.md §8.4, measured data packaged wit
 """
 from __future__ import annotations
 
+from ..verbosity import summary_line
 from .common import Stopwatch, plot_after_json
 
 
@@ -52,7 +53,7 @@ def run(args) -> dict:
 
 
 def _print(res):
-    print(f"IPOPT: {res.status} after {res.iterations} iterations ({res.wall_s:.2f} s)")
+    summary_line(f"IPOPT: {res.status} after {res.iterations} iterations ({res.wall_s:.2f} s)")
     for name, c in res.confidence.items():
         flag = "" if c["identified"] else "   (not identified by the data)"
         print(f"  {name:24s} {c['value']:.6g}  (start {res.design_start[name]:.6g}; "

@@ -17,8 +17,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..verbosity import summary_line
 from .common import (CommandError, CommandFailed, Stopwatch, check_scheduler, draw_figure,
-                     finite_float, nonneg_float, output_dir, positive_float, positive_int)
+                     finite_float, nonneg_float, output_dir, positive_float, positive_int,
+                     show_progress)
 
 
 def add_arguments(parser):
@@ -37,13 +39,15 @@ def add_arguments(parser):
     parser.add_argument("--from", dest="start", type=finite_float, help="first value of --param")
     parser.add_argument("--to", dest="stop", type=finite_float, help="last value of --param")
     parser.add_argument("--steps", type=positive_int, default=11,
-                        help="values of --param (default 11)")
+                        help="number of values of --param in the sweep (default 11; a sweep's "
+                             "size, not continuation steps: those are --max-steps of static, "
+                             "frc, diagram)")
     parser.add_argument("--scheduler", choices=["process", "serial", "dask"], default="process")
     parser.add_argument("--workers", type=positive_int, default=None, help="local processes")
     parser.add_argument("--address", help="Dask scheduler address (with --scheduler dask)")
     parser.add_argument("--checkpoint", metavar="DIR", type=output_dir,
                         help="checkpoint directory (resume)")
-    add_integrator_arguments(parser, rtol=1e-9, atol=1e-11, method="adams")
+    add_integrator_arguments(parser)
 
 
 def run(args) -> dict:
@@ -67,7 +71,7 @@ def run(args) -> dict:
         raise CommandError(str(err)) from None
     x0 = initial_state(system, args.x0)
     with Stopwatch() as sw:
-        res = lyapunov_spectrum(system, x0, p, ls, progress=True)
+        res = lyapunov_spectrum(system, x0, p, ls, progress=show_progress(args))
         sec = None
         if system.is_forced and res.status == "ok":
             sec = stroboscopic(system, res.final, p, periods=args.section_points, transient=0,
@@ -85,9 +89,10 @@ def run(args) -> dict:
     summary["timing"].update(wall_s=sw.wall_s, cpu_s=sw.cpu_s)
     summary["classification"] = cls.summary() if cls is not None else None
     lam = ", ".join(f"{v:.5g}" for v in res.exponents)
-    print(f"lyapunov {name}: exponents [{lam}] 1/s over {res.times[-1] if res.times.size else 0:.6g} s"
-          f"; Kaplan-Yorke dimension {res.kaplan_yorke:.4g}"
-          f"; {cls.label if cls else 'unclassified'}")
+    span = res.times[-1] if res.times.size else 0
+    summary_line(f"lyapunov {name}: exponents [{lam}] 1/s over {span:.6g} s"
+                 f"; Kaplan-Yorke dimension {res.kaplan_yorke:.4g}"
+                 f"; {cls.label if cls else 'unclassified'}")
     def draw(path):
         from ..dynamics import plots
         fig, axs = plots.new_axes(1, 2 if sec is not None else 1)
@@ -114,7 +119,8 @@ def _sweep(args, name, system, p, spec) -> dict:
     try:
         system.param_index(args.param)
         sweep = SweepSettings(scheduler=args.scheduler, workers=args.workers,
-                              address=args.address, checkpoint_dir=args.checkpoint)
+                              address=args.address, checkpoint_dir=args.checkpoint,
+                              progress=show_progress(args))
     except ValueError as err:
         raise CommandError(str(err)) from None
     base = {k: float(v) for k, v in zip(system.param_names, p)}

@@ -10,6 +10,7 @@ the fluid added mass (or the gyroscopic state matrix with ``--flow mean``). The 
 """
 from __future__ import annotations
 
+from ..verbosity import summary_line
 from .common import Stopwatch, draw_figure, positive_int, system_from_args, timing
 
 
@@ -47,6 +48,9 @@ def _print(res):
               f"dominant {m['dominant']}")
     if res.get("message"):
         print(res["message"])
+    f = [m["f_hz"] for m in res["modes"]]
+    summary_line(f"modes: {len(f)} modes" + (f", f = {min(f):.5g} .. {max(f):.5g} Hz" if f else "")
+                 + f"; static state {st['status']}")
 
 
 def _plot(res, path, name):

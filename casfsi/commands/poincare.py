@@ -15,7 +15,7 @@ import numpy as np
 
 from .common import (CommandError, CommandFailed, Stopwatch, check_scheduler, draw_figure,
                      finite_float, int_range, nonneg_float, output_dir, positive_float,
-                     positive_int)
+                     positive_int, show_progress)
 
 
 def add_arguments(parser):
@@ -26,7 +26,9 @@ def add_arguments(parser):
     parser.add_argument("--to", dest="stop", type=finite_float, required=True,
                         help="last value")
     parser.add_argument("--steps", type=int_range(2), required=True,
-                        help="number of values (>= 2)")
+                        help="number of values of --param in the sweep, >= 2 (a sweep's size, "
+                             "not continuation steps: those are --max-steps of static, frc, "
+                             "diagram)")
     parser.add_argument("--both", action="store_true", help="also sweep back from B to A")
     parser.add_argument("--transient", type=nonneg_float, default=200.0,
                         help="periods (or s) discarded at each step (default 200)")
@@ -48,7 +50,7 @@ def add_arguments(parser):
     parser.add_argument("--address", help="Dask scheduler address (with --scheduler dask)")
     parser.add_argument("--checkpoint", metavar="DIR", type=output_dir,
                         help="checkpoint directory (resume)")
-    add_integrator_arguments(parser, rtol=1e-10, atol=1e-12)
+    add_integrator_arguments(parser)
 
 
 def run(args) -> dict:
@@ -84,7 +86,8 @@ def run(args) -> dict:
                                adaptive=bool(args.adaptive and system.is_forced))
         ist = integrator_from_args(args)
         sweep = SweepSettings(scheduler=args.scheduler, workers=args.workers,
-                              address=args.address, checkpoint_dir=args.checkpoint)
+                              address=args.address, checkpoint_dir=args.checkpoint,
+                              progress=show_progress(args))
     except ValueError as err:
         raise CommandError(str(err)) from None
     values = np.linspace(args.start, args.stop, args.steps)
@@ -97,7 +100,8 @@ def run(args) -> dict:
     job = DiagramJob(spec, args.param, tuple(x0), dset, rtol=ist.rtol, atol=ist.atol,
                      checkpoint_dir=args.checkpoint)
     if args.scheduler == "serial" or len(items) == 1:
-        sweep = SweepSettings(scheduler="serial", checkpoint_dir=args.checkpoint)
+        sweep = SweepSettings(scheduler="serial", checkpoint_dir=args.checkpoint,
+                              progress=show_progress(args))
     with Stopwatch() as sw:
         res = run_sweep(job, items, sweep)
     diagrams = [d for d in res.results if d is not None]

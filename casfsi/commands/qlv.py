@@ -30,6 +30,15 @@ CASE_ARGUMENT = "none"
 DIRECTIONS = ("x", "theta")
 
 
+def SET_PARAMETERS(args) -> dict:
+    """``--set NAME=VALUE`` names of the subcommand (each the same as its option): relax,
+    tan-delta: a (-), tau1, tau2 (s); fit: the ramps t0_x, t0_theta (s), rate_x, rate_theta
+    (1/s)."""
+    if getattr(args, "qlv_command", None) == "fit":
+        return {f"{k}_{d}": f"{k}_{d}" for k in ("t0", "rate") for d in DIRECTIONS}
+    return {"a": "a", "tau1": "tau1", "tau2": "tau2"}
+
+
 def add_arguments(parser):
     sub = parser.add_subparsers(dest="qlv_command", metavar="SUBCOMMAND")
     common = argparse.ArgumentParser(add_help=False)
@@ -38,6 +47,14 @@ def add_arguments(parser):
                         help="write the JSON summary to PATH")
     common.add_argument("--plot", metavar="PATH", default=argparse.SUPPRESS, type=output_file(),
                         help="write the figure(s) to PATH (fit: a PREFIX)")
+    common.add_argument("--set", action="append", metavar="NAME=VALUE", default=argparse.SUPPRESS,
+                        help="a parameter by name, as its option (relax, tan-delta: a, tau1, "
+                             "tau2; fit: t0_x, t0_theta, rate_x, rate_theta); repeatable")
+    loud = common.add_mutually_exclusive_group()
+    loud.add_argument("--quiet", "-q", dest="verbosity", action="store_const", const=0,
+                      default=argparse.SUPPRESS, help="print only the summary line and errors")
+    loud.add_argument("--verbose", "-v", dest="verbosity", action="store_const", const=2,
+                      default=argparse.SUPPRESS, help="also print progress and solver logs")
     rel = argparse.ArgumentParser(add_help=False)
     rel.add_argument("--a", type=float, help="spectrum amplitude a (-)")
     rel.add_argument("--tau1", type=float, help="short relaxation time τ1 (s)")

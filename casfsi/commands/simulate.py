@@ -14,8 +14,9 @@ import os
 
 import numpy as np
 
+from ..verbosity import summary_line
 from .common import (CommandFailed, Stopwatch, draw_figure, nonneg_float, output_file,
-                     positive_float, positive_int)
+                     positive_float, positive_int, show_progress)
 
 
 def add_arguments(parser):
@@ -51,13 +52,14 @@ def run(args) -> dict:
                 if args.periods is None:
                     raise CommandError("simulate: give --periods N for a forced system")
                 tr = simulate(system, x0, p, periods=args.periods, samples_per_period=args.samples,
-                              transient=args.transient, settings=settings, progress=True)
+                              transient=args.transient, settings=settings,
+                              progress=show_progress(args))
             else:
                 if args.duration is None:
                     raise CommandError("simulate: give --duration S for an autonomous system")
                 tr = simulate(system, x0, p, duration=args.duration, transient=args.transient,
                               settings=settings, dt=args.duration / max(1, args.samples * 50),
-                              progress=True)
+                              progress=show_progress(args))
         except ValueError as err:
             raise CommandError(f"simulate: {err}") from None
     names = args.signal or list(system.observables)[:2] or [system.labels[0]]
@@ -89,7 +91,7 @@ def run(args) -> dict:
         # the checked target: a symlink's file is written, the link kept
         summary["trajectory_file"] = str(tr.save(os.path.realpath(args.out)))
     draw_figure(args, summary, lambda path: _plot(tr, system, names, path, args.samples))
-    print(f"simulate {name}: {tr.t.size} samples, t in [{tr.t[0]:.6g}, {tr.t[-1]:.6g}] s, "
+    summary_line(f"simulate {name}: {tr.t.size} samples, t in [{tr.t[0]:.6g}, {tr.t[-1]:.6g}] s, "
           f"{tr.stats.get('steps', 0)} steps, {sw.wall_s:.2f} s wall, status {tr.status}")
     for nm, e in signals.items():
         print(f"  {nm}: min {e['min']:.6g}, max {e['max']:.6g}")

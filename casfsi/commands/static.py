@@ -1,6 +1,6 @@
 """Equilibrium branch in one runtime parameter, with LP/BP/HB points.
 
-``casfsi static CASE --param NAME --to VALUE [--ds DS] [--max-steps K]``: starts from the
+``casfsi static CASE --param NAME [--from A] --to VALUE [--ds DS] [--max-steps K]``: starts from the
 loaded static state of docs/physics.md §8.1 at the case's parameter values (continuation in the load
 factor from q = 0), then follows the equilibria of the full first-order System in NAME from
 its current value to VALUE with :class:`casfsi.continuation.equilibria.EquilibriumProblem`
@@ -32,14 +32,18 @@ import sys
 
 import numpy as np
 
+from ..verbosity import summary_line
 from .common import (CommandError, CommandFailed, Stopwatch, continuation_settings,
-                     draw_figure, finite_float, positive_float, positive_int, system_from_args,
-                     timing)
+                     draw_figure, finite_float, positive_float, positive_int, show_progress,
+                     system_from_args, timing)
 from ..continuation.checkpoint import continue_checkpointed
 
 
 def add_arguments(parser):
     parser.add_argument("--param", required=True, help="continuation parameter (dotted name)")
+    parser.add_argument("--from", dest="lam_from", type=finite_float, default=None,
+                        metavar="VALUE", help="start value of --param (default: its case "
+                             "value; the same as --set PARAM=VALUE)")
     parser.add_argument("--to", type=finite_float, required=True, help="target value")
     parser.add_argument("--ds", type=positive_float, default=None,
                         help="initial step, in [1e-9, 0.1] × the range (default: the case's "
@@ -80,6 +84,8 @@ def run(args) -> dict:
                            f"{list(system.param_names)}")
     p = system.params({k: 0.0 for k in system.param_names if _pulsation(k)}, base=p)
     i = system.param_index(args.param)
+    if getattr(args, "lam_from", None) is not None:
+        p = system.params({args.param: args.lam_from}, base=p)
     lam0 = float(p[i])
     span = args.to - lam0
     if span == 0.0:
@@ -114,9 +120,9 @@ def run(args) -> dict:
                 bp = bps[args.switch_index - 1]
                 switched = (bp, switch_branch(branch, bp, settings))
     summ = branch.summary()
-    print(f"{args.param}: {lam0:g} -> {args.to:g}: {len(branch.points)} points, status "
-          f"{branch.status}; special points: "
-          f"{[(sp['kind'], sp.get('params', {}).get(args.param)) for sp in summ['special_points']]}")
+    summary_line(f"{args.param}: {lam0:g} -> {args.to:g}: {len(branch.points)} points, status "
+                 f"{branch.status}; special points: "
+                 f"{[(sp['kind'], sp.get('params', {}).get(args.param)) for sp in summ['special_points']]}")
     steps = len(branch.points)
     out = {"case": case.name, "parameters": dict(zip(system.param_names, map(float, p))),
            "n_states": system.n_states,
@@ -168,7 +174,8 @@ def _settings(args, case, lam0, span):
     return continuation_settings(
         ds=ds, ds_max=hi, ds_min=lo,
         max_steps=args.max_steps if args.max_steps is not None else hints.get("max_steps", 300),
-        direction=1 if span > 0 else -1, lam_min=min(lam0, args.to), lam_max=max(lam0, args.to))
+        direction=1 if span > 0 else -1, lam_min=min(lam0, args.to), lam_max=max(lam0, args.to),
+        progress=show_progress(args, default=False))
 
 
 def check_checkpoint_every(args) -> None:

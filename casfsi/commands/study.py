@@ -15,10 +15,15 @@ from __future__ import annotations
 import importlib
 import pkgutil
 
-from .common import CommandError, check_output_dir, write_json
+import inspect
+
+from ..verbosity import summary_line
+from .common import (CommandError, check_output_dir, check_set_names, parse_case_set,
+                     parse_set, write_json)
 
 CASE_ARGUMENT = "none"
 FIGURE = False  # a study writes its own figures into --out-dir
+SET_PARAMETERS = "run"  # --set/--case-set: overrides of the study's case, applied in run()
 
 
 def add_arguments(parser):
@@ -32,6 +37,13 @@ def add_arguments(parser):
     parser.add_argument("--out-dir", default="out/studies", metavar="DIR",
                         help="folder for the study's outputs (default: out/studies)")
     parser.add_argument("--list", action="store_true", help="list the available studies")
+    parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                        help="override a runtime parameter of the study's case (its CASE, "
+                             "e.g. flow.U=0.2 for plate_pulsatile; repeatable); studies whose "
+                             "run() takes a case (model=) only")
+    parser.add_argument("--case-set", action="append", default=None, metavar="KEY=VALUE",
+                        help="override any dotted key of the study's case file before its "
+                             "model is built (TOML literal); repeatable")
 
 
 def available_studies() -> list[str]:
@@ -65,11 +77,45 @@ def run(args) -> dict:
     if args.json is None:  # the default summary path, checked before the run
         from .common import check_output_file
         check_output_file(out_dir / f"{name}.json", "--out-dir")
+    kwargs = _case_overrides(args, module, name)
     quick = not args.full
     print(f"study {name}: " + ("quick run (reduced bases, coarse settings; --full for the "
                                "complete reproduction)" if quick else "complete reproduction"))
-    summary = module.run(quick=quick, out_dir=out_dir)
+    summary = module.run(quick=quick, out_dir=out_dir, **kwargs)
     if args.json is None:
         path = write_json(out_dir / f"{name}.json", summary)
-        print(f"study {name}: summary written to {path}")
+        summary_line(f"study {name}: summary written to {path}")
     return summary
+
+
+def _case_overrides(args, module, name) -> dict:
+    """``{"model": case}``: the study's case (``studies.<NAME>.CASE``) with ``--case-set``
+    and ``--set`` applied, for a study whose ``run()`` takes ``model=``; ``{}`` without
+    overrides; a CommandError naming the study when it takes no case."""
+    values, case_set = parse_set(args.set), parse_case_set(args.case_set)
+    if not values and not case_set:
+        return {}
+    takes = "model" in inspect.signature(module.run).parameters
+    if not (takes and isinstance(getattr(module, "CASE", None), str)):
+        raise CommandError(f"study {name}: --set/--case-set: this study fixes its own cases "
+                           f"(its run() takes no model=); studies that take them: "
+                           f"{', '.join(_studies_with_case()) or 'none'}")
+    from ..case import load_case
+    case = load_case(module.CASE)
+    if case_set:
+        case = case.with_overrides(case_set)
+    check_set_names(case, values)
+    return {"model": case.with_overrides(values)}
+
+
+def _studies_with_case() -> list[str]:
+    out = []
+    for n in available_studies():
+        try:
+            mod = importlib.import_module(f"studies.{n}")
+        except Exception:   # a broken study is reported when it is run
+            continue
+        if callable(getattr(mod, "run", None)) and isinstance(getattr(mod, "CASE", None), str) \
+                and "model" in inspect.signature(mod.run).parameters:
+            out.append(n)
+    return out

@@ -23,10 +23,17 @@ import numpy as np
 
 from ..data import data_path
 from ..physics import waveforms as wf
+from ..verbosity import summary_line
 from .common import CommandError, draw_figure, positive_float, positive_int
 
 CASE_ARGUMENT = "none"
 VARIANTS = ("stand-in", "rest", "exercise")
+
+
+def SET_PARAMETERS(args) -> dict:
+    """``--set NAME=VALUE`` names (each the same as its option): fit: period (s), radius (m);
+    stand-in has none."""
+    return {"period": "period", "radius": "radius"} if args.action == "fit" else {}
 
 
 def add_arguments(parser):
@@ -64,7 +71,7 @@ def _stand_in(args) -> dict:
     elif args.variant == "exercise":
         wave = wf.exercise_waveform(wave)
     peak = wave["U_mean"] + wf.series_max(wave["a_v"], wave["b_v"], wave["Omega"])
-    print(f"{args.variant}: U_mean = {wave['U_mean']:.5g} m/s, peak {peak:.4g} m/s, "
+    summary_line(f"{args.variant}: U_mean = {wave['U_mean']:.5g} m/s, peak {peak:.4g} m/s, "
           f"p_mean = {wave['p_mean']:.5g} Pa, period {wave['period']} s")
     _print_table(wave["a_v"], wave["b_v"], "a_v (m/s)", "b_v (m/s)",
                  wave["a_p"], wave["b_p"], "a_p (Pa)", "b_p (Pa)")
@@ -94,7 +101,7 @@ def _fit(args) -> dict:
     except ValueError as err:
         raise CommandError(str(err)) from None
     how = f"chosen by tol {fit.tol:g}" if fit.tol is not None else "given"
-    print(f"{Path(args.file).name}: {fit.n_samples} samples, period {period:g} s, "
+    summary_line(f"{Path(args.file).name}: {fit.n_samples} samples, period {period:g} s, "
           f"N = {fit.n_harmonics} ({how}), mean {fit.mean:.6g} {unit}, "
           f"relative L2 error {100 * fit.rel_error:.3f} %")
     summary = {"file": str(args.file), "quantity": quantity, "unit": unit, **fit.summary()}

@@ -474,8 +474,8 @@ class _Stepper:
         F = fun(z[:n], z[n])
         g = ca.vertcat(F, ca.dot(row, z - z_base) - rhs)
         s = self.settings
-        opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
-                "ipopt.tol": s.newton_tol * 1e-2, "ipopt.constr_viol_tol": s.newton_tol,
+        from .. import verbosity   # IPOPT's log only at the verbose level (--verbose)
+        opts = {**verbosity.ipopt_options(), "ipopt.tol": s.newton_tol * 1e-2, "ipopt.constr_viol_tol": s.newton_tol,
                 "ipopt.max_iter": max(50, 5 * s.newton_max_iter),
                 "ipopt.hessian_approximation": "limited-memory",
                 "error_on_fail": False}

@@ -9,11 +9,16 @@ keep the items of earlier runs reusable. The command-line plumbing (``example:NA
 from __future__ import annotations
 
 
-def case_system(case: str, overrides: tuple = ()):
-    """System of a plate/shell case with runtime-parameter overrides (picklable factory)."""
+def case_system(case: str, overrides: tuple = (), case_set: tuple = (),
+                inplane: str = "dynamic"):
+    """System of a plate/shell case (picklable factory): ``case_set`` overrides of any case
+    key (``--case-set``), then the runtime-parameter ``overrides`` (``--set``), built with
+    ``inplane`` (``--inplane``)."""
     from ..case import load_case
     from ..system import System
     c = load_case(case)
+    if case_set:
+        c = c.with_overrides(dict(case_set))
     if overrides:
         c = c.with_overrides(dict(overrides))
-    return System.from_case(c)
+    return System.from_case(c) if inplane == "dynamic" else System.from_case(c, inplane=inplane)

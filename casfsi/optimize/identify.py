@@ -243,7 +243,7 @@ class Identification:
         return matched
 
     # ------------------------------------------------------------------ the NLP
-    def solve(self, tol: float = 1e-12, max_iter: int = 200, print_level: int = 5,
+    def solve(self, tol: float = 1e-12, max_iter: int = 200, print_level: int | None = None,
               check: bool = True) -> IdentificationResult:
         if not hasattr(self, "matched"):
             self.start()

@@ -181,8 +181,12 @@ class NLPBuilder:
         self._x0[k] = np.broadcast_to(np.asarray(values, float), (b.size,)).copy()
 
     def solve(self, objective, *, record=(), tol: float = 1e-10, max_iter: int = 200,
-              hessian: str = "exact", print_level: int = 5, options=None) -> NLPResult:
+              hessian: str = "exact", print_level: int | None = None,
+              options=None) -> NLPResult:
         """IPOPT on min ``objective`` s.t. the constraints; records the blocks ``record``.
+
+        ``print_level``: IPOPT's; None (default) follows :mod:`casfsi.verbosity` (its
+        iteration log only at the verbose level, ``casfsi ... --verbose``).
 
         ``tol``: IPOPT's tol (scaled KKT error) and constr_viol_tol; the last iterate is kept.
         """
@@ -191,10 +195,12 @@ class NLPBuilder:
                                         + self.blocks[r].size) for r in record]) \
             if record else np.zeros(0, dtype=np.int64)
         hist = IterationHistory(self.n, g.numel(), idx)
-        opts = {"ipopt.tol": tol, "ipopt.constr_viol_tol": tol, "ipopt.max_iter": max_iter,
-                "ipopt.print_level": print_level, "print_time": False,
-                "ipopt.sb": "yes", "iteration_callback": hist,
+        from .. import verbosity
+        opts = {**verbosity.ipopt_options(), "ipopt.tol": tol, "ipopt.constr_viol_tol": tol,
+                "ipopt.max_iter": max_iter, "iteration_callback": hist,
                 "ipopt.hessian_approximation": hessian}
+        if print_level is not None:
+            opts["ipopt.print_level"] = int(print_level)
         opts.update(options or {})
         solver = ca.nlpsol("design_nlp", "ipopt", {"x": x, "f": objective, "g": g}, opts)
         g_start = np.asarray(ca.Function("g0", [x], [g])(self.x0())).ravel()

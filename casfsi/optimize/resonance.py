@@ -308,7 +308,7 @@ class ResonanceDesign:
         return sol[:-1], sol[-1]
 
     def solve(self, objective="amplitude", *, max_amplitude=None, tol: float = 1e-10,
-              max_iter: int = 200, hessian: str = "exact", print_level: int = 5,
+              max_iter: int = 200, hessian: str = "exact", print_level: int | None = None,
               expand: bool = False) -> DesignResult:
         """Solve the design NLP from the starting orbits (:meth:`start` first).
 
