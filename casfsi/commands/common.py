@@ -240,6 +240,55 @@ def apply_set_parameters(args, spec) -> None:
         setattr(args, dest, value)
 
 
+#: ContinuationSettings fields with a command-line option in every continuation command
+#: (static, frc, diagram): ``--ds-min`` sets ``ds_min`` etc. The failure messages of the
+#: continuation name these fields as remedies ("lower ds_min, raise newton_max_iter").
+CORRECTOR_OPTIONS = {"ds_min": "--ds-min", "newton_max_iter": "--newton-max-iter",
+                     "max_angle": "--max-angle", "newton_tol": "--newton-tol",
+                     "locate_tol": "--locate-tol", "locate_max_iter": "--locate-max-iter"}
+
+
+def add_corrector_arguments(parser):
+    """``--ds-min``, ``--newton-max-iter``, ``--max-angle``, ``--newton-tol``,
+    ``--locate-tol``, ``--locate-max-iter`` (the continuation's step, corrector and event
+    location controls named by its failure messages); each
+    default is the command's (given in ``--help``). An option the command defines itself
+    is kept."""
+    from ..continuation.core import ContinuationSettings as S
+    have = parser._option_string_actions
+    if "--ds-min" not in have:
+        parser.add_argument("--ds-min", type=positive_float, default=None,
+                            help=f"smallest arclength step: the run stops with status min_step "
+                                 f"below it (default {S.ds_min:g}; static: 1e-9 × the range)")
+    if "--newton-max-iter" not in have:
+        parser.add_argument("--newton-max-iter", type=positive_int, default=None,
+                            help=f"corrector iterations before a step is refused and halved "
+                                 f"(default {S.newton_max_iter})")
+    if "--max-angle" not in have:
+        parser.add_argument("--max-angle", type=positive_float, default=None,
+                            help=f"largest angle between consecutive tangents, rad: a larger "
+                                 f"turn refuses the step (default {S.max_angle:g})")
+    if "--newton-tol" not in have:
+        parser.add_argument("--newton-tol", type=positive_float, default=None,
+                            help=f"corrector tolerance on the residual and the last step "
+                                 f"(default {S.newton_tol:g})")
+    if "--locate-tol" not in have:
+        parser.add_argument("--locate-tol", type=positive_float, default=None,
+                            help=f"arclength tolerance of the location of special points "
+                                 f"(default {S.locate_tol:g})")
+    if "--locate-max-iter" not in have:
+        parser.add_argument("--locate-max-iter", type=positive_int, default=None,
+                            help=f"iterations of a special point's location before it is "
+                                 f"marked approximate (default {S.locate_max_iter})")
+
+
+def corrector_settings(args) -> dict:
+    """The :data:`CORRECTOR_OPTIONS` given on the command line, as ContinuationSettings
+    keywords (those not given are left out: the command's defaults apply)."""
+    return {field: getattr(args, field) for field in CORRECTOR_OPTIONS
+            if getattr(args, field, None) is not None}
+
+
 def show_progress(args, default: bool = True) -> bool:
     """Whether a command shows progress: never with ``--quiet``, always with ``--verbose``
     (or its own ``--progress``), else ``default``."""

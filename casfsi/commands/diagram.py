@@ -32,7 +32,7 @@ from .common import (CommandError, CommandFailed, Stopwatch, add_model_arguments
                      continuation_settings, draw_figure, int_range, positive_float, positive_int,
                      show_progress, timing)
 from .frc import (_amplitude_param, _mesh_defaults, _rest_state, _system,
-                  add_response_arguments)
+                  add_response_arguments, add_step_arguments, branch_settings)
 
 
 def add_arguments(parser):
@@ -47,8 +47,7 @@ def add_arguments(parser):
                              "[continuation] ntst, else 40)")
     parser.add_argument("--ncol", type=int_range(2, 7), default=None,
                         help="collocation points per interval, 2..7 (default 4)")
-    parser.add_argument("--ds-max", type=positive_float, default=None,
-                        help="largest arclength step (default 0.05)")
+    add_step_arguments(parser)
     parser.add_argument("--max-steps", type=positive_int, default=None,
                         help="continuation steps per branch (default 1000)")
     parser.add_argument("--tol", type=positive_float, default=1e-6,
@@ -98,9 +97,7 @@ def run(args) -> dict:
         raise CommandError("--from and --to are equal")
     kinds = _kinds(args.kinds)
     _mesh_defaults(args, getattr(case, "continuation", None) or {})
-    settings = continuation_settings(ds=min(0.01, args.ds_max), ds_max=args.ds_max,
-                                     max_steps=args.max_steps,
-                                     progress=show_progress(args, default=False))
+    settings = branch_settings(args, show_progress(args, default=False))
     kw = {}
     if system.is_forced:
         if args.param == system.forcing_parameter and min(args.lam_from, args.lam_to) <= 0.0:

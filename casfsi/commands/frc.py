@@ -63,8 +63,8 @@ import time
 
 import numpy as np
 
-from .common import (CommandError, CommandFailed, Stopwatch, add_model_arguments,
-                     continuation_settings, draw_figure, finite_float, int_range,
+from .common import (CommandError, CommandFailed, Stopwatch, add_corrector_arguments,
+                     add_model_arguments, continuation_settings, corrector_settings, draw_figure, finite_float, int_range,
                      parse_case_set, positive_float, positive_int, show_progress,
                      system_from_args, timing)
 from ..continuation.checkpoint import continue_checkpointed
@@ -88,6 +88,34 @@ def add_response_arguments(parser):
                         help="forcing amplitude ramped from 0 first (default flow.ratio, or F)")
 
 
+def add_step_arguments(parser):
+    """``--ds``, ``--ds-max`` and the corrector controls (``--ds-min``,
+    ``--newton-max-iter``, ``--max-angle``, ``--newton-tol``) of ``frc`` and ``diagram``."""
+    parser.add_argument("--ds", type=positive_float, default=None,
+                        help="initial arclength step (default: min(0.01, --ds-max))")
+    parser.add_argument("--ds-max", type=positive_float, default=None,
+                        help="largest arclength step (default: [continuation] ds_max, else "
+                             "0.05)")
+    add_corrector_arguments(parser)
+
+
+def branch_settings(args, progress: bool):
+    """ContinuationSettings of frc/diagram from --ds, --ds-max, --max-steps and the
+    corrector options (checked: a CommandError names the offending option)."""
+    from ..continuation.core import ContinuationSettings
+    ds_min = getattr(args, "ds_min", None) or ContinuationSettings.ds_min
+    if args.ds_max < ds_min:
+        raise CommandError(f"--ds-max {args.ds_max:g}: must be >= the smallest step "
+                           f"ds_min = {ds_min:g} (--ds-min)")
+    ds = getattr(args, "ds", None)
+    if ds is not None and not ds_min <= ds <= args.ds_max:
+        raise CommandError(f"--ds {ds:g}: must be within [--ds-min, --ds-max] = "
+                           f"[{ds_min:g}, {args.ds_max:g}]")
+    return continuation_settings(ds=ds if ds is not None else min(0.01, args.ds_max),
+                                 ds_max=args.ds_max, max_steps=args.max_steps,
+                                 progress=progress, **corrector_settings(args))
+
+
 def add_arguments(parser):
     add_response_arguments(parser)
     parser.add_argument("--switch", choices=_SWITCHABLE, default=None,
@@ -98,9 +126,7 @@ def add_arguments(parser):
     parser.add_argument("--ncol", type=int_range(2, 7), default=None,
                         help="collocation points per interval, 2..7 (default: [continuation] "
                              "ncol, else 4)")
-    parser.add_argument("--ds-max", type=positive_float, default=None,
-                        help="largest arclength step (default: [continuation] ds_max, else "
-                             "0.05)")
+    add_step_arguments(parser)
     parser.add_argument("--max-steps", type=positive_int, default=None,
                         help="continuation steps (default: [continuation] max_steps, else "
                              "1000)")
@@ -187,9 +213,12 @@ def curves_and_tori(args, branch, problem, settings) -> dict:
         for sp in branch.of_kind("TR"):
             eps = 1e-3 * max(max(sp.point.record.get("amplitude", {}).values(), default=0.0),
                              1e-3)
-            ts = dataclasses.replace(settings, ds=eps, ds_min=1e-4 * eps, ds_max=settings.ds_max,
-                                     max_steps=args.torus_steps, newton_tol=1e-8,
-                                     newton_max_iter=12, lam_min=lo, lam_max=hi)
+            corr = corrector_settings(args)  # --newton-max-iter etc. reach the torus too
+            ts = dataclasses.replace(settings, ds=eps, ds_min=corr.get("ds_min", 1e-4 * eps),
+                                     ds_max=settings.ds_max, max_steps=args.torus_steps,
+                                     newton_tol=corr.get("newton_tol", 1e-8),
+                                     newton_max_iter=corr.get("newton_max_iter", 12),
+                                     lam_min=lo, lam_max=hi)
             try:
                 tb = continue_torus(branch, sp, ts, harmonics=args.torus_harmonics,
                                     amplitude0=eps)
@@ -386,13 +415,7 @@ def run(args) -> dict:
     amp = _amplitude_param(args, system)
     check_curve_arguments(args, system)
     _mesh_defaults(args, getattr(case, "continuation", None) or {})
-    from ..continuation.core import ContinuationSettings
-    if args.ds_max < ContinuationSettings.ds_min:
-        raise CommandError(f"--ds-max {args.ds_max:g}: must be >= the smallest step "
-                           f"ds_min = {ContinuationSettings.ds_min:g}")
-    settings = continuation_settings(ds=min(0.01, args.ds_max), ds_max=args.ds_max,
-                                     max_steps=args.max_steps,
-                                     progress=show_progress(args, default=False))
+    settings = branch_settings(args, show_progress(args, default=False))
     check_checkpoint_every(args)
     with Stopwatch() as sw:
         if args.resume:

@@ -33,7 +33,8 @@ import sys
 import numpy as np
 
 from ..verbosity import summary_line
-from .common import (CommandError, CommandFailed, Stopwatch, continuation_settings,
+from .common import (CommandError, CommandFailed, Stopwatch, add_corrector_arguments,
+                     continuation_settings, corrector_settings,
                      draw_figure, finite_float, positive_float, positive_int, show_progress,
                      system_from_args, timing)
 from ..continuation.checkpoint import continue_checkpointed
@@ -48,9 +49,12 @@ def add_arguments(parser):
     parser.add_argument("--ds", type=positive_float, default=None,
                         help="initial step, in [1e-9, 0.1] × the range (default: the case's "
                              "[continuation] ds, else 1%% of the range)")
+    parser.add_argument("--ds-max", type=positive_float, default=None,
+                        help="largest step (default 0.1 × the range)")
     parser.add_argument("--max-steps", type=positive_int, default=None,
                         help="continuation steps (default: the case's [continuation] "
                              "max_steps, else 300)")
+    add_corrector_arguments(parser)  # --ds-min, --newton-max-iter, --max-angle, --newton-tol
     parser.add_argument("--switch", choices=["BP"], default=None,
                         help="also follow the branch bifurcating at a branch point")
     parser.add_argument("--switch-index", type=positive_int, default=1,
@@ -163,16 +167,19 @@ def run(args) -> dict:
 
 def _settings(args, case, lam0, span):
     """ContinuationSettings of the branch from lam0 over span (checked before any work):
-    |ds| within [1e-9, 0.1] × |span|; --ds and --max-steps default to the case's
-    ``[continuation]`` values."""
+    ds within [--ds-min, --ds-max] (default [1e-9, 0.1] × |span|); --ds and --max-steps
+    default to the case's ``[continuation]`` values; the corrector options as given."""
     hints = case.continuation
     ds = args.ds if args.ds is not None else hints.get("ds", 0.01 * abs(span))
-    lo, hi = 1e-9 * abs(span), abs(span) / 10
+    corr = corrector_settings(args)
+    lo = corr.pop("ds_min", 1e-9 * abs(span))
+    hi = getattr(args, "ds_max", None) or abs(span) / 10
     if not lo <= ds <= hi:
-        raise CommandError(f"--ds {ds:g}: must be within [{lo:g}, {hi:g}], 1e-9 to 0.1 times "
-                           f"the range |--to - {args.param}| = {abs(span):g}")
+        raise CommandError(f"--ds {ds:g}: must be within [{lo:g}, {hi:g}] (--ds-min, --ds-max; "
+                           f"defaults 1e-9 and 0.1 times the range |--to - {args.param}| = "
+                           f"{abs(span):g})")
     return continuation_settings(
-        ds=ds, ds_max=hi, ds_min=lo,
+        ds=ds, ds_max=hi, ds_min=lo, **corr,
         max_steps=args.max_steps if args.max_steps is not None else hints.get("max_steps", 300),
         direction=1 if span > 0 else -1, lam_min=min(lam0, args.to), lam_max=max(lam0, args.to),
         progress=show_progress(args, default=False))
