@@ -37,7 +37,7 @@ from .commands.common import (CommandError, CommandFailed, add_model_arguments,
 
 COMMANDS = ("info", "modes", "static", "frc", "simulate", "poincare", "lyapunov", "codegen",
             "study")
-_HELPERS = ("common",)
+_HELPERS = ("common", "schema")
 
 
 def discover_commands() -> tuple[dict, dict]:
