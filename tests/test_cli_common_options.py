@@ -215,3 +215,20 @@ def test_static_from_is_the_start_value():
     args = bp().parse_args(["static", "plate-pulsatile", "--param", "flow.U", "--from", "1",
                             "--to", "2"])
     assert (args.lam_from, args.to) == (1.0, 2.0)
+
+
+def test_progress_follows_the_verbosity():
+    import argparse
+    from casfsi.commands.common import show_progress
+    ns = lambda level, progress=False: argparse.Namespace(verbosity=level, progress=progress)
+    # continuation (default off): --verbose or --progress; simulations (default on): not quiet
+    assert [show_progress(ns(v), default=False) for v in (0, 1, 2)] == [False, False, True]
+    assert show_progress(ns(1, progress=True), default=False)
+    assert [show_progress(ns(v)) for v in (0, 1, 2)] == [False, True, True]
+    assert not show_progress(ns(0, progress=True))
+
+
+def test_inplane_the_case_cannot_take_is_a_one_line_error(capsys):
+    assert main(["modes", "shell-isotropic", "--inplane", "quasi-static"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "--inplane quasi-static" in err and "plates" in err

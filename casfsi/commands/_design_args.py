@@ -60,11 +60,17 @@ def system_for(args, design=None):
     """(case, system, p): the case with --case-set overrides, its System with the design
     variables of --design (else ``design``, else the case's [design] table), parameters with
     the --set values."""
-    from .common import load_case_from_args, parse_set
+    from .common import CommandError, load_case_from_args, parse_set
     from ..model.lagrange import system_from_case
     case = load_case_from_args(args)    # --case-set and --set applied
-    system = system_from_case(case, design=parse_design(args.design) or design,
-                              inplane=getattr(args, "inplane", None) or "dynamic")
+    inplane = getattr(args, "inplane", None) or "dynamic"
+    try:
+        system = system_from_case(case, design=parse_design(args.design) or design,
+                                  inplane=inplane)
+    except (ValueError, NotImplementedError) as err:
+        if inplane == "dynamic":
+            raise
+        raise CommandError(f"--inplane {inplane}: {err}") from None
     if not system.design:
         raise CaseError("design: no design variables; give --design NAME or a [design] table")
     values = {k: v for k, v in parse_set(getattr(args, "set", None)).items()

@@ -413,7 +413,7 @@ def system_from_args(args):
     try:
         system = (System.from_case(case) if inplane == "dynamic"
                   else System.from_case(case, inplane=inplane))
-    except ValueError as exc:
+    except (ValueError, NotImplementedError) as exc:
         if inplane == "dynamic":
             raise
         raise CommandError(f"--inplane {inplane}: {exc}") from exc

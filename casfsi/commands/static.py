@@ -146,8 +146,8 @@ def run(args) -> dict:
                            "status": new.status, "message": new.message,
                            "special_points": s_summ["special_points"], "branch": s_summ["branch"],
                            "warnings": list(s_summ.get("warnings", []))}
-        print(f"switched at {bp.kind.value} {args.switch_index} ({args.param}={bp.lam:.8g}): "
-              f"{len(new.points)} points, status {new.status}")
+        summary_line(f"switched at {bp.kind.value} {args.switch_index} ({args.param}="
+                     f"{bp.lam:.8g}): {len(new.points)} points, status {new.status}")
     for w in out["warnings"] + out.get("switched", {}).get("warnings", []):
         print(f"WARNING: {w}")
     out["timing"] = timing(build_s=system.meta.get("build_s", sw_build.wall_s),
