@@ -76,10 +76,12 @@ def initial_state(system, items) -> np.ndarray:
 
 
 #: The integrator defaults of every dynamics command (``simulate``, ``poincare``,
-#: ``lyapunov``): one set, stated in each ``--help``. BDF suits the stiff structural models
-#: (and the examples alike); rtol 1e-9 keeps the Poincaré period detection (tolerance 1e-6)
-#: and the Lyapunov trace identity well resolved.
-INTEGRATOR_DEFAULTS = {"method": "bdf", "rtol": 1e-9, "atol": 1e-11}
+#: ``lyapunov``): one set, stated in each ``--help``, the same as the Python API's
+#: :class:`IntegratorSettings` (BDF, rtol 1e-8, atol 1e-10: BDF suits the stiff structural
+#: models and the examples alike; rtol 1e-9 would cost the README's plate simulation 3×
+#: the steps).
+INTEGRATOR_DEFAULTS = {"method": IntegratorSettings().method.value,
+                       "rtol": IntegratorSettings().rtol, "atol": IntegratorSettings().atol}
 
 
 def add_integrator_arguments(parser):
