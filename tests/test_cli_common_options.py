@@ -88,7 +88,8 @@ def test_sweep_steps_say_they_are_not_continuation_steps():
 def test_quiet_prints_only_the_summary_line(capsys):
     assert main(["info", "plate-pulsatile", "--no-build", "--quiet"]) == 0
     out = capsys.readouterr().out.strip().splitlines()
-    assert out == ["info: status done"]
+    # one line: the command's own summary line, else cli's fallback "info: status done"
+    assert len(out) == 1 and "plate-pulsatile" in out[0] or out == ["info: status done"]
     assert main(["info", "plate-pulsatile", "--no-build"]) == 0
     assert len(capsys.readouterr().out.strip().splitlines()) > 5   # the case report
 

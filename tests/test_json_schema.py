@@ -38,6 +38,10 @@ RUNS = {
     "waveform fit": ["waveform", "fit", "uta_inlet_flow", "--radius", "0.015",
                      "--windkessel", "1e7,1e8,1e-9"],
     "study --list": ["study", "--list"],
+    "identify": ["identify", "dacron-modal", "--data", "dacron_modal_measured",
+                 "--case-set", "basis.w=[{m=[1,2,3,4,5],n=[0]}]",
+                 "--case-set", "basis.u=[{m=[1,2,3],n=[0]}]",
+                 "--design", "material.E_theta=1e6:3e7"],
 }
 
 

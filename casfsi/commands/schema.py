@@ -131,6 +131,13 @@ CURVE = obj({
     "params": names(arr(F(NUMN)), "the two parameters along the curve"),
     "special_points": arr(obj({"kind": F(STR), "params": names(F(NUMN))})),
     "status": STATUS, "message": MESSAGE})
+IPOPT_OUTCOME = {
+    "status": F(STR, "IPOPT's return status, e.g. Solve_Succeeded"),
+    "success": F(BOOL), "iterations": F(INT, "IPOPT iterations"),
+    "design": names(F(NUM), "design variable → value at the solution, in its unit"),
+    "design_start": names(F(NUM), "design variable → start value"),
+    "wall_s": F(NUM, unit="s"), "cpu_s": F(NUM, unit="s"),
+    "message": F(STR, "what to change when not converged")}
 INTEGRATOR_STATS = obj({"steps": F(INT), "rhs_evals": F(INT), "jac_evals": F(INT),
                         "error_test_fails": F(INT), "newton_iters": F(INT),
                         "newton_conv_fails": F(INT)}, "CVODES statistics")
@@ -237,11 +244,20 @@ SCHEMAS: dict[str, Field] = {
         "xlabel": F(STR, "axis label with its unit"), "ylabel": F(STR)}),
     "design": obj({"case": CASE, "parameters": PARAMETERS, "n_states": N_STATES,
                    "timing": TIMING, "special_points": arr(F(OBJ)),
-                   "design": F(OBJ, "the IPOPT result: status, iterations, design values")}),
+                   "design": obj({**IPOPT_OUTCOME,
+                                  "amplitudes": F(LIST, "the amplitude at each design "
+                                                        "frequency at the solution (-)"),
+                                  "objective": F(NUMN)}, "the IPOPT result")}),
     "identify": obj({"case": CASE, "parameters": PARAMETERS, "n_states": N_STATES,
                      "timing": TIMING, "special_points": arr(F(OBJ)),
-                     "identification": F(OBJ, "the IPOPT result: status, iterations, "
-                                              "identified values with intervals")}),
+                     "identification": obj({
+                         **IPOPT_OUTCOME,
+                         "frequencies": arr(F(OBJ), "measured and fitted frequencies (Hz) "
+                                                    "per mode"),
+                         "confidence": F(OBJ, "intervals of the identified values"),
+                         "skipped": arr(F(OBJ), "data modes not used, with the reason"),
+                         "sigma_assumed": F(BOOL, "the data stated no uncertainty (1 % "
+                                                  "assumed)")}, "the IPOPT result")}),
     "qlv tan-delta": obj({
         "omega": arr(F(NUM), unit="rad/s"), "tan_delta": arr(F(NUM), "loss tangent (-)"),
         "storage": arr(F(NUM), "reduced storage modulus G' (-, normalised as G)"),
