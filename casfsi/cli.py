@@ -1,4 +1,5 @@
-"""The ``casfsi`` command line: ``casfsi CMD [CASE] [--set NAME=VALUE ...] [--json PATH]``.
+"""The ``casfsi`` command line: ``casfsi CMD [CASE] [--set NAME=VALUE ...] [--json PATH]
+[--plot PATH] [--quiet | --verbose]`` (and ``--case-set``/``--inplane`` where a model is built).
 
 Subcommands are the modules of :mod:`casfsi.commands` (see its docstring for the contract);
 a module that is missing or fails to import is listed as unavailable and does not break the

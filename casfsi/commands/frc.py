@@ -1,7 +1,8 @@
 r"""Periodic-orbit branch of a forced case (frequency response when NAME is Ω).
 
 ``casfsi frc CASE --param NAME --from A --to B [--amplitude-param P] [--switch KIND]
-[--ntst N] [--ncol M] [--ds-max DS] [--max-steps K] [--inplane dynamic|quasi-static]
+[--ntst N] [--ncol M] [--ds DS] [--ds-max DS] [--max-steps K] [--ds-min, --newton-max-iter,
+--max-angle, --newton-tol, --locate-tol, --locate-max-iter] [--inplane dynamic|quasi-static]
 [--case-set KEY=VALUE] [--checkpoint PATH [--checkpoint-every K]] [--resume PATH]``:
 the static state of the mean system
 (pulsation amplitudes set to 0, as in ``casfsi static``) is a constant periodic orbit at
