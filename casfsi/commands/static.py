@@ -1,6 +1,6 @@
 """Equilibrium branch in one runtime parameter, with LP/BP/HB points.
 
-``casfsi static CASE --param NAME --to VALUE [--ds DS] [--max-steps K]``: starts from the
+``casfsi static CASE --param NAME [--from A] --to VALUE [--ds DS] [--max-steps K]``: starts from the
 loaded static state of docs/physics.md §8.1 at the case's parameter values (continuation in the load
 factor from q = 0), then follows the equilibria of the full first-order System in NAME from
 its current value to VALUE with :class:`casfsi.continuation.equilibria.EquilibriumProblem`
@@ -32,21 +32,29 @@ import sys
 
 import numpy as np
 
-from .common import (CommandError, CommandFailed, Stopwatch, continuation_settings,
-                     draw_figure, finite_float, positive_float, positive_int, system_from_args,
-                     timing)
+from ..verbosity import summary_line
+from .common import (CommandError, CommandFailed, Stopwatch, add_corrector_arguments,
+                     continuation_settings, corrector_settings,
+                     draw_figure, finite_float, positive_float, positive_int, show_progress,
+                     system_from_args, timing)
 from ..continuation.checkpoint import continue_checkpointed
 
 
 def add_arguments(parser):
     parser.add_argument("--param", required=True, help="continuation parameter (dotted name)")
+    parser.add_argument("--from", dest="lam_from", type=finite_float, default=None,
+                        metavar="VALUE", help="start value of --param (default: its case "
+                             "value; the same as --set PARAM=VALUE)")
     parser.add_argument("--to", type=finite_float, required=True, help="target value")
     parser.add_argument("--ds", type=positive_float, default=None,
                         help="initial step, in [1e-9, 0.1] × the range (default: the case's "
                              "[continuation] ds, else 1%% of the range)")
+    parser.add_argument("--ds-max", type=positive_float, default=None,
+                        help="largest step (default 0.1 × the range)")
     parser.add_argument("--max-steps", type=positive_int, default=None,
                         help="continuation steps (default: the case's [continuation] "
                              "max_steps, else 300)")
+    add_corrector_arguments(parser)  # --ds-min, --newton-max-iter, --max-angle, --newton-tol
     parser.add_argument("--switch", choices=["BP"], default=None,
                         help="also follow the branch bifurcating at a branch point")
     parser.add_argument("--switch-index", type=positive_int, default=1,
@@ -84,6 +92,8 @@ def run(args) -> dict:
                            f"{list(system.param_names)}")
     p = system.params({k: 0.0 for k in system.param_names if _pulsation(k)}, base=p)
     i = system.param_index(args.param)
+    if getattr(args, "lam_from", None) is not None:
+        p = system.params({args.param: args.lam_from}, base=p)
     lam0 = float(p[i])
     span = args.to - lam0
     if span == 0.0:
@@ -118,9 +128,9 @@ def run(args) -> dict:
                 bp = bps[args.switch_index - 1]
                 switched = (bp, _switched(args, branch, bp, settings, problem))
     summ = branch.summary()
-    print(f"{args.param}: {lam0:g} -> {args.to:g}: {len(branch.points)} points, status "
-          f"{branch.status}; special points: "
-          f"{[(sp['kind'], sp.get('params', {}).get(args.param)) for sp in summ['special_points']]}")
+    summary_line(f"{args.param}: {lam0:g} -> {args.to:g}: {len(branch.points)} points, status "
+                 f"{branch.status}; special points: "
+                 f"{[(sp['kind'], sp.get('params', {}).get(args.param)) for sp in summ['special_points']]}")
     steps = len(branch.points)
     out = {"case": case.name, "parameters": dict(zip(system.param_names, map(float, p))),
            "n_states": system.n_states,
@@ -140,8 +150,8 @@ def run(args) -> dict:
                            "status": new.status, "message": new.message,
                            "special_points": s_summ["special_points"], "branch": s_summ["branch"],
                            "warnings": list(s_summ.get("warnings", []))}
-        print(f"switched at {bp.kind.value} {args.switch_index} ({args.param}={bp.lam:.8g}): "
-              f"{len(new.points)} points, status {new.status}")
+        summary_line(f"switched at {bp.kind.value} {args.switch_index} ({args.param}="
+                     f"{bp.lam:.8g}): {len(new.points)} points, status {new.status}")
     for w in out["warnings"] + out.get("switched", {}).get("warnings", []):
         print(f"WARNING: {w}")
     out["timing"] = timing(build_s=system.meta.get("build_s", sw_build.wall_s),
@@ -162,18 +172,22 @@ def run(args) -> dict:
 
 def _settings(args, case, lam0, span):
     """ContinuationSettings of the branch from lam0 over span (checked before any work):
-    |ds| within [1e-9, 0.1] × |span|; --ds and --max-steps default to the case's
-    ``[continuation]`` values."""
+    ds within [--ds-min, --ds-max] (default [1e-9, 0.1] × |span|); --ds and --max-steps
+    default to the case's ``[continuation]`` values; the corrector options as given."""
     hints = case.continuation
     ds = args.ds if args.ds is not None else hints.get("ds", 0.01 * abs(span))
-    lo, hi = 1e-9 * abs(span), abs(span) / 10
+    corr = corrector_settings(args)
+    lo = corr.pop("ds_min", 1e-9 * abs(span))
+    hi = getattr(args, "ds_max", None) or abs(span) / 10
     if not lo <= ds <= hi:
-        raise CommandError(f"--ds {ds:g}: must be within [{lo:g}, {hi:g}], 1e-9 to 0.1 times "
-                           f"the range |--to - {args.param}| = {abs(span):g}")
+        raise CommandError(f"--ds {ds:g}: must be within [{lo:g}, {hi:g}] (--ds-min, --ds-max; "
+                           f"defaults 1e-9 and 0.1 times the range |--to - {args.param}| = "
+                           f"{abs(span):g})")
     return continuation_settings(
-        ds=ds, ds_max=hi, ds_min=lo,
+        ds=ds, ds_max=hi, ds_min=lo, **corr,
         max_steps=args.max_steps if args.max_steps is not None else hints.get("max_steps", 300),
-        direction=1 if span > 0 else -1, lam_min=min(lam0, args.to), lam_max=max(lam0, args.to))
+        direction=1 if span > 0 else -1, lam_min=min(lam0, args.to), lam_max=max(lam0, args.to),
+        progress=show_progress(args, default=False))
 
 
 def checkpointing(args):
