@@ -189,8 +189,7 @@ SCHEMAS: dict[str, Field] = {
     "diagram": obj({
         "case": CASE, "parameters": PARAMETERS, "n_states": N_STATES, "timing": TIMING,
         "param": F(STR, "the continuation parameter"),
-        "units": F((STR, OBJ), "unit of --param (a string; or name → unit, see above)",
-                   required=False),
+        "param_unit": F(STR, "unit of --param"),
         "range": arr(F(NUM), "[--from, --to]"), "depth": F(INT), "kinds": arr(F(STR)),
         "tol": F(NUM), "n_branches": F(INT),
         "branches": arr(obj({"index": F(INT), "parent": F(INTN), "depth": F(INT),

@@ -131,7 +131,7 @@ class BifurcationDiagram:
                     None)
 
     def summary(self) -> dict:
-        """JSON-ready summary: ``{"param", "units", "range", "depth", "kinds", "tol",
+        """JSON-ready summary: ``{"param", "param_unit", "range", "depth", "kinds", "tol",
         "n_branches", "branches": [{index, parent, depth, family, period_multiple, from,
         direction, status, message, n_points, range}], "special_points": [...] (each once, see
         :meth:`special_points`), "failures"}``."""
@@ -145,7 +145,7 @@ class BifurcationDiagram:
                          "direction": n.direction, "status": n.branch.status,
                          "message": n.branch.message, "n_points": len(n.branch),
                          "range": [float(lam.min()), float(lam.max())] if lam.size else None})
-        return json_clean({"param": self.param, "units": self.units,
+        return json_clean({"param": self.param, "param_unit": self.units,
                             "range": list(self.range), "depth": self.depth,
                             "kinds": list(self.kinds), "tol": self.tol,
                             "n_branches": len(self.nodes), "branches": rows,
