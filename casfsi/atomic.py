@@ -5,13 +5,16 @@ branches, sweep items, compiled libraries and their integrity records): the cont
 to a temporary file in the target's folder, which is then renamed over the target with
 ``os.replace`` (atomic on one file system). An interrupted or failed write (Ctrl-C, a full
 disk, an exception in ``write``) leaves the previous file untouched and removes the temporary.
-It also writes the JSON summaries of the commands (``casfsi.commands.common.write_json``,
-which adds the checks of the target and keeps its permissions) and the ``.npz`` files of
+It also writes JSON files (:func:`write_json`: numpy-safe, strict, the target's permissions
+kept; the commands' ``casfsi.commands.common.write_json`` adds the checks of the target the
+command line reports as errors) and the ``.npz`` files of
 :class:`casfsi.dynamics.trajectory.Trajectory` and :class:`casfsi.dynamics.poincare.Diagram`.
 """
 from __future__ import annotations
 
+import json
 import os
+import stat
 import tempfile
 from pathlib import Path
 from typing import Callable
@@ -47,3 +50,36 @@ def atomic_write(path, write: Callable[[Path], None], *, suffix: str = ".tmp") -
 def atomic_write_text(path, text: str) -> Path:
     """Create the text file ``path`` (UTF-8) atomically."""
     return atomic_write(path, lambda tmp: tmp.write_text(text, encoding="utf-8"))
+
+
+def write_json(path, obj) -> Path:
+    """Write ``obj`` as JSON (numpy-safe by :func:`casfsi.jsonutil.to_jsonable`, strict:
+    NaN/inf written as null, indent 2) atomically; returns ``path``.
+
+    A symlink is followed and the file it names is replaced (the link stays); a target that is
+    a directory, device, FIFO or socket is never replaced (``IsADirectoryError`` /
+    ``FileExistsError``). A replaced file keeps its permissions; a new one gets 0o666 minus the
+    umask, as ``open`` would. The folder must exist."""
+    from .jsonutil import to_jsonable
+    target = Path(os.path.realpath(path))
+    if target.is_dir():
+        raise IsADirectoryError(f"{path}: is a directory, not a JSON file")
+    if target.exists() and not target.is_file():
+        raise FileExistsError(f"{path}: exists and is not a regular file; not replaced")
+    text = json.dumps(to_jsonable(obj), indent=2, allow_nan=False)
+    mode = (stat.S_IMODE(os.stat(target).st_mode) if target.exists()
+            else 0o666 & ~_umask())
+
+    def write(tmp: Path) -> None:
+        with open(tmp, "w") as fh:
+            fh.write(text + "\n")
+        os.chmod(tmp, mode)
+
+    atomic_write(target, write)
+    return Path(path)
+
+
+def _umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask

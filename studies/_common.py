@@ -48,9 +48,12 @@ def study_parser(doc: str, *, quick: str, out_dir, outputs: str,
 
 
 def write_summary(summary: dict, json_path, out_dir, name: str, log=print) -> Path:
-    """Write a study's summary to ``json_path`` or ``out_dir/<name>.json``; ``log`` the path."""
-    from casfsi.commands.common import write_json
-    path = write_json(json_path or Path(out_dir) / f"{name}.json", summary)
+    """Write a study's summary to ``json_path`` or ``out_dir/<name>.json`` (folder created;
+    atomic, numpy-safe: :func:`casfsi.atomic.write_json`); ``log`` the path."""
+    from casfsi.atomic import write_json
+    path = Path(json_path or Path(out_dir) / f"{name}.json")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    write_json(path, summary)
     log(f"summary written to {path}")
     return path
 
@@ -63,7 +66,8 @@ def parse_formats(text: str) -> tuple:
 
 def save_json(obj, path: Path, files: list, log=print) -> Path:
     """Write ``obj`` as JSON (numpy-safe, atomic), record it in ``files``, ``log`` the path."""
-    from casfsi.commands.common import write_json
+    from casfsi.atomic import write_json
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
     write_json(path, obj)
     files.append(str(path))
     log(f"  saved {path}")

@@ -7,17 +7,16 @@ summaries written before figures (:func:`draw_figure`)."""
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 import stat
-import time
 from pathlib import Path
 from typing import Iterable
 
 from .. import verbosity
-from ..atomic import atomic_write
+from ..atomic import write_json as atomic_write_json
 from ..case import Case, CaseError, load_case
+from ..timing import Stopwatch  # noqa: F401  (re-exported: the commands' stopwatch)
 from ..jsonutil import to_jsonable  # noqa: F401  (re-exported: the commands' JSON cleaner)
 from ..verbosity import summary_line  # noqa: F401  (re-exported: shown even with --quiet)
 
@@ -431,60 +430,15 @@ def timing(build_s: float | None = None, wall_s: float | None = None,
             "cpu_per_step_s": per}
 
 
-class Stopwatch:
-    """Wall and CPU time of a block: ``with Stopwatch() as sw: ...; sw.wall_s, sw.cpu_s``.
-
-    ``cpu_s`` is this process's CPU time; ``child_cpu_s`` the CPU time of the child processes
-    that finished inside the block (the C compiler of a build: gcc runs as a child and is
-    invisible to ``cpu_s``); ``total_cpu_s`` their sum, the honest cost of a build."""
-
-    @staticmethod
-    def _children() -> float:
-        t = os.times()
-        return t.children_user + t.children_system
-
-    def __enter__(self):
-        self._w, self._c, self._k = time.perf_counter(), time.process_time(), self._children()
-        return self
-
-    def __exit__(self, *exc):
-        self.wall_s = time.perf_counter() - self._w
-        self.cpu_s = time.process_time() - self._c
-        self.child_cpu_s = self._children() - self._k
-        self.total_cpu_s = self.cpu_s + self.child_cpu_s
-        return False
-
-
 def write_json(path, summary: dict) -> Path:
-    """Write ``summary`` as JSON (numpy-safe, strict: NaN/inf written as null), atomically
-    (:func:`casfsi.atomic.atomic_write`: a temporary file in the same folder, then renamed).
-    Returns the path.
-
-    The target is checked by :func:`check_output_file`: a symlink is followed and the file it
-    names is replaced (the link stays), a directory, device, FIFO or socket is never replaced
-    (CommandError). A replaced file keeps its permissions; a new one gets 0o666 minus the
-    umask, as ``open`` would.
-    """
+    """Write ``summary`` as JSON with :func:`casfsi.atomic.write_json` (numpy-safe, strict:
+    NaN/inf written as null, atomic, the target's permissions kept), after
+    :func:`check_output_file` (a directory, device, FIFO or socket target is a CommandError
+    naming ``--json``; a symlink is followed and the file it names replaced). Returns the
+    path."""
     path = Path(path)
     check_output_file(path, "--json")
-    target = Path(os.path.realpath(path))
-    text = json.dumps(to_jsonable(summary), indent=2, allow_nan=False)
-    mode = (stat.S_IMODE(os.stat(target).st_mode) if target.exists()
-            else 0o666 & ~_umask())
-
-    def write(tmp: Path) -> None:
-        with open(tmp, "w") as fh:
-            fh.write(text + "\n")
-        os.chmod(tmp, mode)
-
-    atomic_write(target, write)
-    return path
-
-
-def _umask() -> int:
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return mask
+    return atomic_write_json(path, summary)
 
 
 def draw_figure(args, summary: dict, draw) -> None:

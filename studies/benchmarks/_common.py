@@ -12,8 +12,8 @@ import casadi as ca
 import numpy as np
 
 from casfsi import System
-from casfsi.commands.common import Stopwatch
-from casfsi.commands.common import write_json as _write_json
+from casfsi.atomic import write_json as _write_json
+from casfsi.timing import Stopwatch
 
 
 def oscillator(kind: str, *, zeta=0.05, alpha=1.0, F=0.1, Omega=1.0, eps=0.0,
@@ -153,9 +153,10 @@ def report_curves(curves: list, timing: dict) -> None:
 
 
 def write_json(path, summary: dict) -> None:
-    """Write ``summary`` with :func:`casfsi.commands.common.write_json` (atomic, numpy-safe);
-    nothing when ``path`` is None."""
+    """Write ``summary`` with :func:`casfsi.atomic.write_json` (atomic, numpy-safe; folder
+    created); nothing when ``path`` is None."""
     if path is not None:
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
         _write_json(path, summary)
 
 
