@@ -31,9 +31,9 @@ KNOWN_CIRCLES = [
     {"casfsi.continuation.curves", "casfsi.continuation.curves_ns"},
 ]
 #: Upward imports (library -> commands/cli) and private-name imports (module, name) in the
-#: model package, for the same reason (listed so that the lead can remove them after merging).
-KNOWN_UPWARD = {("casfsi.dynamics.cli_support", "casfsi.commands"),
-                ("casfsi.optimize.cli_support", "casfsi.commands")}
+#: model package, for the same reason (listed so that the lead can remove them after merging;
+#: test_known_exceptions_are_still_needed fails on a stale entry).
+KNOWN_UPWARD: set = set()  # (module, upper package), none today
 KNOWN_PRIVATE = {("casfsi.model.resources", "_combinations_with_replacement"),
                  ("casfsi.model.resources", "_multinomial_counts"),
                  ("casfsi.model.resources", "_row_values"),
@@ -222,3 +222,13 @@ def test_no_module_imports_another_modules_private_name():
                 continue  # a private *module* of a package (e.g. commands._dynamics_args)
             bad.append(f"{m}:{line} imports {name} from {dst}")
     assert not bad, "\n".join(bad)
+
+
+def test_known_exceptions_are_still_needed():
+    """Fails once a listed upward or private import is gone: then delete its entry."""
+    private = {(m, name) for m in MODULES for _, name, _ in _imports(m) if name}
+    stale = sorted(KNOWN_PRIVATE - private)
+    upward = {(m, b) for m in MODULES for dst, _, _ in _imports(m)
+              for a, b in KNOWN_UPWARD if m == a and _in(dst, (b,))}
+    stale += sorted(KNOWN_UPWARD - upward)
+    assert not stale, f"no longer needed, remove from the known exceptions: {stale}"
