@@ -9,7 +9,6 @@
 * one full shell build (the 48-dof shell-isotropic-quiescent case, 96 states, compiled) with
   its collocation orbit at the heart rate against a CVODES integration of the same System.
 """
-import math
 import resource
 
 import numpy as np
