@@ -24,7 +24,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from .branch import BranchPoint, PointKind, Stability
-from .newton import newton_solve
+from .newton import newton_solve, sparse_lu
 from .problem import ContinuationProblem
 
 __all__ = ["EquilibriumProblem", "Equilibrium", "find_equilibrium", "hopf_test",
@@ -294,7 +294,7 @@ class EquilibriumProblem(ContinuationProblem):
             return last["G"]
 
         res = newton_solve(lambda yy: np.asarray(G_dG(yy)[0]).reshape(-1),
-                           lambda yy: spla.splu(_sparse(G_dG(yy)[1])), y, tol=tol,
+                           lambda yy: sparse_lu(_sparse(G_dG(yy)[1])), y, tol=tol,
                            ftol=math.inf, max_iter=max_iter)  # residual O(tol²) by then
         y, converged = res.z, res.converged and bool(np.all(np.isfinite(res.z)))
         lam, om = float(y[n]), float(y[n + 1])
@@ -476,7 +476,7 @@ def find_equilibrium(system, x0, p=None, *, t: float = 0.0, tol: float = 1e-10,
     def f_of(v):
         return np.asarray(rhs(t, v, pv)).reshape(-1)
 
-    sol = newton_solve(f_of, lambda v: spla.splu(_sparse(jx(t, v, pv))), x, tol=tol,
+    sol = newton_solve(f_of, lambda v: sparse_lu(_sparse(jx(t, v, pv))), x, tol=tol,
                        max_iter=int(max_iter), backtrack=True, jacobian_name="∂f/∂x")
     x, success, it = sol.z, sol.converged, sol.iterations
     f = f_of(x)

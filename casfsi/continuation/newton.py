@@ -20,8 +20,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.sparse.linalg import splu
 
-__all__ = ["NewtonResult", "newton_solve", "converged"]
+__all__ = ["NewtonResult", "newton_solve", "converged", "sparse_lu"]
 
 
 @dataclass
@@ -62,7 +63,8 @@ def newton_solve(residual, factorize, z0, *, tol: float, max_iter: int,
     ----------
     residual : callable z -> F(z) (ndarray, same length as z)
     factorize : callable z -> object with ``solve(b)`` solving J(z) x = b; raising
-        np.linalg.LinAlgError or RuntimeError marks J singular
+        np.linalg.LinAlgError (from it or from ``solve``) marks J singular (see
+        :func:`sparse_lu`); other exceptions propagate
     z0 : array, initial guess (not modified)
     tol : float, tolerance of the relative step (and of the residual, unless ``ftol``)
     max_iter : int, maximum number of updates
@@ -85,7 +87,7 @@ def newton_solve(residual, factorize, z0, *, tol: float, max_iter: int,
         try:
             fac = factorize(z)
             dz = fac.solve(-F)
-        except (np.linalg.LinAlgError, RuntimeError):
+        except np.linalg.LinAlgError:
             return NewtonResult(z, False, it, f"singular {jacobian_name}", f_norm)
         d_norm = float(np.max(np.abs(dz))) if dz.size else 0.0
         if it > 0 and f_norm <= ftol < math.inf and d_norm > dz_prev:
@@ -114,3 +116,12 @@ def _backtracked(residual, z, dz, f_norm):
         if np.all(np.isfinite(F_new)) and np.max(np.abs(F_new)) < f_norm or step < 1e-4:
             return z_new, F_new
         step *= 0.5
+
+
+def sparse_lu(A):
+    """``scipy.sparse.linalg.splu`` of A (csc), an exactly singular A raising
+    np.linalg.LinAlgError (splu raises RuntimeError) for :func:`newton_solve`."""
+    try:
+        return splu(A)
+    except RuntimeError as err:
+        raise np.linalg.LinAlgError(str(err)) from None
