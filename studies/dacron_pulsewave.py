@@ -752,7 +752,7 @@ def _public(row: dict) -> dict:
 
 
 def _write_partial(path: Path, data) -> None:
-    from casfsi.commands.common import write_json
+    from casfsi.atomic import write_json
     write_json(path, data)
 
 

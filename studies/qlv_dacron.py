@@ -207,7 +207,7 @@ def fit_section(st, out_dir, files) -> dict:
                                          "G_inf": r.G_inf} for d, r in rels.items()}}
     log(f"two-step fit in {fit_s:.1f} s: k = {k:.4f} (per direction "
         f"{out['k_per_direction']}), true {K_REFERENCE}")
-    from casfsi.commands.qlv import fit_figures
+    from casfsi.viscoelastic.plots import fit_figures
     for fmt in st.formats:
         for p in fit_figures(out_dir / f"fit.{fmt}", ext, tests, res["law"], k, rels):
             files.append(str(p))

@@ -212,3 +212,29 @@ def test_no_module_imports_another_modules_private_name():
                 continue  # a private *module* of a package (e.g. commands._dynamics_args)
             bad.append(f"{m}:{line} imports {name} from {dst}")
     assert not bad, "\n".join(bad)
+
+
+def test_known_exceptions_are_still_needed():
+    """Fails once a listed upward or private import is gone: then delete its entry."""
+    private = {(m, name) for m in MODULES for _, name, _ in _imports(m) if name}
+    stale = sorted(KNOWN_PRIVATE - private)
+    upward = {(m, b) for m in MODULES for dst, _, _ in _imports(m)
+              for a, b in KNOWN_UPWARD if m == a and _in(dst, (b,))}
+    stale += sorted(KNOWN_UPWARD - upward)
+    assert not stale, f"no longer needed, remove from the known exceptions: {stale}"
+
+
+def test_studies_use_the_library_not_the_command_line():
+    """The studies sit beside the command line, on the library: none imports
+    ``casfsi.commands`` or ``casfsi.cli`` (the CLI's ``study`` command imports the studies)."""
+    studies = ROOT.parent / "studies"
+    bad = []
+    for path in sorted(studies.rglob("*.py")):
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        for node in ast.walk(tree):
+            names = ([a.name for a in node.names] if isinstance(node, ast.Import) else
+                     [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
+            bad += [f"{path.relative_to(studies.parent)}:{node.lineno} {n}" for n in names
+                    if n.startswith(("casfsi.commands", "casfsi.cli"))]
+    assert len(list(studies.rglob("*.py"))) > 10   # the reader sees the studies
+    assert not bad, f"studies importing the command line: {bad}"

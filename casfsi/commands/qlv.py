@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..viscoelastic.plots import fit_figures
 from .common import CommandError, output_file
 
 CASE_ARGUMENT = "none"
@@ -223,27 +224,3 @@ def write_synthetic(folder: Path, seed: int = 1, noise: float = 0.01, k: float =
                                      noise=noise, rng=rng)
         out[f"relaxation_{d}"] = rel.to_csv(folder / f"relaxation_{d}.csv")
     return out
-
-
-def fit_figures(prefix, ext, tests, law, k, rels) -> list:
-    """Extension and relaxation fits over the data: PREFIX_extension.png, PREFIX_relaxation.png."""
-    from ..viscoelastic.histories import uniaxial_stress_history
-    from ..viscoelastic.plots import plot_extension_fit, plot_relaxation_fit
-    prefix = Path(prefix)
-    stem = prefix.with_suffix("") if prefix.suffix else prefix
-    suffix = prefix.suffix or ".png"
-    ecurves = {}
-    for d in ext:
-        e = np.linspace(0, d.strain.max(), 200)
-        ecurves[d.direction] = {"strain": d.strain, "stress": d.stress, "strain_model": e,
-                                "model": law.uniaxial(d.direction, e)["stress"]}
-    rcurves = {}
-    for d, (data, hist) in tests.items():
-        tm = np.unique(np.concatenate([np.linspace(1e-3, hist.t0, 100),
-                                       hist.t0 + np.geomspace(1e-4, data.time.max() - hist.t0
-                                                              if data.time.max() > hist.t0
-                                                              else 1.0, 200)]))
-        rcurves[d] = {"t": data.time, "stress": data.stress, "t_model": tm, "t0": hist.t0,
-                      "model": uniaxial_stress_history(law.scaled(k), d, rels[d], hist, tm)}
-    return [plot_extension_fit(ecurves, f"{stem}_extension{suffix}"),
-            plot_relaxation_fit(rcurves, f"{stem}_relaxation{suffix}")]

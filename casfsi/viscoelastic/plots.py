@@ -162,3 +162,31 @@ def plot_modal_damping(model: list, measured: list, path, relaxations: dict | No
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
     return save(fig, path)
+
+
+def fit_figures(prefix, ext, tests, law, k, rels) -> list:
+    """Extension and relaxation fits over the data: PREFIX_extension.png, PREFIX_relaxation.png
+    (the figures of ``casfsi qlv --plot`` and of the QLV study); returns their paths."""
+    from pathlib import Path
+
+    import numpy as np
+
+    from .histories import uniaxial_stress_history
+    prefix = Path(prefix)
+    stem = prefix.with_suffix("") if prefix.suffix else prefix
+    suffix = prefix.suffix or ".png"
+    ecurves = {}
+    for d in ext:
+        e = np.linspace(0, d.strain.max(), 200)
+        ecurves[d.direction] = {"strain": d.strain, "stress": d.stress, "strain_model": e,
+                                "model": law.uniaxial(d.direction, e)["stress"]}
+    rcurves = {}
+    for d, (data, hist) in tests.items():
+        tm = np.unique(np.concatenate([np.linspace(1e-3, hist.t0, 100),
+                                       hist.t0 + np.geomspace(1e-4, data.time.max() - hist.t0
+                                                              if data.time.max() > hist.t0
+                                                              else 1.0, 200)]))
+        rcurves[d] = {"t": data.time, "stress": data.stress, "t_model": tm, "t0": hist.t0,
+                      "model": uniaxial_stress_history(law.scaled(k), d, rels[d], hist, tm)}
+    return [plot_extension_fit(ecurves, f"{stem}_extension{suffix}"),
+            plot_relaxation_fit(rcurves, f"{stem}_relaxation{suffix}")]
