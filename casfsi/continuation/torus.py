@@ -116,6 +116,27 @@ def _tail_ratio(C) -> float:
     return float(last / first) if first > 0 else math.inf
 
 
+def _max_deviation(C, refine: int = 16, newton_steps: int = 6) -> np.ndarray:
+    """max over θ of |u_i(θ) − c0_i| for every state i (n,): sampled at refine·(2K+1) points,
+    then Newton on the derivative of the trigonometric polynomial (exact to rounding; the
+    sampled maximum alone is short by up to the grid spacing squared)."""
+    C = np.asarray(C, float)
+    K = (C.shape[1] - 1) // 2
+    H = C.copy()
+    H[:, 0] = 0.0
+    th = np.linspace(0.0, 2 * np.pi, refine * (2 * K + 1), endpoint=False)
+    vals = H @ fourier_basis(th, K)                       # (n, M)
+    t = th[np.argmax(np.abs(vals), axis=1)]
+    k2 = np.repeat(np.arange(1, K + 1), 2) ** 2
+    for _ in range(newton_steps):
+        d1 = np.einsum("im,mi->i", H, fourier_basis(t, K, derivative=True))
+        d2 = -np.einsum("im,mi->i", H[:, 1:], fourier_basis(t, K)[1:] * k2[:, None])
+        ok = d2 != 0
+        t = np.where(ok, t - d1 / np.where(ok, d2, 1.0), t)
+    best = np.abs(np.einsum("im,mi->i", H, fourier_basis(t, K)))
+    return np.maximum(best, np.max(np.abs(vals), axis=1))
+
+
 # ====================================================================== the map
 class StroboscopicMap:
     """P: x(0) ↦ x(kT), T = 2π/Ω, with ∂P/∂x and ∂P/∂λ, for many points at once.
@@ -197,6 +218,112 @@ def _augmented_system(system, iparam: int, k: int):
                             param_names=list(system.param_names), defaults=system.defaults,
                             labels=list(system.labels) + ["lambda"], forcing_parameter=None,
                             name=f"{system.name}_strobe{k}_{system.param_names[iparam]}",
+                            compile=bool(getattr(system, "compiled", True)))
+
+
+class ReturnMap:
+    """Poincaré return map of an autonomous flow to the hyperplane Σ = {x : ⟨ν, x − x0⟩ = 0},
+    with its return time τ as an argument: (x, τ, λ) ↦ φ_τ(x; p(λ)) and the exact ∂/∂x,
+    ∂/∂τ (= f at the image), ∂/∂λ, for many points at once.
+
+    The system is rescaled to unit time σ = t/τ and augmented by τ and λ as constant states
+    (dx/dσ = τ f(x, p(λ)), dτ/dσ = dλ/dσ = 0), integrated by the project's CVODES
+    :class:`~casfsi.dynamics.integrate.Integrator` with n + 2 variational directions. The
+    section itself (``x0``, ``normal`` ν, unit) is held here; the return time is fixed by the
+    caller's section equation (a torus point and its image both on Σ).
+
+    Parameters
+    ----------
+    system : autonomous casfsi.System
+    param : str, the continuation parameter λ
+    params : full parameter vector (λ's entry is replaced by the value passed to calls)
+    x0, normal : a point of Σ and its normal (state units; normalised here)
+    settings : IntegratorSettings (default BDF, rtol 1e-11, atol 1e-13)
+    """
+
+    k = 1  # one return per iterate (the TorusBranch's period_multiple)
+
+    def __init__(self, system, param: str, params, x0, normal, settings=None):
+        from ..dynamics.integrate import IntegratorSettings, integrator_for
+        if system.is_forced:
+            raise ValueError(f"system {system.name!r} is forced: use StroboscopicMap")
+        self.system = system
+        self.param, self.iparam = param, system.param_index(param)
+        self.params = np.asarray(params, float).copy()
+        self.n = system.n_states
+        self.x0 = np.asarray(x0, float).copy()
+        nu = np.asarray(normal, float)
+        if not np.linalg.norm(nu) > 0:
+            raise ValueError("ReturnMap: the section normal is zero (an equilibrium, not an "
+                             "orbit point)")
+        self.normal = nu / np.linalg.norm(nu)
+        # orthonormal basis (n, n−1) of the section's tangent space ν⊥
+        self.basis = np.linalg.qr(np.column_stack([self.normal, np.eye(self.n)]))[0][:, 1:self.n]
+        self.settings = settings or IntegratorSettings(rtol=_MAP_RTOL, atol=_MAP_ATOL)
+        self.augmented = _augmented_autonomous(system, self.iparam)
+        self._integ = integrator_for(self.augmented, self.settings, n_var=self.n + 2)
+        self._mapped: dict = {}
+
+    _function = StroboscopicMap._function
+
+    def __call__(self, X, tau, lam):
+        """Flow the columns of X (n, N) for times ``tau`` (N,) at λ = ``lam``.
+
+        Returns
+        -------
+        Y : (n, N) images;  DX : (N, n, n) ∂φ/∂x;  Dtau : (n, N) ∂φ/∂τ = f(Y);
+        Dlam : (n, N) ∂φ/∂λ. Raises IntegrationError when CVODES fails.
+        """
+        from ..dynamics.integrate import IntegrationError
+        X = np.asarray(X, float)
+        n, npts = X.shape
+        m = n + 2
+        Z0 = np.zeros((m * (m + 1), npts))
+        Z0[:n] = X
+        Z0[n] = np.broadcast_to(np.asarray(tau, float), (npts,))
+        Z0[n + 1] = float(lam)
+        Z0[m:] = np.eye(m).reshape(-1, 1, order="F")
+        pp = np.concatenate([self.params, [0.0, 1.0]])
+        try:
+            Z = np.asarray(self._function(npts)(x0=Z0, p=pp)["xf"])
+        except RuntimeError as err:
+            raise IntegrationError(str(err).splitlines()[-1][:300]) from None
+        Phi = Z[m:].T.reshape(npts, m, m, order="F")
+        return Z[:n], Phi[:, :n, :n].copy(), Phi[:, :n, n].T.copy(), Phi[:, :n, n + 1].T.copy()
+
+    def section_value(self, X) -> np.ndarray:
+        """⟨ν, x − x0⟩ of the columns of X (state units)."""
+        return self.normal @ (np.asarray(X, float) - self.x0[:, None])
+
+    def section_jacobian(self, DX, Dtau) -> np.ndarray:
+        """∂P/∂x of the return map restricted to Σ, in the section basis: (N, n−1, n−1).
+
+        The image moves off Σ by ⟨ν, DX δx⟩, corrected along the flow f(Y) = Dtau (the
+        return-time derivative): DP = (I − f νᵀ/⟨ν, f⟩) DX.
+        """
+        E, nu = self.basis, self.normal
+        out = []
+        for D, fy in zip(DX, np.asarray(Dtau).T):
+            proj = np.eye(self.n) - np.outer(fy, nu) / (nu @ fy)
+            out.append(E.T @ proj @ D @ E)
+        return np.array(out)
+
+
+def _augmented_autonomous(system, iparam: int):
+    """dx/dσ = τ f(x, p(λ)), dτ/dσ = dλ/dσ = 0: a System of n+2 states whose unit-time flow is
+    the time-τ flow of ``system`` with τ and λ carried along."""
+    from ..system import System
+    sym = ca.MX.sym if isinstance(system.f_expr, ca.MX) else ca.SX.sym
+    tau, lam, sigma = sym("tau_state"), sym("lam_state"), sym("sigma")
+    p = system.p
+    p_sub = ca.vertcat(*[lam if i == iparam else p[i] for i in range(p.numel())])
+    f = ca.substitute([system.f_expr], [p], [p_sub])[0]
+    x = ca.vertcat(system.x, tau, lam)
+    return System.from_expr(ca.vertcat(tau * f, 0, 0), x, p, sigma,
+                            param_names=list(system.param_names), defaults=system.defaults,
+                            labels=list(system.labels) + ["tau", "lambda"],
+                            forcing_parameter=None,
+                            name=f"{system.name}_return_{system.param_names[iparam]}",
                             compile=bool(getattr(system, "compiled", True)))
 
 
@@ -337,13 +464,12 @@ class TorusProblem(ContinuationProblem):
         C = self.coefficients(u)
         th = np.linspace(0.0, 2 * np.pi, 8 * self.N, endpoint=False)
         U = circle(C, th)
-        dev = U - C[:, 0]
-        amp = np.max(np.abs(dev), axis=0)
+        amp = _max_deviation(C)
         rho = float(u[-1]) % 1.0
         return {"amplitude": {lab: float(a) for lab, a in zip(self.system.labels, amp)},
                 "max": {lab: float(v) for lab, v in zip(self.system.labels, U.max(axis=0))},
                 "min": {lab: float(v) for lab, v in zip(self.system.labels, U.min(axis=0))},
-                "norm": float(np.sqrt(np.mean(np.sum(dev ** 2, axis=1)))),
+                "norm": float(np.sqrt(np.mean(np.sum((U - C[:, 0]) ** 2, axis=1)))),
                 "rotation_number": min(rho, 1.0 - rho), "rho_unknown": float(u[-1]),
                 "tail": _tail_ratio(C), "harmonics": self.K}
 
@@ -406,6 +532,123 @@ def normal_multipliers(C, rho: float, DX, iterations: int = 2000) -> np.ndarray:
     return np.sort(np.exp(lyap))[::-1]
 
 
+class AutonomousTorusProblem(TorusProblem):
+    """Invariant circle of the Poincaré return map of an autonomous flow, as a
+    ContinuationProblem in λ.
+
+    The circle u(θ) is kept in the n state coordinates (same Fourier layout as
+    :class:`TorusProblem`) and constrained to the section Σ; each collocation point carries its
+    own return time τ_j. Unknowns u = [c0, a1, b1, ..., aK, bK, τ_0..τ_{N−1}, ρ]; residual:
+    the n·N invariance equations φ_{τ_j}(u(θ_j)) = u(θ_j + 2πρ), the N section equations
+    ⟨ν, u(θ_j) − x0⟩ = 0 (a trigonometric polynomial of degree K vanishing at 2K+1 points: the
+    whole circle, hence also every image, lies on Σ, which fixes the τ_j), then the phase
+    condition. Equivalent to a circle in n − 1 section coordinates, without a chart.
+    """
+
+    def __init__(self, rmap: ReturnMap, harmonics: int, **kwargs):
+        super().__init__(rmap, harmonics, **kwargs)
+        self.nc = self.nx * self.N
+        self.n = self.nc + self.N + 1
+
+    def coefficients(self, u) -> np.ndarray:
+        return np.asarray(u, float)[:self.nc].reshape(self.N, self.nx).T
+
+    def return_times(self, u) -> np.ndarray:
+        """τ_j (time units of the system) of the N collocation points."""
+        return np.asarray(u, float)[self.nc:self.nc + self.N].copy()
+
+    def pack(self, C, tau, rho) -> np.ndarray:
+        tau = np.broadcast_to(np.asarray(tau, float), (self.N,))
+        return np.concatenate([np.asarray(C, float).T.ravel(), tau, [float(rho)]])
+
+    def set_reference(self, u):
+        C = self.coefficients(u)
+        self._ref = np.asarray(u, float)[:self.nc].copy()
+        dU = C @ fourier_basis(self.theta, self.K, derivative=True)
+        g = np.einsum("aj,mj->ma", dU, self.B).ravel()
+        self._g = g / max(np.linalg.norm(g), 1e-300)
+
+    def _evaluate(self, u, lam):
+        c = self._cache
+        if c is not None and c["lam"] == lam and np.array_equal(c["u"], u):
+            return c
+        from ..dynamics.integrate import IntegrationError
+        u = np.asarray(u, float)
+        if self._g is None:
+            self.set_reference(u)
+        C, tau, rho = self.coefficients(u), self.return_times(u), float(u[-1])
+        X = C @ self.B
+        try:
+            Y, DX, Dt, Dl = self.map(X, tau, lam)
+        except IntegrationError as err:
+            Y, DX, Dt, Dl = np.full_like(X, np.nan), None, None, None
+            msg = str(err)
+        else:
+            msg = ""
+        Bs = fourier_basis(self.theta + 2 * np.pi * rho, self.K)
+        dBs = 2 * np.pi * fourier_basis(self.theta + 2 * np.pi * rho, self.K, derivative=True)
+        r = np.concatenate([(Y - C @ Bs).T.ravel(), self.map.section_value(X),
+                            [self._g @ (u[:self.nc] - self._ref)]])
+        c = {"u": u.copy(), "lam": float(lam), "r": r, "DX": DX, "Dt": Dt, "Dl": Dl, "C": C,
+             "rho": rho, "Bs": Bs, "dBs": dBs, "message": msg, "tau": tau}
+        self._cache = c
+        return c
+
+    def jacobian(self, u, lam):
+        c = self._evaluate(u, lam)
+        nx, N, nc = self.nx, self.N, self.nc
+        if c["DX"] is None:
+            raise np.linalg.LinAlgError(f"CVODES failed: {c['message']}")
+        A = np.einsum("jab,mj->jamb", c["DX"], self.B).reshape(nc, nc)
+        A -= np.kron(c["Bs"].T, np.eye(nx))
+        Fu = np.zeros((self.n, self.n))
+        Fu[:nc, :nc] = A
+        for j in range(N):          # ∂φ/∂τ_j = f(Y_j), on the rows of point j
+            Fu[j * nx:(j + 1) * nx, nc + j] = c["Dt"][:, j]
+        Fu[:nc, -1] = -(c["C"] @ c["dBs"]).T.ravel()
+        Fu[nc:nc + N, :nc] = np.kron(self.B.T, self.map.normal[None, :])
+        Fu[-1, :nc] = self._g
+        Flam = np.concatenate([c["Dl"].T.ravel(), np.zeros(N + 1)])
+        return sp.csc_matrix(Fu), Flam
+
+    def weights(self):
+        """Arclength weights: the circle as in :class:`TorusProblem`, the mean return time,
+        ρ and λ weighted 1."""
+        w = np.full(self.N, 0.5)
+        w[0] = 1.0
+        return np.concatenate([np.repeat(w, self.nx), np.full(self.N, 1.0 / self.N),
+                               [1.0, 1.0]])
+
+    def stability(self, u, lam, F_u=None) -> Stability:
+        """Normal multipliers of the circle under the return map (n − 2 of them: the section
+        has n − 1 dimensions, one of them the circle's tangent)."""
+        c = self._evaluate(u, lam)
+        if c["DX"] is None:
+            return Stability(np.full(max(self.nx - 2, 0), np.nan), "multipliers", 0, False,
+                             (f"CVODES failed: {c['message']}",))
+        E = self.map.basis
+        Csec = E.T @ c["C"]          # the circle in section coordinates (origin shift is moot)
+        DPs = self.map.section_jacobian(c["DX"], c["Dt"])
+        mu = normal_multipliers(Csec, c["rho"], DPs, self.stability_iterations)
+        n_un = int(np.sum(mu > 1.0))
+        return Stability(mu.astype(complex), "multipliers", n_un, n_un == 0,
+                         ("normal Lyapunov multipliers of the invariant circle of the return "
+                          f"map (moduli), {self.stability_iterations} iterations",))
+
+    def record(self, u, lam) -> dict:
+        rec = super().record(u, lam)
+        tau = self.return_times(u)
+        rec["return_time"] = float(np.mean(tau))
+        rec["return_time_range"] = [float(tau.min()), float(tau.max())]
+        return rec
+
+    def describe(self) -> dict:
+        d = super().describe()
+        d.update({"class": "AutonomousTorusProblem", "section_x0": self.map.x0.tolist(),
+                  "section_normal": self.map.normal.tolist()})
+        return d
+
+
 # ====================================================================== results
 @dataclass
 class Torus:
@@ -423,6 +666,8 @@ class Torus:
     normal_multipliers : array (n−1,), moduli (per k forcing periods)
     tail : float, |last harmonic| / |first harmonic|
     lam : float, value of the continuation parameter
+    return_time : float, autonomous tori: mean return time to the Poincaré section (time
+        units of the system; NaN for forced tori, whose Omega is NaN for autonomous ones)
     """
     Omega: float
     params: dict
@@ -433,6 +678,7 @@ class Torus:
     normal_multipliers: np.ndarray = field(default_factory=lambda: np.zeros(0))
     tail: float = float("nan")
     lam: float = float("nan")
+    return_time: float = float("nan")
 
     def points(self, n_points: int = 64) -> np.ndarray:
         """The circle at ``n_points`` equally spaced θ: states (n_points, n)."""
@@ -651,30 +897,18 @@ def continue_torus(branch, special_point, settings: ContinuationSettings | None 
         raise ValueError("continue_torus: branch.problem is None (branch loaded from disk): "
                          "pass system=")
     if not system.is_forced:
-        raise ValueError(f"continue_torus: system {system.name!r} is autonomous; tori of "
-                         f"autonomous systems (Poincaré section) are not implemented")
+        return _continue_autonomous_torus(
+            branch, special_point, system, settings, harmonics=harmonics,
+            amplitude0=amplitude0, smooth_tol=smooth_tol, max_denominator=max_denominator,
+            locking_tol=locking_tol, stability_iterations=stability_iterations,
+            amplitude_label=amplitude_label, integrator=integrator)
     pt = special_point.point
     params = system.params(pt.params)
     k = int((branch.problem_description or {}).get("period_multiple", 1))
     strobe = StroboscopicMap(system, branch.param, params, k, integrator)
     n = system.n_states
     x_star, M = _fixed_point(strobe, np.asarray(pt.u, float)[:n], lam_tr)
-    mu_all, vecs = np.linalg.eig(M)
-    target = special_point.data.get("multiplier")
-    cand = np.flatnonzero(mu_all.imag > 1e-6)
-    if cand.size == 0:
-        raise ValueError(f"continue_torus: the TR point at {where} has no complex multiplier "
-                         f"pair on the stroboscopic map (multipliers {np.round(mu_all, 6)})")
-    ref = complex(target) if target is not None else 1.0
-    score = np.abs(mu_all[cand] - ref) if target is not None else \
-        np.abs(np.abs(mu_all[cand]) - 1.0)
-    i = cand[np.argmin(score)]
-    mu, v = mu_all[i], vecs[:, i]
-    # real basis of the eigenplane along its principal axes, max-norm 1
-    th = np.linspace(0, 2 * np.pi, 256, endpoint=False)
-    ring = np.real(np.exp(1j * th)[:, None] * v[None, :])
-    v = v * np.exp(1j * th[np.argmax(np.linalg.norm(ring, axis=1))])
-    v = v / np.max(np.abs(np.real(np.exp(1j * th)[:, None] * v[None, :])))
+    mu, v = _ns_pair(M, special_point, where, "stroboscopic map")
     rho0 = float(np.angle(mu)) / (2 * np.pi)
     amp_scale = max(np.max(np.abs(list(pt.record.get("amplitude", {}).values()) or [0.0])),
                     np.max(np.abs(x_star)), 1e-300)
@@ -698,6 +932,101 @@ def continue_torus(branch, special_point, settings: ContinuationSettings | None 
              "rotation_number": min(rho0 % 1.0, 1 - rho0 % 1.0), "x0": x_star.tolist(),
              "amplitude0": eps}
     return _torus_branch(tp, run, start, settings, max_denominator, locking_tol)
+
+
+def _ns_pair(M, special_point, where: str, what: str):
+    """The multiplier e^{2πiρ0} (Im > 0) of ``M`` closest to the TR point's recorded one (else
+    the complex one closest to the unit circle) and its eigenvector, scaled to a real basis of
+    the eigenplane along its principal axes with max-norm 1."""
+    mu_all, vecs = np.linalg.eig(M)
+    target = special_point.data.get("multiplier")
+    cand = np.flatnonzero(mu_all.imag > 1e-6)
+    if cand.size == 0:
+        raise ValueError(f"continue_torus: the TR point at {where} has no complex multiplier "
+                         f"pair on the {what} (multipliers {np.round(mu_all, 6)})")
+    score = np.abs(mu_all[cand] - complex(target)) if target is not None else \
+        np.abs(np.abs(mu_all[cand]) - 1.0)
+    i = cand[np.argmin(score)]
+    mu, v = mu_all[i], vecs[:, i]
+    th = np.linspace(0, 2 * np.pi, 256, endpoint=False)
+    ring = np.real(np.exp(1j * th)[:, None] * v[None, :])
+    v = v * np.exp(1j * th[np.argmax(np.linalg.norm(ring, axis=1))])
+    v = v / np.max(np.abs(np.real(np.exp(1j * th)[:, None] * v[None, :])))
+    return mu, v
+
+
+def _continue_autonomous_torus(branch, special_point, system, settings, *, harmonics,
+                               amplitude0, smooth_tol, max_denominator, locking_tol,
+                               stability_iterations, amplitude_label, integrator):
+    """continue_torus for autonomous orbits: the invariant circle of the Poincaré return map to
+    the hyperplane through the TR orbit's point x(0), normal to the flow there."""
+    pt = special_point.point
+    lam_tr = float(pt.lam)
+    where = f"{branch.param}={lam_tr:.10g} (special point index {special_point.index})"
+    params = system.params(pt.params)
+    n = system.n_states
+    u_orbit = np.asarray(pt.u, float)
+    x_orb, T_orb = u_orbit[:n].copy(), float(u_orbit[-1])
+    if not T_orb > 0:
+        raise ValueError(f"continue_torus: the orbit at {where} has no positive period "
+                         f"(last unknown {T_orb!r}): not an autonomous periodic branch")
+    fx = _vector_field(system, x_orb, params)
+    rmap = ReturnMap(system, branch.param, params, x_orb, fx, integrator)
+    x_star, T_star, M = _section_fixed_point(rmap, x_orb, T_orb, lam_tr)
+    mu, w = _ns_pair(M, special_point, where, "Poincaré return map")
+    v = rmap.basis @ w          # the eigenvector in state coordinates (in the section)
+    v = v / np.max(np.abs(np.real(np.exp(1j * np.linspace(0, 2 * np.pi, 256))[:, None]
+                                  * v[None, :])))
+    rho0 = float(np.angle(mu)) / (2 * np.pi)
+    amp_scale = max(np.max(np.abs(list(pt.record.get("amplitude", {}).values()) or [0.0])),
+                    np.max(np.abs(x_star)), 1e-300)
+    eps = float(amplitude0) if amplitude0 is not None else 1e-3 * amp_scale
+    if not eps > 0:
+        raise ValueError(f"amplitude0 must be > 0, got {amplitude0}")
+    tp = AutonomousTorusProblem(rmap, harmonics, smooth_tol=smooth_tol,
+                                stability_iterations=stability_iterations,
+                                amplitude_label=amplitude_label)
+    C0 = np.zeros((n, tp.N))
+    C0[:, 0], C0[:, 1], C0[:, 2] = x_star, eps * v.real, -eps * v.imag
+    u0 = tp.pack(C0, T_star, rho0)
+    dC = np.zeros_like(C0)
+    dC[:, 1], dC[:, 2] = v.real, -v.imag
+    tangent = np.append(tp.pack(dC, 0.0, 0.0), 0.0)
+    tp.set_reference(u0)
+    settings = _torus_settings(branch, settings, eps)
+    run = continue_branch(tp, u0, lam_tr, settings, tangent=tangent)
+    start = {"kind": "TR", "param": branch.param, "lam": lam_tr, "Omega": math.nan,
+             "params": dict(pt.params), "multiplier": [float(mu.real), float(mu.imag)],
+             "rotation_number": min(rho0 % 1.0, 1 - rho0 % 1.0), "x0": x_star.tolist(),
+             "amplitude0": eps, "return_time": T_star,
+             "section": {"x0": rmap.x0.tolist(), "normal": rmap.normal.tolist()}}
+    return _torus_branch(tp, run, start, settings, max_denominator, locking_tol)
+
+
+def _vector_field(system, x, params) -> np.ndarray:
+    """f(x, p) of an autonomous system (state units per time unit)."""
+    args, vals = [system.x, system.p], [x, params]
+    fn = ca.Function("f_at", args, [system.f_expr])
+    return np.asarray(fn(*vals), float).ravel()
+
+
+def _section_fixed_point(rmap: ReturnMap, x0, T0, lam, tol: float = 1e-11, max_iter: int = 12):
+    """Newton on φ_τ(x) = x, ⟨ν, x − x0⟩ = 0 from the collocation orbit's (x(0), T):
+    (x*, τ* = the period, ∂P/∂x of the return map at x* in the section basis)."""
+    x, tau = np.asarray(x0, float).copy(), float(T0)
+    n = x.size
+    for _ in range(max_iter):
+        Y, DX, Dt, _ = rmap(x[:, None], [tau], lam)
+        J = np.zeros((n + 1, n + 1))
+        J[:n, :n], J[:n, n], J[n, :n] = DX[0] - np.eye(n), Dt[:, 0], rmap.normal
+        r = np.append(Y[:, 0] - x, rmap.section_value(x[:, None])[0])
+        d = np.linalg.lstsq(J, -r, rcond=None)[0]
+        x += d[:n]
+        tau += d[n]
+        if np.max(np.abs(d)) < tol * (1 + np.max(np.abs(x)) + abs(tau)):
+            break
+    Y, DX, Dt, _ = rmap(x[:, None], [tau], lam)
+    return x, tau, rmap.section_jacobian(DX, Dt)[0]
 
 
 def _fixed_point(strobe: StroboscopicMap, x0, lam, tol: float = 1e-11, max_iter: int = 12):
@@ -752,17 +1081,19 @@ def _settings_dict(settings) -> dict:
 
 def _torus_branch(tp: TorusProblem, run, start, settings, max_denominator, locking_tol):
     system = tp.system
-    iom = system.param_index(system.forcing_parameter)
+    omega_name = system.forcing_parameter if system.is_forced else None
     tori = []
     for p in run.points:
         C = tp.coefficients(p.u)
         rec = p.record
         mu = np.real(p.stability.values) if p.stability is not None else np.zeros(0)
-        tori.append(Torus(Omega=float(p.params[system.param_names[iom]]), params=dict(p.params),
+        omega = float(p.params[omega_name]) if omega_name else math.nan
+        tori.append(Torus(Omega=omega, params=dict(p.params),
                           coefficients=C, rotation_number=float(rec["rotation_number"]),
                           amplitude=float(rec["amplitude"][tp.amplitude_label]),
                           stable=bool(p.stability.stable) if p.stability is not None else False,
-                          normal_multipliers=mu, tail=float(rec["tail"]), lam=float(p.lam)))
+                          normal_multipliers=mu, tail=float(rec["tail"]), lam=float(p.lam),
+                          return_time=float(rec.get("return_time", math.nan))))
     status, message = run.status, run.message
     end = tori[-1] if tori else None
     locked = _resonance(end.rotation_number, max_denominator, locking_tol) if end else None
