@@ -132,3 +132,15 @@ def test_torus_from_a_real_multiplier_crossing_is_refused(branch):
     fake = dataclasses.replace(tr, kind=PointKind.PD)
     with pytest.raises(ValueError, match="real-multiplier crossing, not a TR"):
         continue_torus(br, fake)
+
+
+def test_switch_dispatches_to_the_autonomous_torus(branch):
+    from casfsi.continuation import switch
+    _, br, tr = branch
+    st = ContinuationSettings(ds=2e-3, ds_min=1e-7, ds_max=0.03, max_steps=3, newton_tol=1e-9,
+                              lam_min=0.1, lam_max=MU_END)
+    tb = switch(br, tr, settings=st, harmonics=2, amplitude0=2e-3, amplitude_label="z1",
+                stability_iterations=200)
+    assert isinstance(tb, TorusBranch) and len(tb) == 4, tb.message
+    sig = tb.lam[-1] - MU_C
+    assert abs(tb.amplitude[-1] - np.sqrt(sig)) < 1e-7

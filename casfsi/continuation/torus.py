@@ -1,4 +1,5 @@
-"""Quasi-periodic tori born at a Neimark–Sacker (TR) point of a forced periodic-orbit branch.
+"""Quasi-periodic tori born at a Neimark–Sacker (TR) point of a periodic-orbit branch (forced
+systems: the stroboscopic map; autonomous systems: a Poincaré return map, see below).
 
 A forced system ẋ = f(t, x, p) with period T = 2π/Ω has the stroboscopic (period) map
 P: x(0) ↦ x(kT) (k = ``period_multiple`` of the orbit branch, 1 usually). At a TR point of a
@@ -58,6 +59,22 @@ rotation (``stability_iterations`` steps), which converge faster than any power 
 1/iterations for a smooth circle; close to the TR point the radial multiplier is
 1 − O(|λ − λ_TR|), so the stability of the very first circles (|λ − λ_TR| ≲ 1e-8) rests on
 the last digits of that average.
+
+Autonomous systems
+------------------
+An autonomous orbit has no stroboscopic instant; its 2-torus is cut by the Poincaré section
+Σ = {⟨ν, x − x0⟩ = 0} through the TR orbit's point x0 = x(0), normal ν = f(x0)/|f(x0)|, and is
+an invariant circle of the return map P(x) = φ_{τ(x)}(x) (:class:`ReturnMap`: the flow rescaled
+to unit time with the return time τ and λ as constant states, so CVODES gives ∂φ/∂x,
+∂φ/∂τ = f and ∂φ/∂λ exactly). :class:`AutonomousTorusProblem` keeps the circle in the n state
+coordinates with one unknown return time τ_j per collocation point and the N section
+equations ⟨ν, u(θ_j) − x0⟩ = 0 (a degree-K trigonometric polynomial vanishing at 2K+1 points:
+the whole circle lies on Σ) — the circle in n − 1 section coordinates without a chart. The
+rotation number is in turns per return (θ/2π of the NS multiplier pair at the start), the
+normal multipliers (n − 2) are those of DP restricted to Σ, (I − f νᵀ/⟨ν, f⟩) DX in an
+orthonormal basis of ν⊥. The section is fixed for the whole branch: it must stay transverse
+to the flow along the torus (true near the TR point; a branch that wanders far may need a new
+start).
 """
 from __future__ import annotations
 
@@ -75,7 +92,8 @@ import scipy.sparse as sp
 from .branch import PointKind, Stability, json_clean as _json_clean
 from .core import ContinuationProblem, ContinuationSettings, Corrector, continue_branch
 
-__all__ = ["Torus", "TorusBranch", "TorusProblem", "StroboscopicMap", "continue_torus",
+__all__ = ["Torus", "TorusBranch", "TorusProblem", "StroboscopicMap", "ReturnMap",
+           "AutonomousTorusProblem", "continue_torus",
            "torus_summary", "fourier_basis", "TORUS_STATUSES"]
 
 #: statuses of a TorusBranch (those of a Branch that apply, plus the two torus ends)
@@ -859,7 +877,10 @@ def continue_torus(branch, special_point, settings: ContinuationSettings | None 
 
     Parameters
     ----------
-    branch : Branch of forced periodic orbits (a PeriodicProblem run) holding ``special_point``
+    branch : Branch of periodic orbits (a PeriodicProblem run) holding ``special_point``:
+        forced (invariant circle of the stroboscopic map) or autonomous (invariant circle of the
+        Poincaré return map to the hyperplane through the orbit's x(0) normal to the flow;
+        rotation number in turns per return, ``Torus.return_time``; Ω is NaN)
     special_point : its SpecialPoint of kind TR (a complex pair e^{±2πiρ0} on the unit circle)
     settings : ContinuationSettings of the torus run in the branch's parameter; default: the
         parent's λ bounds and max_steps 100, ds = ``amplitude0``, ds_max = 50·amplitude0,
