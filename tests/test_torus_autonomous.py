@@ -9,6 +9,9 @@ seen on the section y = 0 (x > 0) as the circle x = √μ, |z| = √σ; return t
 rotation number ω₃/ω turns per return; normal multipliers e^{−2μT} (cycle radius) and
 e^{−2σT} (|z|), so the torus is attracting. Independent checks: these closed forms, and a
 brute-force scipy (DOP853) integration whose section crossings give the rotation number.
+A second system adds a 1:3-resonant coupling: its torus ends phase locked (slow test) or, with
+too few harmonics, with lost smoothness; the rotation number is checked against first-order
+averaging.
 """
 import dataclasses
 
@@ -144,3 +147,80 @@ def test_switch_dispatches_to_the_autonomous_torus(branch):
     assert isinstance(tb, TorusBranch) and len(tb) == 4, tb.message
     sig = tb.lam[-1] - MU_C
     assert abs(tb.amplitude[-1] - np.sqrt(sig)) < 1e-7
+
+
+# ---------------------------------------------------------------------- the 1:3 resonance
+BETA, OM30 = 0.5, 0.337
+
+
+def near_one_third():
+    """The same product with ω₃(μ) = 0.337 − (μ − μ_c)/2 and the 1:3-resonant coupling
+    β (x + iy) z̄² (x + iy = √μ e^{iφ} on the cycle): in the phase ψ of z relative to φ/3,
+    averaging gives ψ' = Δ − β√μ R sin 3ψ (Δ = ω₃ − 1/3, R = |z|), so the rotation number is
+    ρ = 1/3 + sign(Δ)·√(Δ² − (β√μ R)²) outside the 1:3 tongue |Δ| < β√μ R, inside which the
+    circle carries period-3 points and is no longer conjugate to a rotation."""
+    s, p = ca.SX.sym("s", 4), ca.SX.sym("p", 1)
+    mu = p[0]
+    x, y, z1, z2 = (s[i] for i in range(4))
+    g = mu - (x ** 2 + y ** 2)
+    sig, q = mu - MU_C, z1 ** 2 + z2 ** 2
+    om3 = OM30 - 0.5 * (mu - MU_C)
+    a, b = z1 ** 2 - z2 ** 2, -2 * z1 * z2                  # z̄²
+    f = ca.vertcat(g * x - OM * y, OM * x + g * y,
+                   (sig - q) * z1 - om3 * z2 + BETA * (x * a - y * b),
+                   (sig - q) * z2 + om3 * z1 + BETA * (x * b + y * a))
+    return System.from_expr(f, s, p, param_names=["mu"], defaults=[0.2],
+                            labels=["x", "y", "z1", "z2"], name="near_one_third", compile=False)
+
+
+@pytest.fixture(scope="module")
+def resonant_branch():
+    system = near_one_third()
+    mu0 = 0.2
+    prob = PeriodicProblem(system, "mu", ntst=10, ncol=4, params=[mu0])
+    tau = np.linspace(0.0, 1.0, 100)
+    X = np.zeros((tau.size, 4))
+    X[:, 0], X[:, 1] = np.sqrt(mu0) * np.cos(2 * np.pi * tau), np.sqrt(mu0) * np.sin(2 * np.pi * tau)
+    u0 = prob.from_samples(tau, X, T_RET)
+    prob.set_reference(u0)
+    u0, ok, _ = newton(prob, u0, mu0)
+    assert ok
+    br = continue_branch(prob, u0, mu0, ContinuationSettings(ds=0.01, ds_max=0.02, max_steps=50,
+                                                             lam_min=0.1, lam_max=0.32))
+    tr = br.of_kind("TR")
+    assert len(tr) == 1 and abs(tr[0].lam - MU_C) < 1e-9
+    return br, tr[0]
+
+
+def _resonant_settings():
+    return ContinuationSettings(ds=2e-3, ds_min=1e-6, ds_max=0.01, max_steps=80,
+                                newton_tol=1e-9, newton_max_iter=12, lam_min=0.1, lam_max=0.32)
+
+
+@pytest.mark.slow
+def test_torus_running_into_the_1_3_tongue_is_phase_locked(resonant_branch):
+    br, tr = resonant_branch
+    tb = continue_torus(br, tr, _resonant_settings(), harmonics=12, amplitude0=2e-3,
+                        amplitude_label="z1")
+    assert tb.status == "phase_locked", (tb.status, tb.message)
+    assert "1:3" in tb.message and "period_multiple=3" in tb.message
+    assert len(tb) >= 4 and np.all([t.tail <= 1e-4 for t in tb.tori]) and np.all(tb.stable)
+    # ρ falls towards 1/3 as the circle grows, as the averaged phase equation says
+    drho = tb.rotation_number - 1 / 3
+    assert drho[-1] < 0.5 * drho[0]
+    for t in tb.tori:
+        P = t.points(64)
+        R = float(np.mean(np.hypot(P[:, 2], P[:, 3])))
+        if R <= 5e-3:       # leading-order averaging: error O(R²)
+            D = OM30 - 0.5 * (t.lam - MU_C) - 1 / 3
+            pred = np.sqrt(D * D - (BETA * np.sqrt(t.lam) * R) ** 2)
+            assert abs((t.rotation_number - 1 / 3) - pred) < 1e-4, (t.lam, R)
+
+
+def test_lost_smoothness_is_a_status_of_autonomous_tori(resonant_branch):
+    br, tr = resonant_branch
+    tb = continue_torus(br, tr, _resonant_settings(), harmonics=4, amplitude0=2e-3,
+                        amplitude_label="z1", stability_iterations=100, max_denominator=2)
+    assert tb.status == "lost_smoothness", (tb.status, tb.message)
+    assert "raise harmonics (now 4)" in tb.message
+    assert len(tb) >= 1 and np.all([t.tail <= 1e-4 for t in tb.tori])
