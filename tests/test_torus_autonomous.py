@@ -203,7 +203,7 @@ def test_torus_running_into_the_1_3_tongue_is_phase_locked(resonant_branch):
     tb = continue_torus(br, tr, _resonant_settings(), harmonics=12, amplitude0=2e-3,
                         amplitude_label="z1")
     assert tb.status == "phase_locked", (tb.status, tb.message)
-    assert "1:3" in tb.message and "period_multiple=3" in tb.message
+    assert "1:3" in tb.message and "period ≈ 3 return times" in tb.message
     assert len(tb) >= 4 and np.all([t.tail <= 1e-4 for t in tb.tori]) and np.all(tb.stable)
     # ρ falls towards 1/3 as the circle grows, as the averaged phase equation says
     drho = tb.rotation_number - 1 / 3
@@ -224,3 +224,11 @@ def test_lost_smoothness_is_a_status_of_autonomous_tori(resonant_branch):
     assert tb.status == "lost_smoothness", (tb.status, tb.message)
     assert "raise harmonics (now 4)" in tb.message
     assert len(tb) >= 1 and np.all([t.tail <= 1e-4 for t in tb.tori])
+
+
+def test_summary_is_json_with_return_times(tori):
+    import json
+    entry = json.loads(json.dumps(tori.summary(), allow_nan=False))
+    assert entry["return_time"] == pytest.approx([T_RET] * len(tori), abs=1e-7)
+    assert entry["rotation_number"][-1] == pytest.approx(OM3 / OM, abs=1e-6)
+    assert entry["params"]["mu"][-1] == pytest.approx(MU_END, abs=1e-9)

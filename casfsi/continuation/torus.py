@@ -842,7 +842,9 @@ def torus_summary(torus_branch: TorusBranch, n_points: int = 64) -> dict:
     [...] (turns per forcing period, [0, 0.5]), "amplitude": [...] (max_θ |u_i − c0_i| of
     ``amplitude_label``), "stable": [...], "status", "message", "circles": [{"Omega",
     "points": [[state...], ...]}]}``; circles: ``n_points`` states at t = 0 mod T on the
-    first, middle and last circle.
+    first, middle and last circle; ``"return_time"``: mean return time to the Poincaré section
+    per circle (time units of the system) for autonomous tori, null for forced ones (as is
+    ``"Omega"`` for autonomous tori).
     """
     tb = torus_branch
     tori = tb.tori
@@ -861,6 +863,7 @@ def torus_summary(torus_branch: TorusBranch, n_points: int = 64) -> dict:
            "period_multiple": tb.period_multiple,
            "normal_multipliers": [list(t.normal_multipliers) for t in tori],
            "tail": [t.tail for t in tori],
+           "return_time": [t.return_time for t in tori],
            "special_points": list(tb.special_points), "timing": dict(tb.timing),
            "warnings": list(tb.warnings)}
     return _json_clean(out)
@@ -1086,6 +1089,9 @@ def _resonance(rho: float, max_denominator: int, tol: float):
     return frac if abs(float(rho) - float(frac)) < tol else None
 
 
+def _capital(text: str) -> str:
+    return text[:1].upper() + text[1:]
+
 def _ratio(frac) -> str:
     return f"{frac.numerator}:{frac.denominator}"
 
@@ -1118,6 +1124,14 @@ def _torus_branch(tp: TorusProblem, run, start, settings, max_denominator, locki
     status, message = run.status, run.message
     end = tori[-1] if tori else None
     locked = _resonance(end.rotation_number, max_denominator, locking_tol) if end else None
+    autonomous = isinstance(tp, AutonomousTorusProblem)
+
+    def _locked_orbits(q):
+        if autonomous:
+            return (f"continue the locked orbits as an autonomous PeriodicProblem (period ≈ "
+                    f"{q} return times, {q * end.return_time:.6g})")
+        return f"continue the locked orbits with PeriodicProblem(period_multiple={q})"
+
     if status == "adapt_failed" and "smooth_tol" in message:
         status = "lost_smoothness"
         message = message.split("_TorusEnd: ", 1)[-1]
@@ -1129,17 +1143,17 @@ def _torus_branch(tp: TorusProblem, run, start, settings, max_denominator, locki
             message = (f"rotation number {end.rotation_number:.6f} ≈ {locked} with a growing "
                        f"Fourier tail: the torus runs into the {_ratio(locked)} resonance "
                        f"(phase locking: the circle stops being conjugate to a rotation). "
-                       f"{message}. Continue the locked orbits with PeriodicProblem("
-                       f"period_multiple={locked.denominator}); lower locking_tol or "
-                       f"max_denominator to report this as lost_smoothness")
+                       f"{message}. {_capital(_locked_orbits(locked.denominator))}; "
+                       f"lower locking_tol or max_denominator to report this as "
+                       f"lost_smoothness")
     elif status in ("min_step", "no_convergence") and locked is not None:
         status = "phase_locked"
         message = (f"rotation number {end.rotation_number:.6f} ≈ {locked} at "
                    f"{tp.param}={end.lam:.10g} and the corrector fails: phase locking (the "
                    f"{_ratio(locked)} resonance tongue; the circle is no longer conjugate to a "
-                   f"rotation); continue the locked orbits with PeriodicProblem("
-                   f"period_multiple={locked.denominator}), or lower locking_tol or "
-                   f"max_denominator to report it as {run.status} [{run.message}]")
+                   f"rotation); {_locked_orbits(locked.denominator)}, or lower "
+                   f"locking_tol or max_denominator to report it as {run.status} "
+                   f"[{run.message}]")
     elif status == "no_convergence" and not tori:
         message = (f"the first circle (amplitude0={start['amplitude0']:.3g} along the Floquet "
                    f"eigenvector) did not converge: lower amplitude0, or raise harmonics or "
