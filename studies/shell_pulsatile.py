@@ -48,7 +48,8 @@ shell_pulsatile --quick``. ``quick=True`` uses reduced bases (:data:`QUICK_BASIS
 w1,2,c/s with their u, v; the frequency response on the driven family of it, at ζ = 0.02 across
 its first branch point) and coarse settings; the full run uses the case models at the case
 damping. Branches (.npz), trajectories and figures go to ``out_dir``
-as soon as they are computed.
+as soon as they are computed; each finished section is stored in ``out_dir/stages``, and
+``--resume`` reruns an interrupted run from the first unfinished one (same summary).
 """
 from __future__ import annotations
 
@@ -62,8 +63,9 @@ from pathlib import Path
 import numpy as np
 
 import casfsi
-from studies._common import (leading, make_logger, save_branch, save_figure, special_summary,
-                             study_parser, write_summary)
+from studies._common import (StudyStages, add_resume_argument, leading, make_logger,
+                             save_branch, save_figure, special_summary, study_parser,
+                             write_summary)
 
 DEFAULT_OUT_DIR = Path("out/studies/shell_pulsatile")
 MODELS = {"flowing": "shell-isotropic", "quiescent": "shell-isotropic-quiescent"}
@@ -551,61 +553,91 @@ def _frc_figure(case, branches, omega, w10, n2, zeta, st, out_dir, files):
 
 
 # ====================================================================== run
+def frc_record(fr: dict) -> dict:
+    """What the summary keeps of a :func:`frequency_response` result, as plain data (the
+    stored form of the ``frequency_response`` stage): its JSON keys (``data``), the special
+    points of every branch (``specials``), the number of points (``steps``) and the
+    period-1 branch's ``summary()["branch"]`` (``branch``). The branches themselves are in
+    ``out_dir`` (``frc_*.npz``, :meth:`casfsi.continuation.branch.Branch.save`)."""
+    specials, steps = [], 0
+    for name, br, _, _ in fr["_branches"]:
+        steps += len(br.points)
+        for sp in br.special:
+            specials.append(special_summary(sp, name, {
+                "Omega_over_omega10": sp.point.lam / fr["omega10"],
+                "derived": dict(sp.point.record.get("derived", {}))}))
+    return {"data": {k: v for k, v in fr.items() if not k.startswith("_")},
+            "specials": specials, "steps": steps,
+            "branch": fr["_branches"][0][1].summary()["branch"]}
+
+
 def run(quick: bool = False, out_dir=DEFAULT_OUT_DIR, settings: StudySettings | None = None,
-        models=("quiescent", "flowing"), frc: bool = True) -> dict:
-    """Run the study; returns the JSON summary (docs/architecture.md schema plus study keys)."""
+        models=("quiescent", "flowing"), frc: bool = True, resume: bool = False) -> dict:
+    """Run the study; returns the JSON summary (docs/architecture.md schema plus study keys).
+
+    Each section (``frequencies_MODEL``, ``time_response_MODEL``, ``frequency_response``,
+    ``model_MODEL``: the summary's case data) is stored in ``out_dir/stages`` as soon as it
+    is finished (:class:`studies._common.StudyStages`, keyed by ``quick`` and the settings);
+    ``resume`` reuses those stored, so an interrupted run resumed recomputes only the
+    unfinished sections, and builds a model only if one of them needs it."""
     wall0, cpu0 = time.perf_counter(), time.process_time()
     st = settings or (QUICK if quick else StudySettings())
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     files: list = []
-    build_s = 0.0
-    freq, resp, systems = {}, {}, {}
+    stages = StudyStages(out_dir, {"study": "shell_pulsatile", "quick": bool(quick),
+                                   "settings": st}, resume, log)
+    built, build_s = {}, [0.0]
+
+    def model(name, driven_only=False):
+        """(case, System) of ``name``, built once, when a section first needs it."""
+        if (name, driven_only) not in built:
+            t0 = time.perf_counter()
+            case, system = built[name, driven_only] = build(name, quick, driven_only)
+            build_s[0] += time.perf_counter() - t0
+            log(f"model {name}: case {case.name}, {system.n_states // 2} dof "
+                f"({'quick basis' if quick else 'case basis'}"
+                f"{', driven family' if driven_only else ''}), built in "
+                f"{time.perf_counter() - t0:.1f} s")
+        return built[name, driven_only]
+
+    def describe(name, driven_only=False):
+        case, system = model(name, driven_only)
+        return {"case": case.name, "n_states": system.n_states,
+                "parameters": dict(zip(system.param_names, map(float, system.defaults)))}
+
+    freq, resp = {}, {}
     for name in models:
-        t0 = time.perf_counter()
-        case, system = build(name, quick)
-        build_s += time.perf_counter() - t0
-        log(f"model {name}: case {case.name}, {system.n_states // 2} dof "
-            f"({'quick basis' if quick else 'case basis'}), built in "
-            f"{time.perf_counter() - t0:.1f} s")
-        systems[name] = (case, system)
-        freq[name] = frequencies(name, case, system)
-        resp[name] = time_response(name, case, system, st, out_dir, files)
+        freq[name] = stages.run(f"frequencies_{name}",
+                                lambda: frequencies(name, *model(name)), files)
+        resp[name] = stages.run(f"time_response_{name}",
+                                lambda: time_response(name, *model(name), st, out_dir, files),
+                                files)
     fr = None
-    if frc:
-        t0 = time.perf_counter()
-        if quick:
-            case, system = build("flowing", quick, driven_only=True)
-        else:
-            case, system = systems.get("flowing") or build("flowing")
-        build_s += time.perf_counter() - t0
-        fr = frequency_response(case, system, st, out_dir, files)
+    if frc:         # the quick run: the driven family of the quick basis; else the case
+        fr = stages.run("frequency_response", lambda: frc_record(frequency_response(
+            *model("flowing", quick), st, out_dir, files)), files)
     # ---------------------------------------------------------------- summary
-    specials, steps, main = [], 0, None
-    if fr is not None:
-        for name, br, _, _ in fr["_branches"]:
-            steps += len(br.points)
-            for sp in br.special:
-                specials.append(special_summary(sp, name, {
-                    "Omega_over_omega10": sp.point.lam / fr["omega10"],
-                    "derived": dict(sp.point.record.get("derived", {}))}))
-        main = fr["_branches"][0][1]
-    case0, system0 = (systems.get("flowing") or next(iter(systems.values()))) if systems \
-        else (case, system)
+    if models:
+        name0 = "flowing" if "flowing" in models else models[0]
+        meta = stages.run(f"model_{name0}", lambda: describe(name0), files)
+    else:
+        meta = stages.run("model_flowing_driven" if quick else "model_flowing",
+                          lambda: describe("flowing", quick), files)
+    steps = fr["steps"] if fr is not None else 0
     cpu = time.process_time() - cpu0
     summary = {
-        "case": case0.name, "study": "shell_pulsatile", "quick": bool(quick),
-        "parameters": dict(zip(system0.param_names, map(float, system0.defaults))),
-        "n_states": system0.n_states,
-        "timing": {"build_s": build_s, "wall_s": time.perf_counter() - wall0, "cpu_s": cpu,
+        "case": meta["case"], "study": "shell_pulsatile", "quick": bool(quick),
+        "parameters": dict(meta["parameters"]),
+        "n_states": int(meta["n_states"]),
+        "timing": {"build_s": build_s[0], "wall_s": time.perf_counter() - wall0, "cpu_s": cpu,
                    "steps": steps, "cpu_per_step_s": cpu / steps if steps else None},
-        "special_points": specials,
-        "branch": main.summary()["branch"] if main is not None else None,
+        "special_points": [] if fr is None else list(fr["specials"]),
+        "branch": None if fr is None else fr["branch"],
         "settings": dataclasses.asdict(st),
         "frequencies": freq,
         "time_response": resp,
-        "frequency_response": None if fr is None else
-        {k: v for k, v in fr.items() if not k.startswith("_")},
+        "frequency_response": None if fr is None else fr["data"],
         "files": files,
     }
     log(f"done in {summary['timing']['wall_s']:.1f} s; outputs in {out_dir}")
@@ -622,6 +654,7 @@ def main(argv=None) -> dict:
     ap.add_argument("--omega-range", type=float, nargs=2, default=None, metavar=("FROM", "TO"),
                     help="Ω range of the frequency response in units of ω1,0")
     ap.add_argument("--no-frc", action="store_true", help="time responses only")
+    add_resume_argument(ap)
     args = ap.parse_args(argv)
     st = QUICK if args.quick else StudySettings()
     changes = {k: v for k, v in (("zeta", args.zeta), ("excitation_scale",
@@ -629,7 +662,8 @@ def main(argv=None) -> dict:
     if args.omega_range:
         changes.update(omega_from=args.omega_range[0], omega_to=args.omega_range[1])
     st = dataclasses.replace(st, **changes)
-    out = run(quick=args.quick, out_dir=args.out_dir, settings=st, frc=not args.no_frc)
+    out = run(quick=args.quick, out_dir=args.out_dir, settings=st, frc=not args.no_frc,
+              resume=args.resume)
     write_summary(out, args.json, args.out_dir, "shell_pulsatile", log)
     return out
 

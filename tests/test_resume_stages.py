@@ -169,7 +169,65 @@ def test_study_interrupted_and_resumed_equals_uninterrupted(tmp_path, monkeypatc
     assert without_times(_basenames(out)) == without_times(_basenames(ref))
 
 
-def test_study_command_resume_of_a_study_without_stages_is_a_clean_error(tmp_path, capsys):
-    rc = main(["study", "shell_pulsatile", "--resume", "--out-dir", str(tmp_path)])
+def test_study_command_resume_of_a_study_without_stages_is_a_clean_error(tmp_path, capsys,
+                                                                         monkeypatch):
+    import types
+    plain = types.ModuleType("studies.no_stages")
+    plain.run = lambda quick=True, out_dir=None: {}
+    monkeypatch.setitem(sys.modules, "studies.no_stages", plain)
+    rc = main(["study", "no_stages", "--resume", "--out-dir", str(tmp_path)])
     err = capsys.readouterr().err
     assert rc == 2 and "--resume" in err and "convergence" in err
+
+
+def _json_without_times(summary):
+    """The summary as written to JSON (tuples as lists, NaN as null), file names only, with
+    the wall and CPU times dropped (``period_s`` is the forcing period, kept)."""
+    from casfsi.jsonutil import to_jsonable
+    times = {"timing", "wall_s", "cpu_s", "integration_wall_s", "start_s", "period1_s"}
+
+    def drop(obj):
+        if isinstance(obj, dict):
+            return {k: drop(v) for k, v in obj.items() if k not in times}
+        if isinstance(obj, list):
+            return [drop(v) for v in obj]
+        return obj
+    return drop(json.loads(json.dumps(to_jsonable(_basenames(summary)), allow_nan=False)))
+
+
+def test_shell_pulsatile_interrupted_and_resumed_equals_uninterrupted(tmp_path, monkeypatch):
+    """studies.shell_pulsatile, its lightest part (quick basis, quiescent model, no frequency
+    response; shorter time response): Ctrl-C in the time response; the resumed run loads the
+    natural frequencies (not recomputed) and writes the summary JSON of an uninterrupted run
+    (timings aside); its time response is checked against collocation by the study itself."""
+    import dataclasses
+    import studies.shell_pulsatile as sp
+    st = dataclasses.replace(sp.QUICK, time_samples=32)
+    kw = dict(quick=True, settings=st, models=("quiescent",), frc=False)
+    ref = sp.run(out_dir=tmp_path / "ref", **kw)
+    real_response = sp.time_response
+
+    def interrupted(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(sp, "time_response", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        sp.run(out_dir=tmp_path / "a", **kw)
+    assert sorted(p.name for p in (tmp_path / "a" / "stages").iterdir()) == \
+        ["frequencies_quiescent.npz"]
+    monkeypatch.setattr(sp, "time_response", real_response)
+
+    def must_not_run(*a, **k):
+        raise AssertionError("a stored stage was recomputed")
+
+    monkeypatch.setattr(sp, "frequencies", must_not_run)
+    out = sp.run(out_dir=tmp_path / "a", resume=True, **kw)
+    assert _json_without_times(out) == _json_without_times(ref)
+    assert out["frequencies"]["quiescent"]["modes"][0]["label"] == "w1,0"
+    resp = out["time_response"]["quiescent"]
+    assert resp["collocation"]["converged"] and resp["max_abs_difference_over_h"] < 1e-4
+    # everything stored now: a second resume builds no model and computes nothing
+    monkeypatch.setattr(sp, "build", must_not_run)
+    monkeypatch.setattr(sp, "time_response", must_not_run)
+    again = sp.run(out_dir=tmp_path / "a", resume=True, **kw)
+    assert _json_without_times(again) == _json_without_times(ref)
