@@ -231,3 +231,24 @@ def test_shell_pulsatile_interrupted_and_resumed_equals_uninterrupted(tmp_path, 
     monkeypatch.setattr(sp, "time_response", must_not_run)
     again = sp.run(out_dir=tmp_path / "a", resume=True, **kw)
     assert _json_without_times(again) == _json_without_times(ref)
+
+
+@pytest.mark.slow
+def test_shell_pulsatile_frequency_response_stage_is_stored_and_reused(tmp_path, monkeypatch):
+    """The quick frequency response of studies.shell_pulsatile (~60 s CPU): stored as plain
+    data, a resumed run builds no model, computes nothing and writes the same summary JSON;
+    the BP multiplier +1 is confirmed by the CVODES monodromy matrix (second method)."""
+    import studies.shell_pulsatile as sp
+    kw = dict(quick=True, models=(), frc=True)
+    ref = sp.run(out_dir=tmp_path, **kw)
+
+    def must_not_run(*a, **k):
+        raise AssertionError("a stored stage was recomputed")
+
+    monkeypatch.setattr(sp, "build", must_not_run)
+    monkeypatch.setattr(sp, "frequency_response", must_not_run)
+    out = sp.run(out_dir=tmp_path, resume=True, **kw)
+    assert _json_without_times(out) == _json_without_times(ref)
+    checks = out["frequency_response"]["multiplier_checks"]
+    assert checks and all(c["max_distance"] < 1e-5 for c in checks)
+    assert [s["kind"] for s in out["special_points"]][:1] == ["BP"]
