@@ -254,31 +254,25 @@ def add_corrector_arguments(parser):
     default is the command's (given in ``--help``). An option the command defines itself
     is kept."""
     from ..continuation.core import ContinuationSettings as S
+    helps = {  # field: (type, help); the default is the settings' own
+        "ds_min": (positive_float, "smallest arclength step: the run stops with status "
+                                   "min_step below it (default {:g}; static: 1e-9 × the range)"),
+        "newton_max_iter": (positive_int, "corrector iterations before a step is refused and "
+                                          "halved (default {})"),
+        "max_angle": (positive_float, "largest angle between consecutive tangents, rad: a "
+                                      "larger turn refuses the step (default {:g})"),
+        "newton_tol": (positive_float, "corrector tolerance on the residual and the last step "
+                                       "(default {:g})"),
+        "locate_tol": (positive_float, "arclength tolerance of the location of special points "
+                                       "(default {:g})"),
+        "locate_max_iter": (positive_int, "iterations of a special point's location before it "
+                                          "is marked approximate (default {})")}
     have = parser._option_string_actions
-    if "--ds-min" not in have:
-        parser.add_argument("--ds-min", type=positive_float, default=None,
-                            help=f"smallest arclength step: the run stops with status min_step "
-                                 f"below it (default {S.ds_min:g}; static: 1e-9 × the range)")
-    if "--newton-max-iter" not in have:
-        parser.add_argument("--newton-max-iter", type=positive_int, default=None,
-                            help=f"corrector iterations before a step is refused and halved "
-                                 f"(default {S.newton_max_iter})")
-    if "--max-angle" not in have:
-        parser.add_argument("--max-angle", type=positive_float, default=None,
-                            help=f"largest angle between consecutive tangents, rad: a larger "
-                                 f"turn refuses the step (default {S.max_angle:g})")
-    if "--newton-tol" not in have:
-        parser.add_argument("--newton-tol", type=positive_float, default=None,
-                            help=f"corrector tolerance on the residual and the last step "
-                                 f"(default {S.newton_tol:g})")
-    if "--locate-tol" not in have:
-        parser.add_argument("--locate-tol", type=positive_float, default=None,
-                            help=f"arclength tolerance of the location of special points "
-                                 f"(default {S.locate_tol:g})")
-    if "--locate-max-iter" not in have:
-        parser.add_argument("--locate-max-iter", type=positive_int, default=None,
-                            help=f"iterations of a special point's location before it is "
-                                 f"marked approximate (default {S.locate_max_iter})")
+    for field, option in CORRECTOR_OPTIONS.items():
+        if option not in have:
+            kind, text = helps[field]
+            parser.add_argument(option, type=kind, default=None,
+                                help=text.format(getattr(S, field)))
 
 
 def corrector_settings(args) -> dict:

@@ -12,7 +12,18 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.linalg import splu
 
-__all__ = ["bordered_solve", "null_vectors", "orthonormal_like", "best_pair"]
+__all__ = ["bordered_solve", "null_vectors", "orthonormal_like", "best_pair",
+           "check_second_parameter"]
+
+
+def check_second_parameter(problem, param2: str) -> None:
+    """One-line ValueError unless ``param2`` is a parameter of ``problem.system`` other than
+    the branch's own ``problem.param`` (the second parameter of a two-parameter curve)."""
+    names = problem.system.param_names
+    if param2 not in names:
+        raise ValueError(f"param2: unknown parameter {param2!r}; valid: {list(names)}")
+    if param2 == problem.param:
+        raise ValueError(f"param2={param2!r} is the branch's own parameter; choose another")
 
 
 def bordered_solve(A, B, C):

@@ -42,7 +42,8 @@ import numpy as np
 import scipy.linalg
 import scipy.sparse as sp
 
-from .bordering import best_pair, bordered_solve, null_vectors, orthonormal_like
+from .bordering import (best_pair, bordered_solve, check_second_parameter, null_vectors,
+                        orthonormal_like)
 from .branch import Branch, PointKind, Stability
 from .core import ContinuationProblem, ContinuationSettings
 from .curves import run_curve
@@ -137,11 +138,7 @@ class EquilibriumCurveProblem(ContinuationProblem):
             raise ValueError(f"no two-parameter curve of equilibria from a {kind.value} point "
                              f"(LP, HB; BP with symmetry=)")
         system = problem.system
-        if param2 not in system.param_names:
-            raise ValueError(f"param2: unknown parameter {param2!r}; valid: "
-                             f"{list(system.param_names)}")
-        if param2 == problem.param:
-            raise ValueError(f"param2={param2!r} is the branch's own parameter; choose another")
+        check_second_parameter(problem, param2)
         if kind is PointKind.BP and symmetry is None:
             raise ValueError("a BP curve of equilibria needs symmetry=, the states that change "
                              "sign under the Z2 symmetry broken at the pitchfork")

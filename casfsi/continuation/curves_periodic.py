@@ -12,7 +12,7 @@ import scipy.sparse as sp
 
 from ..model.codegen import compile_functions
 from . import floquet
-from .bordering import bordered_solve, null_vectors
+from .bordering import bordered_solve, check_second_parameter, null_vectors
 from .branch import PointKind, Stability
 from .collocation import PeriodicProblem, is_mx
 from .core import ContinuationProblem
@@ -92,11 +92,7 @@ class PeriodicCurveProblem(ContinuationProblem):
             raise ValueError(f"no two-parameter curve of orbits from a {kind.value} point "
                              f"(valid: {[k.value for k in CURVE_KINDS]})")
         system = problem.system
-        if param2 not in system.param_names:
-            raise ValueError(f"param2: unknown parameter {param2!r}; valid: "
-                             f"{list(system.param_names)}")
-        if param2 == problem.param:
-            raise ValueError(f"param2={param2!r} is the branch's own parameter; choose another")
+        check_second_parameter(problem, param2)
         if kind is PointKind.TR and theta0 is None:
             raise ValueError("a TR curve needs theta0, the angle of the critical multipliers")
         self.kind = kind

@@ -927,7 +927,7 @@ def continue_torus(branch, special_point, settings: ContinuationSettings | None 
             branch, special_point, system, settings, harmonics=harmonics,
             amplitude0=amplitude0, smooth_tol=smooth_tol, max_denominator=max_denominator,
             locking_tol=locking_tol, stability_iterations=stability_iterations,
-            amplitude_label=amplitude_label, integrator=integrator)
+            amplitude_label=amplitude_label, integrator=integrator, checkpoint=checkpoint)
     pt = special_point.point
     params = system.params(pt.params)
     k = int((branch.problem_description or {}).get("period_multiple", 1))
@@ -984,7 +984,8 @@ def _ns_pair(M, special_point, where: str, what: str):
 
 def _continue_autonomous_torus(branch, special_point, system, settings, *, harmonics,
                                amplitude0, smooth_tol, max_denominator, locking_tol,
-                               stability_iterations, amplitude_label, integrator):
+                               stability_iterations, amplitude_label, integrator,
+                               checkpoint=None):
     """continue_torus for autonomous orbits: the invariant circle of the Poincaré return map to
     the hyperplane through the TR orbit's point x(0), normal to the flow there."""
     pt = special_point.point
@@ -1021,7 +1022,8 @@ def _continue_autonomous_torus(branch, special_point, system, settings, *, harmo
     tangent = np.append(tp.pack(dC, 0.0, 0.0), 0.0)
     tp.set_reference(u0)
     settings = _torus_settings(branch, settings, eps)
-    run = continue_branch(tp, u0, lam_tr, settings, tangent=tangent)
+    from .checkpoint import run_checkpointed
+    run = run_checkpointed(checkpoint, tp, u0, lam_tr, settings, tangent=tangent)
     start = {"kind": "TR", "param": branch.param, "lam": lam_tr, "Omega": math.nan,
              "params": dict(pt.params), "multiplier": [float(mu.real), float(mu.imag)],
              "rotation_number": min(rho0 % 1.0, 1 - rho0 % 1.0), "x0": x_star.tolist(),
