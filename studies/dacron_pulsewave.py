@@ -911,9 +911,12 @@ class ClaimSettings:
     ntst, ncol, ds_max, max_steps : collocation mesh, largest Ω step (rad/s), step limit
     zeta_low : ζ of the Ω runs whose n = 2 BP/PD/TR points start the (Ω, ζ) curves, per c0
         (3.6 m/s, ∞), below the thresholds
+    threshold_windows : windows of the ζ_low runs (near ω1,0 only by default: at ζ = 0.1
+        neither c0 has a special point near 2ω1,0 on the claim basis)
     zeta_high : upper end of the ζ continuation of the curves
     curve_ds_max : largest arclength step of the curves (Ω-dominated units, rad/s)
     bracket : relative offset of the two cross-check runs at ζc (1 − bracket), ζc (1 + bracket)
+    bracket_window : their Ω/ω1,0 window
     peak_window : Ω/ω1,0 window of the peak search of the equivalent-damping root find
     peak_ds_max : largest Ω step of the peak runs (rad/s)
     zeta_eq_max : upper end of the equivalent-damping search
@@ -929,9 +932,11 @@ class ClaimSettings:
     ds_max: float = 6.0
     max_steps: int = 200
     zeta_low: tuple = ((3.6, 0.02), (INFINITE, 0.05))
+    threshold_windows: tuple = ("near_w10",)
     zeta_high: float = 0.3
     curve_ds_max: float = 2.0
     bracket: float = 0.1
+    bracket_window: tuple = (0.85, 1.15)
     peak_window: tuple = (0.85, 1.15)
     peak_ds_max: float = 3.0
     zeta_eq_max: float = 3.0
@@ -975,13 +980,36 @@ def seeded_static_start(system, p) -> np.ndarray:
     return x0
 
 
+def _run_path(cache_dir, system, frs: FrequencyResponses, zeta, lo, hi) -> Path | None:
+    """File of a saved claim run: System hash, ζ, window, Ω step and mesh in the name."""
+    if cache_dir is None:
+        return None
+    st = frs.st
+    name = (f"claim3_{str(system.hash)[:12]}_z{zeta:.8g}_{lo:g}_{hi:g}_ds{st.ds_max:g}"
+            f"_n{st.ntst}x{st.ncol}").replace(".", "p")
+    return Path(cache_dir) / f"{name}.npz"
+
+
 def omega_run(system, frs: FrequencyResponses, zeta: float, lo: float, hi: float,
-              w10: float, cs: ClaimSettings) -> dict:
+              w10: float, cs: ClaimSettings, cache_dir=None) -> dict:
     """One Ω run over [lo, hi]·ω1,0 at ζ: branch, problem, peaks (half range and total max of
-    w1,0, /h) and the special points, each with its n ≠ 0 share."""
+    w1,0, /h) and the special points, each with its n ≠ 0 share. With ``cache_dir`` the
+    branch is saved there and a run saved before (same System hash, ζ, window, step, mesh) is
+    loaded instead of recomputed (its live problem rebuilt: curves can start from it)."""
+    from casfsi.continuation import Branch
     t0, c0 = time.perf_counter(), time.process_time()
     p = system.params({"damping.zeta": zeta})
-    br, prob = frs.run(system, p, lo * w10, hi * w10, seeded_static_start(system, p))
+    path = _run_path(cache_dir or getattr(frs, "cache_dir", None), system, frs, zeta, lo, hi)
+    reused = path is not None and path.exists()
+    if reused:
+        br = Branch.load(path)
+        prob = frs.problem(system, p)
+        br.problem = prob
+        log(f"  reusing {path.name}")
+    else:
+        br, prob = frs.run(system, p, lo * w10, hi * w10, seeded_static_start(system, p))
+        if path is not None:
+            br.save(path)
     h = system.case.structure.h
     pts = []
     for sp in br.special:
@@ -996,11 +1024,13 @@ def omega_run(system, frs: FrequencyResponses, zeta: float, lo: float, hi: float
            "peak_Omega_over_omega10": peak["Omega"] / w10,
            "asymmetric": [d for d in pts if d["asymmetric"]],
            "wall_s": time.perf_counter() - t0, "cpu_s": time.process_time() - c0,
-           "_branch": br, "_problem": prob}
+           "_branch": br, "_problem": prob, "_path": path}
+    if reused:      # the times of the run that computed the branch
+        out.update(reused=True, wall_s=br.timing.get("wall_s"), cpu_s=br.timing.get("cpu_s"))
     sps = ", ".join(f"{d['kind']} {d['Omega_over_omega10']:.4f} (n2 {d['n2_share']:.2f})"
                     for d in pts) or "none"
     log(f"  ζ = {zeta:g}, Ω/ω1,0 {lo}-{hi}: {br.status}, {len(br.points)} pts, "
-        f"{out['wall_s']:.0f} s wall, {out['cpu_s']:.0f} s CPU; peak w1,0 half range "
+        f"{out['wall_s'] or 0:.0f} s wall, {out['cpu_s'] or 0:.0f} s CPU; peak w1,0 half range "
         f"{peak['half_range_over_h']:.4f} h, max {peak['max_over_h']:.4f} h at "
         f"{out['peak_Omega_over_omega10']:.4f}; special: {sps}")
     return out
@@ -1019,18 +1049,19 @@ def _parabola_peak(x: np.ndarray, y: np.ndarray) -> tuple:
     return float(xm), float(np.polyval([a, b, c], xm))
 
 
-def response_peak(branch, h: float) -> dict:
-    """Peak of w1,0 on a branch: the half range (vibration amplitude) and the total maximum
-    over the period (static deflection included), both /h, refined by a parabola through the
-    three largest neighbouring points; Ω (rad/s) of the half-range peak."""
+def response_peak(branch, h: float, label: str = "w1,0") -> dict:
+    """Peak of coordinate ``label`` on a branch: the half range (vibration amplitude) and the
+    total maximum over the period (static deflection included), both /h, refined by a
+    parabola through the largest point and its neighbours; Ω (rad/s) of each."""
     lam = np.array([pt.lam for pt in branch.points])
     order = np.argsort(lam)
     lam = lam[order]
-    hr = np.array([half_range(branch.points[i].record, "w1,0") for i in order]) / h
-    mx = np.array([branch.points[i].record["max"]["w1,0"] for i in order]) / h
+    hr = np.array([half_range(branch.points[i].record, label) for i in order]) / h
+    mx = np.array([branch.points[i].record["max"][label] for i in order]) / h
     om, a = _parabola_peak(lam, hr)
     om2, m = _parabola_peak(lam, mx)
-    return {"half_range_over_h": a, "Omega": om, "max_over_h": m, "Omega_max": om2}
+    return {"label": label, "half_range_over_h": a, "Omega": om, "max_over_h": m,
+            "Omega_max": om2}
 
 
 def damping_curve(run: dict, point: dict, cs: ClaimSettings, w10: float) -> dict:
@@ -1039,8 +1070,17 @@ def damping_curve(run: dict, point: dict, cs: ClaimSettings, w10: float) -> dict
     and leaves [ζ_low, zeta_high]: ζc = the largest ζ on it, the damping below which that
     instability exists."""
     from casfsi.continuation import switch
+    from casfsi.commands.common import write_json
     t0, c0 = time.perf_counter(), time.process_time()
     br = run["_branch"]
+    cache = run.get("_path")
+    if cache is not None:
+        cache = cache.with_name(cache.stem + f"_{point['kind']}{point['Omega']:.6f}_to"
+                                f"{cs.zeta_high:g}_ds{cs.curve_ds_max:g}".replace(".", "p")
+                                + ".json")
+        if cache.exists():
+            log(f"  reusing {cache.name}")
+            return json.loads(cache.read_text())
     sett = dataclasses.replace(br.settings, ds=0.5, ds_max=cs.curve_ds_max, max_steps=80,
                                lam_min=run["zeta"], lam_max=cs.zeta_high, checkpoint=None)
     curve = switch(br, point["_sp"], param2="damping.zeta", to=cs.zeta_high, settings=sett,
@@ -1063,6 +1103,8 @@ def damping_curve(run: dict, point: dict, cs: ClaimSettings, w10: float) -> dict
            "codim2": [{"kind": sp.kind.value, "params": dict(sp.point.params)}
                       for sp in curve.special],
            "wall_s": time.perf_counter() - t0, "cpu_s": time.process_time() - c0}
+    if cache is not None:
+        write_json(cache, out)
     log(f"  {point['kind']} curve from Ω/ω1,0 = {point['Omega_over_omega10']:.4f}, ζ = "
         f"{run['zeta']:g}: {curve.status} ({len(curve.points)} pts, {out['wall_s']:.0f} s); "
         f"max ζ = {zc:.5f} at Ω/ω1,0 = {out['Omega_c_over_omega10']:.4f}"
@@ -1071,39 +1113,45 @@ def damping_curve(run: dict, point: dict, cs: ClaimSettings, w10: float) -> dict
 
 
 def equivalent_damping(system, frs: FrequencyResponses, target: float, measure: str,
-                       w10: float, cs: ClaimSettings, zeta0: float) -> dict:
-    """ζ_eq at which the w1,0 peak of ``system`` (no propagation) equals ``target`` (/h;
-    ``measure`` "half_range_over_h" or "max_over_h"): scipy brentq on ζ ↦ peak(ζ) − target
-    over [zeta0, zeta_eq_max] (the peak falls with ζ), each peak from an Ω run over
-    ``peak_window``."""
+                       w10: float, cs: ClaimSettings, zeta0: float, window=None,
+                       label: str = "w1,0") -> dict:
+    """ζ_eq at which the ``label`` peak of ``system`` (no propagation) equals ``target`` (/h;
+    ``measure`` "half_range_over_h" or "max_over_h"): scipy brentq on
+    log ζ ↦ log peak(ζ) − log target (nearly linear: the peak falls like 1/ζ in the linear
+    range), bracketed from ζ0 and the linear guess ζ0·peak(ζ0)/target; each peak from an Ω
+    run over ``window`` (Ω/ω1,0; default ``cs.peak_window``)."""
     from scipy.optimize import brentq
-    lo, hi = cs.peak_window
+    lo, hi = window or cs.peak_window
     cache = {}
-
-    def peak(z):
-        if z not in cache:
-            r = omega_run(system, frs, z, lo, hi, w10, dataclasses.replace(cs))
-            cache[z] = r["peak"][measure]
-        return cache[z]
-
     t0 = time.perf_counter()
-    a, b = zeta0, zeta0
-    fa = peak(a) - target
-    if fa <= 0:
-        return {"zeta_eq": None, "status": "no_bracket", "message":
-                f"the no-propagation peak at ζ = {a:g} is already below the target"}
-    fb = fa
-    while fb > 0 and b < cs.zeta_eq_max:
-        a, fa = b, fb
-        b = min(cs.zeta_eq_max, 2.0 * b)
-        fb = peak(b) - target
-    if fb > 0:
-        return {"zeta_eq": None, "status": "no_bracket", "message":
-                f"peak still above the target at ζ = {b:g}: raise ClaimSettings.zeta_eq_max"}
-    z = brentq(lambda zz: peak(zz) - target, a, b, xtol=1e-4 * a, rtol=1e-4)
-    return {"zeta_eq": float(z), "factor": float(z / zeta0), "measure": measure,
-            "target": target, "status": "converged", "evaluations": len(cache),
-            "peaks": {f"{k:.6g}": v for k, v in sorted(cache.items())},
+
+    def g(x):
+        z = float(np.exp(x))
+        if z not in cache:
+            r = omega_run(system, frs, z, lo, hi, w10, cs)
+            cache[z] = response_peak(r["_branch"], system.case.structure.h, label)[measure]
+        return math.log(cache[z] / target)
+
+    a = math.log(zeta0)
+    ga = g(a)
+    if ga <= 0:
+        return {"zeta_eq": None, "factor": None, "status": "no_bracket", "message":
+                f"the no-propagation peak at ζ = {zeta0:g} is already below the target"}
+    b = a + max(ga, 0.05)                     # linear guess: ζ0 · peak(ζ0)/target
+    gb = g(b)
+    while gb > 0 and math.exp(b) < cs.zeta_eq_max:
+        a, ga = b, gb
+        b = b + 0.5
+        gb = g(b)
+    if gb > 0:
+        return {"zeta_eq": None, "factor": None, "status": "no_bracket", "message":
+                f"peak still above the target at ζ = {math.exp(b):g}: raise "
+                f"ClaimSettings.zeta_eq_max"}
+    x = brentq(g, a, b, xtol=1e-4, rtol=1e-6)
+    z = float(np.exp(x))
+    return {"zeta_eq": z, "factor": z / zeta0, "measure": measure, "label": label,
+            "window": [lo, hi], "target": target, "status": "converged",
+            "evaluations": len(cache), "peaks": {f"{k:.6g}": v for k, v in sorted(cache.items())},
             "wall_s": time.perf_counter() - t0}
 
 
@@ -1114,10 +1162,14 @@ CASE_AXISYMMETRIC = {"basis.u": [{"m": [1, 3, 5, 7, 9, 11], "n": [0]}, {"m": [2,
                      "basis.w": [{"m": [1, 3, 5, 7, 9, 11], "n": [0]}, {"m": [2, 4, 6], "n": [0]}]}
 
 
-def _claim_frs(cs: ClaimSettings, ds_max: float) -> FrequencyResponses:
+def _claim_frs(cs: ClaimSettings, ds_max: float, cache_dir=None) -> FrequencyResponses:
+    """Frequency-response runner of the claim (its Ω runs saved to / reused from
+    ``cache_dir``)."""
     st = dataclasses.replace(StudySettings(), ntst=cs.ntst, ncol=cs.ncol, ds_max=ds_max,
                              max_steps=cs.max_steps, sim_rtol=cs.sim_rtol)
-    return FrequencyResponses(st)
+    frs = FrequencyResponses(st)
+    frs.cache_dir = cache_dir
+    return frs
 
 
 def claim3_thresholds(models, frs, basis, cs: ClaimSettings, w10s: dict, runs: dict) -> dict:
@@ -1129,6 +1181,8 @@ def claim3_thresholds(models, frs, basis, cs: ClaimSettings, w10s: dict, runs: d
         w10 = w10s[c0_label(c0)]
         res = {"zeta_low": zlow, "runs": {}, "curves": [], "zeta_c": None}
         for wname, lo, hi in cs.windows:
+            if wname not in cs.threshold_windows:
+                continue
             r = omega_run(s, frs, zlow, lo, hi, w10, cs)
             runs[f"{c0_key(c0)}_zeta{_tag(zlow)}_{wname}"] = r
             res["runs"][wname] = r
@@ -1158,11 +1212,11 @@ def claim3_thresholds(models, frs, basis, cs: ClaimSettings, w10s: dict, runs: d
 
 def claim3_bracket(models, frs, basis, cs: ClaimSettings, w10: float, c0, crit: dict,
                    runs: dict) -> dict:
-    """One-parameter cross-check of ζc at one c0: Ω runs over the critical curve's window
-    at ζc (1 − bracket) and ζc (1 + bracket): asymmetric special points present / absent."""
+    """One-parameter cross-check of ζc at one c0: Ω runs over ``bracket_window`` at
+    ζc (1 − bracket) and ζc (1 + bracket): asymmetric special points present / absent."""
     s = models.system(c0, basis)
-    lo, hi = next((a, b) for w, a, b in cs.windows if w == crit["window"])
-    out = {"c0": c0_label(c0), "zeta_c": crit["zeta_c"], "window": crit["window"]}
+    lo, hi = cs.bracket_window
+    out = {"c0": c0_label(c0), "zeta_c": crit["zeta_c"], "window": [lo, hi]}
     for name, z in (("below", crit["zeta_c"] * (1 - cs.bracket)),
                     ("above", crit["zeta_c"] * (1 + cs.bracket))):
         r = omega_run(s, frs, z, lo, hi, w10, cs)
@@ -1192,7 +1246,10 @@ def run_claim3(quick: bool = False, out_dir=DEFAULT_OUT_DIR,
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     models = Models(False)
-    frs, frs_peak = _claim_frs(cs, cs.ds_max), _claim_frs(cs, cs.peak_ds_max)
+    runs_dir = out_dir / "claim3_runs"
+    runs_dir.mkdir(exist_ok=True)
+    frs = _claim_frs(cs, cs.ds_max, runs_dir)
+    frs_peak = _claim_frs(cs, cs.peak_ds_max, runs_dir)
     wave_speeds = (3.6, INFINITE)
     timings, runs, w10s, nstates = {}, {}, {}, {}
     log(f"claim 3 on the {cs.basis} basis")
@@ -1223,9 +1280,10 @@ def run_claim3(quick: bool = False, out_dir=DEFAULT_OUT_DIR,
             break
     timings["bracket_s"] = time.perf_counter() - t0
     # ---- 4. equivalent damping: peaks of w1,0 at ζ, then the ζ without propagation that
-    # gives the peak of c0 = 3.6 m/s (axisymmetric orbits: the n = 0 basis, same numbers)
+    # gives the peak of c0 = 3.6 m/s; the root find runs on the n = 0 part of the basis (the
+    # orbits are axisymmetric: same numbers, a third of the states)
     t0 = time.perf_counter()
-    s36, sinf = models.system(3.6, axi), models.system(INFINITE, axi)
+    s36, sinf = models.system(3.6, basis), models.system(INFINITE, axi)
     lo, hi = cs.peak_window
     p36 = omega_run(s36, frs_peak, cs.zeta, lo, hi, w10s["3.6 m/s"], cs)["peak"]
     pinf = omega_run(sinf, frs_peak, cs.zeta, lo, hi, w10s["infinite"], cs)["peak"]
