@@ -917,6 +917,8 @@ class ClaimSettings:
     curve_ds_max : largest arclength step of the curves (Ω-dominated units, rad/s)
     bracket : relative offset of the two cross-check runs at ζc (1 − bracket), ζc (1 + bracket)
     bracket_window : their Ω/ω1,0 window
+    bracket_zetas : (c0, (ζ_below, ζ_above)) to cross-check at given ζ instead (the record
+        says whether they straddle ζc); None: ζc (1 ∓ bracket) at the first c0 with a curve
     peak_window : Ω/ω1,0 window of the peak search of the equivalent-damping root find
     peak_ds_max : largest Ω step of the peak runs (rad/s)
     zeta_eq_max : upper end of the equivalent-damping search
@@ -937,6 +939,7 @@ class ClaimSettings:
     curve_ds_max: float = 2.0
     bracket: float = 0.1
     bracket_window: tuple = (0.85, 1.15)
+    bracket_zetas: tuple | None = None
     peak_window: tuple = (0.85, 1.15)
     peak_ds_max: float = 3.0
     zeta_eq_max: float = 3.0
@@ -948,6 +951,11 @@ class ClaimSettings:
             raise ValueError(f"ClaimSettings.basis must be 'claim' or 'case', got {self.basis!r}")
         if not 0 < self.bracket < 1:
             raise ValueError(f"ClaimSettings.bracket must be in (0, 1), got {self.bracket}")
+
+
+#: ``--claim 3 --quick``: the claim basis; the cross-check at c0 = ∞ by runs at ζ = 0.07 and
+#: 0.085 (chosen to straddle this session's ζc(∞) of the PD curve; the record checks it)
+CLAIM_QUICK = ClaimSettings(basis="claim", bracket_zetas=((INFINITE, (0.07, 0.085)),))
 
 
 def asymmetric_labels(system) -> np.ndarray:
@@ -1211,19 +1219,21 @@ def claim3_thresholds(models, frs, basis, cs: ClaimSettings, w10s: dict, runs: d
 
 
 def claim3_bracket(models, frs, basis, cs: ClaimSettings, w10: float, c0, crit: dict,
-                   runs: dict) -> dict:
+                   runs: dict, zetas=None) -> dict:
     """One-parameter cross-check of ζc at one c0: Ω runs over ``bracket_window`` at
     ζc (1 − bracket) and ζc (1 + bracket): asymmetric special points present / absent."""
     s = models.system(c0, basis)
     lo, hi = cs.bracket_window
     out = {"c0": c0_label(c0), "zeta_c": crit["zeta_c"], "window": [lo, hi]}
-    for name, z in (("below", crit["zeta_c"] * (1 - cs.bracket)),
-                    ("above", crit["zeta_c"] * (1 + cs.bracket))):
+    zb, za = zetas or (crit["zeta_c"] * (1 - cs.bracket), crit["zeta_c"] * (1 + cs.bracket))
+    out["straddles"] = bool(zb < crit["zeta_c"] < za)
+    for name, z in (("below", zb), ("above", za)):
         r = omega_run(s, frs, z, lo, hi, w10, cs)
         runs[f"{c0_key(c0)}_bracket_{name}"] = r
         out[name] = {"zeta": z, "asymmetric": [_public_sp(d) for d in r["asymmetric"]],
                      "wall_s": r["wall_s"]}
-    out["confirmed"] = bool(out["below"]["asymmetric"]) and not out["above"]["asymmetric"]
+    out["confirmed"] = (out["straddles"] and bool(out["below"]["asymmetric"])
+                        and not out["above"]["asymmetric"])
     return out
 
 
@@ -1240,7 +1250,7 @@ def run_claim3(quick: bool = False, out_dir=DEFAULT_OUT_DIR,
     """Claim 3 of the reference (thesis ch. 4): the :func:`studies.claims.claim_record`."""
     from studies.claims import claim_record, claim_row, special_point
     wall0, cpu0 = time.perf_counter(), time.process_time()
-    cs = settings or ClaimSettings(basis="claim" if quick else "case")
+    cs = settings or (CLAIM_QUICK if quick else ClaimSettings(basis="case"))
     basis = CLAIM_BASIS if cs.basis == "claim" else None
     axi = QUICK_BASIS if basis else CASE_AXISYMMETRIC
     out_dir = Path(out_dir)
@@ -1273,10 +1283,12 @@ def run_claim3(quick: bool = False, out_dir=DEFAULT_OUT_DIR,
     # ---- 3. cross-check of ζc at c0 = 3.6 m/s (else ∞) by two one-parameter runs
     t0 = time.perf_counter()
     bracket = None
-    for c0 in wave_speeds:
+    given = dict(cs.bracket_zetas or ())
+    for c0 in ([c for c in wave_speeds if c in given] or wave_speeds):
         crit = thr[c0_label(c0)].get("critical")
         if crit is not None:
-            bracket = claim3_bracket(models, frs, basis, cs, w10s[c0_label(c0)], c0, crit, runs)
+            bracket = claim3_bracket(models, frs, basis, cs, w10s[c0_label(c0)], c0, crit, runs,
+                                     given.get(c0))
             break
     timings["bracket_s"] = time.perf_counter() - t0
     # ---- 4. equivalent damping: peaks of w1,0 at ζ, then the ζ without propagation that
@@ -1399,12 +1411,22 @@ def _claim3_verdict(a36, ainf, zc36, eq, bracket, basis_note) -> tuple:
         verdict = "contradicted"
     else:
         verdict = "not confirmed"
-    why = ("Without propagation the model's axisymmetric orbit at ζ = 0.1 stays stable to the "
-           "n = 2 modes, and the travelling wave lowers the resonant w1,0 amplitude by a factor "
-           "that a few times the damping, not ten, reproduces: the reference's factor 10 "
-           "matches neither the vibration amplitude nor the total deflection of this model "
-           "(inputs: first pulse harmonic only, the case's a_v, b_v, a_p, b_p; formulation: "
-           "the §7 pulse-wave loads; the reference's Fig. 4.11 may compare another quantity).")
+    why = []
+    if not ok_bp:
+        why.append("without propagation the axisymmetric orbit at ζ = 0.1 is stable to the "
+                   "n = 2 modes here: its n = 2 BP/PD appear only at lower damping (see the "
+                   "threshold rows), i.e. this model needs a larger resonant amplitude than "
+                   "the reference's for the same instability")
+    if not ok_eq:
+        why.append("the travelling wave (wavelength 2πc0/Ω ≈ 0.10 m < L near ω1,0) spreads the "
+                   "pulsating load over the span with changing sign and so lowers the "
+                   "resonant w1,0 amplitude, but by a factor that a few times the damping "
+                   "reproduces, not ten; the peaks are of axisymmetric orbits, so the n = 2 "
+                   "truncation is not the cause (the 51-dof case basis gives the same "
+                   "vibration-amplitude ratio, 2.83/0.78 = 3.6): the difference lies in the "
+                   "inputs (first pulse harmonic only) or in the quantity the reference's "
+                   "Fig. 4.11 compares")
+    why = ("; ".join(why) + ".") if why else ""
     return verdict, f"{basis_note}. " + "; ".join(parts) + ". " + why
 
 
