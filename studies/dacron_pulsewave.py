@@ -959,8 +959,9 @@ CLAIM_QUICK = ClaimSettings(basis="claim", bracket_zetas=((INFINITE, (0.07, 0.08
 
 
 def asymmetric_labels(system) -> np.ndarray:
-    """Mask (n_states,) of the states of non-axisymmetric coordinates (label not ending ",0")."""
-    return np.array([not lab.endswith(",0") for lab in system.labels])
+    """Mask (n_states,) of the states (displacements and their "_dot" velocities) of the
+    non-axisymmetric coordinates (the coordinate's label does not end in ",0")."""
+    return np.array([not lab.split("_")[0].endswith(",0") for lab in system.labels])
 
 
 def n2_share(prob: PeriodicProblem, sp) -> tuple:
@@ -1301,6 +1302,14 @@ def run_claim3(quick: bool = False, out_dir=DEFAULT_OUT_DIR,
     pinf = omega_run(sinf, frs_peak, cs.zeta, lo, hi, w10s["infinite"], cs)["peak"]
     eq = {m: equivalent_damping(sinf, frs_peak, p36[m], m, w10s["infinite"], cs, cs.zeta)
           for m in ("half_range_over_h", "max_over_h")}
+    # the same for the w2,0 resonance near 2ω1,0 (target from the claim-basis run at ζ)
+    lo2, hi2 = next((a, b) for w, a, b in cs.windows if w == "near_2w10")
+    h36 = s36.case.structure.h
+    p36_2 = response_peak(at_zeta[("3.6 m/s", "near_2w10")]["_branch"], h36, "w2,0")
+    pinf_2 = response_peak(at_zeta[("infinite", "near_2w10")]["_branch"], h36, "w2,0")
+    eq["w2,0_near_2w10"] = equivalent_damping(sinf, frs, p36_2["half_range_over_h"],
+                                              "half_range_over_h", w10s["infinite"], cs,
+                                              cs.zeta, window=(lo2, hi2), label="w2,0")
     timings["equivalent_damping_s"] = time.perf_counter() - t0
     # ---- record
     ref = CLAIM3_REFERENCE
@@ -1350,6 +1359,14 @@ def run_claim3(quick: bool = False, out_dir=DEFAULT_OUT_DIR,
                   ref["equivalent_damping_factor"], eq["max_over_h"].get("factor"),
                   note="same with the peak of max w1,0 over the period (static part "
                        "included)"),
+        claim_row("peak w2,0 half range / h near 2ω1,0, ζ = 0.1: c0 = ∞ over c0 = 3.6 m/s",
+                  None, pinf_2["half_range_over_h"] / p36_2["half_range_over_h"],
+                  note=f"{pinf_2['half_range_over_h']:.4f} / {p36_2['half_range_over_h']:.4f}"
+                       f" (Ω/ω1,0 {pinf_2['Omega'] / w10s['infinite']:.3f} / "
+                       f"{p36_2['Omega'] / w10s['3.6 m/s']:.3f}; window 1.8-2.3)"),
+        claim_row("equivalent-damping factor ζ_eq(c0 = ∞)/0.1, w2,0 near 2ω1,0",
+                  ref["equivalent_damping_factor"], eq["w2,0_near_2w10"].get("factor"),
+                  note="the same root find on the w2,0 half-range peak over Ω/ω1,0 = 1.8-2.3"),
     ]
     verdict, explanation = _claim3_verdict(a36, ainf, zc36, eq, bracket, basis_note)
     rec = claim_record(
@@ -1363,7 +1380,8 @@ def run_claim3(quick: bool = False, out_dir=DEFAULT_OUT_DIR,
                     | {"asymmetric_at_zeta_low": [_public_sp(d)
                                                   for d in v["asymmetric_at_zeta_low"]]}
                     for k, v in thr.items()},
-        bracket=bracket, peaks={"3.6 m/s": p36, "infinite": pinf}, equivalent_damping=eq,
+        bracket=bracket, peaks={"3.6 m/s": p36, "infinite": pinf, "3.6 m/s w2,0": p36_2,
+                                "infinite w2,0": pinf_2}, equivalent_damping=eq,
         timing={"build_s": models.build_s, "wall_s": time.perf_counter() - wall0,
                 "cpu_s": time.process_time() - cpu0, **timings})
     log(f"claim 3: {verdict} ({rec['timing']['wall_s']:.0f} s wall, "

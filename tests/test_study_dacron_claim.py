@@ -5,10 +5,11 @@
   Radau node times solves the collocation equations — Newton from it moves it by no more than
   the discretization error (CVODES and collocation are independent routes to the same orbit).
 * c0 = 3.6 m/s, ζ = 0.1 (the reference's "periodic and axisymmetric over the whole range"): on
-  the claim basis (n = 0 and n = 2 coordinates) the orbit at the resonance is stable with every
-  Floquet multiplier inside the unit circle, by CVODES monodromy (variational equations,
-  :func:`casfsi.continuation.floquet.monodromy_by_integration`), and an n = 2 perturbation of
-  the orbit decays under a direct CVODES integration.
+  the claim basis (n = 0 and n = 2 coordinates), by CVODES alone, an n = 2 perturbation of the
+  resonant response decays and the motion repeats after one period (slow: ≈ 4 min wall on the
+  loaded 2-core machine, most of it the pulse-wave System build).
+* the n ≠ 0 mask of the Floquet-vector shares counts the "_dot" velocity states with their
+  coordinates.
 """
 import math
 
@@ -45,29 +46,33 @@ def test_simulated_orbit_accepts_radau_nodes(quick_no_wave):
 
 
 @pytest.mark.slow
-def test_slow_wave_orbit_at_resonance_is_stable_and_axisymmetric():
-    """c0 = 3.6 m/s, ζ = 0.1, Ω = ω1,0 on the claim basis (16 dof with the n = 2 group): the
-    CVODES monodromy of the steady orbit has every multiplier inside the unit circle, its
-    n = 0 → n = 2 block vanishes (the axisymmetric orbit cannot feed the n = 2 modes at
-    linear order) and the n = 2 block alone is contracting: the response stays periodic and
-    axisymmetric (the reference's statement for c0 = 3.6 m/s)."""
-    from casfsi.continuation.floquet import monodromy_by_integration
+def test_slow_wave_orbit_at_resonance_is_periodic_and_axisymmetric():
+    """c0 = 3.6 m/s, ζ = 0.1, Ω = ω1,0 on the claim basis (16 dof with the n = 2 group), by
+    CVODES alone (no collocation): from the static state with 10⁻³ h in every n = 2 w, after
+    60 forcing periods the n = 2 coordinates have decayed below 10⁻⁸ h and the motion repeats
+    after one more period to 10⁻⁶ h — periodic and axisymmetric, as the reference states for
+    c0 = 3.6 m/s (and as the claim's Ω runs find: no special point, all multipliers inside the
+    unit circle)."""
     from casfsi.dynamics import IntegratorSettings, simulate
     s = study.Models(quick=False).system(3.6, study.CLAIM_BASIS)
     p = s.params({"damping.zeta": 0.1})
     w10 = study.static_and_frequencies(s)["omega_10"]
     pp = s.params({"flow.Omega": w10}, base=p)
     x0 = study.seeded_static_start(s, p)
-    tr = simulate(s, x0, pp, periods=1, samples_per_period=1, transient=60,
-                  settings=IntegratorSettings(rtol=1e-10, atol=1e-13))
-    T = 2 * math.pi / w10
-    xs = np.asarray(tr.x[0], float)
-    Phi, xT = monodromy_by_integration(s, xs, pp, T, t0=float(tr.t[0]), tol=1e-10)
     h = s.case.structure.h
-    assert np.max(np.abs(xT - xs)[:s.n_states // 2]) < 1e-6 * h     # on the periodic orbit
     asym = study.asymmetric_labels(s)
-    assert np.max(np.abs(xs[asym])) < 1e-7 * h                      # the n = 2 seed decayed
-    assert np.max(np.abs(Phi[np.ix_(asym, ~asym)])) < 1e-8 * np.max(np.abs(Phi))
-    mu = np.linalg.eigvals(Phi)
-    mu2 = np.linalg.eigvals(Phi[np.ix_(asym, asym)])
-    assert np.max(np.abs(mu)) < 0.95 and np.max(np.abs(mu2)) < 0.95
+    assert np.max(np.abs(x0[asym])) == pytest.approx(1e-3 * h)
+    tr = simulate(s, x0, pp, periods=1, samples_per_period=32, transient=60,
+                  settings=IntegratorSettings(rtol=1e-9, atol=1e-12))
+    X = np.asarray(tr.x, float)
+    nq = s.n_states // 2
+    assert np.max(np.abs(X[:, asym[:nq].nonzero()[0]])) < 1e-8 * h
+    assert np.max(np.abs(X[-1, :nq] - X[0, :nq])) < 1e-6 * h
+    i10 = s.state_index("w1,0")
+    assert 0.5 * (X[:, i10].max() - X[:, i10].min()) / h > 0.3     # at the resonance
+
+
+def test_asymmetric_mask_counts_velocities_with_their_coordinates(quick_no_wave):
+    s = quick_no_wave            # axisymmetric basis: no state is n ≠ 0, velocities included
+    assert not study.asymmetric_labels(s).any()
+    assert len(s.labels) == 12 and s.labels[6].endswith("_dot")
