@@ -925,6 +925,9 @@ class ClaimSettings:
     n2_share : smallest share of the critical Floquet vector in the n ≠ 0 coordinates for a
         special point to count as asymmetric
     sim_rtol : CVODES relative tolerance of the starting orbits
+    extra_zetas : more (c0, ζ) Ω runs near ω1,0 for the one-parameter bracket of ζc
+    cached_curves_only : continue no new (Ω, ζ) curve, use only those saved in the run cache
+        (ζc then from the one-parameter bracket where no curve is saved)
     """
     basis: str = "claim"
     zeta: float = 0.1
@@ -945,6 +948,8 @@ class ClaimSettings:
     zeta_eq_max: float = 3.0
     n2_share: float = 0.5
     sim_rtol: float = 1e-8
+    extra_zetas: tuple = ()
+    cached_curves_only: bool = False
 
     def __post_init__(self):
         if self.basis not in ("claim", "case"):
@@ -955,7 +960,8 @@ class ClaimSettings:
 
 #: ``--claim 3 --quick``: the claim basis; the cross-check at c0 = ∞ by runs at ζ = 0.07 and
 #: 0.085 (chosen to straddle this session's ζc(∞) of the PD curve; the record checks it)
-CLAIM_QUICK = ClaimSettings(basis="claim", bracket_zetas=((INFINITE, (0.07, 0.085)),))
+CLAIM_QUICK = ClaimSettings(basis="claim", bracket_zetas=((INFINITE, (0.07, 0.085)),),
+                            extra_zetas=((3.6, 0.05),))
 
 
 def asymmetric_labels(system) -> np.ndarray:
@@ -1090,6 +1096,8 @@ def damping_curve(run: dict, point: dict, cs: ClaimSettings, w10: float) -> dict
         if cache.exists():
             log(f"  reusing {cache.name}")
             return json.loads(cache.read_text())
+    if cs.cached_curves_only:
+        raise RuntimeError("not in the run cache and ClaimSettings.cached_curves_only is set")
     sett = dataclasses.replace(br.settings, ds=0.5, ds_max=cs.curve_ds_max, max_steps=80,
                                lam_min=run["zeta"], lam_max=cs.zeta_high, checkpoint=None)
     curve = switch(br, point["_sp"], param2="damping.zeta", to=cs.zeta_high, settings=sett,
@@ -1215,6 +1223,9 @@ def claim3_thresholds(models, frs, basis, cs: ClaimSettings, w10s: dict, runs: d
             res.update(zeta_c=best["zeta_c"], critical=best)
         res["asymmetric_at_zeta_low"] = [d for r in res["runs"].values()
                                          for d in r["asymmetric"]]
+        for z in [z for c, z in cs.extra_zetas if c == c0]:
+            lo, hi = next((a, b) for w, a, b in cs.windows if w == "near_w10")
+            runs[f"{c0_key(c0)}_zeta{_tag(z)}_near_w10"] = omega_run(s, frs, z, lo, hi, w10, cs)
         out[c0_label(c0)] = res
     return out
 
@@ -1225,17 +1236,32 @@ def claim3_bracket(models, frs, basis, cs: ClaimSettings, w10: float, c0, crit: 
     ζc (1 − bracket) and ζc (1 + bracket): asymmetric special points present / absent."""
     s = models.system(c0, basis)
     lo, hi = cs.bracket_window
-    out = {"c0": c0_label(c0), "zeta_c": crit["zeta_c"], "window": [lo, hi]}
-    zb, za = zetas or (crit["zeta_c"] * (1 - cs.bracket), crit["zeta_c"] * (1 + cs.bracket))
-    out["straddles"] = bool(zb < crit["zeta_c"] < za)
+    zc = crit["zeta_c"] if crit else None
+    out = {"c0": c0_label(c0), "zeta_c": zc, "window": [lo, hi]}
+    zb, za = zetas or (zc * (1 - cs.bracket), zc * (1 + cs.bracket))
+    out["straddles"] = None if zc is None else bool(zb < zc < za)
     for name, z in (("below", zb), ("above", za)):
         r = omega_run(s, frs, z, lo, hi, w10, cs)
         runs[f"{c0_key(c0)}_bracket_{name}"] = r
         out[name] = {"zeta": z, "asymmetric": [_public_sp(d) for d in r["asymmetric"]],
                      "wall_s": r["wall_s"]}
-    out["confirmed"] = (out["straddles"] and bool(out["below"]["asymmetric"])
+    out["confirmed"] = (out["straddles"] is not False and bool(out["below"]["asymmetric"])
                         and not out["above"]["asymmetric"])
     return out
+
+
+def one_parameter_bracket(runs: dict, c0, cs: ClaimSettings) -> dict:
+    """ζc bounds from every Ω run of ``c0`` near ω1,0: the largest ζ with an asymmetric
+    special point and the smallest ζ above it without one (windows within 0.8–1.2 ω1,0)."""
+    zs = {}
+    for key, r in runs.items():
+        if key.startswith(c0_key(c0) + "_") and r["window"][0] < 1.0 < r["window"][1]:
+            zs[r["zeta"]] = zs.get(r["zeta"], False) or bool(r["asymmetric"])
+    present = [z for z, a in zs.items() if a]
+    zmax = max(present) if present else None
+    absent = [z for z, a in zs.items() if not a and (zmax is None or z > zmax)]
+    return {"zeta_with_n2": zmax, "zeta_without_n2": min(absent) if absent else None,
+            "runs": {f"{z:g}": a for z, a in sorted(zs.items())}}
 
 
 def _public_sp(d: dict) -> dict:
@@ -1287,11 +1313,13 @@ def run_claim3(quick: bool = False, out_dir=DEFAULT_OUT_DIR,
     given = dict(cs.bracket_zetas or ())
     for c0 in ([c for c in wave_speeds if c in given] or wave_speeds):
         crit = thr[c0_label(c0)].get("critical")
-        if crit is not None:
+        if crit is not None or c0 in given:
             bracket = claim3_bracket(models, frs, basis, cs, w10s[c0_label(c0)], c0, crit, runs,
                                      given.get(c0))
             break
     timings["bracket_s"] = time.perf_counter() - t0
+    for c0 in wave_speeds:
+        thr[c0_label(c0)]["one_parameter"] = one_parameter_bracket(runs, c0, cs)
     # ---- 4. equivalent damping: peaks of w1,0 at ζ, then the ζ without propagation that
     # gives the peak of c0 = 3.6 m/s; the root find runs on the n = 0 part of the basis (the
     # orbits are axisymmetric: same numbers, a third of the states)
@@ -1302,6 +1330,8 @@ def run_claim3(quick: bool = False, out_dir=DEFAULT_OUT_DIR,
     pinf = omega_run(sinf, frs_peak, cs.zeta, lo, hi, w10s["infinite"], cs)["peak"]
     eq = {m: equivalent_damping(sinf, frs_peak, p36[m], m, w10s["infinite"], cs, cs.zeta)
           for m in ("half_range_over_h", "max_over_h")}
+    for m in eq:
+        eq[m]["ratio"] = pinf[m] / p36[m]
     # the same for the w2,0 resonance near 2ω1,0 (target from the claim-basis run at ζ)
     lo2, hi2 = next((a, b) for w, a, b in cs.windows if w == "near_2w10")
     h36 = s36.case.structure.h
@@ -1339,10 +1369,11 @@ def run_claim3(quick: bool = False, out_dir=DEFAULT_OUT_DIR,
         claim_row("c0 = ∞, ζ = 0.1: n = 2 BP near Ω/ω1,0 ≈ 2", 2.0,
                   _sp_text(ainf["near_2w10"]), note="same"),
         claim_row("c0 = 3.6 m/s: largest ζ with n = 2 bifurcations (damping threshold)",
-                  ref["zeta_threshold_3p6"], zc36,
+                  ref["zeta_threshold_3p6"], _threshold_value(thr["3.6 m/s"]),
                   note=_threshold_note(thr["3.6 m/s"])),
         claim_row("c0 = ∞: largest ζ with n = 2 bifurcations (damping threshold)",
-                  "> 0.1 (BPs at ζ = 0.1)", zcinf, note=_threshold_note(thr["infinite"])),
+                  "> 0.1 (BPs at ζ = 0.1)", _threshold_value(thr["infinite"]),
+                  note=_threshold_note(thr["infinite"])),
         claim_row("peak w1,0 half range / h, ζ = 0.1: c0 = ∞ over c0 = 3.6 m/s", None,
                   pinf["half_range_over_h"] / p36["half_range_over_h"],
                   note=f"{pinf['half_range_over_h']:.4f} / {p36['half_range_over_h']:.4f} "
@@ -1362,8 +1393,11 @@ def run_claim3(quick: bool = False, out_dir=DEFAULT_OUT_DIR,
         claim_row("peak w2,0 half range / h near 2ω1,0, ζ = 0.1: c0 = ∞ over c0 = 3.6 m/s",
                   None, pinf_2["half_range_over_h"] / p36_2["half_range_over_h"],
                   note=f"{pinf_2['half_range_over_h']:.4f} / {p36_2['half_range_over_h']:.4f}"
-                       f" (Ω/ω1,0 {pinf_2['Omega'] / w10s['infinite']:.3f} / "
-                       f"{p36_2['Omega'] / w10s['3.6 m/s']:.3f}; window 1.8-2.3)"),
+                       f" at Ω/ω1,0 = {pinf_2['Omega'] / w10s['infinite']:.3f} / "
+                       f"{p36_2['Omega'] / w10s['3.6 m/s']:.3f} (window {lo2}-{hi2}"
+                       + (": the c0 = 3.6 m/s value is at the window edge, no resonance peak"
+                          if _at_edge(p36_2["Omega"] / w10s["3.6 m/s"], lo2, hi2) else "")
+                       + ")"),
         claim_row("equivalent-damping factor ζ_eq(c0 = ∞)/0.1, w2,0 near 2ω1,0",
                   ref["equivalent_damping_factor"], eq["w2,0_near_2w10"].get("factor"),
                   note="the same root find on the w2,0 half-range peak over Ω/ω1,0 = 1.8-2.3"),
@@ -1389,7 +1423,27 @@ def run_claim3(quick: bool = False, out_dir=DEFAULT_OUT_DIR,
     return rec
 
 
+def _at_edge(x: float, lo: float, hi: float, tol: float = 0.01) -> bool:
+    """Whether x (Ω/ω1,0) lies within ``tol`` of an end of the window [lo, hi]."""
+    return min(abs(x - lo), abs(x - hi)) < tol
+
+
+def _threshold_value(t: dict):
+    """ζc of the curve, else the one-parameter bracket as a text."""
+    if t.get("zeta_c") is not None:
+        return t["zeta_c"]
+    ob = t.get("one_parameter", {})
+    return f"between {ob.get('zeta_with_n2')} and {ob.get('zeta_without_n2')}"
+
+
 def _threshold_note(t: dict) -> str:
+    ob = t.get("one_parameter", {})
+    one = (f"; one-parameter runs near ω1,0: n = 2 points at ζ = {ob.get('zeta_with_n2')}, "
+           f"none at {ob.get('zeta_without_n2')} (runs: {ob.get('runs')})")
+    return _threshold_curve_note(t) + one
+
+
+def _threshold_curve_note(t: dict) -> str:
     c = t.get("critical")
     if c is None:
         return (f"no n = 2 PD/TR curve: asymmetric points at ζ = {t['zeta_low']:g}: "
@@ -1438,12 +1492,15 @@ def _claim3_verdict(a36, ainf, zc36, eq, bracket, basis_note) -> tuple:
     if not ok_eq:
         why.append("the travelling wave (wavelength 2πc0/Ω ≈ 0.10 m < L near ω1,0) spreads the "
                    "pulsating load over the span with changing sign and so lowers the "
-                   "resonant w1,0 amplitude, but by a factor that a few times the damping "
-                   "reproduces, not ten; the peaks are of axisymmetric orbits, so the n = 2 "
-                   "truncation is not the cause (the 51-dof case basis gives the same "
-                   "vibration-amplitude ratio, 2.83/0.78 = 3.6): the difference lies in the "
-                   "inputs (first pulse harmonic only) or in the quantity the reference's "
-                   "Fig. 4.11 compares")
+                   "resonant w1,0 amplitude, but by a factor that about five times the "
+                   "damping reproduces, not ten; the peaks are of axisymmetric orbits, so the "
+                   "n = 2 truncation is not the cause (the 51-dof case basis gives a similar "
+                   "vibration-amplitude ratio at ζ = 0.1, 2.83/0.78 = 3.6, against "
+                   f"{eq['half_range_over_h'].get('ratio', float('nan')):.2f} here): the "
+                   "difference lies in the inputs (the case's first pulse harmonic only) or "
+                   "in the quantity the reference's Fig. 4.11 compares (the w2,0 response near "
+                   "2ω1,0 gives a factor above ten, but c0 = 3.6 m/s has no w2,0 resonance "
+                   "peak in that window to compare)")
     why = ("; ".join(why) + ".") if why else ""
     return verdict, f"{basis_note}. " + "; ".join(parts) + ". " + why
 
