@@ -30,7 +30,11 @@ study records, for every c0, which model produced its numbers (``"models"`` in t
 ``"pulse-wave"`` or ``"fallback-uniform"``; ``"no-wave"`` for c0 = ∞), and skips the ablation
 on the fallback.
 
-Run: ``python -m studies.dacron_pulsewave [--quick] --json PATH --out-dir DIR``.
+Run: ``python -m studies.dacron_pulsewave [--quick] --json PATH --out-dir DIR``;
+``--claim 3 [--quick]`` checks the reference's claim 3 instead (:func:`run_claim3`: n = 2
+bifurcations with and without pulse waves at ζ = 0.1, the damping threshold ζc per wave speed
+from the (Ω, ζ) curves of the n = 2 PD points, the equivalent-damping factor) and writes the
+record of :mod:`studies.claims` (``--quick``: the 16-dof :data:`CLAIM_BASIS`).
 ``quick=True`` uses a 6-coordinate axisymmetric basis (w1,0 w2,0 w3,0 and u1,0 u2,0 u3,0) and
 coarse settings; the full run uses the 51-dof case (its Poincaré diagrams the 12-dof
 :data:`POINCARE_BASIS`, see there; ``--poincare-basis study`` for the case basis). Branches (``Branch.save``), diagrams (``Diagram.save``), trajectories and a partial JSON
