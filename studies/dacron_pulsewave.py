@@ -1361,7 +1361,6 @@ def run_claim3(quick: bool = False, out_dir=DEFAULT_OUT_DIR,
                   + (", reduced: CLAIM_BASIS" if basis else "") + ")")
     ratio_note = "Ω over the model's own mean-flow ω1,0 (= ω*(1,0) of the reference)"
     zc36 = thr["3.6 m/s"]["zeta_c"]
-    zcinf = thr["infinite"]["zeta_c"]
     rows = [
         claim_row("c0 = 3.6 m/s, ζ = 0.1: special points (Ω/ω1,0 in "
                   + ", ".join(f"{a}-{b}" for _, a, b in cs.windows) + ")",

@@ -11,7 +11,6 @@
 * the n ≠ 0 mask of the Floquet-vector shares counts the "_dot" velocity states with their
   coordinates.
 """
-import math
 
 import numpy as np
 import pytest
