@@ -1089,7 +1089,7 @@ def damping_curve(run: dict, point: dict, cs: ClaimSettings, w10: float) -> dict
     and leaves [ζ_low, zeta_high]: ζc = the largest ζ on it, the damping below which that
     instability exists."""
     from casfsi.continuation import switch
-    from casfsi.commands.common import write_json
+    from casfsi.atomic import write_json
     t0, c0 = time.perf_counter(), time.process_time()
     br = run["_branch"]
     cache = run.get("_path")
