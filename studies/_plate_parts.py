@@ -521,3 +521,134 @@ def slow_pulsation_figure(sweeps: list, buckled, system, U_div: float, h: float,
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7, loc="upper left")
     return _save_figure(fig, path, files, formats)
+
+
+# ====================================================================== (f) PD-curve chart
+def pd_curves(branch, problem, pds, chi: float, chi_top: float, *, ds: float = 0.002,
+              ds_max: float = 0.005, max_steps: int = 400) -> dict:
+    """The flip (PD) curve of the trivial orbit in (Ω, χ) through the PD points of a
+    one-parameter frequency response at χ (:func:`casfsi.continuation.switch` with
+    ``param2="flow.ratio"``): from the lower PD down through the tip of the tongue back up to
+    the upper PD (``"bottom"``), and from each PD up to χ = ``chi_top`` (``"top_lower"``,
+    ``"top_upper"``). Returns the three Branches (None when not run) and ``"tongue"``: the whole
+    boundary as one (Ω in rad/s, χ) polyline ordered from the top of the lower boundary through
+    the tip to the top of the upper one. ``ds``, ``ds_max``: arclength steps of the curve runs
+    (weighted norm of the collocation unknowns); ``max_steps``: step limit of each run."""
+    from casfsi.continuation import switch
+    ordered = sorted(pds, key=lambda s: s.point.lam)
+    lo, hi = ordered[0], ordered[-1]
+    sett = dataclasses.replace(branch.settings, ds=ds, ds_max=ds_max, max_steps=max_steps,
+                               progress=False, lam_min=-math.inf, lam_max=math.inf)
+    out = {"bottom": switch(branch, lo, param2="flow.ratio", to=0.0, problem=problem,
+                            settings=sett),
+           "top_lower": None, "top_upper": None}
+    if chi_top > chi:
+        out["top_lower"] = switch(branch, lo, param2="flow.ratio", to=chi_top, problem=problem,
+                                  settings=sett)
+        out["top_upper"] = switch(branch, hi, param2="flow.ratio", to=chi_top, problem=problem,
+                                  settings=sett)
+    pieces = []
+    if out["top_lower"] is not None:
+        pieces.append([(p.params["flow.Omega"], p.params["flow.ratio"])
+                       for p in out["top_lower"].points][::-1])
+    pieces.append([(p.params["flow.Omega"], p.params["flow.ratio"]) for p in out["bottom"].points])
+    if out["top_upper"] is not None:
+        pieces.append([(p.params["flow.Omega"], p.params["flow.ratio"])
+                       for p in out["top_upper"].points])
+    out["tongue"] = np.array([xy for piece in pieces for xy in piece], float)
+    return out
+
+
+def tongue_tip(curve) -> dict:
+    """The tip of the tongue (least χ on the PD curve): the vertex of the parabola χ(Ω) through
+    the curve point of least χ and its two neighbours. {"Omega" (rad/s), "chi"}."""
+    om = np.array([p.params["flow.Omega"] for p in curve.points])
+    ch = np.array([p.params["flow.ratio"] for p in curve.points])
+    k = int(np.clip(np.argmin(ch), 1, len(ch) - 2))
+    c2, c1, c0 = np.polyfit(om[k - 1:k + 2], ch[k - 1:k + 2], 2)
+    om_t = -c1 / (2 * c2)
+    return {"Omega": float(om_t), "chi": float(c0 + c1 * om_t + c2 * om_t ** 2)}
+
+
+def pd_curve_at(curves: dict, chi: float, side: str) -> float | None:
+    """Ω (rad/s) of the PD curve at the pulsation ratio ``chi`` on the ``side`` ("lower" or
+    "upper") boundary: the curve point nearest that level, Newton-corrected at fixed χ on the
+    curve's own defining system (minimally augmented PD conditions; tolerance 1e-10), so the
+    value is the curve's, not an interpolation. None when the curve does not reach ``chi``."""
+    from casfsi.continuation.collocation import newton
+    cands = []
+    for name in ("bottom", f"top_{side}"):
+        br = curves.get(name)
+        if br is None or not br.points:
+            continue
+        ch = np.array([p.params["flow.ratio"] for p in br.points])
+        om = np.array([p.params["flow.Omega"] for p in br.points])
+        k_tip = int(np.argmin(ch)) if name == "bottom" else None
+        for k in range(len(ch) - 1):
+            near_end = min(abs(ch[k] - chi), abs(ch[k + 1] - chi)) < 1e-9  # a run's bound
+            if (ch[k] - chi) * (ch[k + 1] - chi) > 0 and not near_end:
+                continue
+            if k_tip is not None and ((side == "lower") != (k < k_tip)):
+                continue
+            j = k if abs(ch[k] - chi) <= abs(ch[k + 1] - chi) else k + 1
+            cands.append((br, j, om[j]))
+    if not cands:
+        return None
+    br, j, _ = cands[0]
+    cp = br._problem
+    z, ok, _ = newton(cp, br.points[j].u, float(chi))
+    return float(z[cp.n_orbit]) if ok else None
+
+
+def pd_chart_figure(curves: dict, samples, pointwise: list, pd_omegas, chi: float, w1: float,
+                    w11: float, path: Path, files: list, title: str, formats=()) -> Path:
+    """The stability chart in (Ω/ω11, χ) from the continued PD curves (:func:`casfsi.charts.
+    stability_chart`: the tongue filled where the trivial orbit is unstable, decided by the
+    Floquet stability of the one-parameter branch ``samples`` (Ω/ω11, χ, stable)), with each
+    boundary labelled, the tongue tip marked, and today's pointwise chart (Brent on |μ| = 1 at a
+    few χ levels) and the PD points of the frequency response overlaid for comparison."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from casfsi.charts import stability_chart
+    tongue = curves["tongue"]
+    rec = {"kind": "PD", "status": "ok", "special_points": [],
+           "params": {"Omega/omega11": list(tongue[:, 0] / w11), "flow.ratio": list(tongue[:, 1])}}
+    fig, ax = plt.subplots(figsize=(6.4, 5.2))
+    stability_chart([rec], ax, samples=samples, x="Omega/omega11", y="flow.ratio",
+                    fill_color="tab:orange")
+    tip = curves["tip"]
+    ax.plot([tip["Omega"] / w11], [tip["chi"]], "kv", ms=7,
+            label=f"tongue tip: χ = {tip['chi']:.5f}, Ω/ω11 = {tip['Omega'] / w11:.4f}")
+    # each boundary labelled at 3/4 of its height, the text on the stable side
+    ks = int(np.argmin(tongue[:, 1]))
+    level = tip["chi"] + 0.75 * (tongue[:, 1].max() - tip["chi"])
+    for side, part, dx, ha in (("lower", tongue[:ks + 1], -8, "right"),
+                               ("upper", tongue[ks:], 8, "left")):
+        k = int(np.argmin(np.abs(part[:, 1] - level)))
+        ax.annotate(f"PD curve,\n{side} boundary", (part[k, 0] / w11, part[k, 1]),
+                    textcoords="offset points", xytext=(dx, 0), ha=ha, va="center",
+                    fontsize=8, color="tab:red")
+    rows = [r for r in pointwise if r["lower"] and r["upper"]]
+    if rows:
+        c = [r["chi"] for r in rows]
+        ax.plot([r["lower"] / w11 for r in rows], c, "o--", color="k", ms=5, mfc="none", lw=0.8,
+                label="pointwise chart (Brent on |μ| = 1 per χ)")
+        ax.plot([r["upper"] / w11 for r in rows], c, "o--", color="k", ms=5, mfc="none", lw=0.8)
+    none = [r["chi"] for r in pointwise if not (r["lower"] and r["upper"])]
+    if none:
+        ax.plot([2 * w1 / w11] * len(none), none, "x", color="k", ms=7,
+                label="pointwise chart: no region found (tested at Ω = 2ω1)")
+    if pd_omegas:
+        ax.plot([o / w11 for o in pd_omegas], [chi] * len(pd_omegas), "^", color="tab:red",
+                mec="k", ms=8, label=f"PD points of the frequency response (χ = {chi:g})")
+    ax.axvline(2 * w1 / w11, color="k", ls=":", lw=1, label="Ω = 2ω1(Ū)")
+    x0, x1 = tongue[:, 0].min() / w11, tongue[:, 0].max() / w11
+    ax.set_xlim(x0 - 0.15 * (x1 - x0), x1 + 0.15 * (x1 - x0))
+    ax.set_ylim(tip["chi"] - 0.1 * (tongue[:, 1].max() - tip["chi"]), tongue[:, 1].max())
+    ax.set_xlabel("Ω / ω11 (–)")
+    ax.set_ylabel("pulsation ratio χ (–)")
+    ax.set_title(title, fontsize=10)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2)
+    return _save_figure(fig, path, files, formats)

@@ -18,7 +18,9 @@ Tubaldi, Amabili & Alijani, J. Fluids Struct. 2015). In this order:
    frequency_response`); the trivial orbit (exact without the gradient load, see below) loses
    stability at two PD points bounding the resonance region; the period-doubled branch is
    followed from each. A Floquet scan of the trivial orbit at Ω = 2ω₁ over Ū/U_div and χ shows
-   where the region exists at the case damping. Figure: max w₁₁/h vs Ω/ω₁₁.
+   where the region exists at the case damping. Figure: max w₁₁/h vs Ω/ω₁₁. The stability chart
+   in (Ω/ω11, χ) is drawn from the PD curves continued in (Ω, χ) from those points
+   (:func:`pd_curve_chart`) and compared with the pointwise chart (Brent per χ level).
 4. **Cross-check by time integration** (:mod:`casfsi.dynamics`) at one Ω inside the instability
    region: the amplitude after the transient equals the continuation amplitude of the stable
    period-2 branch. Figure: time history with the collocation orbit and the stroboscopic points.
@@ -674,6 +676,63 @@ def _chart_figure(chart, pd_omegas, chi, w1, w11, path, files, title):
     _save_figure(fig, path, files)
 
 
+def pd_curve_chart(fr, pds, pointwise: list, w1: float, w11: float, st: StudySettings,
+                   out_dir: Path, files: list) -> dict:
+    """The stability chart from the continued PD curves of the trivial orbit in (Ω, χ)
+    (:func:`studies._plate_parts.pd_curves`: from the PD points of the frequency response at
+    χ = ``st.chi`` through the tongue tip and up to the largest χ of ``st.chart_chis``),
+    compared with the pointwise chart (:func:`stability_chart`, Brent per χ level): the curve's
+    Ω at each level (Newton-corrected on the curve system) minus the pointwise boundary, in
+    units of ω11. Figure ``pulsatile_stability_chart.png``; curves saved as
+    ``pulsatile_pd_curve_{bottom,top_lower,top_upper}.npz``."""
+    t0, c0 = time.perf_counter(), time.process_time()
+    chi_top = max(max(st.chart_chis), st.chi)
+    log(f"  PD curves in (Ω, flow.ratio) from the {len(pds)} PD points at χ = {st.chi:g}, "
+        f"through the tongue tip and up to χ = {chi_top:g}:")
+    curves = parts.pd_curves(fr.branch, fr.problem, pds, st.chi, chi_top)
+    out = {"curves": {}, "comparison": []}
+    for name in ("bottom", "top_lower", "top_upper"):
+        br = curves[name]
+        if br is None:
+            continue
+        _save(br, out_dir, f"pulsatile_pd_curve_{name}", files)
+        out["curves"][name] = {"status": br.status, "message": br.message, "n_points": len(br),
+                               "special": [s.kind.value for s in br.special]}
+        log(f"    {name}: {br.status} ({len(br)} points)")
+    curves["tip"] = tip = parts.tongue_tip(curves["bottom"])
+    out["tip"] = {"Omega": tip["Omega"], "Omega_over_omega11": tip["Omega"] / w11,
+                  "Omega_over_omega1": tip["Omega"] / w1, "chi": tip["chi"]}
+    worst, missed = 0.0, []
+    for row in pointwise:
+        for side in ("lower", "upper"):
+            om = parts.pd_curve_at(curves, row["chi"], side)
+            ref = row[side]
+            d = None if om is None or ref is None else (om - ref) / w11
+            out["comparison"].append({"chi": row["chi"], "side": side,
+                                      "pointwise_over_omega11": None if ref is None else ref / w11,
+                                      "curve_over_omega11": None if om is None else om / w11,
+                                      "difference_over_omega11": d})
+            if d is not None:
+                worst = max(worst, abs(d))
+            elif om is not None and row["chi"] not in missed:
+                missed.append(row["chi"])
+    out["max_difference_over_omega11"] = worst
+    # levels where the curve has a tongue and the pointwise chart none: the pointwise search
+    # tests only Ω = 2ω1, outside the tongue just above its tip (at Ω/ω1 < 2)
+    out["pointwise_missed_chi"] = missed
+    out["wall_s"], out["cpu_s"] = time.perf_counter() - t0, time.process_time() - c0
+    log(f"    tongue tip χ = {tip['chi']:.6f} at Ω/ω11 = {tip['Omega'] / w11:.5f}; PD curve vs "
+        f"pointwise chart at χ = {[r['chi'] for r in pointwise]}: max |ΔΩ|/ω11 = {worst:.2e} "
+        f"({out['wall_s']:.1f} s wall, {out['cpu_s']:.1f} s CPU)")
+    samples = [(p.lam / w11, st.chi, bool(p.stability.stable)) for p in fr.branch.points
+               if p.stability is not None]
+    parts.pd_chart_figure(curves, samples, pointwise, [s.point.lam for s in pds], st.chi, w1,
+                          w11, out_dir / "pulsatile_stability_chart.png", files,
+                          f"Ū = {st.U_ratio:g} U_div: PD tongue of the trivial orbit "
+                          f"(filled: unstable)")
+    return out
+
+
 def pulsatile(case, system, U_div, w11, st: StudySettings, out_dir: Path, files: list) -> dict:
     from casfsi.continuation.periodic import frequency_response, switch_period_doubling
     from casfsi.model import modes as md
@@ -753,7 +812,9 @@ def pulsatile(case, system, U_div, w11, st: StudySettings, out_dir: Path, files:
             title=f"Ū = {st.U_ratio:g} U_div, χ = {st.chi:g}, ζ = "
                   f"{red.params(base)[red.param_index('damping.zeta')]:g}",
             xlabel="Ω / ω11", ylabel="max over the period of |w1,1| / h")
-    if chart:
+    if chart and len(pds) >= 2:
+        out["pd_curve_chart"] = pd_curve_chart(fr, pds, chart, w1, w11, st, out_dir, files)
+    elif chart:
         _chart_figure(chart, out["pd_omegas"], st.chi, w1, w11,
                       out_dir / "pulsatile_stability_chart.png", files,
                       f"Ū = {st.U_ratio:g} U_div: resonance region of the trivial orbit")
@@ -1076,6 +1137,7 @@ def run(quick: bool = False, out_dir=DEFAULT_OUT_DIR, model: str | None = None,
             "period2_branches": pul.get("period2_summary", []),
             "resonance_scan": pul.get("resonance_scan", []),
             "stability_chart": pul.get("stability_chart", []),
+            "pd_curve_chart": pul.get("pd_curve_chart"),
             "message": pul.get("message")},
         "cross_check": cc,
         "poincare": pc,

@@ -182,6 +182,16 @@ def test_stability_chart_boundaries_are_the_pd_points(out):
     assert all(r["lower"] < row["lower"] and r["upper"] > row["upper"] for r in wide)
 
 
+def test_chart_from_pd_curves_meets_the_pointwise_chart(out):
+    """The chart drawn from the continued PD curves passes through the Brent (pointwise)
+    boundaries at every χ level where both exist, and its tip lies below every level."""
+    pc = out["pulsatile"]["pd_curve_chart"]
+    both = [c for c in pc["comparison"] if c["difference_over_omega11"] is not None]
+    assert len(both) >= 4 and pc["max_difference_over_omega11"] < 1e-8
+    assert pc["tip"]["chi"] < min(c["chi"] for c in pc["comparison"])
+    assert "pulsatile_stability_chart.png" in {Path(f).name for f in out["files"]}
+
+
 def test_mean_flow_frequency_and_resonance_scan(out, system):
     """ω1(Ū): smallest positive imaginary part of the undamped state matrix of the System at
     q = 0 (numpy); the scan's largest multiplier at Ω = 2ω1 equals the scipy monodromy."""
