@@ -53,7 +53,9 @@ in-plane modes), so they also check the condensation.
 
 Run: ``python -m studies.plate_pulsatile [--quick] [--model NAME_OR_PATH] --json PATH --out-dir DIR
 [--formats svg,pdf]``
-or ``casfsi study plate_pulsatile --quick``. ``quick=True``: the 13-dof basis of physics §3.2 (w11
+or ``casfsi study plate_pulsatile --quick``; ``--claim 5 [--quick] --json PATH``: the thesis's claim 5
+(:mod:`studies._plate_claim`: the ω11 convention and load reference point of the plate page's
+two open points, every reading run) instead of the study. ``quick=True``: the 13-dof basis of physics §3.2 (w11
 w21 w31; u21 u41 u61 u81; v12 v14 v16 v18 v22 v34) and coarser settings; full runs the 29-dof case.
 Every branch (``Branch.save``, .npz) and figure (.png) goes to ``out_dir`` as soon as it is computed.
 """
@@ -71,6 +73,7 @@ import numpy as np
 import casfsi
 from studies import _plate_parts as parts
 from studies._common import parse_formats, study_parser, write_summary
+from studies.claims import add_claim_arguments
 from casfsi.continuation import (ContinuationSettings, EquilibriumProblem, continue_branch,
                                  switch_branch)
 
@@ -1159,7 +1162,13 @@ def main(argv=None) -> dict:
     ap.add_argument("--zeta", type=float, default=None, help="modal damping ratio ζ")
     ap.add_argument("--formats", default="", metavar="LIST",
                     help="also write every figure in these formats, e.g. svg,pdf")
+    add_claim_arguments(ap, (5,))
     args = ap.parse_args(argv)
+    if args.claim:
+        from studies._plate_claim import claim5
+        out = claim5(quick=args.quick)
+        write_summary(out, args.json, args.out_dir, "plate_pulsatile_claim5", log)
+        return out
     parts.FIGURE_FORMATS = parse_formats(args.formats)
     st = QUICK if args.quick else StudySettings()
     changes = {k: v for k, v in (("gradient_load", args.gradient_load or None),
