@@ -57,11 +57,10 @@ def _case(quick: bool, **ov):
     return casfsi.load_case(CASE, base)
 
 
-def spectrum(system, U: float, p_s: float, n: int = 6) -> dict:
-    """Static state at (U, p_s) and its lowest ``n`` gyroscopic natural frequencies (rad/s)
-    with their dominant labels."""
+def spectrum(system, U: float, p_s: float, h: float, n: int = 6) -> dict:
+    """Static state at (U m/s, p_s Pa) and its lowest ``n`` gyroscopic natural frequencies
+    (rad/s); h: plate thickness (m), the unit of ``w11_static_over_h``."""
     from casfsi.model import modes as md
-    h = system.origin.case.structure.h if getattr(system, "origin", None) else 0.002
     N = system.n_states // 2
     x = parts.pressure_state(system, p_s, U, h)
     p = system.params({"flow.U": U, "flow.ratio": 0.0, "flow.Omega": 0.0,
@@ -80,10 +79,10 @@ def omega11_readings(quick: bool) -> dict:
     from studies.plate_pulsatile import omega_vacuo
     case = _case(quick)
     system = casfsi.System.from_case(case)
-    quiet = spectrum(system, 0.0, 0.0)
-    pre = spectrum(system, 0.0, P_S)
-    flow = spectrum(system, U_IR, 0.0)
-    flow_pre = spectrum(system, U_IR, P_S)
+    quiet = spectrum(system, 0.0, 0.0, case.structure.h)
+    pre = spectrum(system, 0.0, P_S, case.structure.h)
+    flow = spectrum(system, U_IR, 0.0, case.structure.h)
+    flow_pre = spectrum(system, U_IR, P_S, case.structure.h)
     return {"readings": {
         "in vacuo": {"omega11": omega_vacuo(case, 1, 1), "p_s": 0.0},
         "fluid-loaded": {"omega11": quiet["omega"][0], "p_s": 0.0},
@@ -330,7 +329,7 @@ def frequency_convergence(quick: bool, tol: float = 0.005, n: int = 5) -> dict:
     for name, ov in _convergence_sets():
         c0 = time.process_time()
         case = casfsi.load_case(CASE, dict(ov, **{"pressure.gradient_load": True}))
-        sp = spectrum(casfsi.System.from_case(case), 0.0, P_S, n)
+        sp = spectrum(casfsi.System.from_case(case), 0.0, P_S, case.structure.h, n)
         levels.append({"basis": name, "n_dof": len(case.basis.coordinates), "omega": sp["omega"],
                        "w11_static_over_h": sp["w11_static_over_h"],
                        "cpu_s": time.process_time() - c0})
