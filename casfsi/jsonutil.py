@@ -18,13 +18,15 @@ import numpy as np
 __all__ = ["to_jsonable"]
 
 
-def to_jsonable(obj: Any, *, keep_nonfinite: bool = False):
+def to_jsonable(obj: Any, *, keep_nonfinite: bool = False, strict: bool = True):
     """Convert numpy scalars/arrays, complex numbers ([re, im]), enums (their value), paths,
     dataclasses, objects with a ``summary()`` method, tuples and sets into JSON types.
 
-    Dict keys become ``str(key)``. Non-finite floats become None, unless ``keep_nonfinite``
-    (then they stay floats: lossless with ``json.dumps``' default ``allow_nan=True``). Any
-    other type is a TypeError naming it.
+    Dict keys become ``str(key)`` (an enum key its value's text: ``PointKind.LP`` -> "LP").
+    Non-finite floats become None, unless ``keep_nonfinite`` (then they stay floats: lossless
+    with ``json.dumps``' default ``allow_nan=True``). Any other type is a TypeError naming
+    it, unless ``strict=False`` (then it is returned as it is, for the caller's own encoder:
+    :func:`casfsi.continuation.branch.json_clean`).
 
     >>> to_jsonable({"a": np.float64(1.5), "z": 1 + 2j, "v": np.arange(2), "x": float("nan")})
     {'a': 1.5, 'z': [1.0, 2.0], 'v': [0, 1], 'x': None}
@@ -33,7 +35,8 @@ def to_jsonable(obj: Any, *, keep_nonfinite: bool = False):
     """
     def clean(o):
         if isinstance(o, dict):
-            return {str(k): clean(v) for k, v in o.items()}
+            return {str(k.value if isinstance(k, enum.Enum) else k): clean(v)
+                    for k, v in o.items()}
         if isinstance(o, (list, tuple, set, frozenset)):
             return [clean(v) for v in o]
         if isinstance(o, np.ndarray):
@@ -56,6 +59,8 @@ def to_jsonable(obj: Any, *, keep_nonfinite: bool = False):
         if hasattr(o, "summary") and callable(o.summary):
             return clean(o.summary())
         if o is None or isinstance(o, str):
+            return o
+        if not strict:
             return o
         raise TypeError(f"cannot write {type(o).__name__} to JSON")
 

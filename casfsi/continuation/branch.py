@@ -428,25 +428,11 @@ def _special_summary(sp: SpecialPoint) -> dict:
 
 
 def json_clean(obj):
-    """Recursively replace NaN/inf by None and numpy scalars by Python numbers."""
-    if isinstance(obj, dict):
-        return {str(k.value if isinstance(k, enum.Enum) else k): json_clean(v)
-                for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [json_clean(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return json_clean(obj.tolist())
-    if isinstance(obj, (np.bool_, bool)):
-        return bool(obj)
-    if isinstance(obj, (np.integer,)):
-        return int(obj)
-    if isinstance(obj, (float, np.floating)):
-        return float(obj) if np.isfinite(obj) else None
-    if isinstance(obj, (complex, np.complexfloating)):
-        return [float(obj.real), float(obj.imag)]
-    if isinstance(obj, enum.Enum):
-        return obj.value
-    return obj
+    """Recursively replace NaN/inf by None and numpy scalars by Python numbers, enums by their
+    values (keys too), complex numbers by [re, im]; other objects are returned as they are.
+    The one cleaner, :func:`casfsi.jsonutil.to_jsonable` with ``strict=False``."""
+    from ..jsonutil import to_jsonable
+    return to_jsonable(obj, strict=False)
 
 
 # ---------------------------------------------------------------------- lossless codec
