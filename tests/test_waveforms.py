@@ -323,3 +323,24 @@ def test_cli_waveform_fit_takes_the_packaged_record_by_name(tmp_path, monkeypatc
     s = json.loads(js.read_text())
     np.testing.assert_allclose(s["a"], STAND["a_v"], atol=5e-6)
     assert s["mean"] == pytest.approx(0.1458, abs=5e-5)
+
+
+def test_cli_waveform_fit_states_the_unit_of_its_mean(tmp_path, capsys):
+    """The packaged inflow record is a volumetric flow rate in m^3/s (casfsi/data/README.md):
+    the fit's mean is printed and written with that unit, and equals the record's time
+    average (trapezoid rule over the period, an independent quadrature) to 1e-3."""
+    import json
+
+    from casfsi import cli
+    from casfsi.data import data_path
+    js = tmp_path / "w.json"
+    assert cli.main(["waveform", "fit", "uta_inlet_flow", "--json", str(js)]) == 0
+    out = capsys.readouterr().out
+    assert "m^3/s" in out.split("mean", 1)[1].split(",")[0]
+    s = json.loads(js.read_text())
+    assert s["unit"] == "m^3/s"
+    t, q = np.loadtxt(data_path("uta_inlet_flow"), unpack=True)
+    mean = np.trapezoid(q, t) / (t[-1] - t[0])
+    assert s["mean"] == pytest.approx(mean, rel=1e-3)
+    assert cli.main(["waveform", "fit", "uta_inlet_flow", "--unit", "ml/s"]) == 0
+    assert "ml/s" in capsys.readouterr().out

@@ -36,6 +36,10 @@ def SET_PARAMETERS(args) -> dict:
     return {"period": "period", "radius": "radius"} if args.action == "fit" else {}
 
 
+#: units of the second column of the packaged records (casfsi/data/README.md)
+PACKAGED_UNITS = {"uta_inlet_flow": "m^3/s"}
+
+
 def add_arguments(parser):
     parser.add_argument("action", choices=("fit", "stand-in"),
                         help="fit: fit a sampled record; stand-in: print packaged coefficients")
@@ -49,6 +53,10 @@ def add_arguments(parser):
                        help="relative L2 truncation error that chooses N (default 0.01)")
     parser.add_argument("--period", type=positive_float, metavar="T",
                         help="period in s (default: the record's span, a closed record)")
+    parser.add_argument("--unit", default=None, metavar="TEXT",
+                        help="unit of the record's second column (default: m^3/s for the "
+                             "packaged uta_inlet_flow, else unstated); with --radius the fit "
+                             "is of the velocity in m/s")
     parser.add_argument("--radius", type=float, metavar="R",
                         help="tube radius in m: the record is a flow rate Q, fitted as Q/(πR²)")
     parser.add_argument("--windkessel", metavar="R1,R2,C",
@@ -87,7 +95,7 @@ def _fit(args) -> dict:
     period = args.period if args.period is not None else float(t[-1] - t[0])
     if args.period is None:
         _warn_if_open(t, y)
-    quantity, unit = "y", ""
+    quantity, unit = "y", args.unit or PACKAGED_UNITS.get(Path(str(args.file)).stem, "")
     if args.radius is not None:
         if not args.radius > 0.0:
             raise CommandError(f"--radius: must be > 0, got {args.radius}")
