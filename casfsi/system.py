@@ -30,7 +30,7 @@ class SystemOrigin:
     basis : casfsi.model.basis.ModalBasis of the full case (also when condensed)
     model : casfsi.model.assembly.Model of the full case
     equations : casfsi.model.equations.Equations
-    design : tuple of casfsi.optimize.variables.DesignVariable kept symbolic
+    design : tuple of casfsi.model.variables.DesignVariable kept symbolic
     inplane : casfsi.model.inplane.Condensation (``inplane="quasi-static"``) or None
     """
     case: object = None
@@ -209,7 +209,7 @@ class System:
 
     @property
     def design(self) -> tuple:
-        """Design variables kept symbolic (:mod:`casfsi.optimize.variables`), () if none."""
+        """Design variables kept symbolic (:mod:`casfsi.model.variables`), () if none."""
         return self.origin.design
 
     @property

@@ -43,7 +43,7 @@ PARAMETERS = {
     "pressure.b_p": ("b_p", "Pa"),
     "damping.zeta": ("ζ", DIMENSIONLESS), "viscous.friction_factor": ("f", DIMENSIONLESS),
     "structure.preload_Nx": ("Nₓ", "N/m"),
-    # design variables (casfsi.optimize.variables)
+    # design variables (casfsi.model.variables)
     "material.E": ("E", "Pa"), "material.nu": ("ν", DIMENSIONLESS),
     "material.E_x": ("Eₓ", "Pa"), "material.E_theta": ("E_θ", "Pa"),
     "material.nu_theta_x": ("ν_θx", DIMENSIONLESS), "material.G": ("G", "Pa"),

@@ -60,7 +60,7 @@ def _case(quick: bool, **ov):
 def spectrum(system, U: float, p_s: float, h: float, n: int = 6) -> dict:
     """Static state at (U m/s, p_s Pa) and its lowest ``n`` gyroscopic natural frequencies
     (rad/s); h: plate thickness (m), the unit of ``w11_static_over_h``."""
-    from casfsi.model import modes as md
+    from casfsi.analysis import modes as md
     N = system.n_states // 2
     x = parts.pressure_state(system, p_s, U, h)
     p = system.params({"flow.U": U, "flow.ratio": 0.0, "flow.Omega": 0.0,

@@ -235,7 +235,7 @@ def public(d):
 # ====================================================================== (c) first-mode FRC
 def first_frequency(system, x, p) -> float:
     """Lowest gyroscopic natural frequency (rad/s) about the equilibrium state x (physics §8.2)."""
-    from casfsi.model import modes as md
+    from casfsi.analysis import modes as md
     N = system.n_states // 2
     return float(md.natural_modes(system, np.asarray(x)[:N], p, flow="mean").omega[0])
 

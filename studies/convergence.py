@@ -152,8 +152,8 @@ def divergence_speed(system) -> float | None:
 
 def plate_frequencies(st: StudySettings, out_dir: Path, files: list) -> dict:
     from casfsi.model.lagrange import system_from_case
-    from casfsi.model.convergence import frequencies_by_label
-    from casfsi.model.modes import run_modes
+    from casfsi.analysis.convergence import frequencies_by_label
+    from casfsi.analysis.modes import run_modes
     from studies.plate_pulsatile import omega_water
     log("step 1: plate frequencies in quiescent water vs the w basis (closed form exact)")
     rows = []
@@ -233,9 +233,9 @@ def n2_part(case):
 
 
 def shell_levels(case, factors, label: str) -> dict:
-    """:func:`casfsi.model.convergence.convergence_study` with timing and progress output;
+    """:func:`casfsi.analysis.convergence.convergence_study` with timing and progress output;
     frequencies in Hz by label, relative changes to the previous and the finest level."""
-    from casfsi.model.convergence import convergence_study
+    from casfsi.analysis.convergence import convergence_study
     t0 = time.perf_counter()
     res = convergence_study(case, factors=factors, n_modes=8, compile=False)
     res["wall_s"] = time.perf_counter() - t0
@@ -277,7 +277,7 @@ def shell_frequencies(st: StudySettings, out_dir: Path, files: list) -> dict:
 def fold_case(key: str):
     """Plate case of step 4: set ``key`` of ``PLATE_SETS`` ("29x2": the case with the u, v
     m-lists refined ×2), uniform harmonic pressure, no gradient load, U = 0."""
-    from casfsi.model.convergence import refine_case
+    from casfsi.analysis.convergence import refine_case
     ov = {"pressure.a_p": [0.0], "pressure.b_p": [0.0], "pressure.gradient_load": False}
     if key == "29x2":
         return refine_case(casfsi.load_case(PLATE, ov), 2, fields=("u", "v"))

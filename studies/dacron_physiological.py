@@ -225,7 +225,7 @@ def asymmetric_indices(system) -> list:
 
 def static_start(system, p) -> np.ndarray:
     """State at the loaded static state (mean pressure, no flow; physics.md §8.1), velocities 0."""
-    from casfsi.model import modes as md
+    from casfsi.analysis import modes as md
     st = md.static_state(system, p, flow="quiescent")
     if st.status != "converged":
         raise RuntimeError(f"static state not reached: {st.message}")
@@ -237,7 +237,7 @@ def static_start(system, p) -> np.ndarray:
 # ====================================================================== step 1
 def frequencies(case, system, st: StudySettings, n_modes: int = 10) -> dict:
     """Static state and pressurized modes; resonance heart rates of the pulse harmonics."""
-    from casfsi.model import modes as md
+    from casfsi.analysis import modes as md
     res = md.run_modes(system, flow="quiescent")
     rows = res["modes"][:n_modes]
     K = len(case.flow.a_v)

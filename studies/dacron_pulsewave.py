@@ -9,7 +9,7 @@ excitation frequency: the study continues it around the first axisymmetric natur
 ω1,0 (≈ 225 rad/s) and around 2ω1,0 (where w2,0 resonates, ω2,0 ≈ 2ω1,0). In this order:
 
 1. **Static state and natural frequencies** at the mean loads with the mean flow (physics.md §8,
-   :mod:`casfsi.model.modes`), beside the reference values (35.76, 71.82, ... Hz; max w/h 1.838).
+   :mod:`casfsi.analysis.modes`), beside the reference values (35.76, 71.82, ... Hz; max w/h 1.838).
 2. **Time responses with and without wave propagation** (c0 = 3.6 m/s, Moens–Korteweg, ∞) at the
    physiological Ω of the case (6.58 rad/s) and at Ω = ω1,0: CVODES after the transient.
 3. **Frequency responses** of w1,0 and w2,0 (half peak-to-peak amplitude over the period, /h) for
@@ -240,7 +240,7 @@ class Models:
 
 def static_start(system, p) -> np.ndarray:
     """State (q*, 0) of the static equilibrium under the mean loads with the mean flow."""
-    from casfsi.model import modes as md
+    from casfsi.analysis import modes as md
     st = md.static_state(system, mean_params(system, p), "mean")
     if st.status != "converged":
         raise RuntimeError(f"static state not reached: {st.message}")
@@ -265,7 +265,7 @@ def mean_params(system, p=None) -> np.ndarray:
 def static_and_frequencies(system, n_modes: int = 8) -> dict:
     """Static state and mean-flow natural frequencies (physics §8) under the mean loads (harmonics
     off: :func:`mean_params`), against the reference."""
-    from casfsi.model import modes as md
+    from casfsi.analysis import modes as md
     res = md.run_modes(system, p=mean_params(system), flow="mean")
     rows = []
     for m in res["modes"][:n_modes]:

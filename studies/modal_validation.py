@@ -6,7 +6,7 @@ immovable ends without springs, u free at the ends; crimp w0 = A0 sin(124πx/L),
 pre-load N_x^s = 59.6 N/m; 100 mmHg; blood analog inside, quiescent). For each variant the
 nonlinear static state under the mean loads is reached by continuation from the unloaded state
 and the frequencies follow from K_T φ = ω² M φ with the fluid added mass
-(:func:`casfsi.model.modes.run_modes`, docs/physics.md §8.1–8.2). In this order:
+(:func:`casfsi.analysis.modes.run_modes`, docs/physics.md §8.1–8.2). In this order:
 
 1. **Modal table** against the measured frequencies of (1,0), (2,0), (3,0) and, with an
    extension basis carrying n = 2 (u, v, w, driven family), (1,2), (2,2); errors in %.
@@ -129,7 +129,7 @@ def frequencies(system, p: dict | None = None) -> dict:
     the lowest mode of each dominant label (Hz); ``f_hz`` is empty when the static state was
     not reached (a fold or branch point before the full load is then in ``static``).
     """
-    from casfsi.model.modes import run_modes
+    from casfsi.analysis.modes import run_modes
     pv = system.params(p) if p else None
     res = run_modes(system, pv, "quiescent", None)
     f = {}
@@ -327,7 +327,7 @@ def crimp_sweep(case, st, out_dir, files) -> dict:
 def basis_sweep(case, st, out_dir, files) -> dict:
     """Frequencies as the m-lists are refined (``refine_case``) and, in full runs, with the
     crimp harmonic and side bands added; relative changes to the case basis."""
-    from casfsi.model.convergence import refine_case
+    from casfsi.analysis.convergence import refine_case
     from casfsi.model.lagrange import system_from_case
     log("step 3d: basis size (m-lists refined; crimp harmonic and side bands)")
     variants = [(f"m-lists × {fac}" if fac != 1 else "case", refine_case(case, fac))

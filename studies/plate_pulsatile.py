@@ -4,7 +4,7 @@ The infinite plate, periodically simply supported (bay a × b = 1 m × 1 m, h = 
 water in a channel of height H = 0.5 m above it (physics.md §1.8, §3.2, §4.2, §4.3, §5.1, §9; after
 Tubaldi, Amabili & Alijani, J. Fluids Struct. 2015). In this order:
 
-1. **Natural frequencies in quiescent water** (physics §8, :mod:`casfsi.model.modes`), compared with
+1. **Natural frequencies in quiescent water** (physics §8, :mod:`casfsi.analysis.modes`), compared with
    the closed forms ω_mn = π²((m/a)² + (n/b)²)√(D/(ρh)) in vacuo and ω_mn/√(1 + ρ_f g_mn/(ρh)),
    g_mn = coth(μ_mn H)/μ_mn, with the added mass (exact for this diagonal model).
 2. **Static stability in steady flow** (flow.ratio = 0): the trivial equilibrium continued in
@@ -314,7 +314,7 @@ def _save(branch, out_dir: Path, name: str, files: list):
 
 # ====================================================================== step 1
 def quiescent_frequencies(case, system, n_modes: int = 6) -> dict:
-    from casfsi.model import modes as md
+    from casfsi.analysis import modes as md
     res = md.run_modes(system, flow="quiescent")
     rows = []
     for mode in res["modes"]:
@@ -589,7 +589,7 @@ def resonance_scan(system, red, U_div, base, st: StudySettings) -> list:
     condensed system, no continuation)."""
     from casfsi.continuation import PeriodicProblem
     from casfsi.continuation.periodic import orbit_from_rest
-    from casfsi.model import modes as md
+    from casfsi.analysis import modes as md
     N = system.n_states // 2
     rows = []
     prob = None
@@ -738,7 +738,7 @@ def pd_curve_chart(fr, pds, pointwise: list, w1: float, w11: float, st: StudySet
 
 def pulsatile(case, system, U_div, w11, st: StudySettings, out_dir: Path, files: list) -> dict:
     from casfsi.continuation.periodic import frequency_response, switch_period_doubling
-    from casfsi.model import modes as md
+    from casfsi.analysis import modes as md
     h = case.structure.h
     U = st.U_ratio * U_div
     base = {"flow.U": U, "flow.ratio": st.chi}

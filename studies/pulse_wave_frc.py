@@ -30,7 +30,7 @@ from casfsi.continuation.collocation import PeriodicProblem
 from casfsi.continuation.core import ContinuationSettings, continue_branch
 from casfsi.continuation.periodic import orbit_from_simulation
 from casfsi.model.lagrange import system_from_case
-from casfsi.model.modes import static_state
+from casfsi.analysis.modes import static_state
 
 #: the reduced basis of the study (see the module docstring)
 BASIS = {"basis.w": [{"m": [1, 2, 3, 4, 5, 6], "n": [0]}],

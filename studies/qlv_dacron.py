@@ -275,7 +275,7 @@ def qlv_case(omega_ref: str = "eigen"):
 
 def damped_modes(system, q, p=None):
     """Eigenvalues of the linearization at (q, q̇ = 0): f (Hz), ζ = −Re λ/|λ|, dominant label."""
-    from casfsi.model.modes import dominant
+    from casfsi.analysis.modes import dominant
     n = system.n_states // 2
     pv = system.params(None, base=p)
     J = np.asarray(system.dfdx(0.0, np.concatenate([q, np.zeros(n)]), pv))
@@ -295,7 +295,7 @@ def damped_modes(system, q, p=None):
 
 def damping_section(st, out_dir, files) -> dict:
     """ζ of the dacron-modal modes with damping.zeta = 'qlv' against the modal test."""
-    from casfsi.model.modes import static_state
+    from casfsi.analysis.modes import static_state
     from casfsi.system import System
     t0 = time.perf_counter()
     case = qlv_case("eigen")

@@ -5,7 +5,7 @@ Reference analysis: Tubaldi, Amabili & Païdoussis, J. Sound Vib. 2016 (physics 
 ``wave_speed = "infinite"``) and ``shell-isotropic-quiescent`` (48 dof, both families, quiescent
 blood, pulsatile transmural pressure only). In this order:
 
-1. **Static state and natural frequencies** (physics.md §8, :func:`casfsi.model.modes.run_modes`) of
+1. **Static state and natural frequencies** (physics.md §8, :func:`casfsi.analysis.modes.run_modes`) of
    both models, against the reference numbers (:data:`REFERENCE`): the loaded static state
    under p̄ (and Ū for the flowing model), max w/h and w/h at x = L/4, L/2, 3L/4.
 2. **Time responses at the physiological heart rate** (Ω = ``flow.Omega`` of the case, 8
@@ -196,7 +196,7 @@ def static_rest(system, p):
     """(StaticState, x_rest): the loaded static state under the mean loads of p (physics.md §8.1;
     with the mean flow Ū when the case flows; the mean viscous loads depend on the waveform
     coefficients in p) and the state vector with zero velocities."""
-    from casfsi.model import modes as md
+    from casfsi.analysis import modes as md
     st = md.static_state(system, p, flow=mean_flow(system.case))
     if st.status != "converged":
         raise RuntimeError(f"{system.name}: static state not reached: {st.message}")
@@ -206,7 +206,7 @@ def static_rest(system, p):
 # ====================================================================== step 1
 def frequencies(name, case, system, n_modes: int = 8) -> dict:
     """Static state and the first natural modes (mean flow for the flowing model)."""
-    from casfsi.model import modes as md
+    from casfsi.analysis import modes as md
     flow = mean_flow(case)
     res = md.run_modes(system, flow=flow)
     rows = [{"label": m["dominant"], "f_hz": m["f_hz"], "omega": m["omega"]}
@@ -386,7 +386,7 @@ def frequency_response(case, system, st: StudySettings, out_dir: Path, files: li
     from casfsi.continuation import ContinuationSettings, PeriodicProblem, continue_branch
     from casfsi.continuation.periodic import (orbit_from_simulation, switch,
                                               switch_period_doubling)
-    from casfsi.model import modes as md
+    from casfsi.analysis import modes as md
     h = case.structure.h
     p = excitation_params(system, system.defaults, st.excitation_scale, 1)
     if st.zeta is not None:

@@ -16,7 +16,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from casfsi import System
-from casfsi.model.export import export_auto
+from casfsi.analysis.export import export_auto
 
 ZETA, ALPHA, F, OMEGA = 0.05, 1.0, 0.3, 0.6     # below the hardening resonance: one orbit
 
@@ -120,7 +120,7 @@ def test_auto07p_continues_the_exported_orbit_through_the_folds(tmp_path):
     from bifpy import auto
     from casfsi.continuation import ContinuationSettings
     from casfsi.continuation.periodic import frequency_response
-    from casfsi.model.export import autonomous_rhs
+    from casfsi.analysis.export import autonomous_rhs
     system = _duffing()
     files = export_auto(system, tmp_path, "duff", ntst=40, ncol=4, amplitude_param="F",
                         compile=False)

@@ -407,7 +407,7 @@ def test_a_static_state_that_fails_is_a_failed_run(tmp_path, capsys, monkeypatch
     status in the JSON), not bad input (stand-in result for the static-state solver)."""
     from types import SimpleNamespace
 
-    from casfsi.model import modes
+    from casfsi.analysis import modes
     monkeypatch.setattr(modes, "static_state", lambda system, p, **kw: SimpleNamespace(
         status="fold", message="fold at load factor 0.4 (stand-in)", q=None))
     assert_error(["static", *PLATE, "--param", "flow.U", "--to", "2", "--json", "s.json"],

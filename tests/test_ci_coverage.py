@@ -128,7 +128,7 @@ def test_full_shell_build_collocation_against_cvodes(tmp_path, monkeypatch):
     state over one period."""
     monkeypatch.setenv("CASFSI_CACHE", str(tmp_path / "cache"))
     from casfsi.case import load_case
-    from casfsi.model.modes import static_state
+    from casfsi.analysis.modes import static_state
     from casfsi.system import System
     cpu0 = _cpu_s()
     case = load_case("shell-isotropic-quiescent")

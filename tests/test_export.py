@@ -7,7 +7,7 @@ import subprocess
 import numpy as np
 import pytest
 
-from casfsi.model.export import auto_par_index, export_auto, export_c
+from casfsi.analysis.export import auto_par_index, export_auto, export_c
 from casfsi.model.lagrange import system_from_case
 
 pytestmark = pytest.mark.skipif(shutil.which("cc") is None, reason="needs a C compiler")
@@ -120,7 +120,7 @@ def test_autonomous_jacobians_vs_central_differences(plate):
     """The chain-rule Jacobians of the AUTO form (oscillator, t = atan2(s, c)/Ω) vs FD."""
     import casadi as ca
 
-    from casfsi.model.export import autonomous_rhs
+    from casfsi.analysis.export import autonomous_rhs
     u, p, fu, _, dfdu, dfdp = autonomous_rhs(plate)
     fn = ca.Function("a", [u, p], [fu, dfdu, dfdp])
     pv = plate.params({"flow.U": 5.0, "flow.Omega": 12.0})

@@ -7,7 +7,7 @@ import subprocess
 import numpy as np
 import pytest
 
-from casfsi.model.export import auto_par_index, export_auto
+from casfsi.analysis.export import auto_par_index, export_auto
 from casfsi.model.lagrange import system_from_case
 
 pytestmark = pytest.mark.skipif(shutil.which("gfortran") is None or shutil.which("cc") is None,

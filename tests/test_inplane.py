@@ -17,7 +17,7 @@ import casfsi
 from casfsi.continuation import (ContinuationSettings, EquilibriumProblem, continue_branch,
                                  switch_branch)
 from casfsi.dynamics import IntegratorSettings, simulate
-from casfsi.model import modes as md
+from casfsi.analysis import modes as md
 from casfsi.model.basis import plate_basis
 from casfsi.model.energy import Role
 from casfsi.model.lagrange import (build_model, case_signals, inplane_condensation,

@@ -201,6 +201,20 @@ def test_library_does_not_import_the_command_line():
     assert not bad, "\n".join(bad)
 
 
+#: the model layer (case, physics, model, system) builds equations and imports no solver
+MODEL_LAYER = ("casfsi.case", "casfsi.physics", "casfsi.model", "casfsi.system")
+SOLVER_LAYER = ("casfsi.continuation", "casfsi.dynamics", "casfsi.optimize", "casfsi.analysis")
+
+
+def test_the_model_layer_imports_no_solver():
+    """Issue 18: model/modes.py imported continuation (late); the modal analysis now lives in
+    casfsi.analysis, above both."""
+    bad = [f"{m}:{line} imports {dst}" for m in MODULES if _in(m, MODEL_LAYER)
+           for dst, _, line in _imports(m) if _in(dst, SOLVER_LAYER)]
+    assert any(_in(m, ("casfsi.model",)) for m in MODULES)
+    assert not bad, "\n".join(bad)
+
+
 def test_no_module_imports_another_modules_private_name():
     bad = []
     for m in MODULES:

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from casfsi.model.lagrange import system_from_case
-from casfsi.model.modes import (natural_modes, run_modes, static_state, static_system,
+from casfsi.analysis.modes import (natural_modes, run_modes, static_state, static_system,
                                 tangent_stiffness)
 
 H, RHO, E, NU, RHO_F, HC = 0.002, 7850.0, 206e9, 0.3, 1000.0, 0.5
@@ -117,7 +117,7 @@ def test_modes_command_json(tmp_path):
 
 
 def test_convergence_first_level_is_the_case_result(plate, static):
-    from casfsi.model.convergence import convergence_study, refine_case, refine_m_list
+    from casfsi.analysis.convergence import convergence_study, refine_case, refine_m_list
     assert refine_m_list([2, 4, 6], 2) == [2, 4, 6, 8, 10, 12]
     assert refine_m_list([1, 3, 5, 7, 9, 11], 1.5) == [1, 3, 5, 7, 9, 11, 13, 15]
     from casfsi.case import load_case
@@ -137,7 +137,7 @@ def test_mean_flow_modes_see_the_mean_velocity_not_u_at_t0():
     the harmonics removed, and the closed-form antisymmetry of G (docs/physics.md §4.2).
     """
     from casfsi.case import load_case
-    from casfsi.model.modes import gyroscopic_matrix
+    from casfsi.analysis.modes import gyroscopic_matrix
     base = {"flow.waveform": "fourier", "flow.ratio": None, "flow.U": 4.0}
     case = load_case("plate-pulsatile")
     wavy = system_from_case(case.with_overrides({**base, "flow.a_v": [0.5], "flow.b_v": [0.2]}),

@@ -15,7 +15,7 @@ import pytest
 from casfsi.case import load_case
 from casfsi.cli import main
 from casfsi.model.lagrange import system_from_case
-from casfsi.model.modes import static_state
+from casfsi.analysis.modes import static_state
 from casfsi.optimize.identify import model_modal_data
 from casfsi.optimize.static import PER_100_MMHG, Compliance
 
@@ -134,7 +134,7 @@ def test_minimum_frequency_constraint_binds(tmp_path):
     frequency, recomputed independently (continuation + eigensolver), equals the bound."""
     import math as _m
 
-    from casfsi.model.modes import natural_modes
+    from casfsi.analysis.modes import natural_modes
     from casfsi.optimize.modematch import match_mode
     from casfsi.optimize.resonance import ResonanceDesign
     from casfsi.optimize.static import MinFrequency

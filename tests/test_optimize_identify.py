@@ -13,7 +13,7 @@ import pytest
 
 from casfsi.case import CaseError, load_case
 from casfsi.model.lagrange import system_from_case
-from casfsi.model.modes import natural_modes, static_state
+from casfsi.analysis.modes import natural_modes, static_state
 from casfsi.optimize.identify import (Identification, MeasuredMode, ModalData,
                                       load_modal_data, model_modal_data)
 

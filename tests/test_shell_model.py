@@ -236,11 +236,11 @@ def test_dacron_modal_builds_and_reaches_the_pressurized_state():
     assert np.linalg.norm(g) < 1e-10 * 13332.2 * 0.0145 * 0.14
     # measured (1,0), (2,0): 36.48, 69.74 Hz (physics.md §8.4)
     # the frequencies of this test-side route (energy Hessians, load stepping, eigh) equal
-    # those of casfsi.model.modes on the System (its equations of motion, the static state
+    # those of casfsi.analysis.modes on the System (its equations of motion, the static state
     # by pseudo-arclength continuation, K_T φ = ω² M φ): both converged to ~1e-12; 1e-8
     from casfsi.case import load_case
     from casfsi.model.lagrange import system_from_case
-    from casfsi.model.modes import run_modes
+    from casfsi.analysis.modes import run_modes
     res = run_modes(system_from_case(load_case("dacron-modal"), compile=False), None,
                     "quiescent")
     f_modes = sorted(md["f_hz"] for md in res["modes"])

@@ -102,9 +102,9 @@ def test_shell_levels_first_is_case_and_n2_decouples(out):
     """physics.md §3.4: the first level is the case's m-lists (24 dof of the n = 0 + n = 2 part);
     adding an n = 4 group leaves the n = 2 frequencies unchanged (at the axisymmetric static
     state the quadratic form couples n = 2 only with n = 2: ∫ cos 2θ cos 4θ dθ = 0)."""
-    from casfsi.model.convergence import frequencies_by_label
+    from casfsi.analysis.convergence import frequencies_by_label
     from casfsi.model.lagrange import system_from_case
-    from casfsi.model.modes import run_modes
+    from casfsi.analysis.modes import run_modes
     res = out["shell_frequencies"]["cases"]["shell-isotropic-quiescent"]
     assert [lv["n_coordinates"] for lv in res["levels"]] == [24, 43]
     sub = study.n2_part(casfsi.load_case("shell-isotropic-quiescent"))
@@ -184,7 +184,7 @@ def test_fold_against_time_integration(out):
 def test_frequencies_by_label_prefers_the_mode_the_label_dominates():
     """A u-dominated mode labelled w by the w preference of physics.md §8.3 (w share ≥ 10 % of the
     largest weight) does not take the label from the true w mode above it."""
-    from casfsi.model.convergence import frequencies_by_label
+    from casfsi.analysis.convergence import frequencies_by_label
     modes = [{"omega": 1.0, "dominant": "w1,0", "participation": {"w1,0": 0.99}},
              {"omega": 2.0, "dominant": "w1,2,c", "participation": {"u1,2,c": 0.89,
                                                                      "w1,2,c": 0.05}},

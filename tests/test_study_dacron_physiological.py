@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from casfsi.case import parse_label
-from casfsi.model import modes as md
+from casfsi.analysis import modes as md
 from casfsi.physics import waveforms as wf
 from studies import dacron_physiological as study
 

@@ -80,7 +80,7 @@ def test_measured_values_are_those_of_the_case_file(out):
 
 @pytest.fixture(scope="module")
 def independent_state():
-    """The static state and undamped frequencies by another route than casfsi.model.modes:
+    """The static state and undamped frequencies by another route than casfsi.analysis.modes:
     scipy's hybrid Powell root of the System's first-order f (velocities 0) with its
     Jacobian, the loads (pressure, pre-load) ramped in 10 equal steps from the unloaded
     tube, then numpy eigenvalues of ∂f/∂x with ζ = 0 (ω = Im λ; each eigenvector labelled by

@@ -15,7 +15,7 @@ import scipy.integrate
 
 from casfsi.continuation import ContinuationSettings
 from casfsi.continuation.periodic import frequency_response
-from casfsi.model import modes as md
+from casfsi.analysis import modes as md
 from studies import _plate_parts as parts
 from studies import plate_pulsatile as study
 

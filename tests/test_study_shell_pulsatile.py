@@ -65,7 +65,7 @@ def test_summary_schema(out):
 def test_frequencies_are_eigenvalues_of_the_jacobian(out, model):
     """The natural frequencies (eigh of K_T, M; gyroscopic with mean flow) are the imaginary
     parts of the eigenvalues of the undamped System Jacobian at the static state (numpy)."""
-    from casfsi.model import modes as md
+    from casfsi.analysis import modes as md
     case, s = study.build(model, quick=True)
     N = s.n_states // 2
     p = np.array(s.defaults, float)
@@ -158,7 +158,7 @@ def test_heart_rate_response_is_quasi_static(out):
     static state under the instantaneous pressure, up to the dynamic amplification of the
     harmonics, (kΩ/ω1,0)² ≤ (8·5.65/284)² ≈ 2.5 %, weighted by the harmonic content."""
     from casfsi.dynamics import Trajectory
-    from casfsi.model import modes as md
+    from casfsi.analysis import modes as md
     case, s = study.build("quiescent", quick=True)
     N = s.n_states // 2
     tr = Trajectory.load(out["_dir"] / "time_response_quiescent.npz")

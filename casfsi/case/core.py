@@ -32,7 +32,7 @@ class Case:
     ``continuation`` and ``qlv`` are free-form dicts (``qlv``: C, monomials c, per-direction
     tau1, tau2, a, t0, rate; read by the viscoelastic code); ``design`` is the free-form
     ``[design]`` table (symbolic design variables with bounds, validated by
-    :func:`casfsi.optimize.variables.design_variables`), or None. ``source`` is the file path (or
+    :func:`casfsi.model.variables.design_variables`), or None. ``source`` is the file path (or
     None); ``raw`` the parsed TOML mapping the case was built from (used by
     :meth:`with_overrides`). Cases compare equal when their physics inputs are equal
     (``continuation``, ``source`` and ``raw`` are ignored) and are hashable.

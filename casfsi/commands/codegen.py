@@ -10,7 +10,7 @@ the ``--set`` parameters (Ω > 0) by collocation on the ``--ntst`` × ``--ncol``
 from which ``c.NAME`` continues the orbit in Ω (``ICP = [PAR index of Ω, 11]``). The model is
 built as by ``casfsi frc`` (``--inplane quasi-static``: plates without in-plane inertia;
 ``--case-set`` for build-time keys). Running AUTO-07p on the result: ``docs/auto07p.md`` and
-:mod:`casfsi.model.export`.
+:mod:`casfsi.analysis.export`.
 """
 from __future__ import annotations
 
@@ -50,7 +50,7 @@ def c_identifier(text) -> str:
 
 
 def run(args) -> dict:
-    from ..model.export import export_auto, export_c
+    from ..analysis.export import export_auto, export_c
     from .frc import amplitude_param, rest_state, response_system
     with Stopwatch() as sw_build:
         case, system, p = response_system(args)

@@ -90,7 +90,7 @@ def _start(args, spec, rd, system, p):
         branch = Branch.load(args.warm)
     x_rest = None
     if branch is None and spec["amplitude_param"] is None:
-        from ..model.modes import static_state
+        from ..analysis.modes import static_state
         st = static_state(system, p)
         x_rest = np.concatenate([st.q, np.zeros(st.q.size)])
     return rd.start(branch=branch, x_rest=x_rest, amplitude_param=spec["amplitude_param"])

@@ -107,7 +107,7 @@ def run(args) -> dict:
         kw = dict(amplitude_param=amp, x_rest=rest_state(system, p, amp), ntst=args.ntst,
                   ncol=args.ncol)
     else:
-        from ..model.modes import static_state
+        from ..analysis.modes import static_state
         p0 = p.copy()
         p0[system.param_index(args.param)] = args.lam_from
         st = static_state(system, p0) if getattr(system, "case", None) is not None else None

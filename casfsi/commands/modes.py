@@ -23,7 +23,7 @@ def add_arguments(parser):
 
 
 def run(args) -> dict:
-    from ..model.modes import run_modes
+    from ..analysis.modes import run_modes
     with Stopwatch() as sw_build:
         case, system, p = system_from_args(args)
     with Stopwatch() as sw:

@@ -83,7 +83,7 @@ def add_checkpoint_arguments(parser):
 def run(args) -> dict:
     from ..continuation.core import continue_branch
     from ..continuation.equilibria import EquilibriumProblem
-    from ..model.modes import static_state
+    from ..analysis.modes import static_state
     from ..plotting import save_plot
     with Stopwatch() as sw_build:
         case, system, p = system_from_args(args)

@@ -35,7 +35,7 @@ class Model:
     coords : the case coordinates (passed to ``modal_expr`` terms)
     build_s : seconds spent integrating
     design : names of the build-time numbers kept symbolic as design variables
-        (:mod:`casfsi.optimize.variables`): the rest stiffness of modal damping takes them at
+        (:mod:`casfsi.model.variables`): the rest stiffness of modal damping takes them at
         their defaults, every other parameter (loads, pre-load) at 0
     forces : list of terms with ``force(coords, q, qd, P)`` (generalized forces, N)
     pulse_wave : dict describing the pulse-wave terms of a shell case

@@ -62,7 +62,7 @@ def system_from_case(case, *, compile: bool = True, observables=None, name=None,
     overrides : dict of case overrides (``load_case(case, overrides)``)
     design : design variables kept symbolic (appended to the parameters, defaults the case
         values): None for the case's ``[design]`` table, or names / a mapping name -> bounds
-        (:func:`casfsi.optimize.variables.design_variables`; ``system.design`` lists them).
+        (:func:`casfsi.model.variables.design_variables`; ``system.design`` lists them).
         Modal damping keeps the reference ω_j of the nominal design (docs/physics.md §9): a design
         change moves the stiffness, not the damping coefficients.
     memory_limit : bytes (or a size string, "32G") the model build may take; default the
@@ -95,7 +95,7 @@ def system_from_case(case, *, compile: bool = True, observables=None, name=None,
             f"structure.kind = {case.structure.kind!r}: in the Novozhilov shell strains (physics "
             f"§1.1) u, v enter nonlinearly (v², v w,θ, u,x², and the û correction), so the "
             f"potential is not quadratic in (u, v) and y*(w) has no closed form")
-    from ..optimize.variables import design_variables
+    from .variables import design_variables
     dvars = design_variables(case, design)
     model = model_from_case(case, dvars, memory_limit=memory_limit)
     cond = None
@@ -176,7 +176,7 @@ def as_case(case, overrides=None):
 def model_from_case(case, design=(), memory_limit=None) -> Model:
     """Integrate the energies of a plate or shell case into a :class:`Model`.
 
-    ``design``: :class:`~casfsi.optimize.variables.DesignVariable` s; those that are not
+    ``design``: :class:`~casfsi.model.variables.DesignVariable` s; those that are not
     runtime parameters are appended to the parameters (the physics reads them from ``p``).
     ``memory_limit``: see :func:`build_model`.
     """

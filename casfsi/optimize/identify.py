@@ -13,7 +13,7 @@ shells n ≥ 1 the family may be left out, ``"w1,2"``); the start is the model m
 design whose dominant label (physics §8.3) is that coordinate, and the normalization φ_j[dom_j] = 1
 keeps following it. Measured modes whose coordinate is not in the basis are skipped and
 listed. At the solution the static state is recomputed by continuation and the modes by the
-eigensolver (``casfsi.model.modes``), an independent check that reports the matched dominant
+eigensolver (``casfsi.analysis.modes``), an independent check that reports the matched dominant
 labels and the difference to the NLP's frequencies.
 
 **Confidence intervals and identifiability**: r_j = (ω_j − ω_j^meas)/σ_j, J = ∂r/∂d exact
@@ -150,7 +150,7 @@ def _mode(e, k) -> MeasuredMode:
 def model_modal_data(system, labels, p=None, sigma_rel=None) -> ModalData:
     """Frequencies computed by the model itself (static state, modes) for ``labels``: exact
     data for recovery tests."""
-    from ..model.modes import natural_modes, static_state
+    from ..analysis.modes import natural_modes, static_state
     st = static_state(system, p)
     md = natural_modes(system, st.q, p)
     out = []
@@ -369,7 +369,7 @@ class Identification:
     # ------------------------------------------------------------------ independent check
     def check(self, p, lam, q) -> dict:
         """Independent check at the fitted design: static state by continuation from the
-        unloaded state and modes by the eigensolver (``casfsi.model.modes``).
+        unloaded state and modes by the eigensolver (``casfsi.analysis.modes``).
 
         Reports the static-state difference to the NLP's q*, per fitted mode the nearest
         eigenfrequency and its dominant label, and the labels dominating several modes at
@@ -377,7 +377,7 @@ class Identification:
         has followed each mode continuously from the start through φ[dom] = 1).
         ``ok``: same static state (1e-6) and every fitted ω an eigenfrequency (1e-6).
         """
-        from ..model.modes import dominant, natural_modes, static_state
+        from ..analysis.modes import dominant, natural_modes, static_state
         st = static_state(self.system, p, static=self.static)
         if st.status != "converged":
             return {"ok": False, "message": f"static state at the fit: {st.message}"}
@@ -397,7 +397,7 @@ class Identification:
         ok = dq <= 1e-6 and max(diffs) <= 1e-6
         out = {"ok": bool(ok), "static_relative_difference": dq,
                "max_relative_difference": float(max(diffs)), "dominant": near,
-               "method": "static state by continuation + eigh (casfsi.model.modes)"}
+               "method": "static state by continuation + eigh (casfsi.analysis.modes)"}
         if mixed:
             out["mixed_modes_hz"] = mixed
         return out

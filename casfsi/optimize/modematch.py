@@ -24,7 +24,7 @@ def dominant_index(md, j, label) -> int:
 def match_mode(md, label):
     """Index of the mode of ``md`` (a modal analysis: omega, vectors, M, labels) whose
     dominant coordinate is ``label`` (largest participation of it when several), or None."""
-    from ..model.modes import dominant
+    from ..analysis.modes import dominant
     best, bw = None, -1.0
     for j in range(len(md.omega)):
         lab, part = dominant(md.vectors[:, j], md.M, md.labels)

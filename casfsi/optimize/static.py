@@ -2,7 +2,7 @@
 
 The loaded static state q* (physics.md §8.1) and the quiescent modes (§8.2) of a case System enter
 the identification and design NLPs as unknowns with equality constraints, built from the
-static system q' = −∇Π(q; p, s, s_U) of :func:`casfsi.model.modes.static_system` (load factor
+static system q' = −∇Π(q; p, s, s_U) of :func:`casfsi.analysis.modes.static_system` (load factor
 s = 1, flow factor 0: quiescent mean loads):
 
 * :meth:`StaticBlocks.add_static`: q* with ∇Π(q*; p) = 0, returns q*, K_T(q*; p);
@@ -29,7 +29,7 @@ class StaticBlocks:
     """Static-state and mode blocks of a case System (see the module docstring)."""
 
     def __init__(self, system):
-        from ..model.modes import static_system
+        from ..analysis.modes import static_system
         if system.case.modes.flow != "quiescent":
             raise ValueError("static blocks use quiescent mean loads (modes.flow = 'quiescent')")
         self.system = system
@@ -46,7 +46,7 @@ class StaticBlocks:
 
     def state(self, p):
         """(StaticState, Modes) at the numeric parameters p (continuation from rest)."""
-        from ..model.modes import natural_modes, static_state
+        from ..analysis.modes import natural_modes, static_state
         st = static_state(self.system, p, static=self.static)
         if st.status != "converged":
             raise RuntimeError(f"static state not reached: {st.message}")

@@ -9,7 +9,7 @@ collects them, in a fixed order, for one case; from that single list derive
 * the runtime parameters (``kind == "runtime"``: :meth:`casfsi.case.Case.runtime_parameters`,
   the System's parameter vector, ``--set NAME=VALUE`` without rebuilding),
 * the design variables (``"runtime"`` and ``"designable"``: build-time numbers the builder may
-  keep symbolic, :mod:`casfsi.optimize.variables`); ``"build-time"`` numbers are refused as
+  keep symbolic, :mod:`casfsi.model.variables`); ``"build-time"`` numbers are refused as
   design variables with the declared reason,
 * the units (:func:`parameter_units`, ``System.units``).
 

@@ -1,6 +1,6 @@
 """Benchmark against AUTO-07p: the same exported equations, mesh and Ω range in both tools.
 
-Each case is exported by :func:`casfsi.model.export.export_auto` (what ``casfsi codegen
+Each case is exported by :func:`casfsi.analysis.export.export_auto` (what ``casfsi codegen
 --auto`` writes: the CasADi C of the autonomous right-hand side and its Jacobians, AUTO's
 ``FUNC``/``STPNT`` in Fortran, the start orbit, the constants), compiled with ``cc -O2`` and
 ``gfortran -O2`` and linked against the AUTO-07p library of the ``bifpy`` package (optional
@@ -115,7 +115,7 @@ def build_auto(system, p0, folder: Path, *, ntst, ncol, amplitude_param, omega_t
 
     Returns ``{"exe", "name", "export_cpu_s", "compile_cpu_s", "omega_par"}``: the export's
     CPU (the start orbit is solved by casfsi's collocation there) and the compilers' CPU."""
-    from casfsi.model.export import auto_par_index, export_auto
+    from casfsi.analysis.export import auto_par_index, export_auto
     from casfsi.system import c_name
     name = c_name(system.name)
     with Stopwatch() as sw:

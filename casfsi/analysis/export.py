@@ -86,7 +86,7 @@ def _model_header(system, name) -> str:
              f" * Forcing parameter: {system.forcing_parameter or 'none (autonomous)'}"
              + (" (circular frequency, rad/s; period 2*pi/Omega)" if system.forcing_parameter
                 else ""),
-             " * Functions (CasADi calling convention, see the module docs of casfsi.model.export):",
+             " * Functions (CasADi calling convention, see the module docs of casfsi.analysis.export):",
              " *   rhs(t, x, p)   -> f (n)",
              " *   jac_x(t, x, p) -> df/dx (n x n, sparse: jac_x_sparsity_out(0) = {nrow, ncol,"
              " colind[ncol+1], row[nnz]})",

@@ -4,7 +4,7 @@
 pattern: the leading arithmetic run of each m-list (``1, 2, 3`` step 1; ``1, 3, 5`` step 2;
 ``2, 4, 6`` step 2) is continued to ``factor × (its last value)``; isolated entries after the
 run (``124, 372`` of the crimped graft) are kept unchanged. :func:`convergence_study` rebuilds
-the System for each level, redoes the static state and modes (:mod:`casfsi.model.modes`),
+the System for each level, redoes the static state and modes (:mod:`casfsi.analysis.modes`),
 tracks modes by dominant label and tabulates basis size, frequencies and their relative
 changes to the previous and to the finest level, and the static deflection.
 
@@ -71,7 +71,7 @@ def convergence_study(case, factors=(1, 2), fields=("u", "v", "w"), n_modes: int
     max_w_over_h, static status), ``table`` (label -> list of ω per level), ``relative_change``
     (to the previous and to the finest level).
     """
-    from .from_case import as_case, system_from_case
+    from ..model.from_case import as_case, system_from_case
     from .modes import run_modes
     case = as_case(case)
     levels = []

@@ -30,10 +30,10 @@ import casadi as ca
 import numpy as np
 import scipy.linalg
 
-from .from_case import case_signals
-from .inplane import condensed_potential
-from .mx_backend import potential_derivatives_mx
-from .potential import potential_derivatives
+from ..model.from_case import case_signals
+from ..model.inplane import condensed_potential
+from ..model.mx_backend import potential_derivatives_mx
+from ..model.potential import potential_derivatives
 
 LOAD = "modes.load_factor"
 FLOW = "modes.flow_factor"
