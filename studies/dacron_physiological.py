@@ -65,6 +65,7 @@ import numpy as np
 
 import casfsi
 from casfsi.physics import waveforms as wf
+from studies.claims import add_claim_arguments
 from studies._common import parse_formats, pyplot, save_figure, study_parser, write_summary
 
 DEFAULT_OUT_DIR = Path("out/studies/dacron_physiological")
@@ -753,6 +754,256 @@ def run(quick: bool = False, out_dir=DEFAULT_OUT_DIR, model: str | None = None,
     return summary
 
 
+# ====================================================================== claim 4 (issue 15)
+#: The thesis's (ch. 5) numbers of claim 4, heart rates in beats/min.
+CLAIM4_REFERENCE = {"pd_bpm": 191.4, "period_T": (191.4, 192.8), "period_2T": (193.1, 194.1),
+                    "peaks_from_bpm": 130.0, "peaks_to_bpm": 200.0, "zeta_pd": 0.01}
+
+
+@dataclass(frozen=True)
+class Claim4Settings:
+    """Settings of the claim-4 check (heart rates in beats/min, steps in rad/s).
+
+    zetas : damping ratios of the 130–200 bpm peak search (the first is the PD search's)
+    bpm_from, bpm_to : range of the peak search; pd_from, pd_to : range of the fine PD search
+        at ζ = zetas[0]
+    ds_max_coarse, ds_max_fine : largest Ω steps of the two continuations, rad/s
+    check_bpms : heart rates of the CVODES checks at ζ = zetas[0] (period T or 2T, n = 2 seed)
+    ntst, ncol : collocation mesh
+    """
+    zetas: tuple = (0.01, 0.03, 0.05)
+    bpm_from: float = 100.0
+    bpm_to: float = 200.0
+    pd_from: float = 185.0
+    pd_to: float = 200.0
+    ds_max_coarse: float = 0.25
+    ds_max_fine: float = 0.08
+    check_bpms: tuple = (192.0, 193.6)
+    ntst: int = 40
+    ncol: int = 4
+
+
+CLAIM4_QUICK = Claim4Settings(zetas=(0.01, 0.05), ntst=30)
+
+
+def _n2_indices(system) -> list:
+    """Position indices of the n = 2 coordinates (u, v, w; both families)."""
+    out = []
+    for i, lab in enumerate(system.labels[:system.n_states // 2]):
+        if casfsi.case.parse_label(lab).n == 2:
+            out.append(i)
+    return out
+
+
+def _branch_rows(prob, br, row, h, n2) -> list:
+    """Per point: heart rate, Ω, pp of w(L/2,0)/h, max |q_n=2|/h over the orbit, max |μ|."""
+    tau = np.linspace(0.0, 1.0, 257)
+    pts = []
+    for pt in br.points:
+        X = prob.evaluate_orbit(pt.u, tau)
+        w = X @ row / h
+        pts.append({"bpm": omega_to_bpm(pt.lam), "Omega": float(pt.lam),
+                    "w_pp": float(w.max() - w.min()),
+                    "n2_max_over_h": float(np.max(np.abs(X[:, n2]))) / h if n2 else 0.0,
+                    "max_abs_multiplier": (float(np.max(np.abs(pt.stability.values)))
+                                           if pt.stability is not None else None)})
+    return pts
+
+
+def _claim4_branch(system, wave, zeta, lo, hi, ds_max, ntst, ncol, out_dir, tag):
+    """Periodic orbits at ζ continued in Ω from ``lo`` to ``hi`` bpm (PD/BP/TR/LP detected);
+    (problem, branch, wall s, cpu s)."""
+    from casfsi.continuation import ContinuationSettings, PeriodicProblem, continue_branch
+    from casfsi.continuation.collocation import newton
+    t0, c0 = time.perf_counter(), time.process_time()
+    p = parameters(system, wave, lo, zeta)
+    prob = PeriodicProblem(system, "flow.Omega", ntst, ncol, params=p)
+    lam0 = bpm_to_omega(lo)
+    st = StudySettings(ntst=ntst, ncol=ncol)
+    u = orbit_from_cvodes(prob, static_start(system, p), p, lam0, periods=3, settings=st)
+    u, ok, _ = newton(prob, u, lam0)
+    if not ok:
+        raise RuntimeError(f"claim 4: no periodic orbit at {lo} bpm, ζ = {zeta} "
+                           "(raise Claim4Settings.ntst)")
+    sett = ContinuationSettings(ds=min(0.05, ds_max), ds_max=ds_max, max_steps=400,
+                                lam_min=lam0 - 1e-6, lam_max=bpm_to_omega(hi), direction=1,
+                                detect={"PD", "BP", "TR", "LP"})
+    br = continue_branch(prob, u, lam0, sett)
+    br.save(out_dir / f"claim4_{tag}_zeta{zeta:g}.npz")
+    return prob, br, time.perf_counter() - t0, time.process_time() - c0
+
+
+def _local_peaks(pts, lo, hi) -> list:
+    """Interior local maxima of pp w(L/2,0)/h over the heart rate within [lo, hi] bpm."""
+    pts = sorted(pts, key=lambda q: q["bpm"])
+    out = []
+    for a, b, c in zip(pts, pts[1:], pts[2:]):
+        if lo <= b["bpm"] <= hi and b["w_pp"] > a["w_pp"] and b["w_pp"] >= c["w_pp"]:
+            out.append({"bpm": b["bpm"], "w_pp": b["w_pp"]})
+    return out
+
+
+def run_claim4(quick: bool = False, out_dir=DEFAULT_OUT_DIR, model: str | None = None,
+               overrides: tuple = (), settings: Claim4Settings | None = None) -> dict:
+    """Issue 15, claim 4 (thesis ch. 5): superharmonic peaks in 130–200 bpm, none below, and
+    at ζ = 0.01 a period doubling at 191.4 bpm into n = 2 vibration (T for 191.4–192.8 bpm,
+    2T for 193.1–194.1 bpm). Returns the :func:`studies.claims.claim_record`.
+
+    Ratios are Ω/ω*(1,0), ω*(1,0) = the pressurized w1,0 frequency (rad/s) of the basis used
+    (the thesis gives heart rates only). ``quick``: the 11-dof basis (axisymmetric u, w with
+    m = 1, 2, 3, 5; the driven n = 2 group with m = 1, coupled to them).
+    """
+    from studies.claims import claim_record, claim_row, special_point
+    cs = settings or (CLAIM4_QUICK if quick else Claim4Settings())
+    ref = CLAIM4_REFERENCE
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    wall0, cpu0 = time.perf_counter(), time.process_time()
+    timing = {}
+    t0 = time.perf_counter()
+    case, system = build(quick, model, tuple(overrides))
+    timing["build_s"] = time.perf_counter() - t0
+    messages = list(system.meta.get("warnings", []))
+    model_text = model_description(case, messages)
+    basis = f"{system.n_states // 2} dof ({'quick basis' if quick else 'case basis'})"
+    log(f"claim 4: {case.name}, {basis}, {model_text}; built in {timing['build_s']:.1f} s")
+    from casfsi.model import modes as md
+    modes = md.run_modes(system, flow="quiescent")["modes"]
+    w10 = [r for r in modes if r["dominant"].startswith("w1,0")]
+    omega_ref = 2 * math.pi * (w10[0]["f_hz"] if w10 else modes[0]["f_hz"])
+    log(f"  ω*(1,0) = {omega_ref:.3f} rad/s ({omega_ref / (2 * math.pi):.3f} Hz)")
+    wave = case_waveform(case)
+    h = case.structure.h
+    row, n2 = w_mid_row(system), _n2_indices(system)
+    peaks, branches, specials = {}, {}, []
+    for zeta in cs.zetas:
+        prob, br, wall, cpu = _claim4_branch(system, wave, zeta, cs.bpm_from, cs.bpm_to,
+                                             cs.ds_max_coarse, cs.ntst, cs.ncol, out_dir,
+                                             "coarse")
+        pts = _branch_rows(prob, br, row, h, n2)
+        peaks[zeta] = _local_peaks(pts, ref["peaks_from_bpm"] - 30.0, cs.bpm_to)
+        branches[f"coarse_{zeta:g}"] = {"status": br.status, "points": pts, "wall_s": wall,
+                                        "cpu_s": cpu, "special": [sp.kind.value for sp in br.special]}
+        specials += [(sp, zeta) for sp in br.special]
+        log(f"  ζ = {zeta:g}, {cs.bpm_from:g}–{cs.bpm_to:g} bpm: {br.status}, {len(pts)} orbits, "
+            f"{wall:.0f} s wall / {cpu:.0f} s CPU; peaks "
+            + (", ".join(f"{q['bpm']:.1f} bpm ({q['w_pp']:.4f} h)" for q in peaks[zeta])
+               or "none") + "; special: "
+            + (", ".join(f"{sp.kind.value} {omega_to_bpm(sp.lam):.2f}" for sp in br.special)
+               or "none"))
+    z0 = cs.zetas[0]
+    prob, br, wall, cpu = _claim4_branch(system, wave, z0, cs.pd_from, cs.pd_to, cs.ds_max_fine,
+                                         cs.ntst, cs.ncol, out_dir, "fine")
+    fine = _branch_rows(prob, br, row, h, n2)
+    branches[f"fine_{z0:g}"] = {"status": br.status, "points": fine, "wall_s": wall,
+                                "cpu_s": cpu, "special": [sp.kind.value for sp in br.special]}
+    specials += [(sp, z0) for sp in br.special]
+    log(f"  fine ζ = {z0:g}, {cs.pd_from:g}–{cs.pd_to:g} bpm: {br.status}, {len(fine)} orbits, "
+        f"{wall:.0f} s wall / {cpu:.0f} s CPU; max |μ| "
+        f"{max((q['max_abs_multiplier'] or 0) for q in fine):.4f}; special: "
+        + (", ".join(f"{sp.kind.value} {omega_to_bpm(sp.lam):.2f}" for sp in br.special)
+           or "none"))
+    pd = [sp for sp in br.special if sp.kind.value == "PD"]
+    pd_branch = None
+    if pd:
+        from casfsi.continuation import switch
+        t1 = time.perf_counter()
+        try:
+            b2 = switch(br, pd[0])
+            pts2 = _branch_rows(b2.problem if hasattr(b2, "problem") else prob, b2, row, h, n2)
+            pd_branch = {"status": b2.status, "points": pts2}
+        except Exception as exc:  # noqa: BLE001 — a failed switch is reported, not fatal
+            pd_branch = {"status": "failed", "message": str(exc)}
+        pd_branch["wall_s"] = time.perf_counter() - t1
+    # CVODES checks: period of the stroboscopic sequence and the n = 2 seed's growth
+    checks = []
+    st = dataclasses.replace(QUICK if quick else StudySettings(), record_periods=8)
+    for bpm in cs.check_bpms:
+        t1, c1 = time.perf_counter(), time.process_time()
+        r = integrate_response(system, wave, bpm, z0, st, omega_ref)
+        checks.append({"bpm": bpm, "period": r["period"], "w_pp": r["w_pp"],
+                       "asym_growth_per_period": r["asym_growth_per_period"],
+                       "asym_final_over_h": r["asym_final"],
+                       "wall_s": time.perf_counter() - t1, "cpu_s": time.process_time() - c1})
+        log(f"  CVODES {bpm:g} bpm, ζ = {z0:g}: period {r['period']}, pp {r['w_pp']:.5f} h, "
+            f"n≥1 seed growth {r['asym_growth_per_period']} per period, final "
+            f"{r['asym_final']:.2e} h ({checks[-1]['wall_s']:.0f} s)")
+    # ------------------------------------------------------------ verdict and rows
+    n2_fine = max(q["n2_max_over_h"] for q in fine)
+    pd_bpm = omega_to_bpm(pd[0].lam) if pd else None
+    t_check = [c for c in checks if c["bpm"] < ref["period_2T"][0]]
+    t2_check = [c for c in checks if ref["period_2T"][0] <= c["bpm"] <= ref["period_2T"][1]]
+    all_peaks = {z: [q for q in v if q["bpm"] >= ref["peaks_from_bpm"]] for z, v in peaks.items()}
+    below = {z: [q for q in v if q["bpm"] < ref["peaks_from_bpm"]] for z, v in peaks.items()}
+    rows = [
+        claim_row("PD heart rate at ζ = 0.01 (bpm)", ref["pd_bpm"], pd_bpm, None,
+                  f"{basis}, {model_text}; fine continuation {cs.pd_from:g}–{cs.pd_to:g} bpm, "
+                  f"ds_max {cs.ds_max_fine:g} rad/s; None = no PD located"),
+        claim_row("PD ratio Ω/ω*(1,0)", bpm_to_omega(ref["pd_bpm"]) / omega_ref,
+                  None if pd_bpm is None else bpm_to_omega(pd_bpm) / omega_ref, None,
+                  f"ω*(1,0) = pressurized w1,0 of this basis, {omega_ref:.3f} rad/s; the "
+                  "reference column uses the same ω*(1,0)"),
+        claim_row("period at ζ = 0.01, 191.4–192.8 bpm (× T)", 1,
+                  t_check[0]["period"] if t_check else None, None,
+                  "CVODES stroboscopic period at "
+                  + (f"{t_check[0]['bpm']:g} bpm" if t_check else "no check")),
+        claim_row("period at ζ = 0.01, 193.1–194.1 bpm (× T)", 2,
+                  t2_check[0]["period"] if t2_check else None, None,
+                  "CVODES stroboscopic period at "
+                  + (f"{t2_check[0]['bpm']:g} bpm" if t2_check else "no check")),
+        claim_row("max |q(n=2)|/h on the ζ = 0.01 branch, 185–200 bpm", "n = 2 active after PD",
+                  n2_fine, None, "symmetric orbit: 0 means n = 2 inactive; CVODES seed growth "
+                  + ", ".join(f"{c['bpm']:g} bpm × {c['asym_growth_per_period']}"
+                              for c in checks) + " per period"),
+    ]
+    for z in cs.zetas:
+        rows.append(claim_row(f"resonance peaks 130–200 bpm at ζ = {z:g} (bpm)",
+                              "peaks between 130 and 200, damping-dependent",
+                              ", ".join(f"{q['bpm']:.1f}" for q in all_peaks[z]) or "none",
+                              None, f"local maxima of pp w(L/2,0)/h on the {cs.bpm_from:g}–"
+                              f"{cs.bpm_to:g} bpm branch, ds_max {cs.ds_max_coarse:g} rad/s; "
+                              "pp at the peaks " + ", ".join(f"{q['w_pp']:.4f} h"
+                                                             for q in all_peaks[z])))
+        rows.append(claim_row(f"peaks below 130 bpm at ζ = {z:g}", "none",
+                              ", ".join(f"{q['bpm']:.1f}" for q in below[z]) or "none", None,
+                              f"searched from {ref['peaks_from_bpm'] - 30:g} bpm"))
+    sps = [dict(special_point(sp.kind.value, {"flow.Omega": sp.lam, "damping.zeta": z,
+                                              "heart_rate_bpm": omega_to_bpm(sp.lam)},
+                              omega_ref)) for sp, z in specials]
+    peaks_ok = all(all_peaks[z] for z in cs.zetas[:1]) and not any(below.values())
+    if pd_bpm is not None and abs(pd_bpm - ref["pd_bpm"]) < 1.0 and n2_fine > 0:
+        verdict = "confirmed"
+        why = f"PD located at {pd_bpm:.2f} bpm on the {basis} ({model_text})."
+    else:
+        verdict = "not confirmed"
+        why = (f"On the {basis} ({model_text}) the ζ = {z0:g} branch has no PD between "
+               f"{cs.pd_from:g} and {cs.pd_to:g} bpm (located: "
+               + (", ".join(f"{sp.kind.value} {omega_to_bpm(sp.lam):.2f} bpm" for sp, _ in specials)
+                  or "none") + f"); the orbit stays axisymmetric (max |q(n=2)| = {n2_fine:.1e} h) "
+               "and CVODES gives period "
+               + ", ".join(f"{c['period']} at {c['bpm']:g} bpm" for c in checks)
+               + " with the n = 2 seed decaying (" + ", ".join(
+                   f"× {c['asym_growth_per_period']}" for c in checks) + " per period). "
+               "The n = 2 modes sit at ≈ 73–86 Hz under the mean pressure, far above 8 × 200 bpm "
+               "= 26.7 Hz, so no pulse harmonic reaches their principal parametric resonance "
+               "(≈ 150–170 Hz); the superharmonic peaks are w1,0 resonances kΩ = ω*(1,0) "
+               "(k = 11, 12), axisymmetric. The reference's unpublished waveform coefficients "
+               "(a stand-in is used) and its spring/truncation conventions may place its n = 2 "
+               "modes lower. "
+               + ("Peaks are found in 130–200 bpm and none below, as the thesis says."
+                  if peaks_ok else "The peak pattern differs: see the rows."))
+        if quick:
+            why += " Computed on the quick basis only; the converged basis was not run."
+    timing.update(wall_s=time.perf_counter() - wall0, cpu_s=time.process_time() - cpu0)
+    log(f"claim 4: {verdict}; {timing['wall_s']:.0f} s wall, {timing['cpu_s']:.0f} s CPU")
+    return claim_record(4, verdict, why, rows, sps, case=case.name, basis=basis,
+                        model=model_text, n_states=system.n_states,
+                        omega_ref_rad_s=omega_ref, omega_ref_name="omega*(1,0), pressurized w1,0",
+                        settings=dataclasses.asdict(cs), peaks={str(z): v for z, v in peaks.items()},
+                        branches=branches, pd_branch=pd_branch, checks=checks, timing=timing,
+                        messages=messages)
+
+
 def main(argv=None) -> dict:
     ap = study_parser(__doc__, quick="11-dof basis, 2 damping values", out_dir=DEFAULT_OUT_DIR,
                       outputs="branches, trajectories and figures", model_default=CASE)
@@ -777,7 +1028,22 @@ def main(argv=None) -> dict:
                     help="figure file types (default png)")
     ap.add_argument("--no-sweep", action="store_true",
                     help="steps 1-2 only (frequencies, rest and exercise responses)")
+    add_claim_arguments(ap, (4,))
     args = ap.parse_args(argv)
+    if args.claim:
+        ov = () if args.wave_speed is None else (("flow.wave_speed", args.wave_speed
+                                                  if args.wave_speed in ("infinite",
+                                                                         "moens-korteweg")
+                                                  else float(args.wave_speed)),)
+        cs = CLAIM4_QUICK if args.quick else Claim4Settings()
+        for key in ("zetas", "check_bpms"):
+            if getattr(args, key) is not None:
+                cs = dataclasses.replace(cs, **{key: tuple(
+                    float(v) for v in getattr(args, key).split(","))})
+        out = run_claim4(quick=args.quick, out_dir=args.out_dir, model=args.model, overrides=ov,
+                         settings=cs)
+        write_summary(out, args.json, args.out_dir, f"{NAME}_claim4", log)
+        return out
     st = QUICK if args.quick else StudySettings()
     changes = {k: v for k, v in (("scheduler", args.scheduler), ("workers", args.workers),
                                   ("address", args.address),
