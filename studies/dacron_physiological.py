@@ -1031,7 +1031,10 @@ def main(argv=None) -> dict:
     add_claim_arguments(ap, (4,))
     args = ap.parse_args(argv)
     if args.claim:
-        ov = () if args.wave_speed is None else (("flow.wave_speed", args.wave_speed
+        # quick: the uniform model, as the study's quick run (the pulse-wave build of even the
+        # 11-dof System is minutes of gcc); --wave-speed moens-korteweg for the case's waves
+        ov = QUICK.case_overrides if args.quick else ()
+        ov = ov if args.wave_speed is None else (("flow.wave_speed", args.wave_speed
                                                   if args.wave_speed in ("infinite",
                                                                          "moens-korteweg")
                                                   else float(args.wave_speed)),)
