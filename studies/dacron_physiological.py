@@ -833,6 +833,11 @@ def _claim4_branch(system, wave, zeta, lo, hi, ds_max, ntst, ncol, out_dir, tag)
     return prob, br, time.perf_counter() - t0, time.process_time() - c0
 
 
+def _g(value) -> str:
+    """A number in 3 significant digits ('n/a' for None)."""
+    return "n/a" if value is None else f"{value:.3g}"
+
+
 def _local_peaks(pts, lo, hi) -> list:
     """Interior local maxima of pp w(L/2,0)/h over the heart rate within [lo, hi] bpm."""
     pts = sorted(pts, key=lambda q: q["bpm"])
@@ -953,9 +958,16 @@ def run_claim4(quick: bool = False, out_dir=DEFAULT_OUT_DIR, model: str | None =
                   + (f"{t2_check[0]['bpm']:g} bpm" if t2_check else "no check")),
         claim_row("max |q(n=2)|/h on the ζ = 0.01 branch, 185–200 bpm", "n = 2 active after PD",
                   n2_fine, None, "symmetric orbit: 0 means n = 2 inactive; CVODES seed growth "
-                  + ", ".join(f"{c['bpm']:g} bpm × {c['asym_growth_per_period']}"
+                  + ", ".join(f"{c['bpm']:g} bpm × {_g(c['asym_growth_per_period'])}"
                               for c in checks) + " per period"),
     ]
+    fine_peaks = _local_peaks(fine, cs.pd_from, cs.pd_to)
+    rows.append(claim_row(f"resonance peak {cs.pd_from:g}–{cs.pd_to:g} bpm at ζ = {z0:g}, fine "
+                          "branch (bpm)", "peak near the PD (191.4 bpm)",
+                          ", ".join(f"{q['bpm']:.2f}" for q in fine_peaks) or "none", None,
+                          f"ds_max {cs.ds_max_fine:g} rad/s; superharmonic 11Ω = ω*(1,0) at "
+                          f"{60 * omega_ref / (2 * math.pi * 11):.1f} bpm; pp "
+                          + ", ".join(f"{q['w_pp']:.5f} h" for q in fine_peaks)))
     for z in cs.zetas:
         rows.append(claim_row(f"resonance peaks 130–200 bpm at ζ = {z:g} (bpm)",
                               "peaks between 130 and 200, damping-dependent",
@@ -983,7 +995,7 @@ def run_claim4(quick: bool = False, out_dir=DEFAULT_OUT_DIR, model: str | None =
                "and CVODES gives period "
                + ", ".join(f"{c['period']} at {c['bpm']:g} bpm" for c in checks)
                + " with the n = 2 seed decaying (" + ", ".join(
-                   f"× {c['asym_growth_per_period']}" for c in checks) + " per period). "
+                   f"× {_g(c['asym_growth_per_period'])}" for c in checks) + " per period). "
                "The n = 2 modes sit at ≈ 73–86 Hz under the mean pressure, far above 8 × 200 bpm "
                "= 26.7 Hz, so no pulse harmonic reaches their principal parametric resonance "
                "(≈ 150–170 Hz); the superharmonic peaks are w1,0 resonances kΩ = ω*(1,0) "
