@@ -47,6 +47,10 @@ Run: ``python -m studies.dacron_physiological [--quick] [--scheduler process|ser
 group u, v, w with m = 1), ζ ∈ {0.01, 0.05}, coarse settings and ``flow.wave_speed =
 "infinite"`` (uniform U(t), p(t)); the full run the 51-dof case with its pulse waves
 (``--wave-speed infinite`` for the uniform model).
+``--claim 4 [--quick] --json PATH`` checks the thesis's claim 4 of issue 15 instead
+(:func:`run_claim4`: superharmonic peaks in 130–200 bpm, the ζ = 0.01 period doubling at
+191.4 bpm) and writes its :func:`studies.claims.claim_record`; quick = the 11-dof basis with the
+uniform model.
 Branches (.npz), trajectories (.npz) and figures go to ``out_dir`` as they are computed; the
 sweep checkpoints to ``out_dir/sweep`` (a rerun loads finished items).
 """
