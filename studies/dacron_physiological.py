@@ -892,10 +892,11 @@ def run_claim4(quick: bool = False, out_dir=DEFAULT_OUT_DIR, model: str | None =
         pts = _branch_rows(prob, br, row, h, n2)
         peaks[zeta] = _local_peaks(pts, ref["peaks_from_bpm"] - 30.0, cs.bpm_to)
         branches[f"coarse_{zeta:g}"] = {"status": br.status, "points": pts, "wall_s": wall,
-                                        "cpu_s": cpu, "special": [sp.kind.value for sp in br.special]}
+                                        "cpu_s": cpu,
+                                        "special": [sp.kind.value for sp in br.special]}
         specials += [(sp, zeta) for sp in br.special]
-        log(f"  ζ = {zeta:g}, {cs.bpm_from:g}–{cs.bpm_to:g} bpm: {br.status}, {len(pts)} orbits, "
-            f"{wall:.0f} s wall / {cpu:.0f} s CPU; peaks "
+        log(f"  ζ = {zeta:g}, {cs.bpm_from:g}–{cs.bpm_to:g} bpm: {br.status}, "
+            f"{len(pts)} orbits, {wall:.0f} s wall / {cpu:.0f} s CPU; peaks "
             + (", ".join(f"{q['bpm']:.1f} bpm ({q['w_pp']:.4f} h)" for q in peaks[zeta])
                or "none") + "; special: "
             + (", ".join(f"{sp.kind.value} {omega_to_bpm(sp.lam):.2f}" for sp in br.special)
@@ -1000,8 +1001,8 @@ def run_claim4(quick: bool = False, out_dir=DEFAULT_OUT_DIR, model: str | None =
                + ", ".join(f"{c['period']} at {c['bpm']:g} bpm" for c in checks)
                + " with the n = 2 seed decaying (" + ", ".join(
                    f"× {_g(c['asym_growth_per_period'])}" for c in checks) + " per period). "
-               "The n = 2 modes sit at ≈ 73–86 Hz under the mean pressure, far above 8 × 200 bpm "
-               "= 26.7 Hz, so no pulse harmonic reaches their principal parametric resonance "
+               "The n = 2 modes sit at ≈ 73–86 Hz under the mean pressure, far above "
+               "8 × 200 bpm = 26.7 Hz, so no pulse harmonic reaches their principal parametric resonance "
                "(≈ 150–170 Hz); the superharmonic peaks are w1,0 resonances kΩ = ω*(1,0) "
                "(k = 11, 12), axisymmetric. The reference's unpublished waveform coefficients "
                "(a stand-in is used) and its spring/truncation conventions may place its n = 2 "
@@ -1015,7 +1016,8 @@ def run_claim4(quick: bool = False, out_dir=DEFAULT_OUT_DIR, model: str | None =
     return claim_record(4, verdict, why, rows, sps, case=case.name, basis=basis,
                         model=model_text, n_states=system.n_states,
                         omega_ref_rad_s=omega_ref, omega_ref_name="omega*(1,0), pressurized w1,0",
-                        settings=dataclasses.asdict(cs), peaks={str(z): v for z, v in peaks.items()},
+                        settings=dataclasses.asdict(cs),
+                        peaks={str(z): v for z, v in peaks.items()},
                         branches=branches, pd_branch=pd_branch, checks=checks, timing=timing,
                         messages=messages)
 
