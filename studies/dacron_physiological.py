@@ -876,7 +876,7 @@ def run_claim4(quick: bool = False, out_dir=DEFAULT_OUT_DIR, model: str | None =
     model_text = model_description(case, messages)
     basis = f"{system.n_states // 2} dof ({'quick basis' if quick else 'case basis'})"
     log(f"claim 4: {case.name}, {basis}, {model_text}; built in {timing['build_s']:.1f} s")
-    from casfsi.model import modes as md
+    from casfsi.analysis import modes as md
     modes = md.run_modes(system, flow="quiescent")["modes"]
     w10 = [r for r in modes if r["dominant"].startswith("w1,0")]
     omega_ref = 2 * math.pi * (w10[0]["f_hz"] if w10 else modes[0]["f_hz"])
