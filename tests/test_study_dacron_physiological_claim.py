@@ -17,7 +17,7 @@ from studies import dacron_physiological as d
 @pytest.mark.slow
 def test_superharmonic_peaks_at_low_damping(tmp_path):
     case, system = d.build(True, None, (("flow.wave_speed", "infinite"),))
-    from casfsi.model import modes as md
+    from casfsi.analysis import modes as md
     f10 = next(r["f_hz"] for r in md.run_modes(system, flow="quiescent")["modes"]
                if r["dominant"].startswith("w1,0"))
     wave = d.case_waveform(case)
