@@ -54,6 +54,7 @@ from .collocation_kernels import (CollocationBasis, Kernels, interval_functions,
 from .condensation import Condensation, CondensedLU, MeshSystem  # noqa: F401
 from .newton import newton_solve
 from .problem import ContinuationProblem
+from ..system import c_name as _c_name
 
 __all__ = ["PeriodicProblem", "newton", "newton_bordered", "CollocationBasis", "radau_points",
            "is_mx", "Condensation", "MeshSystem", "CondensedLU", "STIFF_RATIO_WARN",
@@ -858,9 +859,6 @@ def _horner(C, z):
         out = out * z + C[:, k]
     return out
 
-
-def _c_name(s: str) -> str:
-    return "".join(c if c.isalnum() else "_" for c in s)
 
 
 def _solver(problem, F_u, F_lam, row):

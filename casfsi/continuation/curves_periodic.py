@@ -16,6 +16,7 @@ from .bordering import bordered_solve, check_second_parameter, null_vectors
 from .branch import PointKind, Stability
 from .collocation import PeriodicProblem, is_mx
 from .core import ContinuationProblem
+from ..system import c_name as _c_name
 
 __all__ = ["PeriodicCurveProblem", "CURVE_KINDS", "CODIM2", "fold_test"]
 
@@ -378,6 +379,3 @@ def _cluster_test(mu, target: float) -> float:
     idx = np.argsort(np.abs(mu - target))[:2]
     return float(np.real(np.sum(mu[idx])) - 2 * target)
 
-
-def _c_name(s: str) -> str:
-    return "".join(ch if ch.isalnum() else "_" for ch in s)

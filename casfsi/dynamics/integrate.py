@@ -32,6 +32,7 @@ import numpy as np
 
 from ..model.codegen import compile_functions
 from .trajectory import Trajectory
+from ..system import c_name as _c_name
 
 
 class Method(enum.Enum):
@@ -570,6 +571,3 @@ def _scaled_ode_mx_var(system, n_var: int) -> ca.Function:
     return ca.Function(name, [tau, X, P], [f], ["t", "x", "p"], ["f"],
                        {"custom_jacobian": jac, "jac_penalty": 0, "never_inline": True})
 
-
-def _c_name(s: str) -> str:
-    return "".join(c if c.isalnum() else "_" for c in s)
