@@ -53,8 +53,10 @@ are not bifurcations of the orbit. Points of the curve carry both parameters in
 
 Layout: this module is the driver (:func:`curve_start`, :func:`continue_curve`,
 :func:`run_curve`, also used by :mod:`.curves_equilibria`); the LP/PD problem is
-:mod:`.curves_periodic`, the TR problem :mod:`.curves_ns` (a subclass of it), the bordered
-linear algebra they share :mod:`.bordering`. None of those imports this module.
+:mod:`.curves_periodic`, the TR problem :mod:`.curves_ns` (a subclass of it), the BP curve
+of a pitchfork breaking a declared Z2 symmetry (``symmetry=``) :mod:`.curves_symmetric`
+(another subclass), the bordered linear algebra they share :mod:`.bordering`. None of those
+imports this module.
 """
 from __future__ import annotations
 
@@ -74,18 +76,29 @@ __all__ = ["PeriodicCurveProblem", "NeimarkSackerCurveProblem", "continue_curve"
 
 
 # ---------------------------------------------------------------------------- driver
-def curve_start(branch, special_point, param2: str, problem: PeriodicProblem | None = None):
-    """(PeriodicCurveProblem, z0 = (u, α[, θ]), β0) at a located LP, PD or TR point.
+def curve_start(branch, special_point, param2: str, problem: PeriodicProblem | None = None,
+                symmetry=None):
+    """(PeriodicCurveProblem, z0 = (u, α[, θ]), β0) at a located LP, PD or TR point, or at
+    a BP point with ``symmetry`` (the states that change sign under a declared Z2 symmetry:
+    the pitchfork breaking it, :class:`~.curves_symmetric.SymmetricPeriodicCurveProblem`,
+    z0 = (u_even, α)).
 
-    Raises ValueError (one line, naming the point) for a point of another kind, an unknown
-    ``param2`` or a branch without a live PeriodicProblem.
+    Raises ValueError (one line, naming the point) for a point of another kind, a BP without
+    ``symmetry`` or one that does not break it, an unknown ``param2`` or a branch without a
+    live PeriodicProblem.
     """
     from .periodic import live_problem
     sp_ = special_point
     where = f"{sp_.kind.value} point at {getattr(branch, 'param', 'λ')}={sp_.lam:.10g}"
-    if sp_.kind not in CURVE_KINDS:
+    if sp_.kind is PointKind.BP and symmetry is None:
+        raise ValueError(f"no two-parameter curve from the {where} without symmetry=: give "
+                         f"the states that change sign under the Z2 symmetry the pitchfork of "
+                         f"orbits breaks")
+    if sp_.kind not in CURVE_KINDS and sp_.kind is not PointKind.BP:
         raise ValueError(f"no two-parameter curve from the {where}: curves of orbits start at "
-                         f"{'/'.join(k.value for k in CURVE_KINDS)} points")
+                         f"{'/'.join(k.value for k in CURVE_KINDS)} points (BP with symmetry=)")
+    if symmetry is not None and sp_.kind is not PointKind.BP:
+        raise ValueError(f"symmetry= applies to BP curves only, not to the {where}")
     prob = problem if problem is not None else live_problem(branch)
     if prob is None:
         raise ValueError(f"the branch of the {where} has no live PeriodicProblem (loaded from "
@@ -95,6 +108,15 @@ def curve_start(branch, special_point, param2: str, problem: PeriodicProblem | N
                          f"valid: {list(prob.system.param_names)}")
     pt = sp_.point
     params = prob.system.params(pt.params) if pt.params else prob.params(pt.lam)
+    if sp_.kind is PointKind.BP:
+        from .curves_symmetric import (SymmetricPeriodicCurveProblem,
+                                       check_orbit_symmetry_breaking, odd_states)
+        check_orbit_symmetry_breaking(prob, pt.u, params, odd_states(prob.system, symmetry),
+                                      where)
+        cp = SymmetricPeriodicCurveProblem(prob, param2, pt.u, pt.lam, symmetry,
+                                           params=params)
+        return cp, np.append(cp._reduce(pt.u), pt.lam), \
+            float(params[cp.ib])
     theta = None
     if sp_.kind is PointKind.TR:
         theta = sp_.data.get("theta")
@@ -111,13 +133,15 @@ def curve_start(branch, special_point, param2: str, problem: PeriodicProblem | N
 
 def continue_curve(branch, special_point, param2: str, to: float | None = None,
                    settings: ContinuationSettings | None = None,
-                   problem: PeriodicProblem | None = None, checkpoint=None) -> Branch:
-    """Continue the LP, PD or TR curve through ``special_point`` in (branch.param, param2).
+                   problem: PeriodicProblem | None = None, checkpoint=None,
+                   symmetry=None) -> Branch:
+    """Continue the LP, PD or TR curve through ``special_point`` in (branch.param, param2),
+    or with ``symmetry`` the BP curve of a pitchfork breaking that Z2 symmetry.
 
     Parameters
     ----------
     branch : Branch of periodic orbits (one parameter α) holding ``special_point``
-    special_point : located SpecialPoint of kind LP, PD or TR
+    special_point : located SpecialPoint of kind LP, PD or TR (or BP with ``symmetry``)
     param2 : str, the second parameter β (the curve's continuation parameter)
     to : float or None, run until β reaches ``to`` (either direction: β then stays in
         [min(β0, to), max(β0, to)], the last point exactly on the bound); None: β unbounded
@@ -127,6 +151,11 @@ def continue_curve(branch, special_point, param2: str, to: float | None = None,
     problem : the branch's PeriodicProblem (default: the live one)
     checkpoint : :class:`casfsi.continuation.checkpoint.Checkpointing` or None: save the
         curve in chunks, resume it (the curve problem is rebuilt from the special point)
+    symmetry : BP points only (required there): the states that change sign under the Z2
+        symmetry x ↦ Sx of the equations (labels or indices, e.g. ``["y", "w"]``); the orbit
+        at the BP must lie in Fix(S) (those states 0) with an odd Floquet multiplier +1. The
+        curve's points carry (u_even, α) (``curve._problem.orbit_u(point)``: the full orbit),
+        R1 where a second odd multiplier reaches +1
 
     Returns
     -------
@@ -137,7 +166,7 @@ def continue_curve(branch, special_point, param2: str, to: float | None = None,
     neutral-saddle curve, not a torus bifurcation). Its ``curve`` attribute is
     ``{"kind", "params": (α, β), "start": {α: .., β: ..}}``.
     """
-    cp, z0, beta0 = curve_start(branch, special_point, param2, problem)
+    cp, z0, beta0 = curve_start(branch, special_point, param2, problem, symmetry)
     stop = {PointKind.R1, PointKind.R2} if cp.kind is PointKind.TR else set()
     return run_curve(cp, z0, beta0, branch, settings, to, CODIM2[cp.kind], stop, checkpoint)
 

@@ -47,6 +47,7 @@ from .bordering import (best_pair, bordered_solve, check_second_parameter, null_
 from .branch import Branch, PointKind, Stability
 from .core import ContinuationProblem, ContinuationSettings
 from .curves import run_curve
+from .curves_symmetric import check_equivariant, odd_states
 from .equilibria import EquilibriumProblem
 
 __all__ = ["EquilibriumCurveProblem", "continue_curve", "odd_states"]
@@ -54,49 +55,6 @@ __all__ = ["EquilibriumCurveProblem", "continue_curve", "odd_states"]
 CODIM2 = {PointKind.LP: (PointKind.CP, PointKind.BT),
           PointKind.HB: (PointKind.BT, PointKind.GH),
           PointKind.BP: (PointKind.BT,)}
-
-
-def odd_states(system, symmetry) -> np.ndarray:
-    """Boolean mask of the states that change sign under the declared Z2 symmetry.
-
-    ``symmetry``: state labels or indices (a sequence, or one label), e.g. ``["w2", "v2"]``:
-    the involution x ↦ Sx flips these and keeps the others. ValueError (one line, naming the
-    entry) for an unknown label, an index out of range, or an empty declaration.
-    """
-    items = [symmetry] if isinstance(symmetry, (str, int, np.integer)) else list(symmetry)
-    if not items:
-        raise ValueError("symmetry: no state declared odd (give the labels or indices of the "
-                         "states that change sign under the symmetry)")
-    labels, n = list(system.labels), system.n_states
-    odd = np.zeros(n, bool)
-    for it in items:
-        if isinstance(it, (int, np.integer)) and not isinstance(it, bool):
-            if not -n <= int(it) < n:
-                raise ValueError(f"symmetry: state index {it} out of range (n_states = {n})")
-            odd[int(it)] = True
-        elif it in labels:
-            odd[labels.index(it)] = True
-        else:
-            raise ValueError(f"symmetry: unknown state {it!r}; valid: {labels}")
-    return odd
-
-
-def check_equivariant(system, odd, x0, params, t: float = 0.0, tol: float = 1e-9) -> None:
-    """ValueError (one line) unless f(Sx) = S f(x) at a few points around ``x0`` (S flips the
-    ``odd`` states): the declared symmetry must be one of the equations."""
-    rhs = system.symbolic_functions["rhs"]
-    S = np.where(odd, -1.0, 1.0)
-    rng = np.random.default_rng(3)
-    x0 = np.asarray(x0, float)
-    for _ in range(3):
-        x = x0 + rng.standard_normal(x0.size) * (0.1 + 0.1 * np.abs(x0))
-        fx = np.asarray(ca.DM(rhs(t, x, params))).ravel()
-        fs = np.asarray(ca.DM(rhs(t, S * x, params))).ravel()
-        err = float(np.max(np.abs(fs - S * fx)))
-        if err > tol * (1.0 + float(np.max(np.abs(fx)))):
-            names = [lab for lab, o in zip(system.labels, odd) if o]
-            raise ValueError(f"symmetry: the equations are not equivariant under the sign "
-                             f"change of {names} (|f(Sx) - S f(x)| = {err:.3g} at a test point)")
 
 
 def _kernels(system, t: float):
@@ -405,8 +363,8 @@ def continue_curve(branch, special_point, param2: str, to: float | None = None,
     """Continue the LP, HB or (symmetry-breaking) BP curve of equilibria through
     ``special_point`` in (branch.param, param2); the rules of
     :func:`casfsi.continuation.curves.continue_curve` (``to``, settings, ``checkpoint``,
-    both parameters in ``point.params``). Special points: CP, BT on LP curves; BT (κ = ω² through 0) and GH
-    (ℓ₁ = 0) on HB curves; BT on BP curves (ψᵀφ = 0: a double zero eigenvalue of the odd
+    both parameters in ``point.params``). Special points: CP, BT on LP curves; BT (κ = ω²
+    through 0) and GH (ℓ₁ = 0) on HB curves; BT on BP curves (ψᵀφ = 0: a double zero eigenvalue of the odd
     block, the Z2-symmetric Bogdanov–Takens point).
 
     ``symmetry`` (BP points only, required there): the states that change sign under the Z2

@@ -18,7 +18,7 @@ from .collocation import PeriodicProblem, is_mx
 from .core import ContinuationProblem
 from ..system import c_name as _c_name
 
-__all__ = ["PeriodicCurveProblem", "CURVE_KINDS", "CODIM2", "fold_test"]
+__all__ = ["PeriodicCurveProblem", "CURVE_KINDS", "CODIM2", "fold_test", "cluster_test"]
 
 #: kinds of one-parameter special points from which a two-parameter curve of orbits starts
 CURVE_KINDS = (PointKind.LP, PointKind.PD, PointKind.TR)
@@ -26,7 +26,10 @@ CURVE_KINDS = (PointKind.LP, PointKind.PD, PointKind.TR)
 CODIM2 = {PointKind.LP: (PointKind.CPC, PointKind.LPPD, PointKind.LPNS, PointKind.R1),
           PointKind.PD: (PointKind.LPPD, PointKind.PDNS, PointKind.R2),
           PointKind.TR: (PointKind.LPNS, PointKind.PDNS, PointKind.R1, PointKind.R2,
-                         PointKind.R3, PointKind.R4)}
+                         PointKind.R3, PointKind.R4),
+          # the symmetry-breaking pitchfork (:mod:`.curves_symmetric`): R1, a second odd
+          # multiplier at +1
+          PointKind.BP: (PointKind.R1,)}
 
 
 # ---------------------------------------------------------------------------- compiled kernel
@@ -89,9 +92,9 @@ class PeriodicCurveProblem(ContinuationProblem):
     def __init__(self, problem: PeriodicProblem, kind, param2: str, u0, alpha0: float,
                  params=None, theta0: float | None = None):
         kind = PointKind(kind)
-        if kind not in CURVE_KINDS:
+        if kind not in self.kinds:
             raise ValueError(f"no two-parameter curve of orbits from a {kind.value} point "
-                             f"(valid: {[k.value for k in CURVE_KINDS]})")
+                             f"(valid: {[k.value for k in self.kinds]})")
         system = problem.system
         check_second_parameter(problem, param2)
         if kind is PointKind.TR and theta0 is None:
@@ -110,7 +113,7 @@ class PeriodicCurveProblem(ContinuationProblem):
         self.ia = system.param_index(self.alpha_name)
         self.ib = system.param_index(self.param)
         self.nX, self.nx = self.orbit.nX, self.orbit.nx
-        self.n_orbit = self.orbit.n
+        self.n_orbit = self._reduce(np.zeros(self.orbit.n)).size   # α's position in z
         self.ns = kind is PointKind.TR       # two extra unknowns (α, κ), two kernel pairs
         self.n = self.n_orbit + (2 if self.ns else 1)
         pairs = 2 if self.ns else 1
@@ -131,10 +134,18 @@ class PeriodicCurveProblem(ContinuationProblem):
                                            shape=(self.nX, self.nX))
         self._cache = None
         self.b = self.c = None
-        z0 = np.append(np.asarray(u0, float), float(alpha0))
+        z0 = np.append(self._reduce(np.asarray(u0, float)), float(alpha0))
         if self.ns:
             z0 = np.append(z0, float(theta0))
         self.set_bordering(z0, float(base[self.ib]))
+
+    #: kinds of special points this problem continues (the subclasses set their own)
+    kinds = CURVE_KINDS
+
+    def _reduce(self, u_full) -> np.ndarray:
+        """The orbit unknowns of the curve from a full orbit vector (here all of them; the
+        symmetric BP curve of :mod:`.curves_symmetric` keeps the even states)."""
+        return u_full
 
     # ------------------------------------------------------------------ parameters
     def full_params(self, alpha, beta) -> np.ndarray:
@@ -204,7 +215,7 @@ class PeriodicCurveProblem(ContinuationProblem):
     # ------------------------------------------------------------------ evaluation
     def _d2_eval(self, X, alpha, beta, pairs, T: float = 0.0):
         """Kernel over all intervals for real pairs [(v, w_coll), ...]:
-        (∂r/∂p stacked (N, nr, n_params), Σ g_x assembled (n_orbit,; autonomous: with the
+        (∂r/∂p stacked (N, nr, n_params), Σ g_x assembled (orbit.n,; autonomous: with the
         T-entry), Σ g_p (n_params,)); ``T`` the period (autonomous orbits; unused if forced)."""
         N, m, nx, nX = self.orbit.ntst, self.orbit.ncol, self.nx, self.nX
         args = [X[self._blk].T, self.orbit.mesh[:-1], np.diff(self.orbit.mesh), T,
@@ -215,7 +226,7 @@ class PeriodicCurveProblem(ContinuationProblem):
         rp, gx, gp, gT = self._d2(*args)
         npar = self.system.n_params
         rp = np.asarray(rp).reshape(m * nx, N, npar).transpose(1, 0, 2)
-        g_u = np.zeros(self.n_orbit)
+        g_u = np.zeros(self.orbit.n)
         np.add.at(g_u, self._blk.ravel(), np.asarray(gx).T.ravel())
         if not self.forced:
             g_u[nX] = float(gT)
@@ -287,7 +298,7 @@ class PeriodicCurveProblem(ContinuationProblem):
 
     def _noncritical(self, mu, theta):
         """Multipliers without the critical one(s) of the curve."""
-        if self.kind is PointKind.LP:
+        if self.kind in (PointKind.LP, PointKind.BP):
             return np.delete(mu, int(np.argmin(np.abs(mu - 1.0))))
         if self.kind is PointKind.PD:
             return np.delete(mu, int(np.argmin(np.abs(mu + 1.0))))
@@ -314,11 +325,11 @@ class PeriodicCurveProblem(ContinuationProblem):
             # autonomous: +1 is double on the whole curve (trivial, fold): no R1 test (a
             # kind without a test value is never detected by the core)
             if self.forced:
-                out[PointKind.R1] = _cluster_test(mu, 1.0)   # a second multiplier +1
+                out[PointKind.R1] = cluster_test(mu, 1.0)   # a second multiplier +1
         else:
             out[PointKind.LPPD] = fold_test(rest, aut)
             out[PointKind.PDNS] = floquet.tr_test(rest, aut)
-            out[PointKind.R2] = _cluster_test(mu, -1.0)  # a second multiplier −1
+            out[PointKind.R2] = cluster_test(mu, -1.0)  # a second multiplier −1
         return out
 
     def record(self, u, lam) -> dict:
@@ -369,10 +380,10 @@ def fold_test(rest, autonomous: bool) -> float:
     conditioned (the crossing is then located to ~1e-10 instead of ~1e-7)."""
     if not autonomous:
         return floquet.fold_test(rest, False)
-    return _cluster_test(rest, 1.0)
+    return cluster_test(rest, 1.0)
 
 
-def _cluster_test(mu, target: float) -> float:
+def cluster_test(mu, target: float) -> float:
     """Re(μ_a + μ_b) − 2·target for the two multipliers nearest ``target`` (±1): zero when a
     second multiplier reaches it (1:1 on an LP curve, 1:2 on a PD curve). The sum of a nearly
     double pair is well conditioned where each member is not (errors ~ √eps)."""

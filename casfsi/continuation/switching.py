@@ -9,7 +9,8 @@ TR (orbits)                the bifurcating torus (``casfsi.continuation.torus.co
 HB (equilibria)            the branch of periodic orbits born there
 LP, PD, TR + ``param2``    the two-parameter curve of orbits (:func:`curves.continue_curve`)
 LP, HB + ``param2``        the two-parameter curve of equilibria (``curves_equilibria``)
-BP + param2 + symmetry     the pitchfork curve breaking a declared Z2 symmetry (same)
+BP + param2 + symmetry     the pitchfork curve breaking a declared Z2 symmetry (equilibria:
+                           ``curves_equilibria``; orbits: ``curves_symmetric``)
 =========================  ==========================================================
 
 A switched branch inherits the parent's parameter bounds unless ``settings`` gives its own
@@ -68,7 +69,9 @@ def switch(branch, special_point, param2: str | None = None, *, to: float | None
     branch : Branch holding ``special_point``
     special_point : SpecialPoint (BP, PD, TR, HB; LP/PD/TR/HB with ``param2``)
     param2 : str or None, second parameter: continue the two-parameter curve of the point
-        (LP, PD, TR of orbits; LP, HB of equilibria) in (branch.param, param2)
+        (LP, PD, TR of orbits; LP, HB of equilibria; BP of either with ``symmetry=``, the
+        states that change sign under the Z2 symmetry the pitchfork breaks) in
+        (branch.param, param2)
     to : float or None, with ``param2``: stop when param2 reaches this value
     settings : ContinuationSettings or None (default: the parent's); the parent's λ bounds are
         kept unless these give their own
@@ -91,7 +94,8 @@ def switch(branch, special_point, param2: str | None = None, *, to: float | None
         if family == "periodic":
             from .curves import continue_curve
             return continue_curve(branch, sp_, param2, to=to, settings=settings,
-                                  problem=problem, checkpoint=checkpoint)
+                                  problem=problem, checkpoint=checkpoint,
+                                  symmetry=kwargs.get("symmetry"))
         if kind in (PointKind.LP, PointKind.HB, PointKind.BP):  # BP: with symmetry=
             fun = _optional("curves_equilibria", "continue_curve",
                             f"the two-parameter {kind.value} curve of equilibria")
