@@ -152,14 +152,26 @@ class TorusProblem(ContinuationProblem):
     def pack(self, C, rho) -> np.ndarray:
         return np.append(np.asarray(C, float).T.ravel(), float(rho))
 
+    def _circle_part(self, u) -> np.ndarray:
+        """The coefficient entries of u (those the phase condition acts on)."""
+        return np.asarray(u, float)[:self.nx * self.N]
+
     def set_reference(self, u):
-        """Phase condition reference: the circle of u (its θ-derivative at the θ_j)."""
+        """Phase condition reference: the circle of u (its θ-derivative at the θ_j).
+
+        The phase condition is the last residual entry, so a cached evaluation is brought up
+        to date with the new reference (its map values, which do not depend on it, are
+        kept): residual and Jacobian at the cached point are those of the new reference."""
         C = self.coefficients(u)
-        self._ref = np.asarray(u, float)[:-1].copy()
+        self._ref = self._circle_part(u).copy()
         dU = C @ fourier_basis(self.theta, self.K, derivative=True)     # (n, N)
         # g·c = Σ_j ⟨u_ref'(θ_j), u(θ_j)⟩, as a functional of the coefficient vector
         g = np.einsum("aj,mj->ma", dU, self.B).ravel()
         self._g = g / max(np.linalg.norm(g), 1e-300)
+        c = self._cache
+        if c is not None:
+            c["r"] = c["r"].copy()
+            c["r"][-1] = self._g @ (self._circle_part(c["u"]) - self._ref)
 
     def params(self, lam) -> np.ndarray:
         p = self.map.params.copy()
@@ -186,7 +198,7 @@ class TorusProblem(ContinuationProblem):
             msg = ""
         Bs = fourier_basis(self.theta + 2 * np.pi * rho, self.K)
         dBs = 2 * np.pi * fourier_basis(self.theta + 2 * np.pi * rho, self.K, derivative=True)
-        r = np.append((Y - C @ Bs).T.ravel(), self._g @ (u[:-1] - self._ref))
+        r = np.append((Y - C @ Bs).T.ravel(), self._g @ (self._circle_part(u) - self._ref))
         c = {"u": u.copy(), "lam": float(lam), "r": r, "DX": DX, "Dl": Dl, "C": C,
              "rho": rho, "Bs": Bs, "dBs": dBs, "message": msg}
         self._cache = c
@@ -338,13 +350,6 @@ class AutonomousTorusProblem(TorusProblem):
         tau = np.broadcast_to(np.asarray(tau, float), (self.N,))
         return np.concatenate([np.asarray(C, float).T.ravel(), tau, [float(rho)]])
 
-    def set_reference(self, u):
-        C = self.coefficients(u)
-        self._ref = np.asarray(u, float)[:self.nc].copy()
-        dU = C @ fourier_basis(self.theta, self.K, derivative=True)
-        g = np.einsum("aj,mj->ma", dU, self.B).ravel()
-        self._g = g / max(np.linalg.norm(g), 1e-300)
-
     def _evaluate(self, u, lam):
         c = self._cache
         if c is not None and c["lam"] == lam and np.array_equal(c["u"], u):
@@ -365,7 +370,7 @@ class AutonomousTorusProblem(TorusProblem):
         Bs = fourier_basis(self.theta + 2 * np.pi * rho, self.K)
         dBs = 2 * np.pi * fourier_basis(self.theta + 2 * np.pi * rho, self.K, derivative=True)
         r = np.concatenate([(Y - C @ Bs).T.ravel(), self.map.section_value(X),
-                            [self._g @ (u[:self.nc] - self._ref)]])
+                            [self._g @ (self._circle_part(u) - self._ref)]])
         c = {"u": u.copy(), "lam": float(lam), "r": r, "DX": DX, "Dt": Dt, "Dl": Dl, "C": C,
              "rho": rho, "Bs": Bs, "dBs": dBs, "message": msg, "tau": tau}
         self._cache = c
