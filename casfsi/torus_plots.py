@@ -1,8 +1,10 @@
 """Figures of invariant tori (:class:`casfsi.continuation.torus.TorusBranch`), matplotlib.
 
-``plot_torus`` draws invariant circles of the stroboscopic map in a projection onto two state
-coordinates, with brute-force stroboscopic points (CVODES) overlaid: stable circles solid,
-unstable dashed. ``plot_torus_branch`` draws amplitude and rotation number against the
+``plot_torus`` draws invariant circles in a projection onto two state coordinates — of the
+stroboscopic map for forced systems, with brute-force stroboscopic points (CVODES) overlaid;
+of the Poincaré return map for autonomous ones, with brute-force section crossings (CVODES,
+refined by :func:`casfsi.dynamics.poincare.section_crossings`) overlaid: stable circles
+solid, unstable dashed. ``plot_torus_branch`` draws amplitude and rotation number against the
 continuation parameter.
 
 >>> import matplotlib; matplotlib.use("Agg")
@@ -14,7 +16,7 @@ import numpy as np
 
 from .units import axis_label, display_name, unit_of, units_of
 
-__all__ = ["plot_torus", "plot_torus_branch", "stroboscopic_points"]
+__all__ = ["plot_torus", "plot_torus_branch", "stroboscopic_points", "section_points"]
 
 
 def stroboscopic_points(system, torus, periods: int = 300, transient: float = 100.0,
@@ -25,6 +27,38 @@ def stroboscopic_points(system, torus, periods: int = 300, transient: float = 10
     x0 = torus.points(4)[0]
     tr = stroboscopic(system, x0, torus.params, periods=int(periods), transient=transient,
                       settings=settings)
+    return np.asarray(tr.x)
+
+
+def section_points(system, torus, section: dict, returns: int = 300,
+                   transient: float = 100.0, settings=None, samples_per_return: int = 40
+                   ) -> np.ndarray:
+    """Brute-force crossings (m, n) of the Poincaré section of an autonomous torus.
+
+    ``section``: {"x0", "normal"} of the torus branch (``TorusBranch.start["section"]``), the
+    hyperplane ⟨ν, x − x0⟩ = 0, crossed in the direction of the flow at the circle. The flow
+    is integrated by CVODES from a point of the circle for ``transient`` returns (discarded),
+    then ``returns`` mean return times ``torus.return_time`` sampled ``samples_per_return``
+    times per return; each crossing is refined to ~1e-13 in time
+    (:func:`casfsi.dynamics.poincare.hyperplane_section`). ``settings``: IntegratorSettings
+    (default rtol 1e-11, atol 1e-13, those of the return map).
+    """
+    from .dynamics.integrate import IntegratorSettings, param_vector
+    from .dynamics.poincare import HyperplaneSection, hyperplane_section
+    normal = np.asarray(section["normal"], float)
+    x0 = np.asarray(section["x0"], float)
+    start = torus.points(4)[0]
+    T = float(torus.return_time)
+    if not np.isfinite(T) or T <= 0:
+        raise ValueError(f"section_points: the torus has no return time ({T}): not an "
+                         f"autonomous torus")
+    p = param_vector(system, torus.params)
+    rate = float(normal @ np.asarray(system.f(0.0, start, p), float).ravel())
+    sec = HyperplaneSection(normal, float(normal @ x0), 1 if rate > 0 else -1)
+    settings = settings or IntegratorSettings(rtol=1e-11, atol=1e-13)
+    tr = hyperplane_section(system, start, sec, torus.params, duration=int(returns) * T,
+                            dt=T / int(samples_per_return), transient=float(transient) * T,
+                            settings=settings)
     return np.asarray(tr.x)
 
 
@@ -46,8 +80,12 @@ def plot_torus(torus_branch, x: str, y: str, *, indices=None, system=None, point
     x, y : state labels of the projection
     indices : circles to draw (default first, middle and last)
     system : System; with it, brute-force stroboscopic points are simulated at each drawn
-        circle (``periods`` after ``transient`` forcing periods, started on the circle)
-    points : dict index -> array (m, n) of stroboscopic points instead of simulating
+        circle (``periods`` after ``transient`` forcing periods, started on the circle);
+        autonomous tori (a branch with ``start["section"]``): the crossings of the Poincaré
+        section instead (``periods`` returns after ``transient`` returns,
+        :func:`section_points`)
+    points : dict index -> array (m, n) of stroboscopic points (section crossings) instead of
+        simulating
     units : unit of the coordinates (str, or dict label -> unit over the System's declared
         units and the table of :mod:`casfsi.units`) for the axis labels, e.g. "m"
     ax : matplotlib Axes (default a new figure)
@@ -66,6 +104,7 @@ def plot_torus(torus_branch, x: str, y: str, *, indices=None, system=None, point
     if ax is None:
         ax = plt.subplots(figsize=(6.0, 5.0))[1]
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    section = (tb.start or {}).get("section")
     for c, i in enumerate(indices):
         t = tb.tori[i]
         U = t.points(400)
@@ -77,6 +116,8 @@ def plot_torus(torus_branch, x: str, y: str, *, indices=None, system=None, point
         P = None
         if points is not None and i in points:
             P = np.asarray(points[i])
+        elif system is not None and section is not None:
+            P = section_points(system, t, section, periods, transient)
         elif system is not None:
             P = stroboscopic_points(system, t, periods, transient)
         if P is not None:
@@ -86,8 +127,12 @@ def plot_torus(torus_branch, x: str, y: str, *, indices=None, system=None, point
         ax.plot([x0[ix]], [x0[iy]], "v", color="tab:brown", label="TR orbit x*(0)")
     ax.set_xlabel(_axis_label(x, units, system))
     ax.set_ylabel(_axis_label(y, units, system))
-    ax.set_title("invariant circles at t = 0 mod T (lines), CVODES stroboscopic points (dots)",
-                 fontsize=9)
+    if section is not None:
+        ax.set_title("invariant circles on the Poincaré section (lines), CVODES section "
+                     "crossings (dots)", fontsize=9)
+    else:
+        ax.set_title("invariant circles at t = 0 mod T (lines), CVODES stroboscopic points "
+                     "(dots)", fontsize=9)
     ax.legend(fontsize=7, loc="best")
     return ax
 

@@ -232,3 +232,31 @@ def test_summary_is_json_with_return_times(tori):
     assert entry["return_time"] == pytest.approx([T_RET] * len(tori), abs=1e-7)
     assert entry["rotation_number"][-1] == pytest.approx(OM3 / OM, abs=1e-6)
     assert entry["params"]["mu"][-1] == pytest.approx(MU_END, abs=1e-9)
+
+
+def test_plot_autonomous_torus_overlays_section_crossings_on_the_circle(branch, tori, tmp_path):
+    # brute force: CVODES from a point of the last circle, 5 returns of transient, then 40
+    # returns; each crossing of the section refined in time. They lie on the computed circle
+    # (Torus.distance, Newton in θ) and on the closed-form torus |z| = √σ, x = √μ, y = 0.
+    import matplotlib
+    matplotlib.use("Agg")
+    from casfsi.torus_plots import plot_torus, section_points
+    system = branch[0]
+    t = tori.tori[-1]
+    sec = tori.start["section"]
+    P = section_points(system, t, sec, returns=40, transient=5)
+    assert len(P) >= 39
+    normal = np.asarray(sec["normal"])
+    assert np.max(np.abs((P - np.asarray(sec["x0"])) @ normal)) < 1e-10
+    dist = t.distance(P)
+    assert np.max(dist) < 1e-8, np.max(dist)      # measured 1.8e-10
+    sig = t.lam - MU_C
+    assert np.max(np.abs(np.hypot(P[:, 2], P[:, 3]) - np.sqrt(sig))) < 1e-8
+    assert np.max(np.abs(P[:, 0] - np.sqrt(t.lam))) < 1e-8
+    ax = plot_torus(tori, "z1", "z2", indices=[len(tori) - 1], system=system, periods=40,
+                    transient=5, units="dimensionless")
+    assert "Poincaré section" in ax.get_title()
+    dots = ax.lines[1]
+    Q = np.column_stack([dots.get_xdata(), dots.get_ydata()])
+    np.testing.assert_allclose(Q, P[:, 2:4], atol=1e-12)
+    ax.figure.savefig(tmp_path / "torus_autonomous.png")
