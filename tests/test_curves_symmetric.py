@@ -53,7 +53,7 @@ def _even_orbit(Om, F, guess):
     return fsolve(res, guess, xtol=1e-13)
 
 
-def _odd_monodromy(Om, F, s0):
+def _odd_monodromy(Om, F, s0, zeta=ZETA):
     """Monodromy of y'' + 2ζy' + (1 + γx(t))y = 0 along the Duffing orbit through s0."""
     T = 2 * np.pi / Om
 
@@ -61,16 +61,16 @@ def _odd_monodromy(Om, F, s0):
         x, v, y1, w1, y2, w2 = s
         k = 1 + GAMMA * x
         return [v, -2 * Z1 * v - 4 * x - KAPPA * x ** 3 + F * np.cos(Om * t),
-                w1, -2 * ZETA * w1 - k * y1, w2, -2 * ZETA * w2 - k * y2]
+                w1, -2 * zeta * w1 - k * y1, w2, -2 * zeta * w2 - k * y2]
     y = solve_ivp(rhs, (0, T), [*s0, 1, 0, 0, 1], **ODE).y[:, -1]
     return np.array([[y[2], y[4]], [y[3], y[5]]])
 
 
-def _scipy_bp(Om0, F):
+def _scipy_bp(Om0, F, zeta=ZETA):
     """Ω of the odd multiplier +1 near Om0 at amplitude F (Brent on det(M − I))."""
     def h(Om):
         s0 = _even_orbit(Om, F, [F / (4 - Om ** 2), 0.0])
-        M = _odd_monodromy(Om, F, s0)
+        M = _odd_monodromy(Om, F, s0, zeta)
         return 1 - np.trace(M) + np.linalg.det(M)
     return brentq(h, Om0 - 0.005, Om0 + 0.005, xtol=1e-13)
 
@@ -122,6 +122,29 @@ def test_forced_bp_curve_keeps_an_odd_multiplier_at_plus_one(forced_branch):
         assert np.min(np.abs(p.stability.values - 1.0)) < 1e-8
     assert worst_mu < 1e-8      # measured 8e-11 (ntst 30, ncol 4)
     assert worst_x < 1e-8       # measured 4e-12
+
+
+def test_r1_on_the_bp_curve_where_the_odd_damping_vanishes(forced_branch):
+    # on the BP curve in (Ω, ζ) the odd multipliers are 1 and det M = e^(−2ζT) (Liouville):
+    # a double odd multiplier +1 (R1) exactly at ζ = 0, at the undamped tongue boundary
+    _, _, br = forced_branch
+    cv = switch(br, br.of_kind("BP")[0], "zeta", to=-0.02, symmetry=["y", "w"],
+                settings=ContinuationSettings(ds=0.002, ds_max=0.01, max_steps=300))
+    assert cv.status == "left_range"
+    r1 = cv.of_kind("R1")
+    assert len(r1) == 1 and r1[0].status == "located" and len(cv.special) == 1
+    prm = r1[0].point.params
+    assert abs(prm["zeta"]) < 1e-8                                # measured 2e-14
+    assert abs(prm["Omega"] - _scipy_bp(prm["Omega"], 2.0, zeta=0.0)) < 1e-8
+    mu = np.sort(r1[0].data["odd_multipliers"].real)
+    assert np.all(np.abs(mu - 1.0) < 1e-6)    # a Jordan block: each member to √eps only
+    cp = cv._problem
+    for p in cv.points:   # Liouville: the other odd multiplier is e^(−2ζT)
+        mu = cp.odd_multipliers(p.u, p.lam)
+        other = mu[np.argmax(np.abs(mu - 1.0))]
+        T = 2 * np.pi / p.params["Omega"]
+        if abs(p.params["zeta"]) > 1e-3:
+            assert abs(other - np.exp(-2 * p.params["zeta"] * T)) < 1e-9
 
 
 # ---------------------------------------------------------------- autonomous
