@@ -233,3 +233,39 @@ def test_bp_curve_of_orbits_bad_input_names_the_point(forced_branch):
                                          r"declared symmetry"):
         check_orbit_symmetry_breaking(prob, p0.u, prob.params(p0.lam),
                                       odd_states(system, ["y", "w"]), "orbit at Omega=0.85")
+
+
+def test_bp_curve_of_orbits_checkpointed_interrupted_and_resumed(forced_branch, tmp_path,
+                                                                 monkeypatch):
+    # Ctrl-C in the 3rd chunk; the resumed run (curve problem rebuilt from the BP point,
+    # borders restored) equals the uninterrupted checkpointed run bit for bit and the plain
+    # run to 1e-10
+    from casfsi.continuation.branch import Branch
+    from casfsi.continuation.checkpoint import Checkpointing
+    from casfsi.continuation.curves_symmetric import SymmetricPeriodicCurveProblem
+    _, _, br = forced_branch
+    bp = br.of_kind("BP")[0]
+    kw = dict(to=1.5, symmetry=["y", "w"], settings=CURVE)
+    ref, ck = tmp_path / "ref.npz", tmp_path / "ck.npz"
+    plain = switch(br, bp, "F", **kw)
+    full = switch(br, bp, "F", checkpoint=Checkpointing(str(ref), 4), **kw)
+    real, calls = SymmetricPeriodicCurveProblem.stability, []
+
+    def stability(self, *a, **k):
+        calls.append(1)
+        if len(calls) == 11:
+            raise KeyboardInterrupt
+        return real(self, *a, **k)
+    monkeypatch.setattr(SymmetricPeriodicCurveProblem, "stability", stability)
+    with pytest.raises(KeyboardInterrupt):
+        switch(br, bp, "F", checkpoint=Checkpointing(str(ck), 4), **kw)
+    monkeypatch.setattr(SymmetricPeriodicCurveProblem, "stability", real)
+    part = Branch.load(ck)
+    assert part.status == "checkpoint" and len(part.points) < len(full.points)
+    again = switch(br, bp, "F", checkpoint=Checkpointing(str(ck), 4, resume=str(ck)), **kw)
+    assert again.status == full.status == plain.status == "left_range"
+    assert np.array_equal([p.z for p in again.points], [p.z for p in full.points])
+    assert np.array_equal([p.z for p in Branch.load(ck).points],
+                          [p.z for p in Branch.load(ref).points])
+    assert again.points[-1].params["Omega"] == pytest.approx(plain.points[-1].params["Omega"],
+                                                             abs=1e-10)
