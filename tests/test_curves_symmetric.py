@@ -269,3 +269,44 @@ def test_bp_curve_of_orbits_checkpointed_interrupted_and_resumed(forced_branch, 
                           [p.z for p in Branch.load(ref).points])
     assert again.points[-1].params["Omega"] == pytest.approx(plain.points[-1].params["Omega"],
                                                              abs=1e-10)
+
+
+def _odd_max_multiplier(Om, F):
+    s0 = _even_orbit(Om, F, [F / (4 - Om ** 2), 0.0])
+    return float(np.max(np.abs(np.linalg.eigvals(_odd_monodromy(Om, F, s0)))))
+
+
+def test_stability_chart_of_the_bp_tongue_matches_scipy_monodromy(forced_branch):
+    # the BP curve closes the +1 tongue in (Ω, F); samples: the F = 2 branch (unstable
+    # between its BPs) and a branch at F = 1.1 below the tongue's tip (stable throughout)
+    import matplotlib
+    matplotlib.use("Agg")
+    from casfsi.charts import curve_record, samples_from_branch, stability_chart
+    system, _, br = forced_branch
+    cv = switch(br, br.of_kind("BP")[0], "F", to=1.0, symmetry=["y", "w"], settings=CURVE)
+    params = dict(zip(system.param_names, system.defaults), F=1.1)
+    low = PeriodicProblem(system, "Omega", ntst=30, ncol=4, compile=False,
+                          params=[params[k] for k in system.param_names])
+    u, ok, _ = newton(low, np.zeros(low.n), 0.85)
+    assert ok
+    low_br = continue_branch(low, u, 0.85, ContinuationSettings(ds=0.01, ds_max=0.02,
+                                                               max_steps=200, lam_min=0.85,
+                                                               lam_max=1.1))
+    assert low_br.of_kind("BP") == [] and all(p.stability.stable for p in low_br.points)
+    samples = samples_from_branch(br, "Omega", "F") + samples_from_branch(low_br, "Omega", "F")
+    chart = stability_chart([curve_record(cv)], samples=samples, x="Omega", y="F", grid=200)
+    region = chart.region
+    assert region is not None and region.unstable.any()
+    assert "BP curve" in [t.get_text() for t in chart.ax.get_legend().get_texts()]
+    om_c = np.array([p.params["Omega"] for p in cv.points])
+    F_c = np.array([p.params["F"] for p in cv.points])
+    rng = np.random.default_rng(5)
+    verdicts = []
+    for om, F in zip(rng.uniform(om_c.min(), om_c.max(), 40),
+                     rng.uniform(F_c.min(), F_c.max(), 40)):
+        if np.min(np.hypot((om_c - om) / 0.004, (F_c - F) / 0.04)) < 1.0:
+            continue  # within a few raster cells of the boundary
+        unstable = _odd_max_multiplier(om, F) > 1.0
+        assert region.contains(om, F) == unstable, (om, F)
+        verdicts.append(unstable)
+    assert len(verdicts) > 15 and 3 <= sum(verdicts) <= len(verdicts) - 3
