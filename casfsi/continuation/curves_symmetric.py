@@ -238,8 +238,9 @@ class SymmetricPeriodicCurveProblem(PeriodicCurveProblem):
 def check_orbit_symmetry_breaking(prob, u, params, odd, where, tol: float = 1e-6) -> None:
     """ValueError (one line, naming the point) unless the equations are equivariant (at the
     orbit's states at several times), the orbit ``u`` of ``prob`` lies on Fix(S) and the odd
-    block of its collocation Jacobian is singular there (relative smallest singular value
-    below ``tol``: an odd Floquet multiplier +1)."""
+    block of its collocation Jacobian is singular there (‖A v‖ / max|A| below ``tol`` for the
+    near-null vector v of the odd block A by inverse iteration: an odd Floquet multiplier
+    +1)."""
     X = prob.states(u)
     T = prob.period(u, params[prob.iparam])
     idx = np.linspace(0, X.shape[0] - 1, 4).astype(int)[:3]
