@@ -191,14 +191,15 @@ def _force_scale(st, q, pb, param):
 
 
 def _newton(st, q, pb, param, lam, tol, max_iter=30):
+    """(q, converged) of the static system at ``param`` = lam by the package's Newton
+    (:func:`casfsi.continuation.newton.newton_solve`), converged once ‖∇Π(q)‖₂ ≤ tol (N)."""
+    from ..continuation.newton import dense_solver, newton_solve
     p = pb.copy()
     p[st.param_index(param)] = lam
-    for _ in range(max_iter):
-        r = st.f(0.0, q, p)
-        if np.linalg.norm(r) <= tol:
-            return q, True
-        q = q - np.linalg.solve(st.dfdx(0.0, q, p), r)
-    return q, bool(np.linalg.norm(st.f(0.0, q, p)) <= tol)
+    res = newton_solve(lambda v: st.f(0.0, v, p), lambda v: dense_solver(st.dfdx(0.0, v, p)),
+                       q, tol=tol, max_iter=max_iter,
+                       residual_norm=lambda F, v: float(np.linalg.norm(F)))
+    return res.z, res.converged
 
 
 def _result(st, q, pb, param, lam, status, msg, method, steps, load=None):

@@ -4,7 +4,9 @@
 (anything with ``solve(b)``: the bordered LU of :mod:`.bordered`, a condensed collocation
 factor, a sparse LU). It is used by the pseudo-arclength corrector (:mod:`.stepper`), the
 collocation starters :func:`casfsi.continuation.collocation.newton` / ``newton_bordered`` and
-the equilibrium solvers of :mod:`.equilibria` (:func:`find_equilibrium`, the Hopf system).
+the equilibrium solvers of :mod:`.equilibria` (:func:`find_equilibrium`, the Hopf system),
+the static state of :mod:`casfsi.analysis.modes`, the re-solves of
+:mod:`casfsi.optimize.resonance` and the single shooting of :mod:`casfsi.dynamics.lyapunov`.
 
 Convergence (:func:`converged`), tested on the iterate z_k before its update:
 ‖δz_k‖∞ ≤ tol·(1 + ‖z_k‖∞) and (‖F(z_k)‖∞ ≤ ftol, or ‖δz_k‖∞ ≤ 10⁻³·tol·(1 + ‖z_k‖∞): then the
@@ -13,6 +15,13 @@ residual whose update grows (‖δz_k‖ > ‖δz_{k−1}‖, at a nearly singul
 branch point, where further steps only amplify rounding) stops at z_k (with a finite ftol). At most ``max_iter``
 updates (``max_iter + 1`` factorisations). Numerical failure is a status of the result
 (:class:`NewtonResult`), never an exception.
+
+Residual test (``residual_norm`` given, for a residual with a scale of its own: a force, a
+shooting defect relative to the state): z_k is the solution once residual_norm(F(z_k), z_k) ≤
+ftol, tested before J(z_k) is factorised; the step test and the stop on a growing update are
+then off. :func:`joint_evaluation` serves a residual and Jacobian that come from one evaluation
+(an integration with its variational equations, one CasADi function); :func:`dense_solver`
+and :func:`sparse_lu` are the factorisations.
 """
 from __future__ import annotations
 
@@ -22,7 +31,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.sparse.linalg import splu
 
-__all__ = ["NewtonResult", "newton_solve", "converged", "sparse_lu"]
+__all__ = ["NewtonResult", "newton_solve", "converged", "sparse_lu", "dense_solver",
+           "joint_evaluation"]
 
 
 @dataclass
@@ -38,7 +48,8 @@ class NewtonResult:
     message : str, empty when converged, else what failed
     residual : float, ‖F‖∞ at the last iterate whose residual was evaluated (at convergence
         the one before the final step, an upper bound of the solution's; inf if not finite)
-    factor : the factorisation at that iterate (None when it failed)
+    factor : the factorisation at that iterate (None when it failed, and when the residual
+        test accepted the iterate before its factorisation)
     """
     z: np.ndarray
     converged: bool
@@ -56,7 +67,7 @@ def converged(f_norm: float, step: float, z_norm: float, tol: float, ftol: float
 
 def newton_solve(residual, factorize, z0, *, tol: float, max_iter: int,
                  ftol: float | None = None, backtrack: bool = False,
-                 jacobian_name: str = "Jacobian") -> NewtonResult:
+                 jacobian_name: str = "Jacobian", residual_norm=None) -> NewtonResult:
     """Solve F(z) = 0 by Newton's method from ``z0``.
 
     Parameters
@@ -73,6 +84,8 @@ def newton_solve(residual, factorize, z0, *, tol: float, max_iter: int,
         stop on a growing update is off
     backtrack : bool, halve the step until ‖F‖∞ decreases (down to 1e-4 of δz)
     jacobian_name : str, the matrix named in the "singular ..." message
+    residual_norm : callable (F, z) -> float, or None (default: the step test). Given: the
+        residual test of the module docstring, residual_norm(F(z_k), z_k) ≤ ftol
     """
     ftol = tol if ftol is None else ftol
     z = np.array(z0, float)
@@ -84,17 +97,21 @@ def newton_solve(residual, factorize, z0, *, tol: float, max_iter: int,
         if not np.all(np.isfinite(F)):
             return NewtonResult(z, False, it, "residual is not finite")
         f_norm = float(np.max(np.abs(F))) if F.size else 0.0
+        if residual_norm is not None and residual_norm(F, z) <= ftol:
+            return NewtonResult(z, True, it, "", f_norm)
         try:
             fac = factorize(z)
             dz = fac.solve(-F)
         except np.linalg.LinAlgError:
             return NewtonResult(z, False, it, f"singular {jacobian_name}", f_norm)
         d_norm = float(np.max(np.abs(dz))) if dz.size else 0.0
-        if it > 0 and f_norm <= ftol < math.inf and d_norm > dz_prev:
-            return NewtonResult(z, True, it, "", f_norm, fac)
-        dz_prev = d_norm
-        if converged(f_norm, d_norm, float(np.max(np.abs(z))) if z.size else 0.0, tol, ftol):
-            return NewtonResult(z + dz, True, it, "", f_norm, fac)
+        if residual_norm is None:                     # the step test
+            if it > 0 and f_norm <= ftol < math.inf and d_norm > dz_prev:
+                return NewtonResult(z, True, it, "", f_norm, fac)
+            dz_prev = d_norm
+            z_norm = float(np.max(np.abs(z))) if z.size else 0.0
+            if converged(f_norm, d_norm, z_norm, tol, ftol):
+                return NewtonResult(z + dz, True, it, "", f_norm, fac)
         if it == max_iter:
             break
         if backtrack:
@@ -125,3 +142,38 @@ def sparse_lu(A):
         return splu(A)
     except RuntimeError as err:
         raise np.linalg.LinAlgError(str(err)) from None
+
+
+class _DenseSolve:
+    """J x = b by ``np.linalg.solve`` (LAPACK gesv) for a dense J."""
+
+    def __init__(self, A):
+        self.A = np.asarray(A, float)
+
+    def solve(self, b):
+        return np.linalg.solve(self.A, b)
+
+
+def dense_solver(A):
+    """A dense J for :func:`newton_solve`: ``solve(b)`` is ``np.linalg.solve(A, b)``, an exactly
+    singular A raising np.linalg.LinAlgError."""
+    return _DenseSolve(A)
+
+
+def joint_evaluation(evaluate, factor):
+    """(residual, factorize) for :func:`newton_solve` from one ``evaluate(z) -> (F, J)`` per
+    iterate: ``factorize(z)`` is ``factor(J)`` of the J evaluated with F at the same z (z
+    evaluated anew only when it is another point)."""
+    last = {}
+
+    def residual(z):
+        F, J = evaluate(z)
+        last["z"], last["J"] = np.array(z, float), J
+        return F
+
+    def factorize(z):
+        if "z" not in last or not np.array_equal(last["z"], z):
+            residual(z)
+        return factor(last["J"])
+
+    return residual, factorize

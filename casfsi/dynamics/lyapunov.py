@@ -22,6 +22,7 @@ import numpy as np
 
 from .integrate import IntegrationError, IntegratorSettings, Method, integrator_for, param_vector
 from .integrate import simulate
+from ..continuation.newton import dense_solver, joint_evaluation, newton_solve
 from ..jsonutil import to_jsonable
 
 #: Default integrator of the variational equations: smooth, usually non-stiff, tight tolerances.
@@ -275,7 +276,9 @@ def periodic_orbit_shooting(system, x0, p=None, *, periods: int = 1, tol: float 
 
     The Newton matrix M − I and the Floquet multipliers (eigenvalues of the monodromy M over
     k·T) come from the variational equations; an independent check of collocation and
-    continuation.
+    continuation. Newton is the package's :func:`~casfsi.continuation.newton.newton_solve`
+    (residual test on the relative defect, at most ``max_iter`` defects); on failure the
+    result keeps the last iterate whose defect was computed, with that defect and multipliers.
 
     Parameters
     ----------
@@ -288,22 +291,32 @@ def periodic_orbit_shooting(system, x0, p=None, *, periods: int = 1, tol: float 
         raise ValueError(f"periods={periods}: must be >= 1")
     p = param_vector(system, p)
     T = periods * system.period(p)
-    x = np.asarray(x0, float).reshape(-1).copy()
     n = system.n_states
-    res = np.inf
-    mu = np.full(n, np.nan, dtype=complex)
-    for it in range(1, max_iter + 1):
-        try:
-            xT, M = monodromy(system, x, p, T=T, settings=settings)
-        except IntegrationError as err:
-            return ShootingResult(x, mu, False, it, res, f"CVODES: {err}")
-        mu = np.linalg.eigvals(M)
+    last = {"x": np.asarray(x0, float).reshape(-1).copy(), "res": np.inf, "evaluations": 0,
+            "mu": np.full(n, np.nan, dtype=complex)}
+
+    def evaluate(x):         # x(kT; x) − x and M − I from one variational integration
+        last["evaluations"] += 1
+        xT, M = monodromy(system, x, p, T=T, settings=settings)
         r = xT - x
-        res = float(np.max(np.abs(r)) / max(1.0, np.max(np.abs(x))))
-        if res <= tol:
-            return ShootingResult(x, mu, True, it, res)
-        try:
-            x = x - np.linalg.solve(M - np.eye(n), r)
-        except np.linalg.LinAlgError:
-            return ShootingResult(x, mu, False, it, res, "singular M - I (multiplier 1)")
-    return ShootingResult(x, mu, False, max_iter, res, f"no convergence in {max_iter} iterations")
+        last.update(x=x, mu=np.linalg.eigvals(M), res=_relative_defect(r, x))
+        return r, M - np.eye(n)
+
+    residual, factorize = joint_evaluation(evaluate, dense_solver)
+    try:                     # max_iter defects (the last one tested, not stepped from)
+        sol = newton_solve(residual, factorize, last["x"], tol=tol, max_iter=max_iter - 1,
+                           residual_norm=_relative_defect,
+                           jacobian_name="M - I (multiplier 1)")
+    except IntegrationError as err:
+        return ShootingResult(last["x"], last["mu"], False, last["evaluations"], last["res"],
+                              f"CVODES: {err}")
+    message = sol.message
+    if message.startswith("Newton did not converge"):   # it counts updates, we count defects
+        message = f"no convergence in {max_iter} iterations"
+    return ShootingResult(sol.z, last["mu"], sol.converged, last["evaluations"], last["res"],
+                          message)
+
+
+def _relative_defect(r, x) -> float:
+    """|r|_∞ / max(1, |x|_∞): the shooting defect relative to the state."""
+    return float(np.max(np.abs(r)) / max(1.0, np.max(np.abs(x))))

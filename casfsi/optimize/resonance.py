@@ -47,6 +47,7 @@ from scipy.optimize import brentq, minimize_scalar
 from scipy.sparse.linalg import spsolve
 
 from ..continuation.collocation import PeriodicProblem, newton
+from ..continuation.newton import joint_evaluation, newton_solve, sparse_lu
 from .nlp import NLPBuilder, SolveOutcome
 from .variables import as_design
 
@@ -498,17 +499,20 @@ def _to_scipy(M):
 
 
 def _newton_fn(fn, x0, d, tol=1e-12, max_iter=30):
-    """Newton on fn(x, d)[0] = 0 with Jacobian fn(x, d)[1]."""
-    x = np.array(x0, float)
-    for _ in range(max_iter):
+    """Newton on fn(x, d)[0] = 0 with Jacobian fn(x, d)[1] (one evaluation of fn per iterate),
+    the package's :func:`~casfsi.continuation.newton.newton_solve` on the step alone (relative
+    step ≤ tol); RuntimeError when it does not converge."""
+    def evaluate(x):
         r, J = fn(x, d)[:2]
-        r = np.asarray(r.full()).ravel()
-        dx = spsolve(sp.csc_matrix(_to_scipy(J)), -r)
-        x += dx
-        if np.max(np.abs(dx)) <= tol * (1.0 + np.max(np.abs(x))):
-            return x
-    raise RuntimeError(f"Newton re-solve did not converge (|dx| = {np.max(np.abs(dx)):.3g}); "
-                       f"the design change is too large for a start at the stored orbit")
+        return np.asarray(r.full()).ravel(), J
+
+    residual, factorize = joint_evaluation(
+        evaluate, lambda J: sparse_lu(sp.csc_matrix(_to_scipy(J))))
+    res = newton_solve(residual, factorize, x0, tol=tol, ftol=math.inf, max_iter=max_iter)
+    if not res.converged:
+        raise RuntimeError(f"Newton re-solve did not converge ({res.message}); the design "
+                           f"change is too large for a start at the stored orbit")
+    return res.z
 
 
 def _extremum_time(prob, c, u, sign=None):
