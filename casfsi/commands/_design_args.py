@@ -1,5 +1,6 @@
-"""Shared pieces of ``casfsi identify`` and ``casfsi design``: arguments, the System with its
-design variables, the design specification file, figures."""
+"""Shared pieces of ``casfsi identify`` and ``casfsi design``: arguments (the System with the
+design variables of ``--design`` is :func:`casfsi.commands.common.system_from_args` with
+``design=``), the design specification file, figures."""
 from __future__ import annotations
 
 import json
@@ -54,28 +55,6 @@ def parse_design(items) -> dict | None:
                 entry["value"] = vals[2]
         out[name] = entry
     return out
-
-
-def system_for(args, design=None):
-    """(case, system, p): the case with --case-set overrides, its System with the design
-    variables of --design (else ``design``, else the case's [design] table), parameters with
-    the --set values."""
-    from .common import CommandError, load_case_from_args, parse_set
-    from ..model.from_case import system_from_case
-    case = load_case_from_args(args)    # --case-set and --set applied
-    inplane = getattr(args, "inplane", None) or "dynamic"
-    try:
-        system = system_from_case(case, design=parse_design(args.design) or design,
-                                  inplane=inplane)
-    except (ValueError, NotImplementedError) as err:
-        if inplane == "dynamic":
-            raise
-        raise CommandError(f"--inplane {inplane}: {err}") from None
-    if not system.design:
-        raise CaseError("design: no design variables; give --design NAME or a [design] table")
-    values = {k: v for k, v in parse_set(getattr(args, "set", None)).items()
-              if k in system.param_names}
-    return case, system, system.params(values)
 
 
 def command_summary(case, system, p, build, sw, res, key: str, extra: dict, plot=None,

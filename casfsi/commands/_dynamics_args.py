@@ -3,7 +3,9 @@ the System, initial state and integrator settings named on the command line.
 
 Besides plate/shell cases, the commands accept the reference systems of
 :mod:`casfsi.dynamics.examples` as ``example:NAME`` (``example:ueda``, ``example:lorenz``,
-``example:duffing``, ``example:chain``), with ``--set NAME=VALUE`` on their parameter names.
+``example:duffing``, ``example:chain``), with ``--set NAME=VALUE`` on their parameter names;
+the System itself comes from :func:`casfsi.commands.common.system_from_args`
+(``examples=True``), the picklable spec of the sweeps from :func:`spec_from_args`.
 """
 from __future__ import annotations
 
@@ -11,25 +13,21 @@ import numpy as np
 
 from ..dynamics.examples import SystemSpec
 from ..dynamics.integrate import IntegratorSettings, Method
-from .common import (CommandError, check_no_model_options, load_case_from_args,
-                     parse_case_set, parse_set, positive_float)
-from .common import system_from_args as system_from_case_args
+from .common import (CommandError, example_name, load_case_from_args, parse_case_set,
+                     parse_set, positive_float)
 
 #: Initial states of the example systems (a point in the basin of the usual attractor).
 EXAMPLE_X0 = {"lorenz": [1.0, 1.0, 20.0], "ueda": [2.5, 0.0], "duffing": [0.1, 0.0],
               "linear_oscillator": [0.0, 0.0], "van_der_pol": [2.0, 0.0]}
-EXAMPLES = ("lorenz", "ueda", "duffing", "linear_oscillator", "van_der_pol", "chain")
 
 
 def spec_from_args(args) -> SystemSpec:
-    """A picklable description of the System named on the command line."""
-    name = str(args.case)
-    if name.startswith("example:"):
-        ex = name.split(":", 1)[1]
-        if ex not in EXAMPLES:
-            raise CommandError(f"unknown example {ex!r}; valid: {list(EXAMPLES)}")
-        check_no_model_options(args, name)
+    """A picklable description of the System named on the command line (the one
+    :func:`casfsi.commands.common.system_from_args` builds), for the sweep workers."""
+    ex = example_name(args)
+    if ex is not None:
         return SystemSpec(f"casfsi.dynamics.examples:{ex}")
+    name = str(args.case)
     load_case_from_args(args)  # validates the case, the --case-set and --set names
     kwargs = {"case": name, "overrides": tuple(sorted(parse_set(args.set).items()))}
     # only when given: the spec of a default build hashes as before (sweep items reusable)
@@ -41,20 +39,9 @@ def spec_from_args(args) -> SystemSpec:
     return SystemSpec("casfsi.dynamics.cli_support:case_system", kwargs)
 
 
-def system_from_args(args):
-    """``(name, system, p, spec)`` for ``example:NAME`` or a case (via :mod:`.common`)."""
-    spec = spec_from_args(args)
-    name = str(args.case)
-    if name.startswith("example:"):
-        system = spec.build()
-        values = parse_set(getattr(args, "set", None))
-        try:
-            p = system.params(values)
-        except ValueError as err:
-            raise CommandError(f"--set: {err}") from None
-        return name, system, p, spec
-    case, system, p = system_from_case_args(args)
-    return case.name, system, p, spec
+def case_label(args, case) -> str:
+    """The ``"case"`` of a dynamics command's summary: the case name, or ``example:NAME``."""
+    return case.name if case is not None else str(args.case)
 
 
 def initial_state(system, items) -> np.ndarray:

@@ -1,6 +1,7 @@
 """Helpers shared by the ``casfsi`` subcommands: the common options
 (:func:`add_model_arguments`, :func:`add_verbosity_arguments`, :func:`apply_set_parameters`),
-case and system from the arguments (``--set``, ``--case-set``, ``--inplane``), argument types
+case and system from the arguments (:func:`system_from_args`: ``example:NAME``, ``--set``,
+``--case-set``, ``--inplane``, design variables), argument types
 that validate values at parse time (:func:`positive_int`,
 :func:`positive_float`, :func:`output_file`, :func:`figure_file`, :func:`output_dir`), JSON
 summaries written before figures (:func:`draw_figure`)."""
@@ -391,29 +392,78 @@ def check_no_model_options(args, what: str) -> None:
                            f"(plates only)")
 
 
-def system_from_args(args):
-    """``(case, system, p)``: the case (``--case-set`` applied), its System
-    (``casfsi.System.from_case(case, inplane=--inplane)``) and the parameter vector with the
-    ``--set`` values.
+#: The reference systems of :mod:`casfsi.dynamics.examples` a command that takes
+#: ``system_from_args(args, examples=True)`` accepts as CASE ``example:NAME``.
+EXAMPLES = ("lorenz", "ueda", "duffing", "linear_oscillator", "van_der_pol", "chain")
 
-    Raises whatever the model builder raises (NotImplementedError/ImportError when the model
-    of this case is not available); an ``--inplane`` the case does not support is a
-    CommandError.
+
+def example_name(args) -> str | None:
+    """NAME when CASE is ``example:NAME``, else None. A NAME not in :data:`EXAMPLES`, or
+    ``--case-set`` / a non-default ``--inplane`` with an example, is a CommandError."""
+    name = str(getattr(args, "case", ""))
+    if not name.startswith("example:"):
+        return None
+    ex = name.split(":", 1)[1]
+    if ex not in EXAMPLES:
+        raise CommandError(f"unknown example {ex!r}; valid: {list(EXAMPLES)}")
+    check_no_model_options(args, name)
+    return ex
+
+
+def system_from_args(args, *, examples: bool = False, design=False):
+    """``(case, system, p)``: the System named on the command line, the one way every command
+    builds it, and its parameter vector with the ``--set`` values.
+
+    - CASE ``example:NAME`` (commands calling with ``examples=True``): the reference System
+      NAME of :mod:`casfsi.dynamics.examples` (:func:`example_name`), ``case`` None, ``--set``
+      on its parameter names (an unknown one a CommandError);
+    - a case (file or packaged name): the case with ``--case-set`` (any key) and ``--set``
+      (runtime parameters, validated) applied (:func:`load_case_from_args`), its System by
+      ``casfsi.System.from_case`` with ``--inplane`` (one the case does not support is a
+      CommandError; other build errors, NotImplementedError/ImportError when the model of the
+      case is not available, propagate);
+    - ``design`` (the design commands; False: none): the design variables kept symbolic,
+      names or a mapping name -> bounds, None for the case's ``[design]`` table; a System
+      without any is a CaseError.
+
+    A case's System without design variables is remembered for the ``"units"`` of the JSON
+    summary (:mod:`._units`); the summaries of examples and design Systems keep theirs (none;
+    the case's declared parameters, build-time ones included).
     """
+    if examples:
+        ex = example_name(args)
+        if ex is not None:
+            return (None, *_example_system(ex, args))
     case = load_case_from_args(args)
     from ..system import System  # late import: the model builder is optional
     inplane = getattr(args, "inplane", None) or "dynamic"
+    kw = {} if inplane == "dynamic" and design is False else {"inplane": inplane}
+    if design is not False:
+        kw["design"] = design
     try:
-        system = (System.from_case(case) if inplane == "dynamic"
-                  else System.from_case(case, inplane=inplane))
+        system = System.from_case(case, **kw)
     except (ValueError, NotImplementedError) as exc:
         if inplane == "dynamic":
             raise
         raise CommandError(f"--inplane {inplane}: {exc}") from exc
-    from ._units import remember; remember(args, system)  # noqa: E702  (units of the JSON)
+    if design is False:
+        from ._units import remember; remember(args, system)  # noqa: E702  (units of the JSON)
+    elif not system.design:
+        raise CaseError("design: no design variables; give --design NAME or a [design] table")
     values = {k: v for k, v in parse_set(getattr(args, "set", None)).items()
               if k in system.param_names}
     return case, system, system.params(values)
+
+
+def _example_system(ex: str, args):
+    """(system, p) of the example ``ex`` with the ``--set`` values."""
+    from ..dynamics.examples import SystemSpec
+    system = SystemSpec(f"casfsi.dynamics.examples:{ex}").build()
+    try:
+        p = system.params(parse_set(getattr(args, "set", None)))
+    except ValueError as err:
+        raise CommandError(f"--set: {err}") from None
+    return system, p
 
 
 def timing(build_s: float | None = None, wall_s: float | None = None,

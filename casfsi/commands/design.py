@@ -48,12 +48,14 @@ def add_arguments(parser):
 def run(args) -> dict:
     import dataclasses
 
-    from ._design_args import command_summary, load_design_spec, plot_design, system_for
+    from ._design_args import command_summary, load_design_spec, parse_design, plot_design
+    from .common import system_from_args
     from ..optimize.resonance import DesignResult, Orbit, ResonanceDesign
     from ..optimize.static import Compliance, MinFrequency
     spec = load_design_spec(args.spec)
     with Stopwatch() as sw_build:     # --design wins over the spec's [design] table
-        case, system, p = system_for(args, None if args.design else spec["design"])
+        case, system, p = system_from_args(args, design=parse_design(args.design)
+                                           or spec["design"])
     stages = _stages(args, spec, system, p)
     with Stopwatch() as sw:
         rd = ResonanceDesign(system, None, spec["amplitude"], omegas=spec["omegas"],

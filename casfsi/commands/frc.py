@@ -74,9 +74,9 @@ import time
 import numpy as np
 
 from .common import (CommandError, CommandFailed, Stopwatch, add_corrector_arguments,
-                     add_model_arguments, continuation_settings, corrector_settings, draw_figure, finite_float, int_range,
-                     parse_case_set, positive_float, positive_int, show_progress,
-                     system_from_args, timing)
+                     add_model_arguments, continuation_settings, corrector_settings, draw_figure,
+                     example_name, finite_float, int_range, parse_case_set, positive_float,
+                     positive_int, show_progress, system_from_args, timing)
 from ..continuation.checkpoint import continue_checkpointed
 from ..verbosity import summary_line
 from .static import (check_checkpoint_every, check_resumable, checkpointing, derived,
@@ -277,19 +277,13 @@ def rest_state(system, p, amp_name):
 
 
 def response_system(args):
-    """``(case, system, p)`` as :func:`system_from_args` (``--case-set``, ``--inplane``), or
-    ``(None, system, p)`` for a reference system ``example:NAME``."""
-    if str(getattr(args, "case", "")).startswith("example:"):
-        return _example_system(args)
+    """``(case, system, p)`` of :func:`~casfsi.commands.common.system_from_args`
+    (``--case-set``, ``--inplane``); ``(None, system, p)`` for a reference system
+    ``example:NAME``. A case goes through this module's name ``system_from_args`` (the one
+    a test replaces by a hand-made System)."""
+    if example_name(args) is not None:
+        return system_from_args(args, examples=True)
     return system_from_args(args)
-
-
-def _example_system(args):
-    """``(None, system, p)`` for ``example:NAME`` (the reference systems of
-    :mod:`casfsi.dynamics.examples`, e.g. ``example:duffing``), ``--set`` on their parameters."""
-    from ._dynamics_args import system_from_args as example_from_args
-    _, system, p, _ = example_from_args(args)
-    return None, system, p
 
 
 def _ramp_failed(args, case, system, fr, amp, sw_build):

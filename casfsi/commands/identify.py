@@ -34,12 +34,13 @@ def add_arguments(parser):
 
 
 def run(args) -> dict:
-    from ._design_args import command_summary, plot_identification, system_for
+    from ._design_args import command_summary, parse_design, plot_identification
+    from .common import system_from_args
     from ..data import data_path
     from ..optimize.identify import Identification, load_modal_data
     data = load_modal_data(data_path(args.data))
     with Stopwatch() as sw_build:
-        case, system, p = system_for(args)
+        case, system, p = system_from_args(args, design=parse_design(args.design))
     with Stopwatch() as sw:
         idf = Identification(system, data, p=p, regularization=args.regularization)
         idf.start()

@@ -20,7 +20,7 @@ import numpy as np
 from ..verbosity import summary_line
 from .common import (CommandError, CommandFailed, Stopwatch, check_scheduler, draw_figure,
                      finite_float, nonneg_float, output_dir, positive_float, positive_int,
-                     show_progress)
+                     show_progress, system_from_args)
 
 
 def add_arguments(parser):
@@ -52,11 +52,12 @@ def add_arguments(parser):
 
 def run(args) -> dict:
     from ..dynamics.classify import classify
-    from ._dynamics_args import initial_state, integrator_from_args, system_from_args
+    from ._dynamics_args import case_label, initial_state, integrator_from_args, spec_from_args
     from ..dynamics.lyapunov import LyapunovSettings, lyapunov_spectrum
     from ..dynamics.poincare import stroboscopic
     check_scheduler(args)
-    name, system, p, spec = system_from_args(args)
+    case, system, p = system_from_args(args, examples=True)
+    name, spec = case_label(args, case), spec_from_args(args)
     if args.param:
         return _sweep(args, name, system, p, spec)
     ist = integrator_from_args(args)

@@ -15,7 +15,7 @@ import numpy as np
 
 from .common import (CommandError, CommandFailed, Stopwatch, check_scheduler, draw_figure,
                      finite_float, int_range, nonneg_float, output_dir, positive_float,
-                     positive_int, show_progress)
+                     positive_int, show_progress, system_from_args)
 
 
 def add_arguments(parser):
@@ -54,11 +54,12 @@ def add_arguments(parser):
 
 
 def run(args) -> dict:
-    from ._dynamics_args import initial_state, integrator_from_args, system_from_args
+    from ._dynamics_args import case_label, initial_state, integrator_from_args, spec_from_args
     from ..dynamics.poincare import DiagramSettings, HyperplaneSection
     from ..dynamics.sweep import DiagramJob, SweepSettings, run_sweep
     check_scheduler(args)
-    name, system, p, spec = system_from_args(args)
+    case, system, p = system_from_args(args, examples=True)
+    name, spec = case_label(args, case), spec_from_args(args)
     if args.steps < 2:
         raise CommandError(f"--steps {args.steps}: need at least 2 values")
     try:

@@ -16,7 +16,7 @@ import numpy as np
 
 from ..verbosity import summary_line
 from .common import (CommandFailed, Stopwatch, draw_figure, nonneg_float, output_file,
-                     positive_float, positive_int, show_progress)
+                     positive_float, positive_int, show_progress, system_from_args)
 
 
 def add_arguments(parser):
@@ -38,12 +38,13 @@ def add_arguments(parser):
 
 
 def run(args) -> dict:
-    from ._dynamics_args import initial_state, integrator_from_args, system_from_args
+    from ._dynamics_args import case_label, initial_state, integrator_from_args
     from ..dynamics.integrate import simulate
     from ..dynamics.poincare import detect_period
     from ..dynamics.spectra import amplitude_spectrum, signal
     from .common import CommandError
-    name, system, p, _ = system_from_args(args)
+    case, system, p = system_from_args(args, examples=True)
+    name = case_label(args, case)
     settings = integrator_from_args(args)
     x0 = initial_state(system, args.x0)
     with Stopwatch() as sw:
