@@ -6,6 +6,15 @@ An energy term is an object with a ``role`` (a :class:`~casfsi.model.energy.Role
 the coordinates) or ``force(coords, q, qd, P)`` (generalized forces, N). ``P`` maps the
 parameter names (dotted case keys) and the signals :data:`SIGNALS` to symbols.
 
+Parameters a term reads are those the physics declares for the case
+(:func:`casfsi.physics.parameters.case_parameters`): in a case's System ``P`` holds every
+declared runtime parameter and every design variable, so a term reads a runtime parameter
+as ``P[name]`` and a designable one as ``P.get(name, value)``, ``value`` the declared one
+(the case's number: the parameter stays numeric unless it is a design variable). A fallback
+for any other name would hide an undeclared (or misspelt) parameter, frozen at the term's
+number; ``tests/test_term_parameters.py`` checks the packaged cases: every name asked is
+declared, every fallback is the declared value, every designable parameter reaches the terms.
+
 This module sits below :mod:`casfsi.model.assembly` and :mod:`casfsi.model.resources`, which
 both read these declarations.
 """
