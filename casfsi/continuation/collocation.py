@@ -52,13 +52,14 @@ from .branch import PointKind, Stability  # noqa: F401
 from .collocation_kernels import (CollocationBasis, Kernels, interval_functions, is_mx,  # noqa: F401
                                   radau_points)
 from .condensation import Condensation, CondensedLU, MeshSystem  # noqa: F401
+from .condensation import _SMALL as _SMALL_BLOCK
 from .newton import newton_solve
 from .problem import ContinuationProblem
 from ..system import c_name as _c_name
 
 __all__ = ["PeriodicProblem", "newton", "newton_bordered", "CollocationBasis", "radau_points",
            "is_mx", "Condensation", "MeshSystem", "CondensedLU", "STIFF_RATIO_WARN",
-           "CONDENSE_MIN_STATES"]
+           "CONDENSE_MIN_STATES", "FLOQUET_REUSE_STEP"]
 
 
 #: Warn when max|eig(∂f/∂x)|·h·T exceeds this (the collocation stability function of a mode
@@ -69,6 +70,10 @@ STIFF_RATIO_WARN = 4.0
 #: measured with dense ∂f/∂x, NTST 20, single-threaded BLAS: factor + solve + multipliers 13 vs
 #: 11 ms (sparse LU) at 18 states, 20 vs 29 ms at 32, 38 vs 78 ms at 48
 CONDENSE_MIN_STATES = 24
+#: ``floquet_from="auto"`` reads the multipliers from the corrector's last condensation when the
+#: last Newton update ‖δz‖∞ ≤ this · (1 + ‖z‖∞) (measured on the 48-dof shell at NTST 40: updates
+#: of 1e-15 relative, multipliers equal to 1e-13 to those at the converged point)
+FLOQUET_REUSE_STEP = 1e-12
 
 
 # ---------------------------------------------------------------------------- the problem
@@ -97,9 +102,12 @@ class PeriodicProblem(ContinuationProblem):
         or by condensation of the interval blocks (:class:`Condensation`, :class:`CondensedLU`;
         the Floquet transfer matrices then come from the same factors); "auto" condenses
         dense models from ``CONDENSE_MIN_STATES`` states on
-    floquet_from : "point" (default: the Jacobian at the converged point) or "corrector" (the
-        condensation of the corrector's last Newton iterate, as AUTO-07p: one Jacobian and one
-        condensation less per step; the multipliers then of a point one Newton step away)
+    floquet_from : "auto" (default), "point" or "corrector": the multipliers from the
+        Jacobian at the converged point, or from the condensation of the corrector's last
+        Newton iterate (as AUTO-07p: one Jacobian and one condensation less per step; the
+        multipliers then of a point one Newton step away); "auto" uses the corrector's when
+        that last Newton update is at most ``FLOQUET_REUSE_STEP`` relative (the multipliers
+        then the point's to rounding), else the point's
     refine_multipliers : "auto", "doubled" or "halved": how special points estimate the
         multipliers' discretisation error (:meth:`special_data`)
     threads : int, threads of the CasADi map over the intervals (1: serial; the CPU time is
@@ -129,7 +137,7 @@ class PeriodicProblem(ContinuationProblem):
                  period_multiple: int = 1, params=None, nodes: str = "equispaced", mesh=None,
                  compile: bool = True, floquet_method: str = "auto", floquet_tol: float = 1e-6,
                  adapt_every: int = 0, linear_solver: str = "auto",
-                 floquet_from: str = "point", refine_multipliers: str = "auto",
+                 floquet_from: str = "auto", refine_multipliers: str = "auto",
                  threads: int = 1):
         if int(ntst) < 2:
             raise ValueError(f"ntst must be >= 2, got {ntst}")
@@ -138,8 +146,8 @@ class PeriodicProblem(ContinuationProblem):
         if linear_solver not in ("auto", "sparse", "condensed"):
             raise ValueError(f"linear_solver must be 'auto', 'sparse' or 'condensed', got "
                              f"{linear_solver!r}")
-        if floquet_from not in ("point", "corrector"):
-            raise ValueError(f"floquet_from must be 'point' or 'corrector', got "
+        if floquet_from not in ("auto", "point", "corrector"):
+            raise ValueError(f"floquet_from must be 'auto', 'point' or 'corrector', got "
                              f"{floquet_from!r}")
         if int(threads) < 1:
             raise ValueError(f"threads must be >= 1, got {threads}")
@@ -248,6 +256,8 @@ class PeriodicProblem(ContinuationProblem):
         # dense scatter of one block's nonzeros, for Floquet condensation
         self._block_flat = brow * spb.size2() + bcol
         self._brow, self._bcolind = brow, colind
+        self._dense_buf = None
+        self._so_pattern = self._second_order_pattern(brow, bcol)
         # sparse collocation equations split into the x_0 columns (C_0) and the rest (C_R)
         crow = (brow[None, :] + off).ravel()
         ccol = (bcol[None, :] + off).ravel()
@@ -299,10 +309,22 @@ class PeriodicProblem(ContinuationProblem):
                                  self.params(lam))
         return u, X
 
+    #: the Jacobian kernel gives the residual too (cached): the corrector evaluates the
+    #: Jacobian first and reads the residual from it (:meth:`Stepper._correct_newton`)
+    residual_from_jacobian = True
+
     def residual(self, u, lam) -> np.ndarray:
-        """Collocation residual (n,): collocation equations, periodicity, phase condition."""
-        u, X = self._set(u, lam)
-        r = self._kernels.residual()
+        """Collocation residual (n,): collocation equations, periodicity, phase condition.
+
+        At the point of the cached Jacobian evaluation the residual is the one the Jacobian
+        kernel computed with it (the same expression)."""
+        c = self._cache
+        if c is not None and c["lam"] == lam and np.array_equal(c["u"], u):
+            u, X = c["u"], c["u"][:self.nX]
+            r = c["r"]
+        else:
+            u, X = self._set(u, lam)
+            r = self._kernels.residual()
         out = [X[:self.nx] - X[-self.nx:], r.ravel()]
         if not self.forced:
             out.append([self._phase(X)])
@@ -338,13 +360,85 @@ class PeriodicProblem(ContinuationProblem):
             Fu.factor_bordered = lambda F_lam, row, _c=c: self.factor_bordered(
                 ref(), F_lam, row, _c)
             Fu.condensation = lambda _c=c: self._condensation(_c)
+            Fu.evaluated_at = (c["u"], c["lam"])
         return Fu, Flam
 
+    @staticmethod
+    def _near_evaluation(at, u, lam, rel) -> bool:
+        """True when (u, λ) is within ``rel`` · (1 + ‖(u, λ)‖∞) of the evaluation point ``at``."""
+        u_at, lam_at = at
+        u = np.asarray(u, float)
+        if u.shape != u_at.shape:
+            return False
+        scale = 1.0 + max(float(np.max(np.abs(u))) if u.size else 0.0, abs(float(lam)))
+        step = max(float(np.max(np.abs(u - u_at))) if u.size else 0.0, abs(float(lam) - lam_at))
+        return step <= rel * scale
+
     def _condensation(self, c) -> Condensation:
-        """The condensed interval blocks of the evaluation ``c`` (computed once, cached in c)."""
+        """The condensed interval blocks of the evaluation ``c`` (computed once, cached in c).
+
+        The dense blocks are scattered into one buffer kept by the problem (the condensation
+        keeps no reference to them; the structural zeros stay zero), and the kinematic pattern
+        of second-order models is checked on the nonzeros (:meth:`_second_order_hT`)."""
         if "condensation" not in c:
-            c["condensation"] = Condensation(self._dense_blocks(c), self.nx, self.basis)
+            if self._dense_buf is None:
+                nr, nb = self.ncol * self.nx, (self.ncol + 1) * self.nx
+                self._dense_buf = np.zeros((self.ntst, nr * nb))
+            buf = self._dense_buf
+            buf[:, self._block_flat] = c["J"].reshape(self.ntst, -1)
+            blocks = buf.reshape(self.ntst, self.ncol * self.nx, -1)
+            c["condensation"] = Condensation(blocks, self.nx, self.basis,
+                                             second_order=self._second_order_hT(c))
         return c["condensation"]
+
+    def _second_order_pattern(self, brow, bcol):
+        """Where the kinematic rows q' = v of a second-order model (x = (q, v), n/2 each) put
+        their entries in a block, for :meth:`_second_order_hT` (None: no such test applies)."""
+        n, m = self.nx, self.ncol
+        if n % 2 or m * n <= _SMALL_BLOCK:
+            return None
+        nq = n // 2
+        c, i = brow // n, brow % n
+        k, ic = bcol // n, bcol % n
+        sel = np.flatnonzero(i < nq)
+        c, i, k, ic = c[sel], i[sel], k[sel], ic[sel]
+        L, D = self.basis.L, self.basis.D
+        on_q, on_v = ic == i, ic == nq + i
+        val_d = np.where(on_q, D[c, k], 0.0)            # expected: D_ck on q_i,
+        val_l = np.where(on_v, L[c, k], 0.0)            # −hT L_ck on v_i, 0 elsewhere
+        # pattern entries that are not structural nonzeros (their dense value is 0)
+        have = set(zip(brow[sel].tolist(), bcol[sel].tolist()))
+        miss_d, miss_l = [0.0], [0.0]
+        for cc in range(m):
+            for ii in range(nq):
+                for kk in range(m + 1):
+                    if (cc * n + ii, kk * n + ii) not in have:
+                        miss_d.append(abs(D[cc, kk]))
+                    if (cc * n + ii, kk * n + nq + ii) not in have:
+                        miss_l.append(abs(L[cc, kk]))
+        kh = int(np.argmax(np.abs(L[0])))              # hT from row q_0 of c = 0, column v_0
+        at = np.flatnonzero((c == 0) & (i == 0) & (k == kh) & (ic == nq))
+        return {"sel": sel, "on_d": ~on_v, "val_d": val_d, "val_l": val_l,
+                "miss_d": max(miss_d), "miss_l": max(miss_l),
+                "hT_at": int(sel[at[0]]) if at.size else None, "L0k": L[0, kh]}
+
+    def _second_order_hT(self, c):
+        """hT per interval when every block of the evaluation ``c`` has the kinematic pattern
+        to 1e-12 (relative to 1 + max|q rows|), else False: the test of
+        :meth:`Condensation`'s detection on the dense blocks, done on the nonzeros."""
+        pat = self._so_pattern
+        if pat is None:
+            return False
+        J = c["J"].reshape(self.ntst, -1)
+        hT = -(J[:, pat["hT_at"]] if pat["hT_at"] is not None else np.zeros(self.ntst)) \
+            / pat["L0k"]
+        Jq = J[:, pat["sel"]]
+        E = np.where(pat["on_d"][None, :], pat["val_d"][None, :],
+                     -(hT[:, None] * pat["val_l"][None, :]))
+        dev = max(float(np.max(np.abs(Jq - E))) if Jq.size else 0.0, pat["miss_d"],
+                  float(np.max(np.abs(hT))) * pat["miss_l"])
+        scale = 1.0 + (float(np.max(np.abs(Jq))) if Jq.size else 0.0)
+        return hT if dev <= 1e-12 * scale else False
 
     def factor_bordered(self, F_u, F_lam, row, c=None):
         """Factorisation of [[F_u, F_λ], [rowᵀ]] as the continuation core's ``Factor``
@@ -717,11 +811,14 @@ class PeriodicProblem(ContinuationProblem):
         ``floquet_from="corrector"`` and a condensed ``F_u`` from the corrector (the continuation
         core passes the one of its last Newton iteration), the multipliers are read from that
         condensation, as AUTO-07p does: no Jacobian or condensation at the converged point,
-        the multipliers then of the last Newton iterate (off by the last Newton step).
+        the multipliers then of the last Newton iterate (off by the last Newton step);
+        ``"auto"`` does so only when that step is below ``FLOQUET_REUSE_STEP`` (relative).
         """
         cond = None
-        if self.floquet_from == "corrector" and hasattr(F_u, "condensation"):
-            cond = F_u.condensation()
+        if self.floquet_from != "point" and hasattr(F_u, "condensation"):
+            if self.floquet_from == "corrector" or self._near_evaluation(
+                    F_u.evaluated_at, u, lam, FLOQUET_REUSE_STEP):
+                cond = F_u.condensation()
         mu, info = self.multipliers(u, lam, condensation=cond)
         ratio = self.stiffness_ratio(u, lam)
         if ratio > STIFF_RATIO_WARN:

@@ -56,11 +56,18 @@ def _np_solve(A, b):
 
 
 def _tri_solve(T, b, lower: bool, unit_diagonal: bool = False):
-    """Stacked triangular solves T_j⁻¹ b_j (T with its diagonal stored, as scipy's LU gives)."""
+    """Stacked triangular solves T_j⁻¹ b_j (T with its diagonal stored, as scipy's LU gives).
+
+    Above ``_SMALL``: BLAS ``dtrsm`` per matrix (what ``scipy.linalg.solve_triangular`` calls,
+    the same results, without its per-matrix argument checks: 30 % less at n = 96)."""
     if T.shape[-1] <= _SMALL:
         return _np_solve(T, b)
-    return _stacked(scipy.linalg.solve_triangular, T, b, lower=lower,
-                    unit_diagonal=unit_diagonal)
+    vec = b.ndim == T.ndim - 1
+    B = b[..., None] if vec else b
+    trsm = scipy.linalg.blas.dtrsm
+    out = np.stack([trsm(1.0, Tj, Bj, lower=int(lower), diag=int(unit_diagonal))
+                    for Tj, Bj in zip(T, B)]) if len(T) else np.zeros(B.shape)
+    return out[..., 0] if vec else out
 
 
 def _lu_solve_stacked(lu, piv, b):
@@ -83,6 +90,8 @@ class _SecondOrder:
 
     @staticmethod
     def detect(blocks, n, basis):
+        """The elimination of ``blocks`` when every q row has the kinematic pattern to 1e-12
+        (relative to 1 + max|q rows|), else None; hT is read from the block."""
         N, nr, nb = blocks.shape
         m = basis.ncol
         if n % 2 or nr != m * n:
@@ -91,12 +100,16 @@ class _SecondOrder:
         Bq = blocks.reshape(N, m, n, m + 1, n)[:, :, :nq]         # q rows (N, m, nq, m+1, n)
         k = int(np.argmax(np.abs(basis.L[0])))   # L[0, 0] = 0 for nodes="radau"
         hT = -Bq[:, 0, 0, k, nq] / basis.L[0, k]
-        E = np.zeros_like(Bq)
-        eye = np.eye(nq)
-        E[..., :nq] = basis.D[None, :, None, :, None] * eye[None, None, :, None, :]
-        E[..., nq:] = -(hT[:, None, None, None, None] * basis.L[None, :, None, :, None]) \
-            * eye[None, None, :, None, :]
-        if not np.max(np.abs(Bq - E)) <= 1e-12 * (1.0 + np.max(np.abs(Bq))):
+        # Bq − E without forming E: a copy whose two "diagonals" (q_i and v_i columns of row
+        # q_i) get the pattern subtracted through strided views
+        X = np.array(Bq)
+        s = X.strides
+        for off, val in ((0, np.broadcast_to(basis.D[None], (N, m, m + 1))),
+                         (nq, -(hT[:, None, None] * basis.L[None]))):
+            diag = np.lib.stride_tricks.as_strided(
+                X[..., off:], shape=(N, m, m + 1, nq), strides=(s[0], s[1], s[3], s[2] + s[4]))
+            diag -= val[..., None]
+        if not np.max(np.abs(X)) <= 1e-12 * (1.0 + np.max(np.abs(Bq))):
             return None
         return _SecondOrder(blocks, n, basis, hT)
 
@@ -107,10 +120,14 @@ class _SecondOrder:
         D1, L1 = basis.D[:, 1:], basis.L[:, 1:]
         self.Dinv = np.linalg.inv(D1)
         self.K = self.Dinv @ L1
+        # the q rows of the x_j columns are D[:, 0] ⊗ [I 0] − hT L[:, 0] ⊗ [0 I] (detected),
+        # so (D1⁻¹ ⊗ I) of them is α ⊗ [I 0] − hT β ⊗ [0 I]
+        self.alpha, self.beta = self.Dinv @ basis.D[:, 0], self.Dinv @ basis.L[:, 0]
         B = blocks[:, :, n:].reshape(N, m, n, m, n)              # rows (c, i), cols (k, i')
         self.Bvq = np.ascontiguousarray(B[:, :, nq:, :, :nq]).reshape(N, m * nq, m * nq)
         Bvv = B[:, :, nq:, :, nq:].reshape(N, m * nq, m * nq)
-        BK = np.einsum("nrai,ab->nrbi", self.Bvq.reshape(N, m * nq, m, nq), self.K)
+        # Bvq (K ⊗ I): (rows, a, i) times K over a, as one matmul over the (a) axis
+        BK = np.swapaxes(np.swapaxes(self.Bvq.reshape(N, m * nq, m, nq), 2, 3) @ self.K, 2, 3)
         Sv = Bvv + hT[:, None, None] * BK.reshape(N, m * nq, m * nq)
         lu, piv = _stacked(scipy.linalg.lu_factor, Sv, check_finite=False)
         d = np.diagonal(lu, axis1=1, axis2=2)
@@ -129,12 +146,35 @@ class _SecondOrder:
         m, nq = self.m, self.nq
         r = b.reshape(N, m, 2 * nq, -1)
         rq, rv = r[:, :, :nq], r[:, :, nq:]
-        Dq = np.einsum("ac,ncik->naik", self.Dinv, rq)              # (D1⁻¹ ⊗ I) r_q
+        Dq = (self.Dinv @ rq.reshape(N, m, -1)).reshape(N, m, nq, -1)     # (D1⁻¹ ⊗ I) r_q
         y = rv.reshape(N, m * nq, -1) - self.Bvq @ Dq.reshape(N, m * nq, -1)
+        return self._finish(Dq, y, vec)
+
+    def _finish(self, Dq, y, vec):
+        """q, v from (D1⁻¹ ⊗ I) r_q and the reduced right-hand side y of the v rows."""
+        N, m, nq = Dq.shape[0], self.m, self.nq
         v = _lu_solve_stacked(self.lu, self.piv, y).reshape(N, m, nq, -1)
-        q = Dq + self.hT[:, None, None, None] * np.einsum("ab,nbik->naik", self.K, v)
+        Kv = (self.K @ v.reshape(N, m, -1)).reshape(v.shape)
+        q = Dq + self.hT[:, None, None, None] * Kv
         out = np.concatenate([q, v], axis=2).reshape(N, m * 2 * nq, -1)
         return out[..., 0] if vec else out
+
+    def solve_first(self, A0):
+        """B_j⁻¹ A0_j for the x_j columns A0 (N, m·n, n), whose q rows have the detected
+        pattern: (D1⁻¹ ⊗ I) of them is α ⊗ [I 0] − hT β ⊗ [0 I], so Bvq times it is two
+        contractions over the nodes instead of a (m·n/2)² × n product per interval."""
+        N, m, nq = A0.shape[0], self.m, self.nq
+        n = 2 * nq
+        rv = A0.reshape(N, m, n, n)[:, :, nq:].reshape(N, m * nq, n)
+        Dq = np.zeros((N, m, nq, n))
+        eye = np.eye(nq)
+        Dq[..., :nq] = self.alpha[None, :, None, None] * eye
+        Dq[..., nq:] = -(self.hT[:, None] * self.beta[None, :])[:, :, None, None] * eye
+        Bvq = self.Bvq.reshape(N, m * nq, m, nq)
+        y = rv.copy()
+        y[:, :, :nq] -= np.einsum("nrai,a->nri", Bvq, self.alpha)
+        y[:, :, nq:] += self.hT[:, None, None] * np.einsum("nrai,a->nri", Bvq, self.beta)
+        return self._finish(Dq, y, False)
 
 
 class Condensation:
@@ -156,14 +196,23 @@ class Condensation:
     lu, piv : stacked LU factors of the B_j (:func:`scipy.linalg.lu_factor`)
     V : array (ntst, m·n, n), B_j⁻¹ A0_j
     sign, logdet : sign and log|·| of ∏_j det B_j
+
+    ``second_order``: None (detect the kinematic pattern q' = v on the dense blocks,
+    :class:`_SecondOrder`), False (the full block LU), or the per-interval h·T of a pattern
+    the caller has checked itself (:meth:`PeriodicProblem._second_order_hT`, on the sparse
+    nonzeros; the same test as the detection).
     """
 
-    def __init__(self, blocks: np.ndarray, n: int, basis: "CollocationBasis | None" = None):
+    def __init__(self, blocks: np.ndarray, n: int, basis: "CollocationBasis | None" = None,
+                 second_order=None):
         blocks = np.asarray(blocks, float)
         self.n = int(n)
         self._B = self._so = None
         if basis is not None and blocks.shape[1] > _SMALL:
-            self._so = _SecondOrder.detect(blocks, n, basis)
+            if second_order is None:
+                self._so = _SecondOrder.detect(blocks, n, basis)
+            elif second_order is not False:  # hT of the pattern, checked by the caller
+                self._so = _SecondOrder(blocks, n, basis, np.asarray(second_order, float))
         if self._so is not None:
             self.sign, self.logdet = self._so.sign, self._so.logdet
         else:
@@ -179,7 +228,8 @@ class Condensation:
             self.lu, self.piv = lu, piv
             if blocks.shape[1] <= _SMALL:
                 self._B = np.ascontiguousarray(blocks[:, :, n:])
-        self.V = self.solve_intervals(blocks[:, :, :n])
+        self.V = self._so.solve_first(blocks[:, :, :n]) if self._so is not None else \
+            self.solve_intervals(blocks[:, :, :n])
 
     @property
     def second_order(self) -> bool:

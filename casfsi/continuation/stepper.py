@@ -88,13 +88,27 @@ class Stepper:
 
     def _correct_newton(self, z, row, rhs_value, z_base):
         n = self.n
+        # a problem whose Jacobian evaluation gives the residual too (``residual_from_jacobian``,
+        # e.g. the collocation kernels) is linearised at each iterate before its residual is
+        # read: one kernel call per Newton iteration instead of two (Newton factorises at every
+        # iterate whose residual it evaluates)
+        linearise = bool(getattr(self.problem, "residual_from_jacobian", False))
+        lin = {}
+
+        def residual(zz):
+            if linearise:
+                lin["z"], lin["J"] = zz.copy(), self.problem.jacobian(zz[:n], zz[n])
+            return self._augmented(zz, row, rhs_value, z_base)
 
         def bordered_factor(zz):
-            F_u, F_lam = self.problem.jacobian(zz[:n], zz[n])
+            if "z" in lin and np.array_equal(lin["z"], zz):
+                F_u, F_lam = lin["J"]
+            else:
+                F_u, F_lam = self.problem.jacobian(zz[:n], zz[n])
+            lin.clear()
             return factorize(F_u, F_lam, row)
 
-        res = newton_solve(lambda zz: self._augmented(zz, row, rhs_value, z_base),
-                           bordered_factor, z, tol=self.settings.newton_tol,
+        res = newton_solve(residual, bordered_factor, z, tol=self.settings.newton_tol,
                            max_iter=self.settings.newton_max_iter,
                            jacobian_name="augmented Jacobian")
         if not res.converged:

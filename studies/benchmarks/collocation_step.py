@@ -19,7 +19,8 @@ on one thread (set by :mod:`studies.benchmarks`), as AUTO-07p does.
 
 ``--linear-solver sparse`` is the global SuperLU route (the only one before the condensation),
 ``--floquet-from corrector`` reads the multipliers from the last Newton iterate's condensation
-(one Jacobian and condensation less per step). Run from a checkout of an older casfsi, the
+(one Jacobian and condensation less per step; the default ``auto`` does so when the last Newton
+update is negligible, ``point`` always evaluates the Jacobian at the converged point). Run from a checkout of an older casfsi, the
 script times that version (the options are passed only when not at their defaults).
 
     python -m studies.benchmarks.collocation_step                    # both cases
@@ -59,9 +60,10 @@ def parser():
                     help="arclength step (default: 1e-2 of the starting Ω)")
     ap.add_argument("--linear-solver", choices=("auto", "sparse", "condensed"), default="auto",
                     help="PeriodicProblem linear_solver (sparse: the global SuperLU route)")
-    ap.add_argument("--floquet-from", choices=("point", "corrector"), default="point",
+    ap.add_argument("--floquet-from", choices=("auto", "point", "corrector"), default="auto",
                     help="PeriodicProblem floquet_from (corrector: the last Newton "
-                         "iterate's condensation, as AUTO-07p)")
+                         "iterate's condensation, as AUTO-07p; auto: that one when the last "
+                         "Newton update is negligible)")
     ap.add_argument("--json", type=Path, default=None, help="write the JSON summary here")
     return ap
 
@@ -151,8 +153,7 @@ def time_steps(prob, u0, lam0, ds, steps: int) -> dict:
 def _options(args) -> dict:
     """PeriodicProblem options that differ from the defaults (none: any casfsi version runs)."""
     out = {"linear_solver": args.linear_solver, "floquet_from": args.floquet_from}
-    return {k: v for k, v in out.items() if v != {"linear_solver": "auto",
-                                                   "floquet_from": "point"}[k]}
+    return {k: v for k, v in out.items() if v != "auto"}
 
 
 def shell_case(args):
@@ -213,7 +214,7 @@ def run(args) -> dict:
         out["cases"][name] = res
         med = res["median"]
         print(f"{name} ({info['n_states']} states, NTST {args.ntst}, NCOL {args.ncol}, "
-              f"{'condensed' if res['condensed'] else 'sparse LU'}, Floquet at the "
+              f"{'condensed' if res['condensed'] else 'sparse LU'}, Floquet from the "
               f"{args.floquet_from}): "
               f"{med['cpu_s']:.3f} s CPU/step (median of {args.steps}): jacobian "
               f"{med['jacobian_s']:.3f}, factor {med['factor_s']:.3f}, solve "
