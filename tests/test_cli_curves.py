@@ -55,7 +55,8 @@ def test_curve_without_such_point_is_a_no_start_entry(tmp_path):
 @pytest.mark.parametrize("extra, words", [
     (["--curve", "LP", "--param2", "nope", "--to2", "0.2"], ["--param2", "nope", "valid"]),
     (["--curve", "LP", "--param2", "F"], ["--curve", "--to2"]),
-    (["--curve", "BP", "--param2", "F", "--to2", "0.2"], ["--curve", "invalid choice"]),
+    (["--curve", "BP", "--param2", "F", "--to2", "0.2"], ["--curve BP", "--symmetry", "'xd'"]),
+    (["--curve", "HB", "--param2", "F", "--to2", "0.2"], ["--curve", "invalid choice"]),
 ])
 def test_bad_curve_options_are_one_line_errors(tmp_path, capsys, extra, words):
     code = main(DUFFING + extra)

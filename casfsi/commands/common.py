@@ -394,7 +394,8 @@ def check_no_model_options(args, what: str) -> None:
 
 #: The reference systems of :mod:`casfsi.dynamics.examples` a command that takes
 #: ``system_from_args(args, examples=True)`` accepts as CASE ``example:NAME``.
-EXAMPLES = ("lorenz", "ueda", "duffing", "linear_oscillator", "van_der_pol", "chain")
+EXAMPLES = ("lorenz", "ueda", "duffing", "linear_oscillator", "van_der_pol", "chain",
+            "z2_parametric")
 
 
 def example_name(args) -> str | None:

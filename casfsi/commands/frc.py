@@ -26,6 +26,13 @@ the curve of the first point of that kind on the main branch in (NAME of ``--par
 until NAME reaches VALUE (either direction): JSON ``"curves": [{"kind", "start", "params":
 {PARAM: [...], NAME: [...]}, "special_points": [{"kind", "params"}], "status", "message"}]``
 (status ``no_start`` when the branch has no such point); draw them with ``casfsi chart``.
+``--curve BP --symmetry LABELS`` (comma-separated labels of the states that change sign under
+a Z2 symmetry of the equations, required with BP) continues the symmetry-breaking pitchfork
+curve of a symmetric orbit (:func:`casfsi.continuation.continue_curve` with ``symmetry=``);
+its entry gains ``"symmetry": [labels]``::
+
+    casfsi frc example:z2_parametric --param Omega --from 0.85 --to 1.1 --ntst 30 \
+        --ds-max 0.02 --curve BP --param2 F --to2 1.0 --symmetry y,w --json bp.json
 ``--torus`` continues the invariant torus born at each TR point (``--torus-max-steps``,
 ``--torus-harmonics``), within ``--from``/``--to``: JSON ``"tori"`` (rotation number in turns
 per forcing period, amplitude, stability, invariant circles at t = 0 mod T). CASE may be a
@@ -150,7 +157,7 @@ def add_arguments(parser):
 
 
 # --------------------------------------------------- two-parameter curves and tori (issue 13)
-_CURVE_KINDS = ("LP", "PD", "TR")
+_CURVE_KINDS = ("LP", "PD", "TR", "BP")
 
 
 def add_curve_arguments(parser):
@@ -164,6 +171,7 @@ def add_curve_arguments(parser):
     parser.add_argument("--to2", type=finite_float, default=None, metavar="VALUE",
                         help="continue the curve until --param2 reaches VALUE (either "
                              "direction)")
+    add_symmetry_argument(parser)
     parser.add_argument("--torus", action="store_true",
                         help="continue the invariant torus (circle of the stroboscopic map) "
                              "born at each TR point of the main branch, within --from/--to")
@@ -175,8 +183,45 @@ def add_curve_arguments(parser):
                         help="Fourier harmonics K of the invariant circle (default 8)")
 
 
+def add_symmetry_argument(parser):
+    """``--symmetry LABELS``: the states odd under the Z2 symmetry a ``--curve BP`` breaks."""
+    parser.add_argument("--symmetry", default=None, metavar="LABELS",
+                        help="--curve BP: comma-separated labels of the states that change "
+                             "sign under the Z2 symmetry x -> Sx of the equations which the "
+                             "pitchfork breaks (e.g. y,w); required with --curve BP")
+
+
+def symmetry_labels(args, system) -> list[str] | None:
+    """The ``--symmetry`` labels (None when not given), checked: required with ``--curve
+    BP``, only with it, each one a state label of ``system`` (a one-line CommandError naming
+    the valid ones otherwise)."""
+    text = getattr(args, "symmetry", None)
+    kind = getattr(args, "curve", None)
+    if text is None:
+        if kind == "BP":
+            raise CommandError("--curve BP needs --symmetry LABELS: the states that change "
+                               f"sign under the Z2 symmetry (valid labels: "
+                               f"{list(system.labels)})")
+        return None
+    if kind != "BP":
+        raise CommandError(f"--symmetry {text}: applies to --curve BP only")
+    labels = [s.strip() for s in text.split(",") if s.strip()]
+    if not labels:
+        raise CommandError(f"--symmetry {text!r}: no state label given; valid: "
+                           f"{list(system.labels)}")
+    bad = [s for s in labels if s not in system.labels]
+    if bad:
+        raise CommandError(f"--symmetry {text}: unknown state{'s' if len(bad) > 1 else ''} "
+                           f"{', '.join(bad)}; valid: {list(system.labels)}")
+    if len(set(labels)) == len(system.labels):
+        raise CommandError(f"--symmetry {text}: every state declared odd (the symmetric "
+                           f"subspace is then the origin); give only the odd states")
+    return labels
+
+
 def check_curve_arguments(args, system) -> None:
-    """One-line CommandError for incomplete --curve options or an unknown --param2."""
+    """One-line CommandError for incomplete --curve options, an unknown --param2 or a
+    --symmetry that does not fit (:func:`symmetry_labels`)."""
     given = [getattr(args, k, None) is not None for k in ("curve", "param2", "to2")]
     if any(given) and not all(given):
         raise CommandError("--curve, --param2 and --to2 go together (e.g. --curve LP "
@@ -186,6 +231,7 @@ def check_curve_arguments(args, system) -> None:
                            f"{list(system.param_names)}")
     if args.param2 is not None and args.param2 == args.param:
         raise CommandError(f"--param2 {args.param2}: must differ from --param")
+    args.symmetry_labels = symmetry_labels(args, system)
 
 
 def curves_and_tori(args, branch, problem, settings) -> dict:
@@ -195,7 +241,9 @@ def curves_and_tori(args, branch, problem, settings) -> dict:
     ``"no_start"`` when there is none) and is continued by
     :func:`casfsi.continuation.continue_curve` (the command's step settings, the second
     parameter bounded by its start value and ``--to2``); the entry is
-    :func:`casfsi.charts.curve_record`. Each TR point gives a torus branch
+    :func:`casfsi.charts.curve_record`; with ``--curve BP`` the pitchfork curve breaking the
+    ``--symmetry`` Z2 symmetry (``continue_curve(..., symmetry=labels)``) and the entry gains
+    ``"symmetry": labels``. Each TR point gives a torus branch
     (:func:`casfsi.continuation.continue_torus`, Ω within ``--from``/``--to``), summarized by
     :func:`casfsi.continuation.torus_summary`. A point the library refuses (e.g. a TR point
     without a complex pair) is a one-line CommandError naming it.
@@ -204,18 +252,21 @@ def curves_and_tori(args, branch, problem, settings) -> dict:
     out = {}
     if args.curve is not None:
         pts = [sp for sp in branch.special if sp.kind.value == args.curve]
+        sym = getattr(args, "symmetry_labels", None)
+        extra = {} if sym is None else {"symmetry": list(sym)}
         if not pts:
-            out["curves"] = [no_start_record(args.curve, branch.param, args.param2)]
+            out["curves"] = [{**no_start_record(args.curve, branch.param, args.param2),
+                              **extra}]
         else:
             from ..continuation import continue_curve
             st = dataclasses.replace(settings, lam_min=-np.inf, lam_max=np.inf)
             try:
                 cv = derived(args, "curve", lambda ck: continue_curve(
                     branch, pts[0], args.param2, to=args.to2, settings=st, problem=problem,
-                    checkpoint=ck))
+                    checkpoint=ck, **({} if sym is None else {"symmetry": sym})))
             except ValueError as err:
                 raise CommandError(f"--curve {args.curve}: {err}") from None
-            out["curves"] = [curve_record(cv)]
+            out["curves"] = [{**curve_record(cv), **extra}]
             print(f"{args.curve} curve in ({branch.param}, {args.param2}): {cv.status}, "
                   f"{len(cv.points)} points, codim-2 {[s.kind.value for s in cv.special]}")
     if args.torus:

@@ -125,12 +125,14 @@ SWITCHED = obj({"status": STATUS, "message": MESSAGE,
                "--switch: the branch followed from the special point (status no_point when "
                "there was none)", required=False)
 CURVE = obj({
-    "kind": F(STR, "LP, PD or TR"),
+    "kind": F(STR, "LP, PD, TR or BP"),
     "start": Field((OBJ, NULL), "the start point: parameter → value (null: status no_start)",
                    required=False, values=F(NUM)),
     "params": names(arr(F(NUMN)), "the two parameters along the curve"),
     "special_points": arr(obj({"kind": F(STR), "params": names(F(NUMN))})),
-    "status": STATUS, "message": MESSAGE})
+    "status": STATUS, "message": MESSAGE,
+    "symmetry": F(LIST, "--curve BP: the --symmetry labels, the states that change sign under "
+                        "the Z2 symmetry the pitchfork breaks", required=False, items=F(STR))})
 IPOPT_OUTCOME = {
     "status": F(STR, "IPOPT's return status, e.g. Solve_Succeeded"),
     "success": F(BOOL), "iterations": F(INT, "IPOPT iterations"),

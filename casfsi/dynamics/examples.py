@@ -158,3 +158,31 @@ def van_der_pol(compile: bool = True, *, mu: float = 0.2, F: float = 0.1,
     return System.from_expr(f, x, p, t, param_names=["mu", "F", "Omega"],
                             defaults=[mu, F, Omega], labels=["x", "xd"],
                             forcing_parameter="Omega", name="van_der_pol", compile=compile)
+
+
+def z2_parametric(compile: bool = True, *, zeta1: float = 0.05, gamma: float = 1.0,
+                  zeta: float = 0.02, kappa: float = 0.5, F: float = 2.0,
+                  Omega: float = 0.85) -> System:
+    """A forced Duffing oscillator pumping a second one: Z2-symmetric parametric resonance.
+
+    x'' + 2ζ₁x' + 4x + κx³ = F cos(Ωt),  y'' + 2ζy' + (1 + γx)y + y³ = 0,
+
+    states ``x, v, y, w`` (w = y'), parameters ``zeta1, gamma, zeta, kappa, F, Omega``
+    (Ω in rad/s). The equations are equivariant under (y, w) ↦ (−y, −w) (declare
+    ``symmetry=["y", "w"]``): on the fixed subspace y ≡ 0 the y equation linearizes to a damped
+    Mathieu equation pumped by the Duffing response x(t), whose +1 instability tongue near
+    Ω = 1 rad/s is bounded by symmetry-breaking pitchforks (BP) of the symmetric orbit
+    (at F = 2 two BPs in Ω ∈ (0.85, 1.1)).
+    """
+    s = ca.SX.sym("s", 4)
+    p = ca.SX.sym("p", 6)
+    t = ca.SX.sym("t")
+    x, v, y, w = (s[i] for i in range(4))
+    z1, g, z, k, F_, Om = (p[i] for i in range(6))
+    f = ca.vertcat(v, -2 * z1 * v - 4 * x - k * x ** 3 + F_ * ca.cos(Om * t),
+                   w, -2 * z * w - (1 + g * x) * y - y ** 3)
+    return System.from_expr(f, s, p, t,
+                            param_names=["zeta1", "gamma", "zeta", "kappa", "F", "Omega"],
+                            defaults=[zeta1, gamma, zeta, kappa, F, Omega],
+                            labels=["x", "v", "y", "w"], forcing_parameter="Omega",
+                            name="z2_parametric", compile=compile)
