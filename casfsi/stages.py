@@ -13,10 +13,10 @@ Storage, in ``directory`` (no pickle anywhere: a cache folder from elsewhere can
 format of the sweep checkpoints, :class:`casfsi.dynamics.sweep.CheckpointStore`); a
 :class:`casfsi.continuation.branch.Branch` result goes to ``NAME.branch.npz``
 (:meth:`Branch.save`). A result may hold arrays, numbers (NaN/inf, complex), strings, None,
-lists, tuples, dicts and Branches (at the top level); another result is used but not
-stored (with a message). The key is a SHA-256 hash of the
-settings (any JSON-able value: dict, dataclass, list); a stored stage of other settings is
-recomputed, with a message saying so.
+lists, tuples, dicts and Branches (at any depth: each in its own ``NAME[.K].branch.npz``,
+loaded without a live problem); another result is used but not stored (with a message).
+The key is a SHA-256 hash of the settings (any JSON-able value: dict, dataclass, list); a
+stored stage of other settings is recomputed, with a message saying so.
 """
 from __future__ import annotations
 
@@ -105,28 +105,69 @@ class StageCache:
             self.log(f"stage {name}: {path} was stored for other settings; recomputed (use "
                      f"another folder to keep both)")
             return False, None
-        if isinstance(result, dict) and set(result) == {"__branch__"}:
-            from .continuation.branch import Branch
-            try:
-                result = Branch.load(self.dir / result["__branch__"])
-            except (OSError, KeyError, TypeError, ValueError) as err:
-                self.log(f"stage {name}: its branch file is not readable ({err}); recomputed")
-                return False, None
+        try:
+            result = _restore_branches(result, self.dir)
+        except (OSError, KeyError, TypeError, ValueError) as err:
+            self.log(f"stage {name}: its branch file is not readable ({err}); recomputed")
+            return False, None
         return True, result
 
     def _save(self, name, result) -> None:
-        from .continuation.branch import Branch
         self.dir.mkdir(parents=True, exist_ok=True)
-        if isinstance(result, Branch):
-            file = f"{_safe(name)}.branch.npz"
-            result.save(self.dir / file)
-            stored = {"__branch__": file}
-        else:
-            stored = result
+        try:
+            stored = _store_branches(result, self.dir, _safe(name))
+        except TypeError as err:
+            self.log(f"stage {name}: not stored ({err}); a resumed run computes it again")
+            return
         try:
             _file(self.path(name), self.key).save(0, name, stored)
         except TypeError as err:     # e.g. a live object in the result: computed, not stored
             self.log(f"stage {name}: not stored ({err}); a resumed run computes it again")
+
+
+def _store_branches(result, directory: Path, stem: str):
+    """``result`` with every :class:`Branch` in it (at any depth of dicts, lists, tuples)
+    saved to its own file (``STEM.branch.npz`` at the top level, ``STEM.K.branch.npz`` the
+    K-th nested one) and replaced by ``{"__branch__": file name}``; the branch files are
+    written before the stage file, so a stage file always finds its branches."""
+    from .continuation.branch import Branch
+    count = [0]
+
+    def walk(obj, top=False):
+        if isinstance(obj, Branch):
+            file = f"{stem}.branch.npz" if top else f"{stem}.{count[0]}.branch.npz"
+            count[0] += 0 if top else 1
+            obj.save(directory / file)
+            return {"__branch__": file}
+        if isinstance(obj, dict):
+            return {k: walk(v) for k, v in obj.items()}
+        if isinstance(obj, tuple):
+            return tuple(walk(v) for v in obj)
+        if isinstance(obj, list):
+            return [walk(v) for v in obj]
+        return obj
+    return walk(result, top=True)
+
+
+def _restore_branches(stored, directory: Path):
+    """The inverse of :func:`_store_branches`: the markers replaced by the loaded branches
+    (without a live problem: :meth:`Branch.load` with ``system=`` rebuilds one)."""
+    from .continuation.branch import Branch
+
+    def walk(obj):
+        if isinstance(obj, dict):
+            if set(obj) == {"__branch__"} and isinstance(obj["__branch__"], str):
+                file = obj["__branch__"]
+                if Path(file).name != file:
+                    raise ValueError(f"branch file {file!r} outside the stage folder")
+                return Branch.load(directory / file)
+            return {k: walk(v) for k, v in obj.items()}
+        if isinstance(obj, tuple):
+            return tuple(walk(v) for v in obj)
+        if isinstance(obj, list):
+            return [walk(v) for v in obj]
+        return obj
+    return walk(stored)
 
 
 def _safe(name: str) -> str:

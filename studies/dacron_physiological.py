@@ -42,7 +42,8 @@ U(x,t), p(x,t) of docs/physics.md §7 (the case, full run) or uniform U(t), p(t)
 numbers come from.
 
 Run: ``python -m studies.dacron_physiological [--quick] [--scheduler process|serial|dask]
-[--address tcp://…] --json PATH --out-dir DIR`` or ``casfsi study dacron_physiological``.
+[--address tcp://…] --json PATH --out-dir DIR [--resume]`` or ``casfsi study
+dacron_physiological``.
 ``quick=True`` uses 11 coordinates (axisymmetric w, u with m = 1, 2, 3, 5 and the driven n = 2
 group u, v, w with m = 1), ζ ∈ {0.01, 0.05}, coarse settings and ``flow.wave_speed =
 "infinite"`` (uniform U(t), p(t)); the full run the 51-dof case with its pulse waves
@@ -70,7 +71,8 @@ import numpy as np
 import casfsi
 from casfsi.physics import waveforms as wf
 from studies.claims import add_claim_arguments
-from studies._common import parse_formats, pyplot, save_figure, study_parser, write_summary
+from studies._common import (StudyStages, add_resume_argument, parse_formats, pyplot,
+                             save_figure, study_parser, write_summary)
 
 DEFAULT_OUT_DIR = Path("out/studies/dacron_physiological")
 CASE = "dacron-physiological"
@@ -686,28 +688,69 @@ def model_description(case, messages) -> str:
     return f"pulse-wave propagation, travelling U(x,t), p(x,t) (physics.md §7, wave_speed = {ws!r})"
 
 
+def stage_settings(quick: bool, model, st: StudySettings) -> dict:
+    """What the stored sections depend on (the key of ``out_dir/stages``): the study, quick,
+    the model and the settings except how the sweep runs (scheduler, workers, address: the
+    same results on any scheduler)."""
+    how = {"scheduler", "workers", "address"}
+    return {"study": NAME, "quick": bool(quick), "model": model,
+            "settings": {k: v for k, v in dataclasses.asdict(st).items() if k not in how}}
+
+
 def run(quick: bool = False, out_dir=DEFAULT_OUT_DIR, model: str | None = None,
-        settings: StudySettings | None = None, client=None) -> dict:
-    """Run the study; returns the JSON summary (docs/architecture.md schema plus study keys)."""
+        settings: StudySettings | None = None, client=None, resume: bool = False) -> dict:
+    """Run the study; returns the JSON summary (docs/architecture.md schema plus study keys).
+
+    Each section (``model``: the summary's case data; ``frequencies``, ``rest_and_exercise``
+    (without the trajectories, saved as ``response_*.npz``, and spectra, drawn),
+    ``heart_rate_sweep``, ``asymmetric``) is stored in ``out_dir/stages`` when finished
+    (:class:`studies._common.StudyStages`, keyed by :func:`stage_settings`); ``resume``
+    reuses those stored, so a resumed run recomputes only the unfinished sections (the
+    sweep's items are checkpointed in ``out_dir/sweep`` too) and builds the System only if
+    one of them needs it; its summary equals the uninterrupted run's."""
     wall0, cpu0 = time.perf_counter(), time.process_time()
     st = settings or (QUICK if quick else StudySettings())
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     files: list = []
-    t0 = time.perf_counter()
-    case, system = build(quick, model, st.case_overrides)
-    build_s = time.perf_counter() - t0
-    messages = list(system.meta.get("warnings", []))
-    log(f"case {case.name}: {system.n_states // 2} coordinates "
-        f"({'quick basis' if quick else 'case basis'}), built in {build_s:.1f} s")
-    for m in messages:
-        log(f"  model: {m}")
-    freq = frequencies(case, system, st)
+    stages = StudyStages(out_dir, stage_settings(quick, model, st), resume, log)
+    built, build_s = [], [0.0]
+
+    def model_():
+        """(case, System), built once, when a section first needs it."""
+        if not built:
+            t0 = time.perf_counter()
+            built.append(build(quick, model, st.case_overrides))
+            build_s[0] = time.perf_counter() - t0
+            case, system = built[0]
+            log(f"case {case.name}: {system.n_states // 2} coordinates "
+                f"({'quick basis' if quick else 'case basis'}), built in {build_s[0]:.1f} s")
+            for m in system.meta.get("warnings", []):
+                log(f"  model: {m}")
+        return built[0]
+
+    def describe():
+        case, system = model_()
+        messages = list(system.meta.get("warnings", []))
+        return {"case": case.name, "n_states": system.n_states, "messages": messages,
+                "model": model_description(case, messages),
+                "parameters": dict(zip(system.param_names, map(float, system.defaults)))}
+
+    meta = stages.run("model", describe, files)
+    messages = list(meta["messages"])
+    freq = stages.run("frequencies", lambda: frequencies(*model_(), st), files)
     omega1 = 2 * math.pi * min(r["f_hz"] for r in freq["modes"] if r["f_hz"] > 0)
-    resp = rest_and_exercise(case, system, st, omega1, out_dir, files)
+
+    def responses():
+        out = rest_and_exercise(*model_(), st, omega1, out_dir, files)
+        return {name: {k: v for k, v in r.items() if k not in ("traj", "_spectrum")}
+                for name, r in out.items()}
+    resp = stages.run("rest_and_exercise", responses, files)
     if st.sweep:
-        sweep = heart_rate_sweep(quick, model, st, omega1, out_dir, files, client=client)
-        asym = asymmetric_search(st, sweep, out_dir, files)
+        sweep = stages.run("heart_rate_sweep", lambda: heart_rate_sweep(
+            quick, model, st, omega1, out_dir, files, client=client), files)
+        asym = stages.run("asymmetric", lambda: asymmetric_search(st, sweep, out_dir, files),
+                          files)
     else:
         log("steps 3, 4 skipped (sweep = False)")
         sweep = {"branches": {}, "checks": [], "failed": {}, "wall_s": 0.0}
@@ -731,11 +774,11 @@ def run(quick: bool = False, out_dir=DEFAULT_OUT_DIR, model: str | None = None,
     cpu = time.process_time() - cpu0
     steps = sum(len(r["points"]) for r in sweep["branches"].values())
     summary = {
-        "case": case.name, "study": NAME, "quick": bool(quick),
-        "model": model_description(case, messages),
-        "parameters": dict(zip(system.param_names, map(float, system.defaults))),
-        "n_states": system.n_states,
-        "timing": {"build_s": build_s, "wall_s": time.perf_counter() - wall0, "cpu_s": cpu,
+        "case": meta["case"], "study": NAME, "quick": bool(quick),
+        "model": meta["model"],
+        "parameters": dict(meta["parameters"]),
+        "n_states": int(meta["n_states"]),
+        "timing": {"build_s": build_s[0], "wall_s": time.perf_counter() - wall0, "cpu_s": cpu,
                    "steps": steps, "cpu_per_step_s": cpu / steps if steps else None,
                    "sweep_wall_s": sweep["wall_s"]},
         "special_points": specials,
@@ -1047,6 +1090,7 @@ def main(argv=None) -> dict:
     ap.add_argument("--no-sweep", action="store_true",
                     help="steps 1-2 only (frequencies, rest and exercise responses)")
     add_claim_arguments(ap, (4,))
+    add_resume_argument(ap)
     args = ap.parse_args(argv)
     if args.claim:
         # quick: the uniform model, as the study's quick run (the pulse-wave build of even the
@@ -1089,7 +1133,8 @@ def main(argv=None) -> dict:
             else float(args.wave_speed)
         changes["case_overrides"] = (("flow.wave_speed", ws),)
     st = dataclasses.replace(st, **changes)
-    out = run(quick=args.quick, out_dir=args.out_dir, model=args.model, settings=st)
+    out = run(quick=args.quick, out_dir=args.out_dir, model=args.model, settings=st,
+              resume=args.resume)
     write_summary(out, args.json, args.out_dir, NAME, log)
     return out
 

@@ -30,7 +30,7 @@ study records, for every c0, which model produced its numbers (``"models"`` in t
 ``"pulse-wave"`` or ``"fallback-uniform"``; ``"no-wave"`` for c0 = ∞), and skips the ablation
 on the fallback.
 
-Run: ``python -m studies.dacron_pulsewave [--quick] --json PATH --out-dir DIR``;
+Run: ``python -m studies.dacron_pulsewave [--quick] --json PATH --out-dir DIR [--resume]``;
 ``--claim 3 [--quick]`` checks the reference's claim 3 instead (:func:`run_claim3`: n = 2
 bifurcations with and without pulse waves at ζ = 0.1, the damping threshold ζc per wave speed
 from the (Ω, ζ) curves of the n = 2 PD points, the equivalent-damping factor) and writes the
@@ -54,7 +54,8 @@ import numpy as np
 
 import casfsi
 from casfsi.continuation import ContinuationSettings, PeriodicProblem, continue_branch
-from studies._common import parse_formats, pyplot, study_parser, write_summary
+from studies._common import (StudyStages, add_resume_argument, parse_formats, pyplot,
+                             study_parser, write_summary)
 from studies.claims import add_claim_arguments
 
 DEFAULT_OUT_DIR = Path("out/studies/dacron_pulsewave")
@@ -443,6 +444,9 @@ def frequency_responses(models: Models, frs: FrequencyResponses, freq: dict,
                        zeta=float(p[s.param_index("damping.zeta")]),
                        wall_s=time.perf_counter() - t0)
             row["_branch"], row["_problem"] = br, prob
+            # what the figures need of the System (kept when the live problem is not stored)
+            row["_h"], row["_dof"] = h, s.n_states // 2
+            row["_j10"] = s.state_index("w1,0")
             out[key] = row
             sps = ", ".join(f"{d['kind']} {d['Omega_over_omega10']:.4f}"
                             for d in row["special_points"]) or "none"
@@ -681,7 +685,7 @@ def _frc_figure(frc: dict, freq: dict, out_dir: Path, files: list, st: StudySett
     colors = [f"C{k}" for k in range(len(runs))]
     for ax, lab in zip(axes, ("w1,0", "w2,0")):
         for (lname, rows), col in zip(runs.items(), colors):
-            h = rows[0]["_problem"].system.case.structure.h
+            h = rows[0]["_h"]
             brs = [r["_branch"] for r in rows]
             plot_branch(brs, y=lambda pt, lab=lab, h=h: half_range(pt.record, lab) / h, ax=ax,
                         x_scale=1.0 / w10, names=[lname] + [None] * (len(brs) - 1),
@@ -728,9 +732,8 @@ def _poincare_figure(res: dict, freq: dict, out_dir: Path, name: str, files: lis
         seen.add(lab)
     for row in frc_rows:
         br = row["_branch"]
-        s_br = row["_problem"].system          # the branch's own System (basis may differ)
-        j10 = s_br.state_index("w1,0")
-        cont_label = f"continuation ({s_br.n_states // 2} dof), x(0)"
+        j10 = row["_j10"]              # of the branch's own System (basis may differ)
+        cont_label = f"continuation ({row['_dof']} dof), x(0)"
         xs = np.array([pt.lam / w10 for pt in br.points])
         ys = np.array([pt.u[j10] for pt in br.points]) / res["h"]
         stab = np.array([pt.stability is None or pt.stability.stable for pt in br.points])
@@ -767,9 +770,23 @@ def _write_partial(path: Path, data) -> None:
     write_json(path, data)
 
 
+def _stored(rows: dict) -> dict:
+    """Frequency-response rows as stored in a stage: without the live ``_problem``."""
+    return {k: {kk: vv for kk, vv in v.items() if kk != "_problem"} for k, v in rows.items()}
+
+
 def run(quick: bool = False, out_dir=DEFAULT_OUT_DIR,
-        settings: StudySettings | None = None) -> dict:
-    """Run the study; returns the JSON summary (docs/architecture.md schema plus study keys)."""
+        settings: StudySettings | None = None, resume: bool = False) -> dict:
+    """Run the study; returns the JSON summary (docs/architecture.md schema plus study keys).
+
+    Each section (``models``: the summary's model data; ``frequencies``,
+    ``time_responses``, ``frequency_responses`` (branches and the figures),
+    ``crosscheck``, ``damping``, ``poincare``, ``ablation``) is stored in
+    ``out_dir/stages`` when finished (:class:`studies._common.StudyStages`, keyed by quick
+    and the settings; branches as ``.branch.npz``, without their live problems, which no
+    later section needs); ``resume`` reuses those stored, so a resumed run recomputes only
+    the unfinished sections and builds only the Systems they need; its summary equals the
+    uninterrupted run's."""
     wall0, cpu0 = time.perf_counter(), time.process_time()
     st = settings or (QUICK if quick else StudySettings())
     out_dir = Path(out_dir)
@@ -777,17 +794,39 @@ def run(quick: bool = False, out_dir=DEFAULT_OUT_DIR,
     files: list = []
     timings = {}
     models = Models(quick)
+    stages = StudyStages(out_dir, {"study": "dacron_pulsewave", "quick": bool(quick),
+                                   "settings": st}, resume, log)
+    warned: set = set()          # model warnings of the Systems built by the stored sections
+
+    def stage(name, compute):
+        """``compute()`` stored as stage ``name`` with the warnings of the Systems built so
+        far (a resumed run that builds fewer Systems reports the same warnings)."""
+        def section():
+            result = compute()
+            return {"result": result,
+                    "warnings": sorted({w for sy in models._systems.values()
+                                        for w in sy.meta.get("warnings", [])})}
+        out = stages.run(name, section, files)
+        warned.update(out["warnings"])
+        return out["result"]
+
     log(f"case {CASE} ({'quick, reduced basis' if quick else 'case basis'})")
-    s_mk = models.system(MOENS_KORTEWEG)
-    c0_mk = moens_korteweg(s_mk.case)
+    c0_mk = moens_korteweg(build_case(quick, MOENS_KORTEWEG))
+
+    def describe():
+        s_mk = models.system(MOENS_KORTEWEG)
+        return {"parameters": dict(zip(s_mk.param_names, map(float, s_mk.defaults))),
+                "n_states": s_mk.n_states,
+                "models": {c0_label(c0): model_kind(models.system(c0)) for c0 in st.wave_speeds}}
+    meta = stage("models", describe)
     t0 = time.perf_counter()
-    freq = static_and_frequencies(s_mk)
+    freq = stage("frequencies", lambda: static_and_frequencies(models.system(MOENS_KORTEWEG)))
     timings["frequencies_s"] = time.perf_counter() - t0
     partial = {"case": CASE, "quick": quick, "frequencies": freq}
     _write_partial(out_dir / "partial.json", partial)
 
     t0 = time.perf_counter()
-    tresp = time_responses(models, freq, st, out_dir, files)
+    tresp = stage("time_responses", lambda: time_responses(models, freq, st, out_dir, files))
     timings["time_responses_s"] = time.perf_counter() - t0
     partial["time_responses"] = tresp
     _write_partial(out_dir / "partial.json", partial)
@@ -795,15 +834,19 @@ def run(quick: bool = False, out_dir=DEFAULT_OUT_DIR,
     log("step 3: frequency responses near ω1,0 and 2ω1,0 for each c0")
     t0 = time.perf_counter()
     frs = FrequencyResponses(st)
-    frc = frequency_responses(models, frs, freq, st, out_dir, files)
+
+    def responses():
+        frc = frequency_responses(models, frs, freq, st, out_dir, files)
+        for wname, title in (("near_w10", "near ω1,0"), ("near_2w10", "near 2ω1,0")):
+            rows = {k: v for k, v in frc.items() if wname + "_" in k}
+            _frc_figure(rows, freq, out_dir, files, st, f"frequency_response_{wname}",
+                        f"frequency responses {title}, ζ = {st.zetas[0]:g}: c0 = 3.6 m/s, "
+                        f"Moens–Korteweg ({c0_mk:.2f} m/s), ∞",
+                        lambda r: f"c0 = {r['c0']} ({r['model']})")
+        return _stored(frc)
+    frc = stage("frequency_responses", responses)
     timings["frequency_responses_s"] = time.perf_counter() - t0
-    for wname, title in (("near_w10", "near ω1,0"), ("near_2w10", "near 2ω1,0")):
-        rows = {k: v for k, v in frc.items() if wname + "_" in k}
-        _frc_figure(rows, freq, out_dir, files, st, f"frequency_response_{wname}",
-                    f"frequency responses {title}, ζ = {st.zetas[0]:g}: c0 = 3.6 m/s, "
-                    f"Moens–Korteweg ({c0_mk:.2f} m/s), ∞",
-                    lambda r: f"c0 = {r['c0']} ({r['model']})")
-    cc = crosscheck(models, frc, freq, st)
+    cc = stage("crosscheck", lambda: crosscheck(models, frc, freq, st))
     partial["frequency_responses"] = {k: _public(v) for k, v in frc.items()}
     partial["crosscheck"] = cc
     _write_partial(out_dir / "partial.json", partial)
@@ -811,33 +854,41 @@ def run(quick: bool = False, out_dir=DEFAULT_OUT_DIR,
     log("step 5: effect of the damping ratio (c0 = "
         f"{c0_label(st.damping_wave_speed)})")
     t0 = time.perf_counter()
-    damping = {f"zeta{_tag(st.zetas[0])}_{k}": v for k, v in frc.items()
-               if c0_key(st.damping_wave_speed) in k}
-    for z in st.zetas[1:]:
-        damping.update(frequency_responses(models, frs, freq, st, out_dir, files, zeta=z,
-                                           wave_speeds=[st.damping_wave_speed],
-                                           tag=f"zeta{_tag(z)}_frc"))
+
+    def damping_runs():
+        damping = {f"zeta{_tag(st.zetas[0])}_{k}": v for k, v in frc.items()
+                   if c0_key(st.damping_wave_speed) in k}
+        for z in st.zetas[1:]:
+            damping.update(frequency_responses(models, frs, freq, st, out_dir, files, zeta=z,
+                                               wave_speeds=[st.damping_wave_speed],
+                                               tag=f"zeta{_tag(z)}_frc"))
+        for wname, title in (("near_w10", "near ω1,0"), ("near_2w10", "near 2ω1,0")):
+            rows = {k: v for k, v in damping.items() if wname + "_" in k}
+            _frc_figure(rows, freq, out_dir, files, st, f"damping_{wname}",
+                        f"effect of ζ {title}, c0 = {c0_label(st.damping_wave_speed)}",
+                        lambda r: f"ζ = {r['zeta']:g}")
+        return _stored(damping)
+    damping = stage("damping", damping_runs)
     timings["damping_s"] = time.perf_counter() - t0
-    for wname, title in (("near_w10", "near ω1,0"), ("near_2w10", "near 2ω1,0")):
-        rows = {k: v for k, v in damping.items() if wname + "_" in k}
-        _frc_figure(rows, freq, out_dir, files, st, f"damping_{wname}",
-                    f"effect of ζ {title}, c0 = {c0_label(st.damping_wave_speed)}",
-                    lambda r: f"ζ = {r['zeta']:g}")
     partial["damping"] = {k: _public(v) for k, v in damping.items()}
     _write_partial(out_dir / "partial.json", partial)
 
     pc = {}
     if st.poincare_points > 0:
         t0 = time.perf_counter()
-        pc = poincare_diagrams(models, freq, st, out_dir, files)
+
+        def diagrams():
+            pc = poincare_diagrams(models, freq, st, out_dir, files)
+            for name, res in pc.items():
+                res["h"] = models.system(st.damping_wave_speed).case.structure.h
+                zp = res["zeta"]
+                over = [r for r in damping.values() if abs(r["zeta"] - zp) < 1e-12]
+                lo, hi = res["rows"][0]["Omega"], res["rows"][-1]["Omega"]
+                over = [r for r in over if any(lo <= pt.lam <= hi for pt in r["_branch"].points)]
+                _poincare_figure(res, freq, out_dir, f"{name}_diagram", files, st, over)
+            return pc
+        pc = stage("poincare", diagrams)
         timings["poincare_s"] = time.perf_counter() - t0
-        for name, res in pc.items():
-            res["h"] = models.system(st.damping_wave_speed).case.structure.h
-            zp = res["zeta"]
-            over = [r for k, r in damping.items() if abs(r["zeta"] - zp) < 1e-12]
-            lo, hi = res["rows"][0]["Omega"], res["rows"][-1]["Omega"]
-            over = [r for r in over if any(lo <= pt.lam <= hi for pt in r["_branch"].points)]
-            _poincare_figure(res, freq, out_dir, f"{name}_diagram", files, st, over)
         partial["poincare"] = {k: {kk: vv for kk, vv in v.items() if kk != "diagram"}
                                for k, v in pc.items()}
         _write_partial(out_dir / "partial.json", partial)
@@ -845,7 +896,7 @@ def run(quick: bool = False, out_dir=DEFAULT_OUT_DIR,
     abl = {"status": "skipped", "message": "disabled (settings.ablation = False)"}
     if st.ablation:
         t0 = time.perf_counter()
-        abl = ablation(models, frs, freq, st, out_dir, files, frc)
+        abl = stage("ablation", lambda: ablation(models, frs, freq, st, out_dir, files, frc))
         timings["ablation_s"] = time.perf_counter() - t0
 
     # ---------------------------------------------------------------- summary
@@ -858,10 +909,9 @@ def run(quick: bool = False, out_dir=DEFAULT_OUT_DIR,
                                  model=row["model"]))
     steps = sum(len(r["_branch"].points) for r in list(frc.values()) + list(damping.values()))
     cpu = time.process_time() - cpu0
-    params = dict(zip(s_mk.param_names, map(float, s_mk.defaults)))
     summary = {
         "case": CASE, "study": "dacron_pulsewave", "quick": bool(quick),
-        "parameters": params, "n_states": s_mk.n_states,
+        "parameters": dict(meta["parameters"]), "n_states": int(meta["n_states"]),
         "timing": {"build_s": models.build_s, "wall_s": time.perf_counter() - wall0,
                    "cpu_s": cpu, "steps": steps, "cpu_per_step_s": cpu / steps if steps else None,
                    **timings},
@@ -869,9 +919,9 @@ def run(quick: bool = False, out_dir=DEFAULT_OUT_DIR,
         "branch": main.summary()["branch"],
         "settings": dataclasses.asdict(st),
         "moens_korteweg_c0": c0_mk,
-        "models": {c0_label(c0): model_kind(models.system(c0)) for c0 in st.wave_speeds},
-        "warnings": sorted({w for s in models._systems.values()
-                            for w in s.meta.get("warnings", [])}),
+        "models": dict(meta["models"]),
+        "warnings": sorted(warned | {w for s in models._systems.values()
+                                     for w in s.meta.get("warnings", [])}),
         "frequencies": freq,
         "time_responses": tresp,
         "frequency_responses": {k: _public(v) for k, v in frc.items()},
@@ -1519,6 +1569,7 @@ def main(argv=None) -> dict:
                     help="basis of the Poincaré diagrams of the full run (default reduced: "
                          "the 12-dof POINCARE_BASIS; study: the 51-dof case, ~30 min per step)")
     add_claim_arguments(ap, (3,))
+    add_resume_argument(ap)
     args = ap.parse_args(argv)
     if args.claim:
         rec = run_claim3(quick=args.quick, out_dir=args.out_dir)
@@ -1533,7 +1584,7 @@ def main(argv=None) -> dict:
     if args.poincare_basis is not None:
         changes["poincare_basis"] = args.poincare_basis
     st = dataclasses.replace(st, **changes)
-    out = run(quick=args.quick, out_dir=args.out_dir, settings=st)
+    out = run(quick=args.quick, out_dir=args.out_dir, settings=st, resume=args.resume)
     write_summary(out, args.json, args.out_dir, "dacron_pulsewave", log)
     return out
 

@@ -52,12 +52,14 @@ it neglects the in-plane inertia, of relative size (Ω/ω_in-plane)² ≈ 1e-7. 
 in-plane modes), so they also check the condensation.
 
 Run: ``python -m studies.plate_pulsatile [--quick] [--model NAME_OR_PATH] --json PATH --out-dir DIR
-[--formats svg,pdf]``
+[--formats svg,pdf] [--resume]``
 or ``casfsi study plate_pulsatile --quick``; ``--claim 5 [--quick] --json PATH``: the thesis's claim 5
 (:mod:`studies._plate_claim`: the ω11 convention and load reference point of the plate page's
 two open points, every reading run) instead of the study. ``quick=True``: the 13-dof basis of physics §3.2 (w11
 w21 w31; u21 u41 u61 u81; v12 v14 v16 v18 v22 v34) and coarser settings; full runs the 29-dof case.
-Every branch (``Branch.save``, .npz) and figure (.png) goes to ``out_dir`` as soon as it is computed.
+Every branch (``Branch.save``, .npz) and figure (.png) goes to ``out_dir`` as soon as it is
+computed; each finished section is stored in ``out_dir/stages`` and ``--resume`` reruns an
+interrupted run from the first unfinished one (:func:`run`).
 """
 from __future__ import annotations
 
@@ -72,7 +74,8 @@ import numpy as np
 
 import casfsi
 from studies import _plate_parts as parts
-from studies._common import parse_formats, study_parser, write_summary
+from studies._common import (StudyStages, add_resume_argument, parse_formats,
+                             study_parser, write_summary)
 from studies.claims import add_claim_arguments
 from casfsi.continuation import (ContinuationSettings, EquilibriumProblem, continue_branch,
                                  switch_branch)
@@ -243,14 +246,20 @@ def divergence_single_mode(case, m: int = 1, n: int = 1) -> dict:
 
 
 # ====================================================================== helpers
-def build(model: str | None = None, quick: bool = False, gradient_load: bool = False):
-    """(case, System) of the study: the case (or ``model``), the 13-dof basis when quick,
-    ``pressure.gradient_load`` as given."""
+def load(model: str | None = None, quick: bool = False, gradient_load: bool = False):
+    """The case of the study: the case (or ``model``), the 13-dof basis when quick,
+    ``pressure.gradient_load`` as given (no System built)."""
     ov = dict(QUICK_BASIS) if quick else {}
     ov["pressure.gradient_load"] = bool(gradient_load)
     case = casfsi.load_case(model or CASE, ov)
     if case.structure.kind != "plate" or case.fluid.kind != "channel":
         raise ValueError(f"{case.name}: this study needs a plate over a channel flow")
+    return case
+
+
+def build(model: str | None = None, quick: bool = False, gradient_load: bool = False):
+    """(case, System) of the study (:func:`load`, then the System)."""
+    case = load(model, quick, gradient_load)
     return case, casfsi.System.from_case(case)
 
 
@@ -436,6 +445,9 @@ def imperfect_step(case, system, stat: dict, st: StudySettings, out_dir: Path,
     U_max = float(stat["trivial"].points[-1].lam)
     log(f"step 2b: imperfect bifurcation, mean pressure p_s = {st.p_s:g} Pa")
     out, panels = {}, []
+    if other.get("_system") is None:        # a stored stage: the System is rebuilt
+        other["_system"] = casfsi.System.from_case(
+            case.with_overrides({"fluid.potential": other["potential"]}))
     for pot, sys_, st_ in ((case.fluid.potential, system, stat),
                            (other["potential"], other["_system"], other["_stat"])):
         log(f"  {pot} potential:")
@@ -1043,44 +1055,99 @@ def _runs_of(flags):
 
 
 # ====================================================================== run
+def _pulsatile_record(pul: dict | None) -> dict | None:
+    """What the summary needs of step 3 (branches, numbers): the live problems and the
+    condensed System dropped (steps 4 and 5, which use them, run in the same stage)."""
+    if pul is None:
+        return None
+    out = {k: v for k, v in pul.items() if k not in ("red", "problem1")}
+    out["period2"] = [(name, br, None, om) for name, br, _, om in (pul.get("period2") or [])]
+    return out
+
+
 def run(quick: bool = False, out_dir=DEFAULT_OUT_DIR, model: str | None = None,
-        settings: StudySettings | None = None) -> dict:
-    """Run the study; returns the JSON summary (docs/architecture.md schema plus study keys)."""
+        settings: StudySettings | None = None, resume: bool = False) -> dict:
+    """Run the study; returns the JSON summary (docs/architecture.md schema plus study keys).
+
+    Each section is stored in ``out_dir/stages`` when finished
+    (:class:`studies._common.StudyStages`, keyed by quick, the model and the settings):
+    ``model`` (the summary's case data), ``frequencies`` (step 1), ``static_stability``
+    (step 2, its branches), ``other_potential``, ``imperfect_bifurcation`` (2b),
+    ``pulsatile`` (steps 3-5 together: the cross-check and the stroboscopic diagrams use the
+    live problems of step 3), ``first_mode`` (3b), ``internal_resonance`` (6),
+    ``slow_pulsation`` (7). ``resume`` reuses those stored, so a resumed run recomputes only
+    the unfinished sections and builds the Systems only if one of them needs them; its
+    summary equals the uninterrupted run's."""
     wall0, cpu0 = time.perf_counter(), time.process_time()
     st = settings or (QUICK if quick else StudySettings())
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     files: list = []
-    t0 = time.perf_counter()
-    case, system = build(model, quick, st.gradient_load)
-    build_s = time.perf_counter() - t0
-    N = system.n_states // 2
-    log(f"case {case.name}: {N} coordinates ({'quick, 13-dof set' if quick else 'case basis'}), "
-        f"built in {build_s:.1f} s")
+    stages = StudyStages(out_dir, {"study": "plate_pulsatile", "quick": bool(quick),
+                                   "model": model, "settings": st}, resume, log)
+    case = load(model, quick, st.gradient_load)
+    built, build_s = [], [0.0]
+
+    def system_():
+        """The case System, built once, when a section first needs it."""
+        if not built:
+            t0 = time.perf_counter()
+            built.append(casfsi.System.from_case(case))
+            build_s[0] = time.perf_counter() - t0
+            log(f"case {case.name}: {built[0].n_states // 2} coordinates "
+                f"({'quick, 13-dof set' if quick else 'case basis'}), built in "
+                f"{build_s[0]:.1f} s")
+        return built[0]
+
+    def describe():
+        system = system_()
+        return {"case": case.name, "n_states": system.n_states,
+                "parameters": dict(zip(system.param_names, map(float, system.defaults))),
+                "zeta": float(system.params(None)[system.param_index("damping.zeta")])}
+
+    meta = stages.run("model", describe, files)
     messages = []
-    freq = quiescent_frequencies(case, system)
-    stat = static_stability(case, system, st, out_dir, files)
+    freq = stages.run("frequencies", lambda: quiescent_frequencies(case, system_()), files)
+    stat = stages.run("static_stability",
+                      lambda: static_stability(case, system_(), st, out_dir, files), files)
     pul, cc, pc = None, {"status": "skipped"}, None
-    stat["other_potential"] = divergence_other_potential(case, st, out_dir, files)
-    imperfect = imperfect_step(case, system, stat, st, out_dir, files)
+    live_other = {}
+
+    def other_potential():
+        other = divergence_other_potential(case, st, out_dir, files)
+        live_other["_system"] = other["_system"]
+        return {k: v for k, v in other.items() if k not in ("_system", "_case")}
+    stat["other_potential"] = dict(stages.run("other_potential", other_potential, files),
+                                   **live_other)
+    imperfect = stages.run("imperfect_bifurcation", lambda: parts.public(imperfect_step(
+        case, system_(), stat, st, out_dir, files)), files)
     if stat["U_div"] is None:
         messages.append(stat.get("message", "no divergence"))
     else:
-        pul = pulsatile(case, system, stat["U_div"], freq["omega11"], st, out_dir, files)
-        pul["omega11"] = freq["omega11"]
+        def pulsatile_steps():
+            system = system_()
+            pul = pulsatile(case, system, stat["U_div"], freq["omega11"], st, out_dir, files)
+            pul["omega11"] = freq["omega11"]
+            cc = cross_check(case, system, pul, st, out_dir, files)
+            pc = None
+            if st.poincare_points > 0 and pul.get("period2"):
+                pc = poincare_sweeps(case, system, pul, st, out_dir, files)
+            return {"pulsatile": _pulsatile_record(pul), "cross_check": cc, "poincare": pc}
+        steps35 = stages.run("pulsatile", pulsatile_steps, files)
+        pul, cc, pc = steps35["pulsatile"], steps35["cross_check"], steps35["poincare"]
         if pul.get("message"):
             messages.append(pul["message"])
-        cc = cross_check(case, system, pul, st, out_dir, files)
         if cc.get("message"):
             messages.append(cc["message"])
-        if st.poincare_points > 0 and pul.get("period2"):
-            pc = poincare_sweeps(case, system, pul, st, out_dir, files)
-    first_mode = first_mode_step(case, st, out_dir, files)
-    internal = internal_resonance_step(case, freq["omega11"], st, out_dir, files)
-    slow = slow_pulsation_step(case, freq["omega11"], {
-        case.fluid.potential: stat,
-        stat["other_potential"]["potential"]: stat["other_potential"]["_stat"]},
-        st, out_dir, files)
+    first_mode = stages.run("first_mode", lambda: parts.public(
+        first_mode_step(case, st, out_dir, files)), files)
+    internal = stages.run("internal_resonance", lambda: parts.public(internal_resonance_step(
+        case, freq["omega11"], st, out_dir, files)), files)
+    slow = stages.run("slow_pulsation", lambda: parts.public(slow_pulsation_step(
+        case, freq["omega11"], {
+            case.fluid.potential: stat,
+            stat["other_potential"]["potential"]: stat["other_potential"]["_stat"]},
+        st, out_dir, files)), files)
     # ---------------------------------------------------------------- summary
     branches = {"static_trivial": stat["trivial"], "static_buckled": stat["buckled"]}
     if pul is not None:
@@ -1100,11 +1167,10 @@ def run(quick: bool = False, out_dir=DEFAULT_OUT_DIR, model: str | None = None,
     main = (pul or {}).get("period1") or stat["trivial"]
     steps = sum(len(b.points) for b in branches.values() if b is not None)
     cpu = time.process_time() - cpu0
-    params = dict(zip(system.param_names, map(float, system.defaults)))
     summary = {
-        "case": case.name, "study": "plate_pulsatile", "quick": bool(quick),
-        "parameters": params, "n_states": system.n_states,
-        "timing": {"build_s": build_s, "wall_s": time.perf_counter() - wall0, "cpu_s": cpu,
+        "case": meta["case"], "study": "plate_pulsatile", "quick": bool(quick),
+        "parameters": dict(meta["parameters"]), "n_states": int(meta["n_states"]),
+        "timing": {"build_s": build_s[0], "wall_s": time.perf_counter() - wall0, "cpu_s": cpu,
                    "steps": steps, "cpu_per_step_s": cpu / steps if steps else None},
         "special_points": specials,
         "branch": main.summary()["branch"],
@@ -1126,8 +1192,7 @@ def run(quick: bool = False, out_dir=DEFAULT_OUT_DIR, model: str | None = None,
                     "gradient_load": case.pressure.gradient_load,
                     "gradient_reference": case.pressure.gradient_reference,
                     "damping_omega_ref": case.damping.omega_ref,
-                    "zeta": float(system.params(None)[system.param_index("damping.zeta")]
-                                  if st.zeta is None else st.zeta),
+                    "zeta": float(meta["zeta"] if st.zeta is None else st.zeta),
                     "periodic_orbits_on": "w only, u and v condensed quasi-statically "
                                           "(exact for equilibria; in-plane inertia dropped)",
                     "cross_check_on": "full case System (u, v dynamic)"},
@@ -1163,6 +1228,7 @@ def main(argv=None) -> dict:
     ap.add_argument("--formats", default="", metavar="LIST",
                     help="also write every figure in these formats, e.g. svg,pdf")
     add_claim_arguments(ap, (5,))
+    add_resume_argument(ap)
     args = ap.parse_args(argv)
     if args.claim:
         from studies._plate_claim import claim5
@@ -1175,7 +1241,8 @@ def main(argv=None) -> dict:
                                   ("chi", args.chi), ("U_ratio", args.U_ratio),
                                   ("zeta", args.zeta)) if v is not None}
     st = dataclasses.replace(st, **changes)
-    out = run(quick=args.quick, out_dir=args.out_dir, model=args.model, settings=st)
+    out = run(quick=args.quick, out_dir=args.out_dir, model=args.model, settings=st,
+              resume=args.resume)
     write_summary(out, args.json, args.out_dir, "plate_pulsatile", log)
     return out
 
