@@ -28,6 +28,7 @@ the lowest gyroscopic frequency about the state of the run (U, p_s).
 from __future__ import annotations
 
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -236,25 +237,50 @@ def spectrum_915(readings) -> list:
     return readings["spectra"]["915 Pa"]["omega"][:5]
 
 
-def claim5(quick: bool = False) -> dict:
+def _stored_softening(runs: list) -> list:
+    """The softening runs as a stage stores them: without the live problem and the special
+    points (those are the branch's, restored by :func:`_with_specials`)."""
+    return [{k: v for k, v in r.items() if k not in ("_problem", "_special")} for r in runs]
+
+
+def _with_specials(runs: list) -> list:
+    for r in runs:
+        br = r.get("_branch")
+        r["_special"] = list(br.special) if br is not None else []
+    return runs
+
+
+def claim5(quick: bool = False, out_dir=None, resume: bool = False) -> dict:
     """Run both open points in every reading and build the claim-5 record (studies.claims).
 
     The "casfsi" column is the basis of the run (``quick``: the 13-dof set, else the case's
     29 dof, the reference's); the "casfsi_converged" column holds the lowest five natural
     frequencies about the 915 Pa state on the refined basis where they converge (the
-    responses themselves are not rerun there: see each row's note)."""
+    responses themselves are not rerun there: see each row's note).
+
+    With ``out_dir`` the sections (``readings``, ``softening``, ``subharmonic``,
+    ``convergence``) are stored in ``out_dir/claim5/stages`` as they finish
+    (:class:`studies._common.StudyStages`) and ``resume`` reuses them (the same record)."""
+    from studies._common import StudyStages
     wall0, cpu0 = time.perf_counter(), time.process_time()
+    stages, files = None, []
+    if out_dir is not None:
+        stages = StudyStages(Path(out_dir) / "claim5", {"claim": 5, "quick": bool(quick)},
+                             resume, parts.log)
+
+    def staged(name, compute):
+        return compute() if stages is None else stages.run(name, compute, files)
     basis = "13-dof set (w11 w21 w31 + 10 in-plane)" if quick else "case basis (29 dof)"
     parts.log(f"claim 5 on the {basis}: ω11 readings")
-    readings = omega11_readings(quick)
+    readings = staged("readings", lambda: omega11_readings(quick))
     for name, rd in readings["readings"].items():
         parts.log(f"  ω11 {name}: {rd['omega11']:.4f} rad/s (runs at p_s = {rd['p_s']:g} Pa)")
     w11_ref = readings["readings"]["fluid-loaded"]["omega11"]
     parts.log("softening at 915 Pa: both load reference points, ζ = 0.01")
-    soft = softening(quick)
+    soft = _with_specials(staged("softening", lambda: _stored_softening(softening(quick))))
     parts.log("sub-harmonic resonance search at U = 5 m/s, χ = 0.03, every ω11 reading")
-    sub = subharmonic(quick, readings)
-    conv = frequency_convergence(quick) if not quick else {
+    sub = staged("subharmonic", lambda: subharmonic(quick, readings))
+    conv = staged("convergence", lambda: frequency_convergence(quick)) if not quick else {
         "levels": [], "labels": [f"mode {k + 1}" for k in range(5)],
         "reference": spectrum_915(readings), "converged": [None] * 5,
         "note": "--quick: the refinement (29, 37, 43, 53 dof; minutes of build each) is run "

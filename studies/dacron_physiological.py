@@ -895,8 +895,45 @@ def _local_peaks(pts, lo, hi) -> list:
     return out
 
 
+def _claim4_pd_branch(prob, br, row, h, n2):
+    """The period-doubled branch switched from the first PD of ``br`` (its rows), None
+    without a PD; a failed switch is reported, not fatal."""
+    from casfsi.continuation import switch
+    pd = [sp for sp in br.special if sp.kind.value == "PD"]
+    if not pd:
+        return None
+    t1 = time.perf_counter()
+    try:
+        b2 = switch(br, pd[0])
+        pts2 = _branch_rows(b2.problem if hasattr(b2, "problem") else prob, b2, row, h, n2)
+        out = {"status": b2.status, "points": pts2}
+    except Exception as exc:  # noqa: BLE001 — a failed switch is reported, not fatal
+        out = {"status": "failed", "message": str(exc)}
+    out["wall_s"] = time.perf_counter() - t1
+    return out
+
+
+def _claim4_checks(system, wave, z0, cs, quick, omega_ref) -> list:
+    """CVODES at the check heart rates (ζ = z0, 8 recorded periods): the stroboscopic period
+    and the growth of the n = 2 seed."""
+    checks = []
+    st = dataclasses.replace(QUICK if quick else StudySettings(), record_periods=8)
+    for bpm in cs.check_bpms:
+        t1, c1 = time.perf_counter(), time.process_time()
+        r = integrate_response(system, wave, bpm, z0, st, omega_ref)
+        checks.append({"bpm": bpm, "period": r["period"], "w_pp": r["w_pp"],
+                       "asym_growth_per_period": r["asym_growth_per_period"],
+                       "asym_final_over_h": r["asym_final"],
+                       "wall_s": time.perf_counter() - t1, "cpu_s": time.process_time() - c1})
+        log(f"  CVODES {bpm:g} bpm, ζ = {z0:g}: period {r['period']}, pp {r['w_pp']:.5f} h, "
+            f"n≥1 seed growth {r['asym_growth_per_period']} per period, final "
+            f"{r['asym_final']:.2e} h ({checks[-1]['wall_s']:.0f} s)")
+    return checks
+
+
 def run_claim4(quick: bool = False, out_dir=DEFAULT_OUT_DIR, model: str | None = None,
-               overrides: tuple = (), settings: Claim4Settings | None = None) -> dict:
+               overrides: tuple = (), settings: Claim4Settings | None = None,
+               resume: bool = False) -> dict:
     """Issue 15, claim 4 (thesis ch. 5): superharmonic peaks in 130–200 bpm, none below, and
     at ζ = 0.01 a period doubling at 191.4 bpm into n = 2 vibration (T for 191.4–192.8 bpm,
     2T for 193.1–194.1 bpm). Returns the :func:`studies.claims.claim_record`.
@@ -904,6 +941,11 @@ def run_claim4(quick: bool = False, out_dir=DEFAULT_OUT_DIR, model: str | None =
     Ratios are Ω/ω*(1,0), ω*(1,0) = the pressurized w1,0 frequency (rad/s) of the basis used
     (the thesis gives heart rates only). ``quick``: the 11-dof basis (axisymmetric u, w with
     m = 1, 2, 3, 5; the driven n = 2 group with m = 1, coupled to them).
+
+    The continuations (``coarse_ZETA``, ``fine`` with the period-doubled branch) and the
+    CVODES ``checks`` are stored in ``out_dir/claim4/stages`` as they finish
+    (:class:`studies._common.StudyStages`, keyed by quick, the model, the overrides and the
+    settings); ``resume`` reuses them (the same record).
     """
     from studies.claims import claim_record, claim_row, special_point
     cs = settings or (CLAIM4_QUICK if quick else Claim4Settings())
@@ -927,12 +969,21 @@ def run_claim4(quick: bool = False, out_dir=DEFAULT_OUT_DIR, model: str | None =
     wave = case_waveform(case)
     h = case.structure.h
     row, n2 = w_mid_row(system), _n2_indices(system)
-    peaks, branches, specials = {}, {}, []
-    for zeta in cs.zetas:
+    stages, files = StudyStages(out_dir / "claim4", {
+        "claim": 4, "quick": bool(quick), "model": model, "overrides": list(overrides),
+        "settings": cs}, resume, log), []
+
+    def coarse(zeta):
         prob, br, wall, cpu = _claim4_branch(system, wave, zeta, cs.bpm_from, cs.bpm_to,
                                              cs.ds_max_coarse, cs.ntst, cs.ncol, out_dir,
                                              "coarse")
-        pts = _branch_rows(prob, br, row, h, n2)
+        return {"branch": br, "rows": _branch_rows(prob, br, row, h, n2), "wall_s": wall,
+                "cpu_s": cpu}
+
+    peaks, branches, specials = {}, {}, []
+    for zeta in cs.zetas:
+        res = stages.run(f"coarse_{zeta:g}", lambda: coarse(zeta), files)
+        br, pts, wall, cpu = res["branch"], res["rows"], res["wall_s"], res["cpu_s"]
         peaks[zeta] = _local_peaks(pts, ref["peaks_from_bpm"] - 30.0, cs.bpm_to)
         branches[f"coarse_{zeta:g}"] = {"status": br.status, "points": pts, "wall_s": wall,
                                         "cpu_s": cpu,
@@ -945,9 +996,14 @@ def run_claim4(quick: bool = False, out_dir=DEFAULT_OUT_DIR, model: str | None =
             + (", ".join(f"{sp.kind.value} {omega_to_bpm(sp.lam):.2f}" for sp in br.special)
                or "none"))
     z0 = cs.zetas[0]
-    prob, br, wall, cpu = _claim4_branch(system, wave, z0, cs.pd_from, cs.pd_to, cs.ds_max_fine,
-                                         cs.ntst, cs.ncol, out_dir, "fine")
-    fine = _branch_rows(prob, br, row, h, n2)
+
+    def fine_run():
+        prob, br, wall, cpu = _claim4_branch(system, wave, z0, cs.pd_from, cs.pd_to,
+                                             cs.ds_max_fine, cs.ntst, cs.ncol, out_dir, "fine")
+        return {"branch": br, "rows": _branch_rows(prob, br, row, h, n2), "wall_s": wall,
+                "cpu_s": cpu, "pd_branch": _claim4_pd_branch(prob, br, row, h, n2)}
+    res = stages.run("fine", fine_run, files)
+    br, fine, wall, cpu = res["branch"], res["rows"], res["wall_s"], res["cpu_s"]
     branches[f"fine_{z0:g}"] = {"status": br.status, "points": fine, "wall_s": wall,
                                 "cpu_s": cpu, "special": [sp.kind.value for sp in br.special]}
     specials += [(sp, z0) for sp in br.special]
@@ -957,30 +1013,10 @@ def run_claim4(quick: bool = False, out_dir=DEFAULT_OUT_DIR, model: str | None =
         + (", ".join(f"{sp.kind.value} {omega_to_bpm(sp.lam):.2f}" for sp in br.special)
            or "none"))
     pd = [sp for sp in br.special if sp.kind.value == "PD"]
-    pd_branch = None
-    if pd:
-        from casfsi.continuation import switch
-        t1 = time.perf_counter()
-        try:
-            b2 = switch(br, pd[0])
-            pts2 = _branch_rows(b2.problem if hasattr(b2, "problem") else prob, b2, row, h, n2)
-            pd_branch = {"status": b2.status, "points": pts2}
-        except Exception as exc:  # noqa: BLE001 — a failed switch is reported, not fatal
-            pd_branch = {"status": "failed", "message": str(exc)}
-        pd_branch["wall_s"] = time.perf_counter() - t1
+    pd_branch = res["pd_branch"]
     # CVODES checks: period of the stroboscopic sequence and the n = 2 seed's growth
-    checks = []
-    st = dataclasses.replace(QUICK if quick else StudySettings(), record_periods=8)
-    for bpm in cs.check_bpms:
-        t1, c1 = time.perf_counter(), time.process_time()
-        r = integrate_response(system, wave, bpm, z0, st, omega_ref)
-        checks.append({"bpm": bpm, "period": r["period"], "w_pp": r["w_pp"],
-                       "asym_growth_per_period": r["asym_growth_per_period"],
-                       "asym_final_over_h": r["asym_final"],
-                       "wall_s": time.perf_counter() - t1, "cpu_s": time.process_time() - c1})
-        log(f"  CVODES {bpm:g} bpm, ζ = {z0:g}: period {r['period']}, pp {r['w_pp']:.5f} h, "
-            f"n≥1 seed growth {r['asym_growth_per_period']} per period, final "
-            f"{r['asym_final']:.2e} h ({checks[-1]['wall_s']:.0f} s)")
+    checks = stages.run("checks", lambda: _claim4_checks(system, wave, z0, cs, quick,
+                                                         omega_ref), files)
     # ------------------------------------------------------------ verdict and rows
     n2_fine = max(q["n2_max_over_h"] for q in fine)
     pd_bpm = omega_to_bpm(pd[0].lam) if pd else None
@@ -1106,7 +1142,7 @@ def main(argv=None) -> dict:
                 cs = dataclasses.replace(cs, **{key: tuple(
                     float(v) for v in getattr(args, key).split(","))})
         out = run_claim4(quick=args.quick, out_dir=args.out_dir, model=args.model, overrides=ov,
-                         settings=cs)
+                         settings=cs, resume=args.resume)
         write_summary(out, args.json, args.out_dir, f"{NAME}_claim4", log)
         return out
     st = QUICK if args.quick else StudySettings()

@@ -1232,7 +1232,7 @@ def main(argv=None) -> dict:
     args = ap.parse_args(argv)
     if args.claim:
         from studies._plate_claim import claim5
-        out = claim5(quick=args.quick)
+        out = claim5(quick=args.quick, out_dir=args.out_dir, resume=args.resume)
         write_summary(out, args.json, args.out_dir, "plate_pulsatile_claim5", log)
         return out
     parts.FIGURE_FORMATS = parse_formats(args.formats)

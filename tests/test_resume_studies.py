@@ -299,3 +299,59 @@ def test_plate_pulsatile_interrupted_and_resumed_equals_uninterrupted(tmp_path, 
     monkeypatch.setattr(pp, "internal_resonance_step", must_not_run)
     again = pp.run(out_dir=tmp_path / "a", resume=True, **kw)
     assert comparable(again) == comparable(ref) and calls == ["internal"]
+
+
+def test_plate_claim5_sections_stored_and_reused(tmp_path, monkeypatch):
+    """``--claim 5``: the ω11 readings (real, 13 dof) and the softening and sub-harmonic runs
+    (cheap stand-ins with their record layout: a Branch, a live problem, its special points)
+    are stored in OUT_DIR/claim5/stages; a resumed claim run computes none of them, restores
+    the special points from the stored branch (the fold LP of λ + x² = 0) and writes the same
+    record."""
+    import studies._plate_claim as pc
+    br = _fold_branch()
+    soft = {"chi": 0.01, "gradient_reference": "inlet", "zeta": 0.01, "omega1": 3.0,
+            "w11_static_over_h": -0.5, "peak": {"A_over_h": 0.2, "Omega_over_omega1": 0.9},
+            "first_fold_over_omega1": 0.95, "bends_left": True, "within_predeformation": True,
+            "softening": True, "special": [{"kind": "LP", "Omega_over_omega1": 0.95}],
+            "status": "ok", "cpu_s": 1.0, "_branch": br, "_problem": object(),
+            "_special": list(br.special)}
+    sub = {"reading": "fluid-loaded", "ratio": 1.27, "Omega": 19.6, "p_s": 0.0, "zeta": 0.05,
+           "gradient_reference": "inlet", "period": 1, "A_over_h": 0.1, "status": "ok",
+           "line_half_over_h": 0.0, "line_third_over_h": 0.0, "subharmonic": False,
+           "condition": {"kind": "primary", "mode": 1, "detuning": 0.1}, "cpu_s": 1.0}
+    monkeypatch.setattr(pc, "softening", lambda quick: [dict(soft)])
+    monkeypatch.setattr(pc, "subharmonic", lambda quick, readings: [dict(sub)])
+    ref = pc.claim5(quick=True, out_dir=tmp_path)
+    assert stage_files(tmp_path / "claim5") == [
+        "readings.npz", "softening.npz", "subharmonic.npz"]
+    for name in ("softening", "subharmonic", "omega11_readings"):
+        monkeypatch.setattr(pc, name, must_not_run)
+    out = pc.claim5(quick=True, out_dir=tmp_path, resume=True)
+    assert comparable(out) == comparable(ref)
+    assert [s["kind"] for s in out["special_points"]] == ["LP"]
+    assert abs(out["special_points"][0]["params"]["lam"]) < 1e-10
+
+
+def test_dacron_physiological_claim4_sections_stored_and_reused(tmp_path, monkeypatch):
+    """``--claim 4 --quick``: the continuations (cheap stand-ins with a real Branch: the
+    fold of λ + x² = 0) and the CVODES checks (stand-in) are stored in
+    OUT_DIR/claim4/stages; a resumed claim run computes none of them and writes the same
+    record, its special point (LP) from the stored branch."""
+    import studies.dacron_physiological as dp
+    br = _fold_branch()
+    rows = [{"bpm": b, "w_pp": 0.1 + 0.01 * (b == 180.0), "w_max": 0.1, "w_min": 0.0,
+             "n2_max_over_h": 0.0, "max_abs_multiplier": 0.9} for b in (120.0, 180.0, 200.0)]
+    monkeypatch.setattr(dp, "_claim4_branch", lambda *a: (None, br, 1.0, 1.0))
+    monkeypatch.setattr(dp, "_branch_rows", lambda *a: [dict(r) for r in rows])
+    monkeypatch.setattr(dp, "_claim4_checks", lambda *a: [
+        {"bpm": 192.0, "period": 1, "w_pp": 0.1, "asym_growth_per_period": None,
+         "asym_final_over_h": 1e-12, "wall_s": 1.0, "cpu_s": 1.0}])
+    kw = dict(quick=True, out_dir=tmp_path, overrides=dp.QUICK.case_overrides)
+    ref = dp.run_claim4(**kw)
+    assert stage_files(tmp_path / "claim4") == ["checks.npz", "coarse_0.01.npz",
+                                                "coarse_0.05.npz", "fine.npz"]
+    for name in ("_claim4_branch", "_branch_rows", "_claim4_checks", "_claim4_pd_branch"):
+        monkeypatch.setattr(dp, name, must_not_run)
+    out = dp.run_claim4(resume=True, **kw)
+    assert comparable(out) == comparable(ref)
+    assert "LP" in [s["kind"] for s in out["special_points"]]
