@@ -1056,12 +1056,31 @@ def _runs_of(flags):
 
 # ====================================================================== run
 def _pulsatile_record(pul: dict | None) -> dict | None:
-    """What the summary needs of step 3 (branches, numbers): the live problems and the
-    condensed System dropped (steps 4 and 5, which use them, run in the same stage)."""
+    """Step 3 as a stage stores it: the branches and numbers, the base parameters of the
+    period-1 problem; the live problems and the condensed System dropped
+    (:func:`_live_pulsatile` rebuilds them)."""
     if pul is None:
         return None
     out = {k: v for k, v in pul.items() if k not in ("red", "problem1")}
     out["period2"] = [(name, br, None, om) for name, br, _, om in (pul.get("period2") or [])]
+    if pul.get("problem1") is not None:
+        out["base_params"] = np.asarray(pul["problem1"].base_params, float)
+    return out
+
+
+def _live_pulsatile(case, pul: dict) -> dict:
+    """A stored step 3 with what steps 4 and 5 use: the condensed System (``red``), the
+    period-2 problems rebuilt from their branches' descriptions (the same discretisation,
+    mesh and parameters: :meth:`Branch.load` with ``system=`` does the same) and the period-1
+    problem's base parameters (``problem1.base_params``)."""
+    import types
+    from casfsi.continuation.problem import rebuild_problem
+    red = condensed_system(case)
+    out = dict(pul, red=red,
+               problem1=types.SimpleNamespace(base_params=np.asarray(pul["base_params"])))
+    out["period2"] = [(name, br, rebuild_problem(red, br.problem_description,
+                                                 where=f"{name}: "), om)
+                      for name, br, _, om in pul.get("period2") or []]
     return out
 
 
@@ -1073,8 +1092,9 @@ def run(quick: bool = False, out_dir=DEFAULT_OUT_DIR, model: str | None = None,
     (:class:`studies._common.StudyStages`, keyed by quick, the model and the settings):
     ``model`` (the summary's case data), ``frequencies`` (step 1), ``static_stability``
     (step 2, its branches), ``other_potential``, ``imperfect_bifurcation`` (2b),
-    ``pulsatile`` (steps 3-5 together: the cross-check and the stroboscopic diagrams use the
-    live problems of step 3), ``first_mode`` (3b), ``internal_resonance`` (6),
+    ``pulsatile`` (step 3: its branches; a resumed run rebuilds the live problems steps 4 and
+    5 need from them, :func:`_live_pulsatile`), ``cross_check`` (4), ``poincare`` (5),
+    ``first_mode`` (3b), ``internal_resonance`` (6),
     ``slow_pulsation`` (7). ``resume`` reuses those stored, so a resumed run recomputes only
     the unfinished sections and builds the Systems only if one of them needs them; its
     summary equals the uninterrupted run's."""
@@ -1124,17 +1144,25 @@ def run(quick: bool = False, out_dir=DEFAULT_OUT_DIR, model: str | None = None,
     if stat["U_div"] is None:
         messages.append(stat.get("message", "no divergence"))
     else:
-        def pulsatile_steps():
-            system = system_()
-            pul = pulsatile(case, system, stat["U_div"], freq["omega11"], st, out_dir, files)
-            pul["omega11"] = freq["omega11"]
-            cc = cross_check(case, system, pul, st, out_dir, files)
-            pc = None
-            if st.poincare_points > 0 and pul.get("period2"):
-                pc = poincare_sweeps(case, system, pul, st, out_dir, files)
-            return {"pulsatile": _pulsatile_record(pul), "cross_check": cc, "poincare": pc}
-        steps35 = stages.run("pulsatile", pulsatile_steps, files)
-        pul, cc, pc = steps35["pulsatile"], steps35["cross_check"], steps35["poincare"]
+        live = {}
+
+        def pulsatile_step():
+            live["pul"] = pulsatile(case, system_(), stat["U_div"], freq["omega11"], st,
+                                    out_dir, files)
+            live["pul"]["omega11"] = freq["omega11"]
+            return _pulsatile_record(live["pul"])
+        pul = stages.run("pulsatile", pulsatile_step, files)
+
+        def live_pul():
+            """Step 3 with its live problems: as computed, or rebuilt from the stage."""
+            if "pul" not in live:
+                live["pul"] = _live_pulsatile(case, pul)
+            return live["pul"]
+        cc = stages.run("cross_check", lambda: cross_check(case, system_(), live_pul(), st,
+                                                           out_dir, files), files)
+        if st.poincare_points > 0 and pul.get("period2"):
+            pc = stages.run("poincare", lambda: poincare_sweeps(case, system_(), live_pul(),
+                                                                st, out_dir, files), files)
         if pul.get("message"):
             messages.append(pul["message"])
         if cc.get("message"):

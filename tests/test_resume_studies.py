@@ -16,6 +16,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from types import SimpleNamespace
 
 import casadi as ca
 import numpy as np
@@ -249,7 +250,8 @@ def _plate_stand_ins(pp, calls):
         return {"U_mean": 0.95 * U_div, "U_ratio": 0.95, "chi": st.chi, "omega_range": [1, 2],
                 "ramp": br, "period1": br, "pd_omegas": [1.2],
                 "period2": [("pulsatile_period2_pd1", br, object(), 1.2)],
-                "red": object(), "problem1": object(), "omega1_mean_flow": 1.0,
+                "red": object(), "problem1": SimpleNamespace(base_params=np.zeros(3)),
+                "omega1_mean_flow": 1.0,
                 "reduced_states": 6, "period2_summary": [{"name": "pulsatile_period2_pd1"}]}
 
     def internal(case, omega11, st, out_dir, files):
@@ -278,7 +280,7 @@ def test_plate_pulsatile_interrupted_and_resumed_equals_uninterrupted(tmp_path, 
     ref = pp.run(out_dir=tmp_path / "ref", **kw)
     assert calls == ["other", "imperfect", "pulsatile", "cross_check", "internal"]
     assert stage_files(tmp_path / "ref") == [
-        "first_mode.npz", "frequencies.npz", "imperfect_bifurcation.npz",
+        "cross_check.npz", "first_mode.npz", "frequencies.npz", "imperfect_bifurcation.npz",
         "internal_resonance.npz", "model.npz", "other_potential.npz", "pulsatile.npz",
         "slow_pulsation.npz", "static_stability.npz"]
     assert ref["divergence"]["U_div"] > 0 and any(
@@ -355,3 +357,33 @@ def test_dacron_physiological_claim4_sections_stored_and_reused(tmp_path, monkey
     out = dp.run_claim4(resume=True, **kw)
     assert comparable(out) == comparable(ref)
     assert "LP" in [s["kind"] for s in out["special_points"]]
+
+
+def test_plate_pulsatile_steps_4_5_resumed_on_rebuilt_problems(tmp_path, monkeypatch):
+    """The real quick steps 3-5 (the Ω continuation with its period-2 branches, the CVODES
+    cross-check and three-point stroboscopic sweeps, which Newton-correct period-2 orbits on
+    their live problems): Ctrl-C in the cross-check; the resumed run loads step 3 and runs
+    steps 4 and 5 on the problems rebuilt from the stored branches, with the summary of the
+    uninterrupted run (amplitudes and section values included: the rebuilt problem is the
+    same discretisation); the integration meets the continuation (its own check)."""
+    import studies.plate_pulsatile as pp
+    calls = []
+    stand = _plate_stand_ins(pp, calls)
+    for name in ("divergence_other_potential", "imperfect_step", "internal_resonance_step"):
+        monkeypatch.setattr(pp, name, stand[name])
+    st = dataclasses.replace(pp.QUICK, frc_U=(), slow_chis=(), poincare_points=3,
+                             chart_chis=(), scan_U_ratios=(0.95,),
+                             scan_chis=(0.03,))
+    kw = dict(quick=True, settings=st)
+    ref = pp.run(out_dir=tmp_path / "ref", **kw)
+    assert ref["cross_check"].get("relative_difference") is not None
+    real = pp.cross_check
+    monkeypatch.setattr(pp, "cross_check", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        pp.run(out_dir=tmp_path / "a", **kw)
+    monkeypatch.setattr(pp, "cross_check", real)
+    monkeypatch.setattr(pp, "pulsatile", must_not_run)
+    out = pp.run(out_dir=tmp_path / "a", resume=True, **kw)
+    assert comparable(out) == comparable(ref)
+    assert abs(out["cross_check"]["relative_difference"]) < 1e-3
+    assert len(out["poincare"]["sweeps"]["up"]) == 3 and out["poincare"]["n_compared"] >= 1
