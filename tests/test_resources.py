@@ -218,7 +218,7 @@ def test_refusal_counts_the_compiler_and_names_the_way_around_it(monkeypatch):
     monkeypatch.setattr(resources, "LONG_BUILD_S", 0.0)
     resources.check_build(*args, compile=True, what="model 'p4'", log=lines.append)
     assert len(lines) == 1 and "[casfsi] model 'p4': estimated build: integration ≈" in lines[0]
-    assert "C compiler (SX, -O2)" in lines[0] and "memory limit" in lines[0]
+    assert "C compiler (SX, -O2; none if cached)" in lines[0] and "memory limit" in lines[0]
     with verbosity.using(verbosity.QUIET):
         resources.check_build(*args, compile=True, log=lines.append)
     assert len(lines) == 1

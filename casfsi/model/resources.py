@@ -91,11 +91,12 @@ cost.
 **Time.** The integration's CPU time is estimated as 0.3 s + 0.8 µs per field-term product
 (measured: shell ×2 15 s, estimated 21; shell ×3 84 s, estimated 87; plates 5×5, 6×6 0.5,
 1.1 s wall, estimated 0.4, 0.8), the compiler's as above;
-a build estimated above :data:`LONG_BUILD_S` prints both estimates before it starts
+a build estimated above :data:`LONG_BUILD_S` (60 s) prints both estimates before it starts
 (:func:`check_build`, standard error, not at the quiet level; every build at the verbose
 level), e.g. for the shell ×3 ``[casfsi] model 'shell-isotropic-quiescent': estimated build:
 integration ≈ 1.2 GB, 1 min 27 s CPU (1.08e+08 field-term products, ≈ 1.67e+06 terms); C
-compiler (MX, -O2) ≈ 1.7 GB, 1 min 06 s CPU; memory limit 21.7 GB (available memory)``.
+compiler (MX, -O2; none if cached) ≈ 1.7 GB, 1 min 06 s CPU; memory limit 21.7 GB (available
+memory)``.
 
 **The limit** (:func:`resolve_memory_limit`): an explicit ``memory_limit`` (bytes, or a string
 such as ``"32G"``), else the environment variable ``CASFSI_MEMORY_LIMIT`` (same forms), else the
@@ -162,8 +163,10 @@ GCC_MX_BASE_SECONDS = 1.0
 SX_INSTRUCTIONS_PER_TERM = 23.0
 MX_C_BYTES_PER_TERM = 70.0
 MX_C_BASE_BYTES = 100_000
-#: builds estimated to take longer than this (s) print their estimate first
-LONG_BUILD_S = 10.0
+#: builds estimated to take longer than this (CPU s, integration and compiler) print their
+#: estimate first (the default plate, 29 dof, is estimated at 10 s: the superlinear compiler
+#: estimate on its 4× overestimated terms; measured 1.4 s)
+LONG_BUILD_S = 60.0
 
 
 class ResourceLimitError(CaseError):
@@ -463,8 +466,8 @@ def describe(est: BuildEstimate) -> str:
     cc = est.compile
     if cc is not None:
         if cc.flags:
-            text += (f"; C compiler ({cc.backend.upper()}, {cc.flags}) ≈ {_fmt(cc.bytes)}, "
-                     f"{_fmt_s(cc.seconds)}")
+            text += (f"; C compiler ({cc.backend.upper()}, {cc.flags}; none if cached) ≈ "
+                     f"{_fmt(cc.bytes)}, {_fmt_s(cc.seconds)}")
         else:
             text += "; not compiled (too large: CasADi's virtual machine)"
     return text
