@@ -105,14 +105,28 @@ def equations(model: Model, signals_fn, damping=None, backend: str = "sx",
         if model.param_names else ca.SX.zeros(0, 1)
     P = {nm: p[i] for i, nm in enumerate(model.param_names)}
     sig = signals_fn(t, P)
+    if backend == "mx":
+        # the signals (U(t), U̇(t), p_m(t), ...) enter the small terms as placeholders s with
+        # time derivatives ṡ, evaluated by their own Function of (t, p): ∂F/∂p is then
+        # ∂F/∂s ∂s/∂p (a few columns) instead of AD through every harmonic of U(t) in each
+        # entry of F (51-dof shell: an 11k-instruction SX Jacobian, 12 s of gcc -O2)
+        sig_names = list(sig)
+        S, Sd = ca.SX.sym("s", len(sig_names)), ca.SX.sym("s_dot", len(sig_names))
+        sig_exprs = ca.vertcat(*[ca.SX(sig[k]) for k in sig_names]) if sig_names \
+            else ca.SX.zeros(0, 1)
+        sig_fun = ca.Function("signals", [t, p], [sig_exprs, ca.jacobian(sig_exprs, t)],
+                              {"jac_penalty": 0})      # its Jacobian: a few rows, compact
+        sig_small = {k: S[i] for i, k in enumerate(sig_names)}
+    else:
+        sig_small = sig
     direct_mx = backend == "mx" and bool(model.direct or model.forces)
     if direct_mx and condense is not None:
         raise NotImplementedError("expression or force terms with inplane='quasi-static'")
     if condense is None:       # MX backend: the expression terms are differentiated in MX below
-        e = model.energies(q, qd, p, sig, roles=(Role.KINETIC, Role.GYROSCOPIC),
+        e = model.energies(q, qd, p, sig_small, roles=(Role.KINETIC, Role.GYROSCOPIC),
                            direct=not direct_mx)
     else:       # T without u̇, v̇; T and E_G do not involve y (checked by inplane_condensation)
-        e = model.energies(condense.embed(q), condense.embed(qd), p, sig,
+        e = model.energies(condense.embed(q), condense.embed(qd), p, sig_small,
                            roles=(Role.KINETIC, Role.GYROSCOPIC))
     L = sum((r.sign * v for r, v in e.items()), ca.SX(0))
     g = ca.gradient(L, qd)
@@ -123,18 +137,29 @@ def equations(model: Model, signals_fn, damping=None, backend: str = "sx",
     M = np.array(ca.evalf(Mx).full())
     Minv = np.linalg.inv(M)
     F_small = ca.gradient(L, q) - ca.mtimes(ca.jacobian(g, q), qd) - ca.jacobian(g, t)
+    if backend == "mx" and sig_names:           # ∂g/∂t through the signals: (∂g/∂s) ṡ
+        F_small = F_small - ca.mtimes(ca.jacobian(g, S), Sd)
     if model.forces and not direct_mx:
         if condense is not None:
             raise NotImplementedError("generalized-force terms with inplane='quasi-static'")
-        F_small = F_small + model.generalized_forces(q, qd, p, sig)
+        F_small = F_small + model.generalized_forces(q, qd, p, sig_small)
     dF_small = (ca.jacobian(F_small, q), ca.jacobian(F_small, qd))
     if backend == "mx":
-        small = ca.Function("small", [q, qd, t, p], [F_small, *dF_small])
+        # two Functions, not one with three outputs: a call node evaluates (and AD of it
+        # differentiates) every output, so f would compute ∂F/∂(q, q̇) too and ∂f/∂p would
+        # carry the p-derivatives of those N × N blocks (51-dof shell: 64k lines of C in
+        # jac_p, 30 s of gcc). jac_penalty 0: directional derivatives of F by its (sparse)
+        # SX Jacobian times the seeds; the default forward sweep seeds q and q̇ densely too
+        # (38 directions × the whole graph for ∂f/∂p: 53k lines of C)
+        small = ca.Function("small", [q, qd, t, p, S, Sd], [F_small], {"jac_penalty": 0})
+        small_d = ca.Function("small_d", [q, qd, t, p, S, Sd], list(dF_small))
         xs, t = ca.MX.sym("x", 2 * N), ca.MX.sym("t")       # MX inputs must be one symbol
         q, qd = xs[:N], xs[N:]
         p = ca.MX.sym("p", len(model.param_names))
         P = {nm: p[i] for i, nm in enumerate(model.param_names)}
-        F_small, dFq, dFqd = small(q, qd, t, p)
+        s_val, s_dot = sig_fun(t, p)
+        F_small = small(q, qd, t, p, s_val, s_dot)
+        dFq, dFqd = small_d(q, qd, t, p, s_val, s_dot)
         dF_small = (dFq, dFqd)
         if direct_mx:
             Fd, dFdq, dFdqd = direct_terms_mx(model, xs, t, p, signals_fn(t, P))

@@ -4,6 +4,11 @@ For large models (the 51-dof shell: 2.2 M scalar operations unrolled in SX) the 
 tables stay data: Π, ∇Π, ∇²Π are evaluated by gathers, elementwise products and constant
 sparse scatter matrices (C loops over stored indices, compiles in seconds), with the same
 numbers as :mod:`casfsi.model.potential`. Selected by ``equations(backend="mx")``.
+
+Degree ≤ 4 (plates, shells): Π and ∇Π through pair products (:func:`_pair_form`), ∇²Π as
+one contraction of its own coefficient tables with (1, y, y_k y_l) (:func:`_hessian_form`),
+so ∂f/∂x costs about 2–3 f (51-dof shell: 0.84 ms against f 0.35 ms; forming
+J_wᵀ Q̃ J_w from the pair form cost 1.7 ms).
 """
 from __future__ import annotations
 
@@ -116,13 +121,18 @@ def potential_derivatives_mx(model: Model, q, p, signals, roles=(Role.POTENTIAL,
                                                      -r.sign * v))
         tables.append((coefs[k], by_deg))
     if max((d for _, bd in tables for d in bd), default=0) <= 4:
-        Pi, grad, Hy = _pair_form(tables, y, ny)
+        Pi, grad = _pair_form(tables, y, ny)
+        Hy, g_euler = _hessian_form(tables, y, ny)
     else:
         Pi, grad, Hy = _gather_form(tables, y, ny)
+        g_euler = grad
     if K == 0:
         return Pi, grad, Hy
     Ja = ca.jacobian(aq, q) if x is None else ca.jacobian(aq, x)[:, :N]
-    gq, ga = grad[:N], grad[N:]
+    gq = grad[:N]
+    # ∂Π/∂a in the Hessian from the Hessian's own tables (Euler: ∇Π_d = ∇²Π_d y/(d − 1)),
+    # so ∂f/∂x does not evaluate the gradient's pair products as well
+    ga = g_euler[N:]
     Hqq, Hqa, Haa = Hy[:N, :N], Hy[:N, N:], Hy[N:, N:]
     hess = Hqq + ca.mtimes(Hqa, Ja) + ca.mtimes(Hqa, Ja).T + ca.mtimes([Ja.T, Haa, Ja])
     qs = ca.SX.sym("q", N)
@@ -130,14 +140,14 @@ def potential_derivatives_mx(model: Model, q, p, signals, roles=(Role.POTENTIAL,
     for k in range(K):
         Hk = ca.sparsify(ca.DM(ca.evalf(ca.hessian(a_sx[k], qs)[0])))
         hess = hess + ga[k] * Hk
-    return Pi, gq + ca.mtimes(Ja.T, ga), hess
+    return Pi, grad[:N] + ca.mtimes(Ja.T, grad[N:]), hess
 
 
 def _pair_form(tables, y, ny):
-    """Π, ∇Π, ∇²Π of polynomials of degree ≤ 4 in y through pair products w_p = y_i y_j:
-    Π = c0 + lᵀy + bᵀw + wᵀCy + ½wᵀQ̃w (Q̃ symmetric), so ∂Π/∂w = b + Cy + Q̃w =: g_w,
-    ∇Π = l + Cᵀw + J_wᵀ g_w and ∇²Π = J_wᵀQ̃J_w + J_wᵀC + CᵀJ_w + Σ_p g_w,p ∇²w_p, with
-    J_w = ∂w/∂y (two entries per row). Costs ~ the number of polynomial terms."""
+    """Π and ∇Π of polynomials of degree ≤ 4 in y through pair products w_p = y_i y_j:
+    Π = c0 + lᵀy + bᵀw + wᵀCy + ½wᵀQ̃w (Q̃ symmetric), so ∂Π/∂w = b + Cy + Q̃w =: g_w and
+    ∇Π = l + Cᵀw + J_wᵀ g_w, with J_w = ∂w/∂y (two entries per row). Costs ~ the number of
+    polynomial terms. (∇²Π: :func:`_hessian_form`.)"""
     pair_id: dict = {}
 
     def pid(i, j):
@@ -175,18 +185,7 @@ def _pair_form(tables, y, ny):
         ent.sort(key=lambda e: (e[1], e[0]))                 # column-major nonzero order
         spJ = ca.Sparsity.triplet(npair, ny, [e[0] for e in ent], [e[1] for e in ent])
         Jw = ca.MX(spJ, y[[e[2] for e in ent]] * ca.DM([e[3] for e in ent]))
-        eE = {}                        # Σ_p g_w,p ∇²w_p as a scatter of g_w
-        for p_, (i, j) in enumerate(pairs):
-            if i == j:
-                eE[((i, i), p_)] = 2.0          # ∂²(y_i²)/∂y_i² = 2
-            else:
-                eE[((i, j), p_)] = eE[((j, i), p_)] = 1.0
-        hE_keys = sorted({rc for rc, _ in eE}, key=lambda rc: (rc[1], rc[0]))
-        spE = ca.Sparsity.triplet(ny, ny, [r for r, _ in hE_keys], [c for _, c in hE_keys])
-        posE = {rc: k for k, rc in enumerate(hE_keys)}
-        SE = _summed(len(hE_keys), npair, [posE[rc] for rc, _ in eE], [p_ for _, p_ in eE],
-                     list(eE.values()))
-    Pi, grad, H = ca.MX(0), ca.MX.zeros(ny), ca.MX(ny, ny)
+    Pi, grad = ca.MX(0), ca.MX.zeros(ny)
     for cg, c0, lin, bw, C, Q in data:
         gPi = ca.MX(c0)
         gy = ca.MX.zeros(ny)
@@ -194,7 +193,6 @@ def _pair_form(tables, y, ny):
             lv = _summed(ny, 1, list(lin), [0] * len(lin), list(lin.values()))
             gPi += ca.dot(lv, y)
             gy += lv
-        gH = ca.MX(ny, ny)
         if npair and (bw or C or Q):
             gw = ca.MX.zeros(npair)
             if bw:
@@ -207,8 +205,6 @@ def _pair_form(tables, y, ny):
                 gPi += ca.dot(w, Cy)
                 gw += Cy
                 gy += ca.mtimes(Cm.T, w)
-                CJ = ca.mtimes(Cm.T, Jw)
-                gH += CJ + CJ.T
             if Q:
                 keys = list(Q)
                 Qt = _summed(npair, npair, [k[0] for k in keys] + [k[1] for k in keys],
@@ -217,11 +213,91 @@ def _pair_form(tables, y, ny):
                 Qw = ca.mtimes(Qt, w)
                 gPi += 0.5 * ca.dot(w, Qw)
                 gw += Qw
-                gH += ca.mtimes([Jw.T, Qt, Jw])
             gy += ca.mtimes(Jw.T, gw)
-            gH += ca.MX(spE, ca.mtimes(SE, gw))
-        Pi, grad, H = Pi + cg * gPi, grad + cg * gy, H + cg * gH
-    return Pi, grad, H
+        Pi, grad = Pi + cg * gPi, grad + cg * gy
+    return Pi, grad
+
+
+def _hessian_form(tables, y, ny):
+    """∇²Π of polynomials of degree ≤ 4 in y as one table contraction, and the gradient
+    g_E = Σ_d ∇²Π_d y/(d − 1) + l (= ∇Π, Euler's theorem for each degree d) from it.
+
+    With ∇²Π = L + Lᵀ (L lower triangular, half the diagonal), each monomial c y_i1 ... y_id
+    (i1 ≤ ... ≤ id) adds, for every pair of positions r < s, c × (the other factors) to
+    L[i_s, i_r]: a constant (d = 2), y_k (d = 3) or a pair product v_p = y_k y_l (d = 4).
+    So the nonzeros of L are h = h₂ + A₃ y + A₄ v with constant sparse A₃, A₄: one sparse
+    matrix-vector product over ≤ 6 entries per quartic term, instead of forming J_wᵀ Q̃ J_w
+    (two sparse matrix-matrix products) from the pair form of Π.
+    """
+    lkeys, parts = [], []          # per group: {degree: (L key, column, value)}, linear terms
+    for cg, by_deg in tables:
+        cols = {}
+        lin = np.zeros(ny)
+        for d, items in by_deg.items():
+            if d == 0 or not items:
+                continue
+            I = np.array([idx for idx, _ in items], dtype=np.int64).reshape(-1, d)
+            I.sort(axis=1)
+            v = np.array([val for _, val in items], dtype=float)
+            if d == 1:
+                np.add.at(lin, I[:, 0], v)
+                continue
+            rows, other = [], []
+            for r_ in range(d):
+                for s_ in range(r_ + 1, d):
+                    rest = [t_ for t_ in range(d) if t_ not in (r_, s_)]
+                    rows.append(I[:, s_] * ny + I[:, r_])
+                    if d == 3:
+                        other.append(I[:, rest[0]])
+                    elif d == 4:
+                        other.append(I[:, rest[0]] * ny + I[:, rest[1]])
+            key = np.concatenate(rows)
+            col = np.concatenate(other) if other else np.zeros(key.size, dtype=np.int64)
+            cols[d] = (key, col, np.tile(v, len(rows)))
+            lkeys.append(key)
+        parts.append((cg, cols, lin))
+    keys = np.unique(np.concatenate(lkeys)) if lkeys else np.zeros(0, dtype=np.int64)
+    order = np.lexsort((keys // ny, keys % ny))      # column-major order: (column, row)
+    nL = keys.size
+    cm_pos = np.empty(nL, dtype=np.int64)            # keys[i] is nonzero cm_pos[i] of L
+    cm_pos[order] = np.arange(nL)
+    lk = keys[order]
+    spL = ca.Sparsity.triplet(ny, ny, (lk // ny).tolist(), (lk % ny).tolist())
+    pkeys = [cols[4][1] for _, cols, _ in parts if 4 in cols]
+    pk = np.unique(np.concatenate(pkeys)) if pkeys else np.zeros(0, dtype=np.int64)
+    v_pairs = y[(pk // ny).tolist()] * y[(pk % ny).tolist()] if pk.size else None
+    h, hE, lin_all = ca.MX.zeros(nL), ca.MX.zeros(nL), ca.MX.zeros(ny)
+    for cg, cols, lin in parts:
+        gh, ghE = ca.MX.zeros(nL), ca.MX.zeros(nL)
+        for d, (key, col, val) in sorted(cols.items()):
+            rows = cm_pos[np.searchsorted(keys, key)]
+            if d == 2:
+                c2 = np.zeros(nL)
+                np.add.at(c2, rows, val)
+                term = ca.MX(ca.DM(c2))
+                gh, ghE = gh + term, ghE + term
+                continue
+            if d == 3:
+                A, arg = _csc(nL, ny, rows, col, val), y
+            else:
+                A, arg = _csc(nL, pk.size, rows, np.searchsorted(pk, col), val), v_pairs
+            term = ca.mtimes(A, arg)
+            gh, ghE = gh + term, ghE + term / (d - 1)
+        h, hE = h + cg * gh, hE + cg * ghE
+        if np.any(lin):
+            lin_all = lin_all + cg * ca.DM(lin)
+    L, LE = ca.MX(spL, h), ca.MX(spL, hE)
+    return L + L.T, ca.mtimes(LE, y) + ca.mtimes(LE.T, y) + lin_all
+
+
+def _csc(nrow, ncol, rows, cols, vals) -> ca.DM:
+    """Sparse DM (nrow × ncol) from triplets, duplicates summed (scipy's CSC assembly)."""
+    from scipy.sparse import coo_matrix
+    A = coo_matrix((vals, (rows, cols)), shape=(nrow, ncol)).tocsc()
+    A.sum_duplicates()
+    A.sort_indices()
+    sp = ca.Sparsity(nrow, ncol, A.indptr.tolist(), A.indices.tolist())
+    return ca.DM(sp, A.data.tolist())
 
 
 def _gather_form(tables, y, ny):
