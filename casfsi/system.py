@@ -118,7 +118,11 @@ class System:
             funs.append(ca.Function(f"obs_{c_name(oname)}", [t, x, p], [expr], ["t", "x", "p"],
                                     ["y"]))
         self.symbolic_functions = {fn.name(): fn for fn in funs}
-        built = compile_functions(funs, prefix=c_name(self.name), compile=compile)
+        # MX systems: the library carries the Jacobian pattern of rhs, so solvers calling the
+        # compiled rhs (CVODES' Newton matrix) see ∂f/∂x sparse instead of dense
+        sparse_rhs = ("rhs",) if isinstance(f_expr, ca.MX) else ()
+        built = compile_functions(funs, prefix=c_name(self.name), compile=compile,
+                                  with_jac_sparsity=sparse_rhs)
         self.functions = built.functions
         self.compiled = built.compiled
         self.library = built.library

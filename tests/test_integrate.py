@@ -230,3 +230,31 @@ def test_mx_integrator_newton_matrix_is_one_jac_x_call():
     for r, g in zip(ref, got):       # same formulas, rounding-level differences only
         np.testing.assert_allclose(np.asarray(ca.DM(g).full()), np.asarray(ca.DM(r).full()),
                                    rtol=1e-13, atol=1e-15)
+
+
+def test_mx_integrator_newton_matrix_has_the_pattern_of_jac_x():
+    """The compiled library of an MX System carries the Jacobian pattern of its rhs, so CVODES'
+    Newton matrix (jacF) is sparse with the pattern of ∂f/∂x (not dense n × n), and the run
+    equals the SX twin's."""
+    x, t, p = ca.MX.sym("x", 4), ca.MX.sym("t"), ca.MX.sym("p", 1)
+    f = ca.vertcat(x[1], -0.1 * x[1] - x[0] - x[0] ** 3 + 0.2 * ca.cos(p[0] * t),
+                   x[3], -0.1 * x[3] - 2.0 * x[2])           # two uncoupled oscillators
+    mx = System.from_expr(f, x, p, t, param_names=["Omega"], defaults=[1.1],
+                          forcing_parameter="Omega", name="two_osc_mx_pattern")
+    if not mx.compiled:
+        pytest.skip("no C compiler")
+    xs, ts, ps = ca.SX.sym("x", 4), ca.SX.sym("t"), ca.SX.sym("p", 1)
+    fs = ca.vertcat(xs[1], -0.1 * xs[1] - xs[0] - xs[0] ** 3 + 0.2 * ca.cos(ps[0] * ts),
+                    xs[3], -0.1 * xs[3] - 2.0 * xs[2])
+    sx = System.from_expr(fs, xs, ps, ts, param_names=["Omega"], defaults=[1.1],
+                          forcing_parameter="Omega", name="two_osc_sx_pattern")
+    pattern = mx.functions["jac_x"].sparsity_out(0)
+    assert pattern.nnz() == 6                       # (0,1) (1,0) (1,1) (2,3) (3,2) (3,3)
+    assert mx.functions["rhs"].sparsity_jac(1, 0) == pattern
+    jf = integrator_for(mx)._function((0.5, 1.0)).get_function("jacF")
+    assert jf.sparsity_out(0) == pattern
+    x0 = [0.3, -0.1, 0.2, 0.0]
+    a = simulate(sx, x0, periods=3, samples_per_period=8, settings=TIGHT)
+    b = simulate(mx, x0, periods=3, samples_per_period=8, settings=TIGHT)
+    assert a.ok and b.ok
+    np.testing.assert_allclose(b.x, a.x, rtol=0, atol=1e-8)

@@ -505,10 +505,12 @@ def _scaled_ode_mx(system) -> ca.Function:
     (∂f/∂t by AD in CasADi's in-memory virtual machine, ``jac_p`` compiled) for anything that
     asks for sensitivities.
 
-    The compiled calls carry no sparsity pattern, so jacF returns a dense nx × nx matrix
-    (seeded with all nx directions in one sweep, see ``Integrator._function``): for the
-    102-state shell its factorisation is negligible next to one jac_x call; for systems of
-    many hundred states the dense Newton matrix would become the cost.
+    The System's library carries the Jacobian pattern of its compiled ``rhs``
+    (``compile_functions(with_jac_sparsity=)``), so jacF has the pattern of ∂f/∂x and CVODES
+    factorizes it sparse (102-state shell: 2.8k nonzeros, 0.15 ms per factorization against
+    0.74 ms dense). A library without the pattern (the in-memory fallback, or an external
+    built elsewhere) gives a dense jacF, seeded with all nx directions in one sweep (see
+    ``Integrator._function``): same results, slower factorizations.
     """
     n, n_p = system.n_states, system.n_params
     rhs, jac_x, jac_p = (system.functions[k] for k in ("rhs", "jac_x", "jac_p"))

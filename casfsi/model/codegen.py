@@ -75,11 +75,15 @@ def find_compiler() -> str | None:
     return None
 
 
-def content_hash(functions: list[ca.Function], flags=DEFAULT_FLAGS) -> str:
-    """SHA-256 of the Functions' serialized form, flags and CasADi version (hex, 20 chars)."""
+def content_hash(functions: list[ca.Function], flags=DEFAULT_FLAGS,
+                 with_jac_sparsity=()) -> str:
+    """SHA-256 of the Functions' serialized form, flags and CasADi version (hex, 20 chars)
+    (and the names given ``with_jac_sparsity``, when any)."""
     h = hashlib.sha256()
     h.update(ca.__version__.encode())
     h.update(" ".join(flags).encode())
+    if with_jac_sparsity:
+        h.update(("jac_sparsity:" + ",".join(sorted(with_jac_sparsity))).encode())
     for fun in functions:
         h.update(fun.name().encode())
         h.update(fun.serialize().encode())
@@ -106,7 +110,8 @@ class CompiledSet:
 
 
 def compile_functions(functions: list[ca.Function], prefix: str = "casfsi",
-                      flags=DEFAULT_FLAGS, compile: bool = True) -> CompiledSet:
+                      flags=DEFAULT_FLAGS, compile: bool = True,
+                      with_jac_sparsity=()) -> CompiledSet:
     """Generate C for ``functions``, compile once into the cache and load them back.
 
     Parameters
@@ -115,6 +120,10 @@ def compile_functions(functions: list[ca.Function], prefix: str = "casfsi",
     prefix : readable part of the library file name
     flags : compiler flags (part of the cache key)
     compile : False returns the in-memory Functions (no C)
+    with_jac_sparsity : names of Functions whose Jacobian sparsity patterns are written into
+        the library, so the loaded ``external`` knows them (a compiled call is otherwise
+        dense for CasADi's AD and solvers: e.g. CVODES' Newton matrix of an MX System's
+        ``rhs``); part of the cache key
 
     >>> import casadi as ca
     >>> x = ca.SX.sym("x"); f = ca.Function("sq", [x], [x**2])
@@ -132,7 +141,8 @@ def compile_functions(functions: list[ca.Function], prefix: str = "casfsi",
                           "in-memory virtual machine: same results, slower evaluation",
                           RuntimeWarning, stacklevel=2)
         return CompiledSet(mem, False, None, 0.0, False)
-    key = content_hash(functions, flags)
+    with_jac_sparsity = tuple(n for n in with_jac_sparsity if n in mem)
+    key = content_hash(functions, flags, with_jac_sparsity)
     lib = cache_dir() / f"{prefix}_{key}.so"
     t0 = time.perf_counter()
     problem = _check_cached(lib, key, functions)
@@ -144,7 +154,7 @@ def compile_functions(functions: list[ca.Function], prefix: str = "casfsi",
             build_flags = _flags_for_size(_instructions(functions), flags)
             if build_flags is None:
                 return CompiledSet(mem, False, None, time.perf_counter() - t0, False)
-            _build(functions, lib, cc, build_flags, key)
+            _build(functions, lib, cc, build_flags, key, with_jac_sparsity)
         loaded = {n: ca.external(n, str(lib)) for n in names}
         problem = _probe(loaded, mem)
         if problem is None:
@@ -290,7 +300,7 @@ def _warn_rebuild(lib: Path, reason: str) -> None:
                   RuntimeWarning, stacklevel=3)
 
 
-def _build(functions, lib: Path, cc: str, flags, key: str) -> None:
+def _build(functions, lib: Path, cc: str, flags, key: str, with_jac_sparsity=()) -> None:
     """Write C for ``functions``, compile it to ``lib`` and write its integrity record, each
     atomically. The compiler runs in the build folder on relative names, so the library bytes
     do not depend on the temporary folder's name."""
@@ -300,7 +310,7 @@ def _build(functions, lib: Path, cc: str, flags, key: str) -> None:
         # no comments: CasADi writes every index list of MX gathers into them (2x the size)
         gen = ca.CodeGenerator(cname, {"with_header": False, "verbose": False})
         for fun in functions:
-            gen.add(fun)
+            gen.add(fun, fun.name() in with_jac_sparsity)
         gen.generate(str(work) + os.sep)
         cmd = [cc, *flags, cname, "-o", lib.name, "-lm"]
         res = subprocess.run(cmd, capture_output=True, text=True, cwd=work)
