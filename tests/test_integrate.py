@@ -258,3 +258,21 @@ def test_mx_integrator_newton_matrix_has_the_pattern_of_jac_x():
     b = simulate(mx, x0, periods=3, samples_per_period=8, settings=TIGHT)
     assert a.ok and b.ok
     np.testing.assert_allclose(b.x, a.x, rtol=0, atol=1e-8)
+
+
+def test_max_order_reaches_cvodes(linear):
+    """``max_order`` limits CVODES' BDF order: on the smooth linear oscillator order ≤ 2 needs
+    many more steps than the default (≤ 5) for the same tolerance, and both runs meet the
+    closed form."""
+    base = IntegratorSettings(rtol=1e-8, atol=1e-10)
+    runs = {mo: simulate(linear, [0.0, 0.0], periods=5, samples_per_period=16,
+                         settings=IntegratorSettings(rtol=1e-8, atol=1e-10, max_order=mo))
+            for mo in (None, 2)}
+    assert runs[None].stats["steps"] == simulate(linear, [0.0, 0.0], periods=5,
+                                                  samples_per_period=16,
+                                                  settings=base).stats["steps"]
+    # BDF2's local error ~h³ against BDF5's ~h⁶: measured ~3x the steps here; assert 1.5x
+    assert runs[2].stats["steps"] > 1.5 * runs[None].stats["steps"]
+    for tr in runs.values():
+        assert tr.ok
+        np.testing.assert_allclose(tr["x"], linear_closed_form(linear, tr.t)[0], atol=1e-5)

@@ -63,9 +63,11 @@ def per_call_overhead(system, calls: int | None = None) -> dict:
 
 def run(n_masses: int = 50, periods: float = 200.0, rtol: float = 1e-8, atol: float = 1e-10,
         samples_per_period: int = 16, scipy: bool = True, reference: bool = True,
-        repeats: int = 3, case: str | None = None) -> dict:
+        repeats: int = 3, case: str | None = None, max_order: int | None = None) -> dict:
     """Time both integrators on the chain (or on ``case``, a plate or shell case name or
     path: :meth:`casfsi.System.from_case`, from rest); returns a JSON-ready summary.
+    ``max_order``: CVODES' maximum BDF order (default 5; scipy's BDF has no such option:
+    its order stays ≤ 5).
 
     Bookkeeping: both solvers are timed only after every build (the System's C code and the
     CVODES integrator are built before the clock starts; scipy needs no build); each run is
@@ -86,7 +88,7 @@ def run(n_masses: int = 50, periods: float = 200.0, rtol: float = 1e-8, atol: fl
         import casfsi.model.from_case  # noqa: F401  (registers System.from_case)
         s = System.from_case(case)
     build_sys = time.perf_counter() - t0
-    st = IntegratorSettings(method="bdf", rtol=rtol, atol=atol)
+    st = IntegratorSettings(method="bdf", rtol=rtol, atol=atol, max_order=max_order)
     x0 = np.zeros(s.n_states)
     first = simulate(s, x0, periods=1, samples_per_period=1, settings=st)  # builds the integrator
     build_int = first.timing["build_s"] - s.build_s
@@ -99,6 +101,7 @@ def run(n_masses: int = 50, periods: float = 200.0, rtol: float = 1e-8, atol: fl
     out = {"case": f"chain{n_masses}" if case is None else str(case),
            "parameters": dict(tr.params), "n_states": s.n_states,
            "periods": periods, "tolerances": {"rtol": rtol, "atol": atol}, "repeats": repeats,
+           "max_order": max_order,
            "timing": {"build_s": build_sys + build_int, "build_system_s": build_sys,
                       "build_integrator_s": build_int, "wall_s": ours["wall_s"],
                       "cpu_s": ours["cpu_s"], "steps": ours["steps"],
@@ -162,11 +165,14 @@ def main(argv=None):
     ap.add_argument("--rtol", type=float, default=1e-8)
     ap.add_argument("--atol", type=float, default=1e-10)
     ap.add_argument("--no-scipy", action="store_true")
+    ap.add_argument("--max-order", type=int, default=None,
+                    help="CVODES' maximum BDF order (default 5; 3 halves the shells' cost)")
     ap.add_argument("--repeats", type=int, default=3, help="runs per solver (median reported)")
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args(argv)
     out = run(args.masses, args.periods, args.rtol, args.atol, scipy=not args.no_scipy,
-              repeats=args.repeats, case=args.case, reference=not args.no_reference)
+              repeats=args.repeats, case=args.case, reference=not args.no_reference,
+              max_order=args.max_order)
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(out, indent=1))

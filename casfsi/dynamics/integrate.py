@@ -55,7 +55,10 @@ class IntegratorSettings:
     newton_scheme : str, "direct" (exact Jacobian, factorised) or a Krylov method
     chunk : int, output samples per integrator call (granularity of progress and of the
         samples kept on a failure)
-    max_order : int or None, maximum multistep order (None: CVODES default, 5 BDF / 12 Adams)
+    max_order : int or None, maximum multistep order (None: CVODES default, 5 BDF / 12 Adams).
+        Lightly damped structures with fast modes (the shells) run faster with BDF ≤ 3:
+        orders 4, 5 are not stable near the imaginary axis and CVODES pays in rejected steps
+        (51-dof shell, rtol 1e-8: max_order 3 takes 0.67× the steps and half the CPU)
     nonlinear_solver : "newton" (exact Jacobian) or "functional" (fixed point; non-stiff only)
 
     >>> IntegratorSettings(rtol=1e-10).method
@@ -102,7 +105,10 @@ class IntegratorSettings:
                 "linear_solver": self.linear_solver, "disable_internal_warnings": True,
                 "nonlinear_solver_iteration": self.nonlinear_solver}
         if self.max_order is not None:
+            # CasADi 3.8's cvodes reads "max_order" (CVodeSetMaxOrd); its documented
+            # "max_multistep_order" has no effect (measured: the same steps for orders 1-5)
             opts["max_multistep_order"] = int(self.max_order)
+            opts["max_order"] = float(self.max_order)
         return opts
 
     def as_dict(self) -> dict:
