@@ -177,7 +177,7 @@ def response_period(red, U: float, Omega: float, chi: float, p_s: float, h: floa
     p = red.params({"flow.U": U, "flow.ratio": chi, "flow.Omega": Omega, "pressure.p_mean": p_s})
     c0 = time.process_time()
     tr = simulate(red, x0, p, periods=periods, samples_per_period=samples, transient=transient,
-                  settings=IntegratorSettings(rtol=1e-9, atol=1e-12 * h, max_order=2))
+                  settings=IntegratorSettings(rtol=1e-9, atol=1e-12 * h))
     out = {"Omega": Omega, "status": tr.status, "cpu_s": time.process_time() - c0}
     if not tr.ok:
         out.update(period=None, message=tr.message)

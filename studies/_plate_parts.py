@@ -386,7 +386,7 @@ def internal_resonance(system, U: float, Omega: float, chi: float, h: float, *,
     x0 = np.zeros(system.n_states)
     for i in w_indices(system):
         x0[i] = 0.01 * h
-    ist = IntegratorSettings(rtol=rtol, atol=1e-12 * h, max_order=2)
+    ist = IntegratorSettings(rtol=rtol, atol=1e-12 * h)
     t0 = time.perf_counter()
     tr = simulate(system, x0, p, periods=periods, samples_per_period=samples,
                   transient=transient, settings=ist)

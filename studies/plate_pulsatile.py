@@ -876,7 +876,7 @@ def cross_check(case, system, pul: dict, st: StudySettings, out_dir: Path, files
     p_full = system.params(dict(zip(red.param_names, pr)))
     x0 = np.zeros(system.n_states)
     x0[system.state_index("w1,1")] = 0.05 * h
-    ist = IntegratorSettings(rtol=st.sim_rtol, atol=1e-12, max_order=2)
+    ist = IntegratorSettings(rtol=st.sim_rtol, atol=1e-12)
     t0 = time.perf_counter()
     tr = simulate(system, x0, p_full, periods=4, samples_per_period=128,
                   transient=st.sim_periods, settings=ist)
@@ -958,7 +958,7 @@ def poincare_sweeps(case, system, pul: dict, st: StudySettings, out_dir: Path,
     x0 = np.zeros(system.n_states)
     x0[i] = 0.05 * h
     ds = DiagramSettings(transient=st.poincare_transient, record=8, perturbation=1e-6)
-    ist = IntegratorSettings(rtol=st.sim_rtol, atol=1e-12, max_order=2)
+    ist = IntegratorSettings(rtol=st.sim_rtol, atol=1e-12)
     log(f"step 5: stroboscopic diagrams of the full System, Ω/ω11 from {values[0] / w11:.4f} "
         f"to {values[-1] / w11:.4f} ({len(values)} values, up and down)")
     t0 = time.perf_counter()
