@@ -23,6 +23,10 @@ from typing import Callable
 def atomic_write(path, write: Callable[[Path], None], *, suffix: str = ".tmp") -> Path:
     """Create ``path`` atomically from ``write(tmp)``, which fills the temporary file ``tmp``.
 
+    A symlink is followed and the file it names is replaced (the link stays); a target that
+    is a directory, device, FIFO or socket is never replaced (``IsADirectoryError`` /
+    ``FileExistsError``, before ``write`` runs).
+
     Parameters
     ----------
     path : target file; its folder must exist
@@ -35,7 +39,7 @@ def atomic_write(path, write: Callable[[Path], None], *, suffix: str = ".tmp") -
     >>> atomic_write(d / "a.txt", lambda tmp: tmp.write_text("ok")).read_text()
     'ok'
     """
-    path = Path(path)
+    path = _regular_target(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix, dir=path.parent)
     os.close(fd)
     try:
@@ -45,6 +49,18 @@ def atomic_write(path, write: Callable[[Path], None], *, suffix: str = ".tmp") -
         if os.path.exists(tmp):
             os.unlink(tmp)
     return path
+
+
+def _regular_target(path) -> Path:
+    """The file an atomic write replaces: ``path`` with symlinks resolved; an existing
+    directory, device, FIFO or socket there is an error (never replaced)."""
+    target = Path(os.path.realpath(path))
+    if target.is_dir():
+        raise IsADirectoryError(f"{path}: is a directory; not replaced")
+    if os.path.lexists(target) and not stat.S_ISREG(os.stat(target).st_mode):
+        raise FileExistsError(f"{path}: exists and is not a regular file (device, FIFO or "
+                              f"socket); not replaced")
+    return target
 
 
 def atomic_write_text(path, text: str) -> Path:
@@ -61,11 +77,7 @@ def write_json(path, obj) -> Path:
     ``FileExistsError``). A replaced file keeps its permissions; a new one gets 0o666 minus the
     umask, as ``open`` would. The folder must exist."""
     from .jsonutil import to_jsonable
-    target = Path(os.path.realpath(path))
-    if target.is_dir():
-        raise IsADirectoryError(f"{path}: is a directory, not a JSON file")
-    if target.exists() and not target.is_file():
-        raise FileExistsError(f"{path}: exists and is not a regular file; not replaced")
+    target = _regular_target(path)
     text = json.dumps(to_jsonable(obj), indent=2, allow_nan=False)
     mode = (stat.S_IMODE(os.stat(target).st_mode) if target.exists()
             else 0o666 & ~_umask())

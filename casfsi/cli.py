@@ -176,6 +176,7 @@ def main(argv=None) -> int:
         return 2
     try:
         apply_set_parameters(args, args._set_parameters)
+        check_output_paths(args)
     except CommandError as err:
         print(f"casfsi: error: {args.command}: {err}", file=sys.stderr)
         return 2
@@ -184,6 +185,43 @@ def main(argv=None) -> int:
         warnings.simplefilter("always", CaseWarning)
         warnings.showwarning = lambda message, *a, **k: _show_warning(message, collected)
         return _execute(args, collected)
+
+
+#: The output files of a run by option (``--out`` of ``codegen`` is a folder, not a file).
+_OUTPUT_FILES = ("json", "plot", "out")
+
+
+def check_output_paths(args) -> None:
+    """Before anything is computed: no two output files of the run are the same file, and
+    none is the case file the run reads (which it would replace). The checkpoint file of
+    ``static``/``frc`` (``--checkpoint PATH``, saved as ``PATH`` or ``PATH.npz``) is checked
+    as an output (a directory, device or FIFO there is never replaced) and against the
+    others. Raises CommandError naming the options."""
+    from .commands.common import check_output_file
+    outputs = []
+    for name in _OUTPUT_FILES:
+        value = getattr(args, name, None)
+        if isinstance(value, (str, os.PathLike)) and not os.path.isdir(value):
+            outputs.append((f"--{name}", str(value)))
+    ck = getattr(args, "checkpoint", None)
+    if args.command in ("static", "frc") and ck:
+        saved = ck if str(ck).endswith(".npz") else f"{ck}.npz"
+        check_output_file(saved, "--checkpoint")
+        outputs.append(("--checkpoint", saved))
+    seen = {}
+    for option, value in outputs:
+        real = os.path.realpath(value)
+        if real in seen:
+            raise CommandError(f"{seen[real][0]} {seen[real][1]} and {option} {value}: the same "
+                               f"file; give each output its own name")
+        seen[real] = (option, value)
+    case = getattr(args, "case", None)
+    if isinstance(case, str) and os.path.isfile(case):
+        real = os.path.realpath(case)
+        if real in seen:
+            option, value = seen[real]
+            raise CommandError(f"{option} {value}: is the case file this run reads; it would "
+                               f"be replaced: choose another name")
 
 
 def _show_warning(message, collected: list):
@@ -233,6 +271,16 @@ def _execute_run(args, collected) -> int:
         return 130
     except BrokenPipeError:  # output piped into e.g. `head`: stop quietly
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
+    except OSError as err:   # the file system or the machine failed the run (disk full, ...)
+        where = f"{err.filename}: " if getattr(err, "filename", None) else ""
+        print(f"casfsi: failed: {args.command}: {type(err).__name__}: {where}"
+              f"{err.strerror or err}", file=sys.stderr)
+        return 1
+    except MemoryError:
+        print(f"casfsi: failed: {args.command}: out of memory (MemoryError); a smaller basis "
+              f"or CASFSI_MEMORY_LIMIT below the free memory refuses such builds before they "
+              f"start", file=sys.stderr)
         return 1
     return 0
 

@@ -413,3 +413,123 @@ def test_a_static_state_that_fails_is_a_failed_run(tmp_path, capsys, monkeypatch
     assert_error(["static", *PLATE, "--param", "flow.U", "--to", "2", "--json", "s.json"],
                  capsys, "static state not reached", "fold at load factor 0.4", code=1)
     assert json.loads((tmp_path / "s.json").read_text())["static"]["status"] == "fold"
+
+
+# ================================================================ re-probe (a16): the gaps found
+def test_json_path_ending_in_a_separator_names_a_folder(tmp_path, capsys):
+    """``--json newdir/`` used to write a file named ``newdir``."""
+    assert_error(["info", *PLATE, "--no-build", "--json", "newdir/"], capsys, "--json", "newdir/",
+                 "names a folder", "newdir/result.json")
+    assert not (tmp_path / "newdir").exists()
+
+
+def test_json_onto_the_case_file_is_refused(tmp_path, capsys):
+    """``--json case.toml`` used to replace the case file the run read with its summary."""
+    path = case_file(tmp_path, "plate_pulsatile")
+    before = (tmp_path / "case.toml").read_bytes()
+    assert_error(["info", path, "--no-build", "--json", "case.toml"], capsys,
+                 "--json case.toml", "is the case file this run reads")
+    assert (tmp_path / "case.toml").read_bytes() == before
+
+
+@pytest.mark.parametrize("argv,words", [
+    (UEDA + ["--plot", "s.png", "--json", "s.png"], ["--json s.png and --plot s.png",
+                                                     "the same file"]),
+    (UEDA + ["--out", "s.npz", "--json", "s.npz"], ["--json s.npz and --out s.npz"]),
+    (["static", *PLATE, "--param", "flow.U", "--to", "2", "--checkpoint", "c", "--json",
+      "c.npz"], ["--json c.npz and --checkpoint c.npz"]),
+])
+def test_two_outputs_on_one_file_are_refused(tmp_path, capsys, argv, words):
+    """The figure used to overwrite the summary (or the trajectory), each written in turn."""
+    assert_error(argv, capsys, *words)
+    assert not list(tmp_path.iterdir())
+
+
+def test_static_checkpoint_onto_a_fifo_is_refused_before_the_run(tmp_path, capsys):
+    """``--checkpoint ck`` is saved as ``ck.npz``; a FIFO there used to be replaced by the
+    branch after the run."""
+    os.mkfifo(tmp_path / "ck.npz")
+    assert_error(["static", *PLATE, "--param", "flow.U", "--to", "2", "--checkpoint", "ck"],
+                 capsys, "--checkpoint ck.npz", "not a regular file")
+    assert stat.S_ISFIFO(os.lstat(tmp_path / "ck.npz").st_mode)
+
+
+def test_atomic_write_never_replaces_a_non_regular_file_and_follows_links(tmp_path):
+    """The writer under every checkpoint (Branch.save, sweep steps, trajectories)."""
+    from casfsi.atomic import atomic_write_text
+    os.mkfifo(tmp_path / "fifo")
+    (tmp_path / "adir").mkdir()
+    with pytest.raises(FileExistsError, match="not a regular file"):
+        atomic_write_text(tmp_path / "fifo", "x")
+    with pytest.raises(IsADirectoryError):
+        atomic_write_text(tmp_path / "adir", "x")
+    assert stat.S_ISFIFO(os.lstat(tmp_path / "fifo").st_mode) and (tmp_path / "adir").is_dir()
+    (tmp_path / "real.txt").write_text("old")
+    os.symlink("real.txt", tmp_path / "link.txt")
+    atomic_write_text(tmp_path / "link.txt", "new")
+    assert (tmp_path / "link.txt").is_symlink() and (tmp_path / "real.txt").read_text() == "new"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["adir", "fifo", "link.txt", "real.txt"]
+
+
+@pytest.mark.parametrize("argv,words", [
+    (UEDA + ["--duration", "3"], ["--periods 2 --duration 3", "give one"]),
+    (UEDA[:2] + ["--duration", "3"], ["--duration", "example:ueda is forced"]),
+    (["simulate", "example:lorenz", "--periods", "3"], ["--periods", "autonomous"]),
+    (UEDA + ["--x0", "x=nan"], ["--x0", "must be finite", "[nan]"]),
+    (POINCARE + ["--x0", "x=inf"], ["--x0", "must be finite"]),
+    (["lyapunov", "example:ueda", "--x0", "xd=nan"], ["--x0", "must be finite"]),
+    ([a if a != "6" else "5" for a in POINCARE], ["--from 5 --to 5", "the same value"]),
+    (POINCARE + ["--section", "x=0"], ["--section x=0", "forced", "stroboscopic"]),
+    (POINCARE + ["--coordinate", "zz"], ["--coordinate zz", "not a state", "'xd'"]),
+])
+def test_dynamics_options_that_were_ignored_or_failed_late(capsys, argv, words):
+    """Each used to run: a second duration ignored, a NaN start reported as a CVODES failure
+    (exit 1), a one-value sweep, a section or coordinate of a forced run ignored."""
+    assert_error(argv, capsys, *words)
+
+
+@pytest.mark.parametrize("sub,words", [
+    (("m = [1, 2, 3]", "m = [1, 2, " + "9" * 30 + "]"), ["basis.w.m", "<= 10000", "1e+30"]),
+    (("n = [1, 2, 3]", "n = [1, 20000]"), ["basis.w.n", "<= 10000"]),
+])
+def test_wave_numbers_beyond_any_buildable_basis(tmp_path, capsys, sub, words):
+    """A 30-digit mode index used to pass --no-build (the build would never end)."""
+    path = case_file(tmp_path, "plate_pulsatile", sub)
+    assert_error(["info", path, "--no-build"], capsys, *words)
+
+
+def test_imperfection_wave_number_bound(tmp_path, capsys):
+    path = case_file(tmp_path, "dacron_modal", ("m = 124, n = 0", "m = 124000, n = 0"))
+    assert_error(["info", path, "--no-build"], capsys, "imperfection.w0.m", "<= 10000")
+
+
+@pytest.mark.parametrize("how", [["--set", "flow.U=300"], []])
+def test_implausible_flow_speed_is_warned(tmp_path, capsys, how):
+    """U = 300 m/s with the harmonic ratio 0.01: peak 300 · 1.01 = 303 m/s > 100 m/s."""
+    path = PLATE[0] if how else case_file(tmp_path, "plate_pulsatile", ("U = 0.0", "U = 300.0"))
+    rc, _, err = cli(["info", path, "--no-build", *how, "--json", "w.json"], capsys)
+    assert rc == 0
+    line = one_line(err, "casfsi: warning:")
+    assert "flow.U = 300 m/s (peak 303 m/s)" in line and "100 m/s" in line
+    assert json.loads((tmp_path / "w.json").read_text())["warnings"] == [
+        line.removeprefix("casfsi: warning: ")]
+
+
+def test_an_os_error_during_the_run_is_one_line_exit_1(tmp_path, capsys, monkeypatch):
+    """A full disk while a command writes (stand-in: the command raises ENOSPC): one line
+    ``casfsi: failed: ...`` naming the file, exit status 1, no traceback."""
+    import errno
+    from casfsi.commands import simulate
+
+    def full(args):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), "traj.npz")
+    monkeypatch.setattr(simulate, "run", full)
+    from casfsi.cli import build_parser
+    monkeypatch.setattr("casfsi.cli.build_parser", lambda: _patched(build_parser(), full))
+    assert_error(UEDA, capsys, "simulate: OSError: traj.npz", "No space left on device", code=1)
+
+
+def _patched(parser, run):
+    for action in parser._subparsers._group_actions:
+        action.choices["simulate"].set_defaults(_run=run)
+    return parser

@@ -12,6 +12,10 @@ THIN_RATIO = 0.1       #: h / (smallest in-plane length or R) above which thin t
 IMPERFECTION_H = 10.0  #: |w0 amplitude| / h above which moderate-rotation theory fails
 HOOP_STRAIN = 0.2      #: p̄ R / (E_θ h) above which the small-strain wall theory fails
 ZETA_MAX = 1.0         #: modal damping ratio above which a mode is overdamped
+#: Peak flow speed, m/s, above which a case is implausible: vascular flows stay below
+#: 2 m/s and liquid piping below about 30 m/s; the fluid models are incompressible (Mach 0.3
+#: in air is 100 m/s).
+FLOW_SPEED_MAX = 100.0
 
 
 def plausibility_warnings(case) -> list[str]:
@@ -21,7 +25,7 @@ def plausibility_warnings(case) -> list[str]:
     densities against :data:`PLAUSIBLE`; thin-wall theory (h ≤ 0.1 × the bay size, or × R
     and L); imperfection amplitudes ≤ 10 h (the theory is of moderate rotations about w0 of
     the order of h); the hoop strain p̄ R/(E_θ h) of a pressurised shell ≤ 0.2 (small
-    strains); modal damping ratios ζ ≤ 1.
+    strains); modal damping ratios ζ ≤ 1; peak flow speeds ≤ :data:`FLOW_SPEED_MAX`.
 
     >>> plausibility_warnings(load_case("dacron-modal"))
     []
@@ -63,6 +67,12 @@ def plausibility_warnings(case) -> list[str]:
             out.append(f"{key} = {mat.hoop_modulus:g} Pa: the mean pressure "
                        f"{case.pressure.p_mean:g} Pa stretches the hoop by p R/(E h) = "
                        f"{strain:.3g} > {HOOP_STRAIN:g}, beyond the small-strain wall theory")
+    if case.fluid.kind != "none":
+        U = max(abs(case.flow.U), abs(case.flow.peak))
+        if U > FLOW_SPEED_MAX:
+            out.append(f"flow.U = {case.flow.U:g} m/s (peak {U:g} m/s) is above "
+                       f"{FLOW_SPEED_MAX:g} m/s: beyond vascular (< 2 m/s) and piping flows, "
+                       f"and the fluid models are incompressible")
     zetas = [] if case.damping.qlv else [("damping.zeta", case.damping.zeta)] + [
         (f"damping.zeta.{lab}", z) for lab, z in case.damping.per_label]
     for k, z in zetas:

@@ -120,6 +120,10 @@ class ShellStructure:
         one_of("structure.preload_form", self.preload_form, ("prestress", "full", "w-only"))
 
 
+#: Largest wave number m or n of a basis or imperfection term: the quadrature of the energies
+#: needs points in proportion to it (the packaged cases stay below 600; 10^30, accepted
+#: before, would never build).
+MAX_WAVE_NUMBER = 10_000
 _PLATE_KEYS = ("kind", "a", "b", "h", "k_f")
 _SHELL_KEYS = ("kind", "L", "R", "h", "ends", "k_axial", "k_rot", "axial_correction",
                "axial_end", "k_penalty", "preload_Nx", "preload_form", "thickness_coupling")
@@ -295,6 +299,11 @@ class Basis:
         for m in g.m:
             if m <= 0:
                 fail(f"{key}.m", f"must be >= 1, got {m}")
+        for k, values in (("m", g.m), ("n", g.n)):
+            big = [v for v in values if v > MAX_WAVE_NUMBER]
+            if big:
+                fail(f"{key}.{k}", f"must be <= {MAX_WAVE_NUMBER} (a wave number), got "
+                                   f"{big[0]:.4g}")
         plate = self.kind == "plate"
         for n in g.n:
             if n < 0 or (plate and n == 0):
@@ -393,6 +402,10 @@ def parse_imperfection(data, kind):
         fam = tt.raw("family", None)
         if m <= 0:
             fail("imperfection.w0.m", f"must be >= 1, got {m}")
+        for k, v in (("m", m), ("n", n)):
+            if v > MAX_WAVE_NUMBER:
+                fail(f"imperfection.w0.{k}", f"must be <= {MAX_WAVE_NUMBER} (a wave number), "
+                                             f"got {v:.4g}")
         if n < 0 or (kind == "plate" and n == 0):
             fail("imperfection.w0.n", f"must be >= {1 if kind == 'plate' else 0}, got {n}")
         if kind == "shell":

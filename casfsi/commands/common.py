@@ -112,6 +112,9 @@ def check_output_file(path, option: str = "--json", suffixes=None) -> Path:
     """
     if not str(path).strip():
         raise CommandError(f"{option or 'path'}: empty path")
+    if str(path).endswith(("/", os.sep)):
+        raise CommandError(f"{_where(option, path)}: names a folder; give a file name, e.g. "
+                           f"{path}result{suffixes[0] if suffixes else '.json'}")
     p = Path(path)
     target = Path(os.path.realpath(p))
     if os.path.lexists(target):
@@ -171,6 +174,18 @@ def _arg_type(check, name, **kw):
             raise argparse.ArgumentTypeError(str(err)) from None
     convert.__name__ = name
     return convert
+
+
+def finite_state(x, option: str = "--x0"):
+    """``x`` (the initial state of a dynamics command) when every entry is finite; a NaN or
+    inf start is bad input (CommandError naming ``option``), not an integration failure."""
+    import numpy as np
+    x = np.asarray(x, dtype=float)
+    bad = np.flatnonzero(~np.isfinite(x))
+    if bad.size:
+        raise CommandError(f"{option}: the initial state must be finite; entries "
+                           f"{bad.tolist()} are {x[bad].tolist()}")
+    return x
 
 
 def output_file(suffixes=None):

@@ -19,6 +19,7 @@ import numpy as np
 
 from ..verbosity import summary_line
 from .common import (CommandError, CommandFailed, Stopwatch, check_scheduler, draw_figure,
+                     finite_state,
                      finite_float, nonneg_float, output_dir, positive_float, positive_int,
                      show_progress, system_from_args)
 
@@ -70,7 +71,7 @@ def run(args) -> dict:
                               progress_every=max(1, int(args.duration) // 10))
     except ValueError as err:
         raise CommandError(str(err)) from None
-    x0 = initial_state(system, args.x0)
+    x0 = finite_state(initial_state(system, args.x0))
     with Stopwatch() as sw:
         res = lyapunov_spectrum(system, x0, p, ls, progress=show_progress(args))
         sec = None
@@ -126,7 +127,7 @@ def _sweep(args, name, system, p, spec) -> dict:
     except ValueError as err:
         raise CommandError(str(err)) from None
     base = {k: float(v) for k, v in zip(system.param_names, p)}
-    job = LyapunovJob(spec, args.param, tuple(initial_state(system, args.x0)),
+    job = LyapunovJob(spec, args.param, tuple(finite_state(initial_state(system, args.x0))),
                       periods=args.section_points, transient=args.transient,
                       duration=args.duration, params=tuple(sorted(base.items())),
                       rtol=args.rtol, atol=args.atol)

@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from .common import (CommandError, CommandFailed, Stopwatch, check_scheduler, draw_figure,
+                     finite_state,
                      finite_float, int_range, nonneg_float, output_dir, positive_float,
                      positive_int, show_progress, system_from_args)
 
@@ -62,6 +63,18 @@ def run(args) -> dict:
     name, spec = case_label(args, case), spec_from_args(args)
     if args.steps < 2:
         raise CommandError(f"--steps {args.steps}: need at least 2 values")
+    if args.start == args.stop:
+        raise CommandError(f"--from {args.start:g} --to {args.stop:g}: the same value; the "
+                           f"sweep needs two different ends")
+    if args.section and (args.maxima or system.is_forced):
+        raise CommandError(f"--section {args.section}: "
+                           + ("--maxima defines the section" if args.maxima else
+                              f"{name} is forced: its section is stroboscopic (once per "
+                              f"forcing period); --section is for autonomous systems"))
+    if args.coordinate and args.coordinate not in system.labels \
+            and args.coordinate not in getattr(system, "observables", {}):
+        raise CommandError(f"--coordinate {args.coordinate}: not a state or observable; "
+                           f"valid: {list(system.labels) + list(getattr(system, 'observables', {}))}")
     try:
         system.param_index(args.param)
     except ValueError as err:
@@ -92,7 +105,7 @@ def run(args) -> dict:
     except ValueError as err:
         raise CommandError(str(err)) from None
     values = np.linspace(args.start, args.stop, args.steps)
-    x0 = initial_state(system, args.x0)
+    x0 = finite_state(initial_state(system, args.x0))
     # the fixed parameters travel with each item: the job rebuilds the System from `spec`
     base = {k: float(v) for k, v in zip(system.param_names, p)}
     items = [{"values": values, "params": base}]

@@ -42,11 +42,19 @@ def run(args) -> dict:
     from ..dynamics.integrate import simulate
     from ..dynamics.poincare import detect_period
     from ..dynamics.spectra import amplitude_spectrum, signal
-    from .common import CommandError
+    from .common import CommandError, finite_state
     case, system, p = system_from_args(args, examples=True)
     name = case_label(args, case)
     settings = integrator_from_args(args)
-    x0 = initial_state(system, args.x0)
+    x0 = finite_state(initial_state(system, args.x0))
+    if args.periods is not None and args.duration is not None:
+        raise CommandError(f"--periods {args.periods:g} --duration {args.duration:g}: give one "
+                           f"(--periods for a forced system, --duration for an autonomous one)")
+    if system.is_forced and args.duration is not None:
+        raise CommandError(f"--duration: {name} is forced; give --periods N (forcing periods)")
+    if not system.is_forced and args.periods is not None:
+        raise CommandError(f"--periods: {name} is autonomous (no forcing period); give "
+                           f"--duration S")
     with Stopwatch() as sw:
         try:
             if system.is_forced:
