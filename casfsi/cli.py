@@ -177,6 +177,7 @@ def main(argv=None) -> int:
     try:
         apply_set_parameters(args, args._set_parameters)
         check_output_paths(args)
+        check_cache_dir()
     except CommandError as err:
         print(f"casfsi: error: {args.command}: {err}", file=sys.stderr)
         return 2
@@ -222,6 +223,15 @@ def check_output_paths(args) -> None:
             option, value = seen[real]
             raise CommandError(f"{option} {value}: is the case file this run reads; it would "
                                f"be replaced: choose another name")
+
+
+def check_cache_dir() -> None:
+    """``CASFSI_CACHE`` (the compile cache, :mod:`casfsi.model.codegen`), when set, must be a
+    folder or absent (it is created): a file there is a CommandError before any build."""
+    path = os.environ.get("CASFSI_CACHE")
+    if path and os.path.lexists(path) and not os.path.isdir(path):
+        raise CommandError(f"CASFSI_CACHE={path}: exists and is not a directory (the compile "
+                           f"cache is a folder); unset it or name a folder")
 
 
 def _show_warning(message, collected: list):

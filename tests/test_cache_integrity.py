@@ -6,6 +6,7 @@ detected before the library is loaded (no crash, no dlopen traceback), reported 
 warning, the library rebuilt, and ``System.f`` must equal the closed form.
 """
 import json
+import os
 import subprocess
 import sys
 import warnings
@@ -17,6 +18,8 @@ import pytest
 
 from casfsi.model import codegen
 from casfsi.system import System
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def duffing(k3=1.0):
@@ -197,3 +200,36 @@ def test_branch_save_is_atomic(tmp_path, monkeypatch):
     assert path.read_bytes() == before
     assert [p.name for p in tmp_path.iterdir()] == ["ck.npz"]
     assert len(Branch.load(path).points) == len(br.points)
+
+
+def test_cache_path_that_is_a_file_is_a_clean_error(tmp_path, monkeypatch, capsys):
+    """CASFSI_CACHE naming a regular file used to end in a FileExistsError traceback from the
+    first build; now one line, exit status 2, before anything is built."""
+    from casfsi.cli import main
+    (tmp_path / "cfile").write_text("x")
+    monkeypatch.setenv("CASFSI_CACHE", str(tmp_path / "cfile"))
+    rc = main(["simulate", "example:duffing", "--periods", "1"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "Traceback" not in err
+    assert err.strip().splitlines() == [err.strip()]
+    assert "CASFSI_CACHE=" in err and "not a directory" in err
+    assert (tmp_path / "cfile").read_text() == "x"
+
+
+def test_library_path_occupied_by_a_folder_is_one_line_not_a_traceback(cache):
+    """A folder where the cached library goes cannot be replaced by the build: the run (a
+    fresh process: the example is built once per process) fails with one line naming the
+    path, exit 1, where it used to end in an IsADirectoryError traceback (the fix inside the
+    cache -- build beside it and warn -- belongs to casfsi.model.codegen)."""
+    def run():
+        return subprocess.run([sys.executable, "-m", "casfsi.cli", "simulate", "example:duffing",
+                               "--periods", "1"], capture_output=True, text=True, timeout=600,
+                              env=dict(os.environ, PYTHONPATH=str(ROOT), CASFSI_CACHE=str(cache)))
+    assert run().returncode == 0
+    (lib,) = [p for p in cache.glob("duffing_*.so") if "_dyn_" not in p.name]
+    lib.unlink()
+    lib.mkdir()
+    r = run()
+    assert "Traceback" not in r.stderr and r.returncode == 1, r.stderr[-2000:]
+    line = [ln for ln in r.stderr.splitlines() if ln.startswith("casfsi: failed:")]
+    assert len(line) == 1 and "IsADirectoryError" in line[0] and lib.name in line[0]
