@@ -206,6 +206,9 @@ def check_output_paths(args) -> None:
             outputs.append((f"--{name}", str(value)))
     ck = getattr(args, "checkpoint", None)
     if args.command in ("static", "frc") and ck:
+        if os.path.isdir(ck):
+            raise CommandError(f"--checkpoint {ck}: is a directory; the checkpoint of "
+                               f"{args.command} is one file, e.g. {os.path.join(ck, 'branch.npz')}")
         saved = ck if str(ck).endswith(".npz") else f"{ck}.npz"
         check_output_file(saved, "--checkpoint")
         outputs.append(("--checkpoint", saved))

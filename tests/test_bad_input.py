@@ -454,6 +454,15 @@ def test_static_checkpoint_onto_a_fifo_is_refused_before_the_run(tmp_path, capsy
     assert stat.S_ISFIFO(os.lstat(tmp_path / "ck.npz").st_mode)
 
 
+def test_static_checkpoint_naming_a_folder_is_refused(tmp_path, capsys):
+    """``--checkpoint adir`` (a folder, as poincare's checkpoint is) used to write adir.npz
+    beside it, which ``--resume adir`` could not read."""
+    (tmp_path / "adir").mkdir()
+    assert_error(["static", *PLATE, "--param", "flow.U", "--to", "2", "--checkpoint", "adir"],
+                 capsys, "--checkpoint adir", "is a directory", "adir/branch.npz")
+    assert list(tmp_path.iterdir()) == [tmp_path / "adir"]
+
+
 def test_atomic_write_never_replaces_a_non_regular_file_and_follows_links(tmp_path):
     """The writer under every checkpoint (Branch.save, sweep steps, trajectories)."""
     from casfsi.atomic import atomic_write_text
