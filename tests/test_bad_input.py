@@ -487,13 +487,17 @@ def test_atomic_write_never_replaces_a_non_regular_file_and_follows_links(tmp_pa
     (UEDA + ["--x0", "x=nan"], ["--x0", "must be finite", "[nan]"]),
     (POINCARE + ["--x0", "x=inf"], ["--x0", "must be finite"]),
     (["lyapunov", "example:ueda", "--x0", "xd=nan"], ["--x0", "must be finite"]),
+    (["lyapunov", "example:ueda", "--checkpoint", "ck"], ["--checkpoint ck", "single",
+                                                           "applies to sweeps"]),
+    (["lyapunov", "example:ueda", "--workers", "2"], ["--workers 2", "applies to sweeps"]),
     ([a if a != "6" else "5" for a in POINCARE], ["--from 5 --to 5", "the same value"]),
     (POINCARE + ["--section", "x=0"], ["--section x=0", "forced", "stroboscopic"]),
     (POINCARE + ["--coordinate", "zz"], ["--coordinate zz", "not a state", "'xd'"]),
 ])
 def test_dynamics_options_that_were_ignored_or_failed_late(capsys, argv, words):
     """Each used to run: a second duration ignored, a NaN start reported as a CVODES failure
-    (exit 1), a one-value sweep, a section or coordinate of a forced run ignored."""
+    (exit 1), a one-value sweep, a section or coordinate of a forced run ignored, a single
+    Lyapunov run's --checkpoint (no file written) or --workers ignored."""
     assert_error(argv, capsys, *words)
 
 

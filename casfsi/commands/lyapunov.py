@@ -61,6 +61,12 @@ def run(args) -> dict:
     name, spec = case_label(args, case), spec_from_args(args)
     if args.param:
         return _sweep(args, name, system, p, spec)
+    for option, value in (("--checkpoint", args.checkpoint), ("--workers", args.workers),
+                          ("--address", args.address)):
+        if value is not None:   # accepted and ignored before: say so
+            raise CommandError(f"{option} {value}: a single Lyapunov run (no --param) is one "
+                               f"integration, neither distributed nor checkpointed; {option} "
+                               f"applies to sweeps (--param NAME --from A --to B)")
     ist = integrator_from_args(args)
     if args.exponents is not None and args.exponents > system.n_states:
         raise CommandError(f"--exponents {args.exponents}: the system has {system.n_states} "
