@@ -107,8 +107,9 @@ class StageCache:
             return False, None
         try:
             result = _restore_branches(result, self.dir)
-        except (OSError, KeyError, TypeError, ValueError) as err:
-            self.log(f"stage {name}: its branch file is not readable ({err}); recomputed")
+        except Exception as err:    # any damage (zip, npy, JSON, a missing file): recompute
+            self.log(f"stage {name}: its branch file is not readable ({type(err).__name__}: "
+                     f"{err}); recomputed")
             return False, None
         return True, result
 

@@ -361,3 +361,31 @@ def test_ctrl_c_in_the_continuations_cvodes_calls_is_an_interrupt(ueda, where):
     finally:
         timer.cancel()
     assert signal.getsignal(signal.SIGINT) is before
+
+
+# ---------------------------------------------------------------------- damaged stage files
+@pytest.mark.parametrize("damage", [b"PK\x03\x04garbage", b"", b"not a zip"])
+def test_damaged_branch_file_of_a_stored_stage_is_recomputed(tmp_path, damage):
+    """A stage whose branch file was truncated or overwritten (a zip header and garbage used
+    to escape as zipfile.BadZipFile, a traceback of ``--resume``) is computed again, with a
+    message; the recomputed branch of λ + x² = 0 has its fold at λ = 0 (closed form)."""
+    import casadi as ca
+
+    from casfsi import System
+    from casfsi.continuation import ContinuationSettings, EquilibriumProblem, continue_branch
+    from casfsi.stages import StageCache
+    x, p = ca.SX.sym("x"), ca.SX.sym("lam")
+    s = System.from_expr(p + x ** 2, x, p, param_names=["lam"], defaults=[-1.0], compile=False)
+
+    def stage():
+        calls.append(1)
+        return {"b": continue_branch(EquilibriumProblem(s, "lam"), [-1.0], -1.0,
+                                     ContinuationSettings(ds=0.05, lam_min=-1.0, lam_max=1.0))}
+    calls, msgs = [], []
+    StageCache(tmp_path, {"k": 1}, resume=True, log=msgs.append).run("s", stage)
+    (stored,) = tmp_path.glob("s.*branch.npz")
+    stored.write_bytes(damage)
+    got = StageCache(tmp_path, {"k": 1}, resume=True, log=msgs.append).run("s", stage)
+    assert calls == [1, 1] and "not readable" in msgs[-1] and "recomputed" in msgs[-1]
+    assert [sp.kind.value for sp in got["b"].special] == ["LP"]
+    assert abs(got["b"].special[0].lam) < 1e-10
