@@ -68,7 +68,10 @@ def plausibility_warnings(case) -> list[str]:
                        f"{case.pressure.p_mean:g} Pa stretches the hoop by p R/(E h) = "
                        f"{strain:.3g} > {HOOP_STRAIN:g}, beyond the small-strain wall theory")
     if case.fluid.kind != "none":
-        U = max(abs(case.flow.U), abs(case.flow.peak))
+        import itertools
+        import math
+        mean, a, b = case.flow.coefficients()     # |U(t)| <= |Ū| + Σ |(a_k, b_k)|
+        U = abs(mean) + sum(math.hypot(x, y) for x, y in itertools.zip_longest(a, b, fillvalue=0.0))
         if U > FLOW_SPEED_MAX:
             out.append(f"flow.U = {case.flow.U:g} m/s (peak {U:g} m/s) is above "
                        f"{FLOW_SPEED_MAX:g} m/s: beyond vascular (< 2 m/s) and piping flows, "
