@@ -19,6 +19,7 @@ import numpy as np
 
 from ..verbosity import summary_line
 from .common import (CommandError, CommandFailed, Stopwatch, check_scheduler, draw_figure,
+                     finite_state,
                      finite_float, nonneg_float, output_dir, positive_float, positive_int,
                      show_progress, system_from_args)
 
@@ -60,6 +61,12 @@ def run(args) -> dict:
     name, spec = case_label(args, case), spec_from_args(args)
     if args.param:
         return _sweep(args, name, system, p, spec)
+    for option, value in (("--checkpoint", args.checkpoint), ("--workers", args.workers),
+                          ("--address", args.address)):
+        if value is not None:   # accepted and ignored before: say so
+            raise CommandError(f"{option} {value}: a single Lyapunov run (no --param) is one "
+                               f"integration, neither distributed nor checkpointed; {option} "
+                               f"applies to sweeps (--param NAME --from A --to B)")
     ist = integrator_from_args(args)
     if args.exponents is not None and args.exponents > system.n_states:
         raise CommandError(f"--exponents {args.exponents}: the system has {system.n_states} "
@@ -70,7 +77,7 @@ def run(args) -> dict:
                               progress_every=max(1, int(args.duration) // 10))
     except ValueError as err:
         raise CommandError(str(err)) from None
-    x0 = initial_state(system, args.x0)
+    x0 = finite_state(initial_state(system, args.x0))
     with Stopwatch() as sw:
         res = lyapunov_spectrum(system, x0, p, ls, progress=show_progress(args))
         sec = None
@@ -126,7 +133,7 @@ def _sweep(args, name, system, p, spec) -> dict:
     except ValueError as err:
         raise CommandError(str(err)) from None
     base = {k: float(v) for k, v in zip(system.param_names, p)}
-    job = LyapunovJob(spec, args.param, tuple(initial_state(system, args.x0)),
+    job = LyapunovJob(spec, args.param, tuple(finite_state(initial_state(system, args.x0))),
                       periods=args.section_points, transient=args.transient,
                       duration=args.duration, params=tuple(sorted(base.items())),
                       rtol=args.rtol, atol=args.atol)
