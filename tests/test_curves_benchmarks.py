@@ -56,3 +56,31 @@ def test_curve_options_errors_and_missing_start(tmp_path, capsys):
                               "message": "no TR point on the Omega branch"}]
     out = run_cli(twin_well, tmp_path, "--levels", "0")
     assert out["curves"] == []
+
+
+def test_twin_well_pd_curve_json_passes_the_pd_of_a_second_run(tmp_path):
+    # the PD curve from F = 0.1 to 0.2 ends at the first PD of a separate one-parameter run
+    # of the benchmark at F = 0.2 (issue 13 acceptance: PD curves through one-parameter PDs)
+    out = run_cli(twin_well, tmp_path, "--levels", "0", "--curve", "PD", "--param2", "F",
+                  "--to2", "0.2")
+    c = out["curves"][0]
+    assert set(c) == CURVE_KEYS and c["kind"] == "PD" and c["status"] == "left_range"
+    assert c["params"]["F"][-1] == pytest.approx(0.2, abs=1e-12)
+    ref = run_cli(twin_well, tmp_path, "--levels", "0", "--F", "0.2")
+    pd = [sp["Omega"] for sp in ref["special_points"] if sp["kind"] == "PD"]
+    assert pd and abs(c["params"]["Omega"][-1] - pd[0]) < 1e-8
+
+
+def test_chain_tr_curve_json_passes_the_tr_of_a_second_run(tmp_path):
+    # two-mass chain: the TR curve from the first TR at F = 0.5 down to F = 0.4 ends on a TR
+    # point of a separate one-parameter run of the benchmark at F = 0.4
+    rng = ["--N", "2", "--omega-from", "1.2", "--omega-to", "1.8"]
+    out = run_cli(chain, tmp_path, *rng, "--F", "0.5", "--curve", "TR", "--param2", "F",
+                  "--to2", "0.4")
+    c = out["curves"][0]
+    assert set(c) == CURVE_KEYS and c["kind"] == "TR" and c["status"] == "left_range"
+    assert c["params"]["F"][-1] == pytest.approx(0.4, abs=1e-12)
+    assert set(c["start"]) == {"Omega", "F"} and c["start"]["F"] == 0.5
+    ref = run_cli(chain, tmp_path, *rng, "--F", "0.4")
+    tr = [sp["Omega"] for sp in ref["special_points"] if sp["kind"] == "TR"]
+    assert tr and min(abs(c["params"]["Omega"][-1] - om) for om in tr) < 1e-8
