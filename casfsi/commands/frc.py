@@ -1,7 +1,7 @@
 r"""Periodic-orbit branch of a forced case (frequency response when NAME is Ω).
 
 ``casfsi frc CASE --param NAME --from A --to B [--amplitude-param P] [--switch KIND]
-[--ntst N] [--ncol M] [--ds DS] [--ds-max DS] [--max-steps K] [--ds-min, --newton-max-iter,
+[--ntst N] [--ncol M] [--nodes equispaced|lobatto|radau] [--ds DS] [--ds-max DS] [--max-steps K] [--ds-min, --newton-max-iter,
 --max-angle, --newton-tol, --locate-tol, --locate-max-iter] [--inplane dynamic|quasi-static]
 [--case-set KEY=VALUE] [--checkpoint PATH [--checkpoint-every K]] [--resume PATH]``:
 the static state of the mean system
@@ -50,7 +50,10 @@ in-plane modes of the plate (ω ~ 3e4 rad/s, against Ω ~ 10 rad/s) are far beyo
 (ratio ~1e3 at ntst = 40). The command measures max|eig(∂f/∂x)|·h·T at the start and end of
 the branch and counts the points whose stability carries the under-resolution warning; when
 any is flagged it prints a ``WARNING`` block and the JSON summary gets ``"resolution":
-{"under_resolved": true, ...}`` and the message in ``"warnings"``. The remedy for plates is
+{"under_resolved": true, ...}`` and the message in ``"warnings"``. ``--nodes radau`` (Radau IIA,
+L-stable) gives such damped fast modes multipliers near 0 instead (on 30 modes 50–500× Ω
+beside a two-mass chain the multipliers equal CVODES' to 1e-6, tests/test_stiff_tr.py); the
+warning stays, since an instability of those modes would then be missed. The remedy for plates is
 ``--inplane quasi-static`` (``System.from_case(case, inplane="quasi-static")``: u, v condensed
 exactly to their quasi-static values, leaving the 9 w coordinates, 18 states; error of order
 (Ω/ω_u)² ≈ 1e-7). A meaningful plate run (parametric resonance near Ω = 2ω₁(Ū), Ū = 0.95
@@ -144,6 +147,12 @@ def add_arguments(parser):
     parser.add_argument("--ncol", type=int_range(2, 7), default=None,
                         help="collocation points per interval, 2..7 (default: [continuation] "
                              "ncol, else 4)")
+    parser.add_argument("--nodes", choices=("equispaced", "lobatto", "radau"),
+                        default="equispaced",
+                        help="collocation nodes per interval: equispaced (AUTO-07p, Gauss "
+                             "points; default), lobatto, or radau (Radau IIA, L-stable: "
+                             "strongly damped fast modes get multipliers near 0, not near the "
+                             "unit circle)")
     add_step_arguments(parser)
     parser.add_argument("--max-steps", type=positive_int, default=None,
                         help="continuation steps (default: [continuation] max_steps, else "
@@ -387,9 +396,11 @@ def _resumed(args, system, p, settings):
     param = args.param
     desc = saved.problem_description or {}
     try:
+        if desc.get("nodes", "equispaced") != args.nodes:
+            raise ValueError(f"its nodes are {desc.get('nodes')!r}, not --nodes {args.nodes}")
         problem = PeriodicProblem(system, param, args.ntst, args.ncol,
                                   params=np.asarray(desc["base_params"], float),
-                                  mesh=np.asarray(desc["mesh"], float))
+                                  mesh=np.asarray(desc["mesh"], float), nodes=args.nodes)
     except (KeyError, ValueError) as err:
         raise CommandError(f"--resume {args.resume}: not a checkpoint of this frc run "
                            f"({err}); give the options of the interrupted run") from None
@@ -422,7 +433,8 @@ def _fresh(args, system, p, settings, amp):
         ramp = _ramp_settings(settings, float(p[system.param_index(amp)]))
     fr = derived(args, "ramp", lambda ramp_ck: frequency_response(
         system, args.lam_from, args.lam_to, amplitude_param=amp, x_rest=x_rest,
-        ntst=args.ntst, ncol=args.ncol, settings=first, ramp_settings=ramp, params=p,
+        ntst=args.ntst, ncol=args.ncol, nodes=args.nodes, settings=first, ramp_settings=ramp,
+        params=p,
         param=None if args.param == system.forcing_parameter else args.param,
         ramp_checkpoint=ramp_ck))
     if ck is not None and fr.branch is not None:
@@ -453,14 +465,23 @@ def resolution_report(problem, branches, condensed: bool = False) -> dict:
             ratios.append(float(problem.stiffness_ratio(pt.u, pt.lam)))
     under = bool(flagged) or any(r > STIFF_RATIO_WARN for r in ratios)
     msg = None
-    if under:
+    if under and getattr(problem, "nodes", None) == "radau":
+        msg = (f"the collocation mesh under-resolves the fastest modes (max|eig(df/dx)|·h·T ="
+               f" {max(ratios, default=float('nan')):.3g} > {STIFF_RATIO_WARN:g}; "
+               f"{len(flagged)} of {len(pts)} points flagged): with --nodes radau (L-stable) "
+               f"their multipliers come out near 0, right for damped modes, but an instability "
+               f"of those modes would be missed. Refine --ntst until the ratio is below "
+               f"{STIFF_RATIO_WARN:g} (it scales as 1/ntst) to resolve them.")
+    elif under:
         msg = (f"the collocation mesh under-resolves the fastest modes (max|eig(df/dx)|·h·T ="
                f" {max(ratios, default=float('nan')):.3g} > {STIFF_RATIO_WARN:g}; "
                f"{len(flagged)} of {len(pts)} points flagged): Floquet multipliers of those "
                f"modes come out near the unit circle, so stability and the LP/PD/TR/BP points "
                f"are doubtful. "
                + ("" if condensed else "For plates use --inplane quasi-static (in-plane "
-                                       "coordinates condensed); otherwise r")
+                                       "coordinates condensed); otherwise use --nodes radau "
+                                       "(L-stable: damped fast modes get multipliers near 0) "
+                                       "or r")
                + ("R" if condensed else "")
                + f"efine --ntst until the ratio is below {STIFF_RATIO_WARN:g} (it scales "
                  f"as 1/ntst).")
@@ -538,7 +559,8 @@ def run(args) -> dict:
     out = {"case": getattr(case, "name", system.name),
            "parameters": dict(zip(system.param_names, map(float, fr.problem.base_params))),
            "n_states": system.n_states,
-           "method": f"orthogonal collocation (ntst={args.ntst}, ncol={args.ncol}), Floquet "
+           "method": f"orthogonal collocation (ntst={args.ntst}, ncol={args.ncol}, "
+                     f"nodes={args.nodes}), Floquet "
                      f"multipliers by condensation; ramp of {amp} from 0, then {args.param}",
            "timing": timing(build_s=system.meta.get("build_s", sw_build.wall_s) + fr.build_s,
                             wall_s=sw.wall_s, cpu_s=sw.cpu_s, steps=steps),
