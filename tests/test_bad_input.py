@@ -546,3 +546,14 @@ def _patched(parser, run):
     for action in parser._subparsers._group_actions:
         action.choices["simulate"].set_defaults(_run=run)
     return parser
+
+
+@pytest.mark.parametrize("damage", [b"PK\x03\x04garbage", b"", b"not a zip"])
+def test_static_resume_of_a_damaged_checkpoint_is_one_line(tmp_path, capsys, damage):
+    """A truncated or overwritten checkpoint (a zip header and garbage, empty, text) given to
+    ``static --resume`` is a one-line error naming the file (was a zipfile.BadZipFile or
+    EOFError traceback from numpy.load)."""
+    ck = tmp_path / "ck.npz"
+    ck.write_bytes(damage)
+    assert_error(["static", *PLATE, "--param", "flow.U", "--to", "5", "--resume", ck], capsys,
+                 "ck.npz")

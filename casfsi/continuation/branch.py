@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import enum
 import json
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -375,11 +376,15 @@ class Branch:
         its orbits evaluated (:meth:`orbit`). ``problem_kwargs`` go to the problem's
         constructor (e.g. ``compile=False``, ``floquet_method=``: options not saved).
         """
-        with np.load(Path(path), allow_pickle=False) as data:
-            if "__header__" not in data.files:
-                raise ValueError(f"{path}: not a saved Branch (no JSON header)")
-            header = json.loads(str(data["__header__"]))
-            arrays = {k: data[k] for k in data.files if k != "__header__"}
+        try:
+            with np.load(Path(path), allow_pickle=False) as data:
+                if "__header__" not in data.files:
+                    raise ValueError(f"{path}: not a saved Branch (no JSON header)")
+                header = json.loads(str(data["__header__"]))
+                arrays = {k: data[k] for k in data.files if k != "__header__"}
+        except (zipfile.BadZipFile, EOFError) as err:   # truncated or overwritten file
+            raise ValueError(f"{path}: not a readable .npz ({type(err).__name__}: {err})") \
+                from None
         branch = decode(header, arrays)
         if not isinstance(branch, Branch):
             raise ValueError(f"{path}: not a saved Branch")
