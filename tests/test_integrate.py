@@ -276,3 +276,43 @@ def test_max_order_reaches_cvodes(linear):
     for tr in runs.values():
         assert tr.ok
         np.testing.assert_allclose(tr["x"], linear_closed_form(linear, tr.t)[0], atol=1e-5)
+
+
+def test_nonlin_conv_coeff_reaches_cvodes():
+    """``nonlin_conv_coeff`` is CVODES' Newton convergence coefficient: on the forced Duffing
+    oscillator (nonlinear, so Newton needs more than one iteration when the test is strict)
+    a strict 1e-3 takes more Newton iterations than a loose 0.9 on the same steps, and both
+    meet a tight-tolerance run (the local error test, not the Newton test, bounds the error)."""
+    s = duffing()
+    ref = simulate(s, [0.1, 0.0], periods=10, samples_per_period=16, settings=TIGHT)
+    runs = {c: simulate(s, [0.1, 0.0], periods=10, samples_per_period=16,
+                        settings=IntegratorSettings(rtol=1e-8, atol=1e-10, nonlin_conv_coeff=c))
+            for c in (1e-3, 0.9)}
+    # measured 2018 against 1598 Newton iterations for 1571 steps
+    assert runs[1e-3].stats["newton_iters"] > 1.1 * runs[0.9].stats["newton_iters"]
+    for tr in runs.values():
+        assert tr.ok and tr.stats["jac_calls"] > 0 and tr.stats["f_cpu_s"] >= 0.0
+        # global error measured 1.0e-7 for both at rtol 1e-8 over 10 periods; assert 1e-5
+        np.testing.assert_allclose(tr.x, ref.x, rtol=0, atol=1e-5)
+    with pytest.raises(ValueError, match="nonlin_conv_coeff"):
+        IntegratorSettings(nonlin_conv_coeff=1.5)
+
+
+def test_system_bdf_max_order_is_the_default_cap(linear):
+    """A System's ``meta["bdf_max_order"]`` (the shell cases set 3) caps CVODES' order when
+    ``max_order`` is None: the same steps as an explicit ``max_order``, recorded in the
+    Trajectory's settings; an explicit ``max_order`` or Adams is left alone."""
+    from casfsi.dynamics.examples import linear_oscillator
+    from casfsi.dynamics.integrate import resolved_settings
+    capped = linear_oscillator()
+    capped.meta["bdf_max_order"] = 2
+    st = IntegratorSettings(rtol=1e-8, atol=1e-10)
+    a = simulate(capped, [0.0, 0.0], periods=5, samples_per_period=16, settings=st)
+    b = simulate(linear, [0.0, 0.0], periods=5, samples_per_period=16,
+                 settings=IntegratorSettings(rtol=1e-8, atol=1e-10, max_order=2))
+    c = simulate(linear, [0.0, 0.0], periods=5, samples_per_period=16, settings=st)
+    assert a.stats["steps"] == b.stats["steps"] > 1.5 * c.stats["steps"]
+    assert a.settings["max_order"] == 2 and c.settings["max_order"] is None
+    np.testing.assert_allclose(a["x"], linear_closed_form(linear, a.t)[0], atol=1e-5)
+    assert resolved_settings(capped, IntegratorSettings(max_order=4)).max_order == 4
+    assert resolved_settings(capped, IntegratorSettings(method="adams")).max_order is None

@@ -63,11 +63,17 @@ def per_call_overhead(system, calls: int | None = None) -> dict:
 
 def run(n_masses: int = 50, periods: float = 200.0, rtol: float = 1e-8, atol: float = 1e-10,
         samples_per_period: int = 16, scipy: bool = True, reference: bool = True,
-        repeats: int = 3, case: str | None = None, max_order: int | None = None) -> dict:
+        repeats: int = 3, case: str | None = None, max_order: int | None = None,
+        transient: float = 0.0, options: dict | None = None) -> dict:
     """Time both integrators on the chain (or on ``case``, a plate or shell case name or
     path: :meth:`casfsi.System.from_case`, from rest); returns a JSON-ready summary.
-    ``max_order``: CVODES' maximum BDF order (default 5; scipy's BDF has no such option:
-    its order stays ≤ 5).
+    ``max_order``: CVODES' maximum BDF order (default: the system's, 3 for the shells, else 5;
+    scipy's BDF has no such option: its order stays ≤ 5). ``transient``: forcing periods integrated first from rest (casfsi,
+    rtol 1e-11, not timed); both solvers then start from that state at that time, so the
+    timed horizon measures the steady cost per period rather than the start from rest (the
+    51-dof shell spends 5.8k of its first 2 periods' 6.9k CVODES steps in the first one).
+    ``options``: further :class:`IntegratorSettings` fields for casfsi (e.g.
+    ``{"nonlin_conv_coeff": 0.3}``).
 
     Bookkeeping: both solvers are timed only after every build (the System's C code and the
     CVODES integrator are built before the clock starts; scipy needs no build); each run is
@@ -88,20 +94,30 @@ def run(n_masses: int = 50, periods: float = 200.0, rtol: float = 1e-8, atol: fl
         import casfsi.model.from_case  # noqa: F401  (registers System.from_case)
         s = System.from_case(case)
     build_sys = time.perf_counter() - t0
-    st = IntegratorSettings(method="bdf", rtol=rtol, atol=atol, max_order=max_order)
-    x0 = np.zeros(s.n_states)
-    first = simulate(s, x0, periods=1, samples_per_period=1, settings=st)  # builds the integrator
+    st = IntegratorSettings(method="bdf", rtol=rtol, atol=atol, max_order=max_order,
+                            **(options or {}))
+    x0, t0 = np.zeros(s.n_states), 0.0
+    if transient > 0:
+        pre = simulate(s, x0, periods=transient, samples_per_period=1,
+                       settings=IntegratorSettings(rtol=1e-11, atol=1e-13, max_order=3))
+        x0, t0 = pre.final, float(pre.t[-1])
+    first = simulate(s, x0, t0=t0, periods=min(periods, 1), samples_per_period=1,
+                     settings=st)  # builds the integrator
     build_int = first.timing["build_s"] - s.build_s
     tr, wall, cpu, cpus = _median_run(
-        lambda: simulate(s, x0, periods=periods, samples_per_period=samples_per_period,
+        lambda: simulate(s, x0, t0=t0, periods=periods, samples_per_period=samples_per_period,
                          settings=st), repeats)
     ours = {"wall_s": wall, "cpu_s": cpu, "cpu_runs_s": cpus, "steps": tr.stats["steps"],
             "rhs_evals": tr.stats["rhs_evals"], "lin_setups": tr.stats["jac_evals"],
-            "jac_evals": tr.stats["jac_evals"], "status": tr.status}
+            "jac_evals": tr.stats.get("jac_calls", tr.stats["jac_evals"]),
+            "newton_iters": tr.stats["newton_iters"],
+            "error_test_fails": tr.stats["error_test_fails"],
+            "f_cpu_s": tr.stats.get("f_cpu_s"), "jac_cpu_s": tr.stats.get("jac_cpu_s"),
+            "status": tr.status}
     out = {"case": f"chain{n_masses}" if case is None else str(case),
            "parameters": dict(tr.params), "n_states": s.n_states,
            "periods": periods, "tolerances": {"rtol": rtol, "atol": atol}, "repeats": repeats,
-           "max_order": max_order,
+           "max_order": tr.settings.get("max_order"), "transient_periods": transient, "options": options or {},
            "timing": {"build_s": build_sys + build_int, "build_system_s": build_sys,
                       "build_integrator_s": build_int, "wall_s": ours["wall_s"],
                       "cpu_s": ours["cpu_s"], "steps": ours["steps"],
@@ -111,11 +127,15 @@ def run(n_masses: int = 50, periods: float = 200.0, rtol: float = 1e-8, atol: fl
     # Python, an upper bound of the compiled code's own cost)
     pc = out["per_call"]
     ours["f_cpu_est_s"] = ours["rhs_evals"] * pc["f_us"] * 1e-6
-    ours["jac_cpu_est_s"] = ours["lin_setups"] * pc["dfdx_sparse_us"] * 1e-6
+    ours["jac_cpu_est_s"] = ours["jac_evals"] * pc["dfdx_sparse_us"] * 1e-6
     ref = None
     if reference:
-        ref = simulate(s, x0, periods=periods, samples_per_period=samples_per_period,
-                       settings=IntegratorSettings(method="adams", rtol=1e-12, atol=1e-14))
+        # Adams (non-stiff) for the chain; BDF ≤ 3 for the cases: Adams is stability-bound
+        # by the shells' fast modes
+        ref_st = IntegratorSettings(method="adams", rtol=1e-12, atol=1e-14) if case is None \
+            else IntegratorSettings(rtol=1e-12, atol=1e-14, max_order=3)
+        ref = simulate(s, x0, t0=t0, periods=periods, samples_per_period=samples_per_period,
+                       settings=ref_st)
         ours["max_error"] = float(np.max(np.abs(tr.x - ref.x)))
     if scipy:
         p = s.defaults
@@ -166,21 +186,34 @@ def main(argv=None):
     ap.add_argument("--atol", type=float, default=1e-10)
     ap.add_argument("--no-scipy", action="store_true")
     ap.add_argument("--max-order", type=int, default=None,
-                    help="CVODES' maximum BDF order (default 5; 3 halves the shells' cost)")
+                    help="CVODES' maximum BDF order (default: 3 for shells, else 5)")
+    ap.add_argument("--transient", type=float, default=0.0,
+                    help="periods from rest integrated first, untimed; both solvers start there")
+    ap.add_argument("--option", action="append", default=[], metavar="NAME=VALUE",
+                    help="an IntegratorSettings field for casfsi (repeatable), e.g. "
+                         "nonlin_conv_coeff=0.3")
     ap.add_argument("--repeats", type=int, default=3, help="runs per solver (median reported)")
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args(argv)
+    options = {}
+    for item in args.option:
+        name, _, value = item.partition("=")
+        try:
+            options[name] = json.loads(value)
+        except json.JSONDecodeError:
+            options[name] = value
     out = run(args.masses, args.periods, args.rtol, args.atol, scipy=not args.no_scipy,
               repeats=args.repeats, case=args.case, reference=not args.no_reference,
-              max_order=args.max_order)
+              max_order=args.max_order, transient=args.transient, options=options)
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(out, indent=1))
     o = out["casfsi"]
-    print(f"{out['case']}, {args.periods:g} periods, rtol {args.rtol:g}: casfsi "
-          f"{o['cpu_s']:.3f} s CPU median ({o['steps']} steps, {o['rhs_evals']} f, "
-          f"{o['lin_setups']} factorizations, error {o.get('max_error', 0):.2e}; model "
-          f"f ~{o['f_cpu_est_s']:.3f} s, df/dx ~{o['jac_cpu_est_s']:.3f} s)")
+    print(f"{out['case']}, {args.periods:g} periods after {args.transient:g}, rtol "
+          f"{args.rtol:g}: casfsi {o['cpu_s']:.3f} s CPU median ({o['steps']} steps, "
+          f"{o['rhs_evals']} f, {o['jac_evals']} df/dx, {o['lin_setups']} factorizations, "
+          f"error {o.get('max_error', 0):.2e}; inside CVODES f {o['f_cpu_s']:.3f} s, "
+          f"df/dx {o['jac_cpu_s']:.3f} s)")
     pc = out["per_call"]
     print(f"  per call from Python: f {pc['f_us']:.1f} us, df/dx (sparse, {pc['jac_nnz']} nnz) "
           f"{pc['dfdx_sparse_us']:.1f} us")

@@ -25,7 +25,7 @@ import signal
 import threading
 import time
 import weakref
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import casadi as ca
 import numpy as np
@@ -55,11 +55,17 @@ class IntegratorSettings:
     newton_scheme : str, "direct" (exact Jacobian, factorised) or a Krylov method
     chunk : int, output samples per integrator call (granularity of progress and of the
         samples kept on a failure)
-    max_order : int or None, maximum multistep order (None: CVODES default, 5 BDF / 12 Adams).
-        Lightly damped structures with fast modes (the shells) run faster with BDF ≤ 3:
-        orders 4, 5 are not stable near the imaginary axis and CVODES pays in rejected steps
-        (51-dof shell, rtol 1e-8: max_order 3 takes 0.67× the steps and half the CPU)
+    max_order : int or None, maximum multistep order. None: the system's
+        ``meta["bdf_max_order"]`` for BDF when it has one (the shell cases set 3), else
+        CVODES' default (5 BDF / 12 Adams). Lightly damped structures with fast modes (the
+        shells) run faster with BDF ≤ 3: orders 4, 5 are not stable near the imaginary axis
+        (A(73°), A(51°)-stable) and CVODES pays in rejected steps and small steps (51-dof
+        shell, rtol 1e-8, 2 periods after a 1-period transient: order 3 2038 steps, 0.64 s
+        CPU; order 4 8413, 3.4 s; order 5 10894, 4.5 s; order 2 5919, 1.8 s)
     nonlinear_solver : "newton" (exact Jacobian) or "functional" (fixed point; non-stiff only)
+    nonlin_conv_coeff : float or None, CVODES' coefficient of the Newton convergence test
+        (CVodeSetNonlinConvCoef; None: CVODES' 0.1). Larger accepts a Newton iterate sooner
+        (fewer f evaluations); the local error test still bounds the step error
 
     >>> IntegratorSettings(rtol=1e-10).method
     <Method.BDF: 'bdf'>
@@ -73,6 +79,7 @@ class IntegratorSettings:
     chunk: int = 4096
     max_order: int | None = None
     nonlinear_solver: str = "newton"
+    nonlin_conv_coeff: float | None = None
 
     def __post_init__(self):
         if not isinstance(self.method, Method):
@@ -97,6 +104,8 @@ class IntegratorSettings:
                              "functional")
         if self.max_order is not None and self.max_order < 1:
             raise ValueError(f"max_order={self.max_order}: must be >= 1")
+        if self.nonlin_conv_coeff is not None and not 0.0 < self.nonlin_conv_coeff < 1.0:
+            raise ValueError(f"nonlin_conv_coeff={self.nonlin_conv_coeff}: must be in (0, 1)")
 
     def casadi_options(self) -> dict:
         """Options of ``ca.integrator(..., "cvodes", ...)``."""
@@ -109,6 +118,8 @@ class IntegratorSettings:
             # "max_multistep_order" has no effect (measured: the same steps for orders 1-5)
             opts["max_multistep_order"] = int(self.max_order)
             opts["max_order"] = float(self.max_order)
+        if self.nonlin_conv_coeff is not None:
+            opts["nonlin_conv_coeff"] = float(self.nonlin_conv_coeff)
         return opts
 
     def as_dict(self) -> dict:
@@ -124,6 +135,9 @@ class IntegrationError(RuntimeError):
 _STAT_KEYS = {"nsteps": "steps", "nfevals": "rhs_evals", "nlinsetups": "jac_evals",
               "netfails": "error_test_fails", "nniters": "newton_iters",
               "nncfails": "newton_conv_fails"}
+#: CasADi's own counters of the integrator call (floats: CPU s inside the ODE right-hand side
+#: and inside the Newton-matrix function jacF, which evaluates ∂f/∂x; the number of jacF calls)
+_TIMING_KEYS = {"n_call_jacF": "jac_calls", "t_proc_daeF": "f_cpu_s", "t_proc_jacF": "jac_cpu_s"}
 
 
 class Integrator:
@@ -143,7 +157,7 @@ class Integrator:
         # no reference to the System itself: the shared cache is keyed weakly on it
         self.system_name = system.name
         self.n_params = system.n_params
-        self.settings = settings or IntegratorSettings()
+        self.settings = resolved_settings(system, settings)
         self.n_var = int(n_var)
         if not 0 <= self.n_var <= system.n_states:
             raise ValueError(f"n_var={n_var}: must be in [0, {system.n_states}]")
@@ -209,10 +223,23 @@ class Integrator:
         res = call_interruptible(fn, x0=np.asarray(x0, float).reshape(-1), p=pp)
         stats = fn.stats()
         out = {v: int(stats.get(k, 0)) for k, v in _STAT_KEYS.items()}
+        out.update({v: (int if k.startswith("n_") else float)(stats.get(k, 0))
+                    for k, v in _TIMING_KEYS.items()})
         return np.asarray(res["xf"]).T.reshape(len(grid), self.nx), out
 
 
 _INTEGRATORS: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+
+def resolved_settings(system, settings: IntegratorSettings | None = None) -> IntegratorSettings:
+    """The settings CVODES gets for ``system``: ``max_order=None`` with BDF becomes the
+    system's ``meta["bdf_max_order"]`` when it has one (the shell cases: 3, see
+    :class:`IntegratorSettings`), else stays None (CVODES' 5)."""
+    settings = settings or IntegratorSettings()
+    auto = getattr(system, "meta", {}).get("bdf_max_order")
+    if settings.max_order is None and settings.method is Method.BDF and auto:
+        settings = replace(settings, max_order=int(auto))
+    return settings
 
 
 def integrator_for(system, settings: IntegratorSettings | None = None,
@@ -259,6 +286,7 @@ def integrate(system, x0, t_eval, p=None, settings: IntegratorSettings | None = 
     integ = integrator_for(system, settings)
     xs = [x0[None, :]]
     stats = dict.fromkeys(_STAT_KEYS.values(), 0)
+    stats.update({v: 0 if k.startswith("n_") else 0.0 for k, v in _TIMING_KEYS.items()})
     status, message = "ok", ""
     n_int = t_eval.size - 1
     uniform = n_int > 0 and np.allclose(np.diff(t_eval), (t_eval[-1] - t_eval[0]) / n_int,
@@ -289,7 +317,7 @@ def integrate(system, x0, t_eval, p=None, settings: IntegratorSettings | None = 
               "wall_s": time.perf_counter() - wall0, "cpu_s": time.process_time() - cpu0}
     return Trajectory(t=t_eval[:x.shape[0]], x=x, labels=system.labels,
                       params=dict(zip(system.param_names, map(float, p))),
-                      settings=settings.as_dict(),
+                      settings=integ.settings.as_dict(),
                       tolerances={"rtol": settings.rtol, "atol": settings.atol}, stats=stats,
                       timing=timing, case=system.meta.get("case", system.name), status=status,
                       message=message, meta=dict(meta or {}))

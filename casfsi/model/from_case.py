@@ -123,6 +123,12 @@ def system_from_case(case, *, compile: bool = True, observables=None, name=None,
             "n_coordinates": len(qlabels), "polynomial_terms": model.n_terms(),
             "integration_s": round(model.build_s, 3), "equations_s": round(t2 - t1, 3),
             "backend": backend, "inplane": inplane}
+    if case.structure.kind == "shell":
+        # CVODES' BDF order cap when IntegratorSettings.max_order is None (casfsi.dynamics.
+        # integrate): the shells' fast, lightly damped in-plane modes sit near the imaginary
+        # axis, where BDF 4-5 are not stable; 51-dof shell, rtol 1e-8, 2 periods after a
+        # transient: order 3 takes 2038 steps (0.64 s CPU), the default 5 10894 (4.5 s)
+        meta["bdf_max_order"] = 3
     if case.damping.qlv:        # ζ_j = ½ tan δ(ω_j), constants of the System (docs/physics.md §9)
         zeta = case_damping(case, model)[1]
         keep = range(model.n) if cond is None else cond.W

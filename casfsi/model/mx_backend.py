@@ -140,7 +140,11 @@ def potential_derivatives_mx(model: Model, q, p, signals, roles=(Role.POTENTIAL,
     for k in range(K):
         Hk = ca.sparsify(ca.DM(ca.evalf(ca.hessian(a_sx[k], qs)[0])))
         hess = hess + ga[k] * Hk
-    return Pi, grad[:N] + ca.mtimes(Ja.T, grad[N:]), hess
+    # ∇_q Π = ∇_q Π|_a + J_aᵀ ∇_a Π as one reverse-mode product (f does not form J_a: as K
+    # reverse sweeps it cost 2K dense N × 34 products, ~15 % of the 51-dof shell's f)
+    sym = q if x is None else x
+    gq_a = ca.jtimes(aq, sym, grad[N:], True)
+    return Pi, grad[:N] + (gq_a if x is None else gq_a[:N]), hess
 
 
 def _pair_form(tables, y, ny):
@@ -186,6 +190,7 @@ def _pair_form(tables, y, ny):
         spJ = ca.Sparsity.triplet(npair, ny, [e[0] for e in ent], [e[1] for e in ent])
         Jw = ca.MX(spJ, y[[e[2] for e in ent]] * ca.DM([e[3] for e in ent]))
     Pi, grad = ca.MX(0), ca.MX.zeros(ny)
+    gw_all = ca.MX.zeros(npair) if npair else None   # Σ_groups c_g g_w: one J_wᵀ product
     for cg, c0, lin, bw, C, Q in data:
         gPi = ca.MX(c0)
         gy = ca.MX.zeros(ny)
@@ -213,8 +218,10 @@ def _pair_form(tables, y, ny):
                 Qw = ca.mtimes(Qt, w)
                 gPi += 0.5 * ca.dot(w, Qw)
                 gw += Qw
-            gy += ca.mtimes(Jw.T, gw)
+            gw_all = gw_all + cg * gw
         Pi, grad = Pi + cg * gPi, grad + cg * gy
+    if npair:
+        grad = grad + ca.mtimes(Jw.T, gw_all)
     return Pi, grad
 
 
