@@ -9,6 +9,14 @@ its default parameters), e.g. the 51-dof shell ``shell-isotropic``.
 
     python -m casfsi.dynamics.benchmark --json out/chain_integration.json [--periods 200]
     python -m casfsi.dynamics.benchmark --case shell-isotropic --periods 20 --repeats 1
+    python -m casfsi.dynamics.benchmark --case shell-isotropic --transient 1 --periods 2
+
+The last form measures the steady cost per period (both solvers start from the state after
+one period; the start from rest costs the shell ~3 steady periods). Measured (51-dof shell,
+rtol 1e-8, atol 1e-10, CVODES BDF ≤ 3, medians of 3, load ≈ 15 on 2 cores): 2 steady periods
+casfsi 0.68 s CPU (2038 steps, 2252 f, 130 ∂f/∂x and factorizations; f 0.54 s, ∂f/∂x 0.13 s
+inside CVODES) against scipy BDF 9.5 s (5007 steps, 12935 f, 489 ∂f/∂x, 1600 factorizations;
+f 5.7 s, ∂f/∂x 0.86 s from Python): 14×; the first period from rest 2.0 s against 13.0 s (6.4×).
 """
 from __future__ import annotations
 
