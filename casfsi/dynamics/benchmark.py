@@ -16,7 +16,11 @@ one period; the start from rest costs the shell ~3 steady periods). Measured (51
 rtol 1e-8, atol 1e-10, CVODES BDF ≤ 3, medians of 3, load ≈ 15 on 2 cores): 2 steady periods
 casfsi 0.68 s CPU (2038 steps, 2252 f, 130 ∂f/∂x and factorizations; f 0.54 s, ∂f/∂x 0.13 s
 inside CVODES) against scipy BDF 9.5 s (5007 steps, 12935 f, 489 ∂f/∂x, 1600 factorizations;
-f 5.7 s, ∂f/∂x 0.86 s from Python): 14×; the first period from rest 2.0 s against 13.0 s (6.4×).
+f 5.7 s, ∂f/∂x 0.86 s from Python): 14×; 6 steady periods (one run each) 2.05 s against
+25.1 s (12.2×; scipy 15927 steps, 40946 f, 1563 ∂f/∂x, 5110 factorizations); the first period
+from rest 2.0 s against 13.0 s (6.4×). 200 periods from rest, casfsi run: 77 s CPU (213k steps,
+234k f, 12.7k ∂f/∂x; f 59 s, ∂f/∂x 13 s); scipy extrapolated (first period + 199 steady ones):
+≈ 845 s, i.e. ≈ 11×.
 """
 from __future__ import annotations
 
