@@ -16,12 +16,6 @@ from casfsi.model.energy import FieldSymbols
 from casfsi.model.terms import SIGNALS, is_direct
 from casfsi.physics.parameters import case_parameters
 
-#: Names a term probes with ``name in P`` although the case does not declare them, with the
-#: place: a misspelt name would pass the same way. ``pulse_wave.flow_series`` decides
-#: "velocity-scaled or not" by ``"flow.velocity_scale" in P`` instead of the declaration's own
-#: condition (``case.flow.velocity_scale is not None``). An entry here must still happen.
-KNOWN_PROBES = {"flow.velocity_scale": "casfsi/physics/pulse_wave.py: flow_series"}
-
 CASES = ["plate-pulsatile", "dacron-modal", "shell-isotropic-quiescent", "shell-isotropic",
          "dacron-pulsewave", "dacron-physiological"]
 
@@ -77,10 +71,8 @@ def test_terms_read_only_declared_parameters(name):
     runtime = {n: ca.SX.sym(n) for n, p in declared.items() if p.kind == "runtime"}
     P = _Asked({**runtime, **{s: ca.SX.sym(f"signal_{s}") for s in SIGNALS}})
     _evaluate(case, P)
-    undeclared = sorted(P.asked - set(declared) - set(SIGNALS) - set(KNOWN_PROBES))
+    undeclared = sorted(P.asked - set(declared) - set(SIGNALS))
     assert not undeclared, f"{name}: terms read undeclared parameters {undeclared}"
-    for k in set(KNOWN_PROBES) & P.asked:
-        assert k not in declared or k in P, k      # a probe, answered by the declaration
     # a fallback is taken only for a parameter that is not a symbol: a designable or
     # build-time one, and then it is the declared value (the case's number)
     for k, default in P.offered.items():
@@ -101,11 +93,19 @@ def test_every_designable_parameter_reaches_the_terms(name):
         assert ca.depends_on(total, syms[nm]), f"{name}: no term reads design variable {nm}"
 
 
-def test_known_probes_still_happen():
-    """Fails once the probe is gone (then delete its KNOWN_PROBES entry)."""
-    case = load_case("dacron-pulsewave")
-    assert case.flow.velocity_scale is None         # the name is not declared here ...
-    P = _Asked({**{p.name: ca.SX.sym(p.name) for p in case_parameters(case)
-                   if p.kind == "runtime"}, **{s: ca.SX.sym(s) for s in SIGNALS}})
-    _evaluate(case, P)
-    assert set(KNOWN_PROBES) <= P.asked             # ... and still asked for
+def test_velocity_scale_is_read_when_declared():
+    """``flow.velocity_scale`` (runtime, declared when the flow has one): the wave terms read it
+    then, and do not ask for it otherwise (no probe of an undeclared name, see above)."""
+    for scale, declared_here in ((None, False), (1.3, True)):
+        case = load_case("dacron-pulsewave")
+        if scale is not None:
+            case = case.with_overrides({"flow.velocity_scale": scale})
+        declared = {p.name: p for p in case_parameters(case)}
+        assert ("flow.velocity_scale" in declared) is declared_here
+        runtime = {n: ca.SX.sym(n) for n, p in declared.items() if p.kind == "runtime"}
+        P = _Asked({**runtime, **{s: ca.SX.sym(f"signal_{s}") for s in SIGNALS}})
+        total = ca.vertcat(*[ca.vec(e) for e in _evaluate(case, P)])
+        assert ("flow.velocity_scale" in P.asked) is declared_here
+        if declared_here:
+            assert declared["flow.velocity_scale"].value == scale
+            assert ca.depends_on(total, runtime["flow.velocity_scale"])

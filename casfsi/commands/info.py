@@ -15,9 +15,8 @@ import math
 
 from ..case import Case, list_cases, load_case
 from ..physics.parameters import parameter_units
-from ._units import remember
 from .common import (CommandError, CommandFailed, Stopwatch, draw_figure, load_case_from_args,
-                     timing)
+                     system_from_args, timing)
 
 CASE_ARGUMENT = "optional"
 
@@ -41,7 +40,7 @@ def run(args) -> dict:
     model = {"available": False, "reason": "not built (--no-build)"}
     build_s = None
     if not args.no_build:
-        model, build_s = _build(case, getattr(args, "inplane", "dynamic"), args)
+        model, build_s = _build(case, args)
     summary = case.summary()
     summary.update(n_states=model.get("n_states", case.n_states), model=model,
                    timing=timing(build_s=build_s))
@@ -82,11 +81,14 @@ def _print_case(case: Case):
         print(f"    {name:28s} = {value:.6g} {units.get(name, '?')}")
 
 
-def _build(case: Case, inplane: str = "dynamic", args=None):
+def _build(case: Case, args):
+    """(model summary, build time) of the System of ``args`` (``case`` its loaded case), built
+    the one way every command builds it (:func:`.common.system_from_args`, which also
+    remembers it for the units of the JSON summary)."""
+    inplane = getattr(args, "inplane", None) or "dynamic"
     try:
-        from ..system import System
         with Stopwatch() as sw:
-            system = System.from_case(case, inplane=inplane)
+            _, system, _ = system_from_args(args)
     except (NotImplementedError, ImportError) as err:
         print(f"  model: not available ({type(err).__name__}: {err})")
         return {"available": False, "reason": f"{type(err).__name__}: {err}"}, None
@@ -94,7 +96,6 @@ def _build(case: Case, inplane: str = "dynamic", args=None):
         msg = f"{type(err).__name__}: {err}"
         print(f"  model: build failed ({msg})")
         return {"available": False, "error": msg}, None
-    remember(args, system)
     build_s = getattr(system, "build_s", sw.wall_s)
     print(f"  model: {system!r}; built in {sw.wall_s:.2f} s")
     runtime = list(case.runtime_parameters())

@@ -24,7 +24,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from .branch import BranchPoint, PointKind, Stability
-from .newton import newton_solve, sparse_lu
+from .newton import joint_evaluation, newton_solve, sparse_lu
 from .problem import ContinuationProblem
 
 __all__ = ["EquilibriumProblem", "Equilibrium", "find_equilibrium", "hopf_test",
@@ -286,16 +286,14 @@ class EquilibriumProblem(ContinuationProblem):
         c = v.real / float(v.real @ v.real)
         y = np.concatenate([z, [vals[k].imag], v.real / float(c @ v.real), v.imag / float(c @ v.real)])
         fun = self._hopf_function()
-        last = {}
 
-        def G_dG(yy):  # one evaluation of the Hopf system per iterate
-            if "y" not in last or not np.array_equal(last["y"], yy):
-                last["y"], last["G"] = yy.copy(), fun(yy, c)
-            return last["G"]
+        def G_dG(yy):  # one evaluation of the Hopf system per iterate: (G, dG)
+            G, dG = fun(yy, c)
+            return np.asarray(G).reshape(-1), dG
 
-        res = newton_solve(lambda yy: np.asarray(G_dG(yy)[0]).reshape(-1),
-                           lambda yy: sparse_lu(_sparse(G_dG(yy)[1])), y, tol=tol,
-                           ftol=math.inf, max_iter=max_iter)  # residual O(tol²) by then
+        residual, factorize = joint_evaluation(G_dG, lambda dG: sparse_lu(_sparse(dG)))
+        res = newton_solve(residual, factorize, y, tol=tol, ftol=math.inf,
+                           max_iter=max_iter)  # residual O(tol²) by then
         y, converged = res.z, res.converged and bool(np.all(np.isfinite(res.z)))
         lam, om = float(y[n]), float(y[n + 1])
         lo, hi = min(za[n], zb[n]), max(za[n], zb[n])

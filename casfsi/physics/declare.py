@@ -46,6 +46,19 @@ class Parameter:
         return self.kind != "build-time"
 
 
+def read(P, name: str, value):
+    """The value a term uses for the declared parameter ``name``: ``P[name]`` when the
+    parameter map holds it, else ``value`` (the term's own number).
+
+    The one reading rule of the terms (:mod:`casfsi.model.terms`). In a case's System ``P``
+    holds every runtime parameter and every design variable, so ``value`` is used only for a
+    designable parameter kept numeric, and it is the declared value (the case's number):
+    ``tests/test_term_parameters.py`` checks both on the packaged cases. A term evaluated on
+    its own (``P = {}`` or None, unit tests) uses its own numbers.
+    """
+    return value if P is None else P.get(name, value)
+
+
 #: imperfection amplitudes (build-time, plates and shells: declared by both structures)
 IMPERFECTION = Parameter("imperfection.w0", "m", "build-time",
                          reason="imperfection amplitudes enter the basis as constant field terms")

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 from ..model.energy import Role
-from .declare import Parameter, register_term
+from .declare import Parameter, read, register_term
 
 KEY = "structure.k_f"
 
@@ -32,7 +32,7 @@ class WinklerFoundation:
     kinds: ClassVar[tuple] = ("plate",)
 
     def expr(self, f, p):
-        k = (p or {}).get(KEY, self.k_f)
+        k = read(p, KEY, self.k_f)
         return 0.5 * k * f["w"] ** 2
 
     @classmethod

@@ -30,10 +30,10 @@ dimensionless number (ratios ζ, ν, χ, Darcy friction factors).
 from __future__ import annotations
 
 from .declare import (DIMENSIONLESS, IMPERFECTION, KINDS, Parameter, extension_terms,
-                      indexed, register_term, registered_terms, unregister_term)
+                      indexed, read, register_term, registered_terms, unregister_term)
 
 __all__ = ["DIMENSIONLESS", "IMPERFECTION", "KINDS", "Parameter", "extension_terms", "indexed",
-           "register_term", "registered_terms", "unregister_term", "case_parameters",
+           "read", "register_term", "registered_terms", "unregister_term", "case_parameters",
            "runtime_parameters", "parameter_units"]
 
 

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 from ..model.energy import Role
-from .declare import DIMENSIONLESS, IMPERFECTION, Parameter, extension_terms
+from .declare import DIMENSIONLESS, IMPERFECTION, Parameter, extension_terms, read
 
 
 def membrane_strains(f):
@@ -71,8 +71,7 @@ class VonKarmanStrainEnergy:
         return self.E * self.h ** 3 / (12.0 * (1.0 - self.nu ** 2))
 
     def expr(self, f, p):
-        p = p or {}
-        E, nu = p.get("material.E", self.E), p.get("material.nu", self.nu)  # design variables
+        E, nu = read(p, "material.E", self.E), read(p, "material.nu", self.nu)  # designable
         ex, ey, g = membrane_strains(f)
         kx, ky, kxy = curvatures(f)
         membrane = E * self.h / (2.0 * (1.0 - nu ** 2)) * (

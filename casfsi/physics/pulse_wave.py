@@ -89,9 +89,10 @@ def _delta_function(n: int) -> ca.Function:
 
 def flow_series(case, P):
     """(Ū, [a_v,n], [b_v,n]) of the case's U series from the parameter map P (physics.md §5.1, §10),
-    times ``flow.velocity_scale`` when the case has that runtime parameter."""
+    times ``flow.velocity_scale`` when the case declares that runtime parameter (a
+    ``velocity_scale`` in its flow, :func:`casfsi.physics.waveforms.signal_parameters`)."""
     fl = case.flow
-    s = P["flow.velocity_scale"] if "flow.velocity_scale" in P else 1.0
+    s = P["flow.velocity_scale"] if fl.velocity_scale is not None else 1.0
     if fl.waveform == "harmonic":
         return s * P["flow.U"], [0.0], [s * P["flow.U"] * P["flow.ratio"]]
     if fl.waveform == "steady":
@@ -463,7 +464,6 @@ class TravellingViscousLoads:
     x: np.ndarray
     R: float
     rho_F: float
-    f: float
     Pw: np.ndarray            # (N + K, G): pressure-drop kernel (w shapes)
     Tu: np.ndarray            # (N + K, G): w_g R ∫ u-shape dθ
     pressure_drop: bool = True
@@ -477,7 +477,7 @@ class TravellingViscousLoads:
         """[(table, node coefficients)] of the pressure drop and the traction."""
         dU, dUt, _, _ = self.source.at(self.x, P)
         U0 = P["U"]
-        f = P.get("viscous.friction_factor", self.f)
+        f = P["viscous.friction_factor"]          # runtime: declared with [viscous]
         dss = [_sabs(U0 + d) - _sabs(U0) for d in dU]
         out = []
         if self.pressure_drop:
@@ -693,7 +693,7 @@ def pulse_wave_terms(case, basis, aux=None, phase_max: float = PHASE_MAX) -> lis
         Tu = (axisymmetric_shapes(basis, "u", x, R) * w[:, None]).T
         if aux is None:
             Pw, Tu = Pw[:basis.n], Tu[:basis.n]
-        terms.append(TravellingViscousLoads(flow, x, R, rho, float(v.friction_factor), Pw, Tu,
+        terms.append(TravellingViscousLoads(flow, x, R, rho, Pw, Tu,
                                             v.pressure_drop, v.wall_traction,
                                             v.traction_acceleration, aux))
     return terms

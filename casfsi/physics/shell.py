@@ -36,7 +36,7 @@ import casadi as ca
 import numpy as np
 
 from ..model.energy import Role
-from .declare import DIMENSIONLESS, IMPERFECTION, Parameter, extension_terms
+from .declare import DIMENSIONLESS, IMPERFECTION, Parameter, extension_terms, read
 
 #: field-value names read by the shell densities (docs/physics.md §1.1–1.5)
 FIELDS = ("u", "u_x", "u_th", "v", "v_x", "v_th", "w", "w_x", "w_th",
@@ -50,13 +50,6 @@ PRELOAD_FORMS = ("prestress", "full", "w-only")
 def _f(fields: Mapping, name: str):
     """Field value ``name`` or 0 when absent."""
     return fields.get(name, 0.0)
-
-
-def _param(p: Mapping | None, name: str, default):
-    """Runtime parameter ``name`` from ``p`` or ``default``."""
-    if p is not None and name in p:
-        return p[name]
-    return default
 
 
 # ---------------------------------------------------------------------------- strains
@@ -288,7 +281,7 @@ class ShellPreload:
                              f"got {self.form!r}")
 
     def expr(self, fields, p=None):
-        Nx = _param(p, "structure.preload_Nx", self.Nx)
+        Nx = read(p, "structure.preload_Nx", self.Nx)
         return self.R * preload_density(fields, Nx, self.form)
 
 
@@ -364,7 +357,7 @@ class ShellEndSprings:
 
     def _stiffness(self, p):
         """(k_a, k_r): design variables from ``p`` when declared, else the numbers."""
-        return _param(p, "structure.k_axial", self.k_a), _param(p, "structure.k_rot", self.k_r)
+        return read(p, "structure.k_axial", self.k_a), read(p, "structure.k_rot", self.k_r)
 
     def modal(self, basis, p=None):
         k_a, k_r = self._stiffness(p)
@@ -398,12 +391,12 @@ class ShellEndPenalty:
         return [Parameter("structure.k_penalty", "N/m^2", "designable", st.k_penalty)]
 
     def expr(self, fields, p=None):
-        k_pen = _param(p, "structure.k_penalty", self.k_pen)   # a design variable when declared
+        k_pen = read(p, "structure.k_penalty", self.k_pen)   # a design variable when declared
         return self.R * end_penalty_density(fields, k_pen)
 
     def modal(self, basis, p=None):
         tab = end_square_table(basis, "u", self.x_end)
-        k_pen = _param(p, "structure.k_penalty", self.k_pen)
+        k_pen = read(p, "structure.k_penalty", self.k_pen)
         return [(0.5 * self.R * ca.SX(k_pen), tab)]
 
 
@@ -653,7 +646,7 @@ def material_Q_of(material, p=None) -> tuple:
     keys = MATERIAL_DESIGN_KEYS[material.kind]
     if p is None or not any(f"material.{k}" in p for k in keys):
         return tuple(float(v) for v in material.Q)
-    v = {k: _param(p, f"material.{k}", getattr(material, k)) for k in keys}
+    v = {k: read(p, f"material.{k}", getattr(material, k)) for k in keys}
     if material.kind == "isotropic":
         return _mat.isotropic_Q(v["E"], v["nu"])
     G = v["G"]
