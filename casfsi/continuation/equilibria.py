@@ -367,12 +367,14 @@ class EquilibriumProblem(ContinuationProblem):
 
     @property
     def p_base(self) -> np.ndarray:
-        """Alias of ``base_params`` (the name PeriodicProblem uses; kept for old callers)."""
+        """Alias of ``base_params`` (the old name; ``PeriodicProblem`` and this class say
+        ``base_params``); kept for callers not yet renamed."""
         return self.base_params
 
     @property
     def ip(self) -> int:
-        """Alias of ``iparam`` (the name PeriodicProblem uses; kept for old callers)."""
+        """Alias of ``iparam`` (the old name; ``PeriodicProblem`` and this class say ``iparam``);
+        kept for callers not yet renamed."""
         return self.iparam
 
     @classmethod

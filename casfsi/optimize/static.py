@@ -94,7 +94,7 @@ class Compliance:
         self.R = float(s.R)
         self.lower = -math.inf if lower is None else float(lower)
         self.upper = math.inf if upper is None else float(upper)
-        self.ip = system.param_index("pressure.p_mean")
+        self.iparam = system.param_index("pressure.p_mean")
 
     def value(self, p) -> float:
         """C (% per 100 mmHg) at numeric parameters p, by continuation and a linear solve."""
@@ -102,7 +102,7 @@ class Compliance:
         return self._value(st.q, md.K, p)
 
     def _value(self, q, K, p):
-        gp = -self.blocks.static.dfdp(0.0, q, self.blocks.p_all(p))[:, self.ip]
+        gp = -self.blocks.static.dfdp(0.0, q, self.blocks.p_all(p))[:, self.iparam]
         z = -np.linalg.solve(K, gp)
         return float(PER_100_MMHG * self.blocks.w_row(self.x) @ z / self.R)
 
@@ -112,9 +112,9 @@ class Compliance:
         st, md = self.start_state
         q, K = self.blocks.add_static(nlp, "compliance_static", p, st.q, md.K)
         sf = self.blocks.static.symbolic_functions
-        gp = -sf["jac_p"](0.0, q, self.blocks.p_all(p))[:, self.ip]
+        gp = -sf["jac_p"](0.0, q, self.blocks.p_all(p))[:, self.iparam]
         z0 = -np.linalg.solve(md.K, -self.blocks.static.dfdp(
-            0.0, st.q, self.blocks.p_all(self.start_params))[:, self.ip])
+            0.0, st.q, self.blocks.p_all(self.start_params))[:, self.iparam])
         zs = np.maximum(np.abs(z0), 1e-12 * np.max(np.abs(z0)))
         z = nlp.variable("compliance_dq_dp", self.blocks.N, z0 / zs) * ca.DM(zs)
         nlp.constrain("compliance_sensitivity", (ca.mtimes(K, z) + gp)

@@ -459,6 +459,7 @@ class TravellingViscousLoads:
     shape φ is ρ_F ∫₀^L g(ξ) Φ(ξ) dξ with Φ(ξ) = ∫₀^ξ φ (ξ < L/2), −∫_ξ^L φ (ξ > L/2) — smooth
     on each quadrature panel. τ_x = ρ_F [f U|U|/8 + (R/2) U,t] pointwise. The addition uses
     g − g_0 and τ_x − τ_x,0; u includes û (auxiliary amplitudes ``aux(q)``). J. Role WORK.
+    f is the Darcy friction factor (-), the runtime parameter ``P["viscous.friction_factor"]``.
     """
     source: WaveSource
     x: np.ndarray
