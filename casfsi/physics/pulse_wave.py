@@ -89,9 +89,10 @@ def _delta_function(n: int) -> ca.Function:
 
 def flow_series(case, P):
     """(Ū, [a_v,n], [b_v,n]) of the case's U series from the parameter map P (physics.md §5.1, §10),
-    times ``flow.velocity_scale`` when the case has that runtime parameter."""
+    times ``flow.velocity_scale`` when the case declares that runtime parameter (a
+    ``velocity_scale`` in its flow, :func:`casfsi.physics.waveforms.signal_parameters`)."""
     fl = case.flow
-    s = P["flow.velocity_scale"] if "flow.velocity_scale" in P else 1.0
+    s = P["flow.velocity_scale"] if fl.velocity_scale is not None else 1.0
     if fl.waveform == "harmonic":
         return s * P["flow.U"], [0.0], [s * P["flow.U"] * P["flow.ratio"]]
     if fl.waveform == "steady":
@@ -458,12 +459,12 @@ class TravellingViscousLoads:
     shape φ is ρ_F ∫₀^L g(ξ) Φ(ξ) dξ with Φ(ξ) = ∫₀^ξ φ (ξ < L/2), −∫_ξ^L φ (ξ > L/2) — smooth
     on each quadrature panel. τ_x = ρ_F [f U|U|/8 + (R/2) U,t] pointwise. The addition uses
     g − g_0 and τ_x − τ_x,0; u includes û (auxiliary amplitudes ``aux(q)``). J. Role WORK.
+    f is the Darcy friction factor (-), the runtime parameter ``P["viscous.friction_factor"]``.
     """
     source: WaveSource
     x: np.ndarray
     R: float
     rho_F: float
-    f: float
     Pw: np.ndarray            # (N + K, G): pressure-drop kernel (w shapes)
     Tu: np.ndarray            # (N + K, G): w_g R ∫ u-shape dθ
     pressure_drop: bool = True
@@ -477,7 +478,7 @@ class TravellingViscousLoads:
         """[(table, node coefficients)] of the pressure drop and the traction."""
         dU, dUt, _, _ = self.source.at(self.x, P)
         U0 = P["U"]
-        f = P.get("viscous.friction_factor", self.f)
+        f = P["viscous.friction_factor"]          # runtime: declared with [viscous]
         dss = [_sabs(U0 + d) - _sabs(U0) for d in dU]
         out = []
         if self.pressure_drop:
@@ -693,7 +694,7 @@ def pulse_wave_terms(case, basis, aux=None, phase_max: float = PHASE_MAX) -> lis
         Tu = (axisymmetric_shapes(basis, "u", x, R) * w[:, None]).T
         if aux is None:
             Pw, Tu = Pw[:basis.n], Tu[:basis.n]
-        terms.append(TravellingViscousLoads(flow, x, R, rho, float(v.friction_factor), Pw, Tu,
+        terms.append(TravellingViscousLoads(flow, x, R, rho, Pw, Tu,
                                             v.pressure_drop, v.wall_traction,
                                             v.traction_acceleration, aux))
     return terms
