@@ -1,7 +1,7 @@
 """Neimark–Sacker (TR) detection and Floquet multipliers on a model with stiff damped modes.
 
 The two-mass Duffing chain (studies.benchmarks.chain, N = 2, F = 0.5: TR at Ω ≈ 1.35882 rad/s)
-is embedded in M = 30 stiff linear modes (60 states), eigenfrequencies 50–500× the forcing
+is embedded in M = 60 stiff linear modes (120 states), eigenfrequencies 50–500× the forcing
 frequency, damping ratio 0.05, driven by x1 (one-way, weak coupling c = 0.01):
 
     q_k'' + 2 ζ_f ω_k q_k' + ω_k² (q_k − c x1) = 0.
@@ -25,7 +25,7 @@ from casfsi.continuation.periodic import frequency_response
 from casfsi.system import System
 from studies.benchmarks._common import chain
 
-M_FAST, COUPLING, ZETA_FAST = 30, 0.01, 0.05
+M_FAST, COUPLING, ZETA_FAST = 60, 0.01, 0.05
 NTST = 20
 
 
@@ -121,10 +121,11 @@ def test_chain_tr_confirmed_by_cvodes(small):
     assert np.min(np.abs(np.abs(cpx) - 1.0)) < 1e-6
 
 
-@pytest.mark.parametrize("nodes", ["equispaced", "radau"])
+@pytest.mark.parametrize("nodes", [pytest.param("equispaced", marks=pytest.mark.slow), "radau"])
 def test_embedded_tr_matches_chain(small, big, nodes):
     """Same TR as the chain alone to 1e-6, with Gauss (one discretisation, exact block
-    triangularity: agrees to rounding) and with Radau (order 7 vs 8 at NTST 20)."""
+    triangularity: agrees to rounding; slow, 170 s at load 14) and with Radau (order 7 vs 8 at
+    NTST 20)."""
     branch, trs = embedded_tr(small, big, nodes)
     assert len(trs) == 1, branch
     assert abs(trs[0].point.lam - small[1].point.lam) < 1e-6
@@ -134,7 +135,7 @@ def test_embedded_tr_matches_chain(small, big, nodes):
                                          pytest.param((500.0, 5000.0), 0.5,
                                                       marks=pytest.mark.slow)])
 def test_radau_has_no_spurious_multipliers(small, big, ratio, beta):
-    """Radau multipliers equal CVODES' to 1e-6 (all 64, the fast ones ≈ 0); the Gauss ones of
+    """Radau multipliers equal CVODES' to 1e-6 (all 4 + 2M = 124, the fast ones ≈ 0); the Gauss ones of
     the fast modes are spurious (|μ| > 0.1 where exp(λT) < 1e-6): the failure Radau fixes.
     Second case, toward the shell models: modes 500–5000× Ω (|λ|hT up to 1600) with
     time-periodic stiffness ω_k²(1 + β x1(t)) (the Jacobian still block-triangular)."""
