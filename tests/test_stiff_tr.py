@@ -135,8 +135,8 @@ def test_embedded_tr_matches_chain(small, big, nodes):
                                          pytest.param((500.0, 5000.0), 0.5,
                                                       marks=pytest.mark.slow)])
 def test_radau_has_no_spurious_multipliers(small, big, ratio, beta):
-    """Radau multipliers equal CVODES' to 1e-6 (all 4 + 2M = 124, the fast ones ≈ 0); the Gauss ones of
-    the fast modes are spurious (|μ| > 0.1 where exp(λT) < 1e-6): the failure Radau fixes.
+    """Radau multipliers equal CVODES' to 1e-6 (all 4 + 2M = 124, the fast ones ≈ 0); the
+    Gauss ones of the fast modes are spurious (|μ| > 0.1 where exp(λT) < 1e-6): the failure Radau fixes.
     Second case, toward the shell models: modes 500–5000× Ω (|λ|hT up to 1600) with
     time-periodic stiffness ω_k²(1 + β x1(t)) (the Jacobian still block-triangular)."""
     fr, tr = small
