@@ -52,7 +52,7 @@ from .branch import PointKind, Stability  # noqa: F401
 from .collocation_kernels import (CollocationBasis, Kernels, interval_functions, is_mx,  # noqa: F401
                                   radau_points)
 from .condensation import Condensation, CondensedLU, MeshSystem  # noqa: F401
-from .condensation import _SMALL as _SMALL_BLOCK
+from .condensation import SMALL_BLOCK as _SMALL_BLOCK
 from .newton import newton_solve
 from .problem import ContinuationProblem
 from ..system import c_name as _c_name

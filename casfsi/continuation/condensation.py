@@ -45,7 +45,7 @@ def _stacked(fun, *arrays, **kw):
 #: matrices up to this size are solved by numpy's batched ``solve`` instead of scipy's
 #: triangular solves: scipy's getrs/trtrs cost ~1 ms a call when the BLAS threads wake up on a
 #: loaded machine (measured 20× on a 2-state continuation), numpy's stacked gesv ~10 µs
-_SMALL = 64
+SMALL_BLOCK = 64
 
 
 def _np_solve(A, b):
@@ -58,9 +58,9 @@ def _np_solve(A, b):
 def _tri_solve(T, b, lower: bool, unit_diagonal: bool = False):
     """Stacked triangular solves T_j⁻¹ b_j (T with its diagonal stored, as scipy's LU gives).
 
-    Above ``_SMALL``: BLAS ``dtrsm`` per matrix (what ``scipy.linalg.solve_triangular`` calls,
+    Above ``SMALL_BLOCK``: BLAS ``dtrsm`` per matrix (what ``scipy.linalg.solve_triangular`` calls,
     the same results, without its per-matrix argument checks: 30 % less at n = 96)."""
-    if T.shape[-1] <= _SMALL:
+    if T.shape[-1] <= SMALL_BLOCK:
         return _np_solve(T, b)
     vec = b.ndim == T.ndim - 1
     B = b[..., None] if vec else b
@@ -208,7 +208,7 @@ class Condensation:
         blocks = np.asarray(blocks, float)
         self.n = int(n)
         self._B = self._so = None
-        if basis is not None and blocks.shape[1] > _SMALL:
+        if basis is not None and blocks.shape[1] > SMALL_BLOCK:
             if second_order is None:
                 self._so = _SecondOrder.detect(blocks, n, basis)
             elif second_order is not False:  # hT of the pattern, checked by the caller
@@ -226,7 +226,7 @@ class Condensation:
             self.sign = float(np.prod(np.sign(d))) * (-1.0 if swaps % 2 else 1.0)
             self.logdet = float(np.sum(np.log(np.abs(d))))
             self.lu, self.piv = lu, piv
-            if blocks.shape[1] <= _SMALL:
+            if blocks.shape[1] <= SMALL_BLOCK:
                 self._B = np.ascontiguousarray(blocks[:, :, n:])
         self.V = self._so.solve_first(blocks[:, :, :n]) if self._so is not None else \
             self.solve_intervals(blocks[:, :, :n])

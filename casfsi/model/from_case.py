@@ -33,10 +33,7 @@ from .assembly import Model, as_type, build_model
 from .energy import Role
 from .equations import equations
 from .inplane import INPLANE_OPTIONS, inplane_condensation
-
-
-#: above this many potential terms, ``backend="auto"`` chooses the MX tensor backend
-MX_ABOVE_TERMS = 20000
+from .resources import MX_ABOVE_TERMS
 
 
 def system_from_case(case, *, compile: bool = True, observables=None, name=None,

@@ -124,6 +124,10 @@ from .energy import (CHUNK, combinations_with_replacement, density_monomials,
                      multinomial_counts, row_values)
 from .terms import is_direct, term_basis, term_role
 
+#: above this many potential terms, ``backend="auto"`` chooses the MX tensor backend
+#: (:func:`casfsi.model.from_case.system_from_case`); the estimate follows the same choice
+MX_ABOVE_TERMS = 20000
+
 #: environment variable raising (or lowering) the memory limit of a build, e.g. "32G"
 ENV_VAR = "CASFSI_MEMORY_LIMIT"
 
@@ -370,7 +374,6 @@ def compile_from_terms(terms: float) -> CompileEstimate:
     """The compile estimate before the build, from the estimated polynomial terms: the
     backend ``System.from_case`` picks by default (MX above ``MX_ABOVE_TERMS`` terms), its
     instructions or C size from the measured ratios (module docstring)."""
-    from .from_case import MX_ABOVE_TERMS
     if terms > MX_ABOVE_TERMS:
         return estimate_compile(c_bytes=int(MX_C_BASE_BYTES + MX_C_BYTES_PER_TERM * terms),
                                 backend="mx")
