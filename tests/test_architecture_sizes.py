@@ -10,11 +10,7 @@ LIMIT = 1000
 
 #: Library modules still over the limit, with their owner's reason; an entry here must still be
 #: over it (delete the entry once the module is split).
-KNOWN_OVER: dict = {
-    "casfsi/continuation/collocation.py":
-        "930 lines after the split of 36e79ee, 1034 since aa1f9d1 (the faster collocation "
-        "step on the 48-dof shell); to be split again by job",
-}
+KNOWN_OVER: dict = {}
 
 
 def _sizes() -> dict:
