@@ -24,11 +24,11 @@ excitation frequency: the study continues it around the first axisymmetric natur
 6. **Ablation** (physics.md §7.5): static state, frequencies, response peaks and special points with
    ``pulse_wave.flux_terms`` off and on — only when the pulse-wave physics is in the model.
 
-**Which model.** A finite ``flow.wave_speed`` needs the pulse-wave terms of physics.md §7. A System
-built without them warns and falls back to uniform U(t), p(t) (``system.meta["warnings"]``); the
+**Which model.** A finite ``flow.wave_speed`` needs the pulse-wave terms of physics.md §7; the
 study records, for every c0, which model produced its numbers (``"models"`` in the summary:
-``"pulse-wave"`` or ``"fallback-uniform"``; ``"no-wave"`` for c0 = ∞), and skips the ablation
-on the fallback.
+``"pulse-wave"`` when the System's model carries those terms, ``origin.model.pulse_wave``,
+``"uniform"`` when it does not — a regression —, ``"no-wave"`` for c0 = ∞), and skips the
+ablation when the terms are absent.
 
 Run: ``python -m studies.dacron_pulsewave [--quick] --json PATH --out-dir DIR [--resume]``;
 ``--claim 3 [--quick]`` checks the reference's claim 3 instead (:func:`run_claim3`: n = 2
@@ -83,7 +83,6 @@ POINCARE_BASIS = {"basis.w": [{"m": [1, 2, 3, 4], "n": [0]},
 #: Mean-flow natural frequencies of the reference (Hz) and its static max w/h (51 dof).
 REFERENCE_HZ = {"w1,0": 35.76, "w2,0": 71.82, "w1,2,c": 73.45, "w2,2,c": 75.44, "u1,0": 76.11}
 REFERENCE_STATIC_W_OVER_H = 1.838
-FALLBACK_MARK = "pulse-wave propagation (docs/physics.md §7) is not implemented"
 
 
 @dataclass(frozen=True)
@@ -201,14 +200,14 @@ def build_case(quick: bool, c0=MOENS_KORTEWEG, extra: dict | None = None):
 
 
 def model_kind(system) -> str:
-    """"pulse-wave" (physics.md §7 terms in the equations), "fallback-uniform" (finite c0 requested
-    but uniform U(t), p(t) used: ``meta["warnings"]``), or "no-wave" (c0 = ∞)."""
+    """"pulse-wave" (the travelling-wave terms of physics.md §7 are in the System's model,
+    ``origin.model.pulse_wave``), "uniform" (a finite c0 without them: a regression), or
+    "no-wave" (c0 = ∞)."""
     c0 = getattr(system.case.flow, "wave_speed", math.inf)
     if c0 is None or (isinstance(c0, float) and math.isinf(c0)) or c0 == INFINITE:
         return "no-wave"
-    if any(FALLBACK_MARK in w for w in system.meta.get("warnings", [])):
-        return "fallback-uniform"
-    return "pulse-wave"
+    model = system.origin.model
+    return "pulse-wave" if model is not None and model.pulse_wave else "uniform"
 
 
 class Models:
@@ -589,7 +588,7 @@ def ablation(models: Models, frs: FrequencyResponses, freq: dict, st: StudySetti
     c0 = MOENS_KORTEWEG
     base = models.system(c0)
     if model_kind(base) != "pulse-wave":
-        msg = ("skipped: the model has no pulse-wave terms yet (fallback to uniform U(t), "
+        msg = ("skipped: the model has no pulse-wave terms (uniform U(t), "
                "p(t)); the flux-term ablation is meaningless on it")
         log("step 6: " + msg)
         return {"status": "skipped", "message": msg}

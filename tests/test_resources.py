@@ -120,6 +120,21 @@ def test_cli_reports_the_refusal(tmp_path, monkeypatch, capsys):
     assert "8.0 GB (CASFSI_MEMORY_LIMIT)" in err[0]
 
 
+def test_info_reports_the_refusal_like_every_command(tmp_path, monkeypatch, capsys):
+    """``info`` builds the model too: a refused build is the same one-line exit 2 (it was
+    caught as a builder failure, exit 1)."""
+    src = str(casfsi.case.case_path("plate-pulsatile"))
+    text = open(src).read().replace(
+        "w = [ { m = [1, 2, 3], n = [1, 2, 3] } ]",
+        f"w = [ {{ m = {list(range(1, 26))}, n = {list(range(1, 21))} }} ]")
+    path = tmp_path / "big.toml"
+    path.write_text(text)
+    monkeypatch.setenv(resources.ENV_VAR, "8G")
+    assert main(["info", str(path)]) == 2
+    err = [ln for ln in capsys.readouterr().err.strip().splitlines() if ln.startswith("casfsi:")]
+    assert len(err) == 1 and err[0].startswith("casfsi: error: model 'plate-pulsatile'")
+
+
 # ---------------------------------------------------------------------- the C compiler
 _MEASURE = r"""
 import json, os, resource, sys

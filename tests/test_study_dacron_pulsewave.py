@@ -46,9 +46,8 @@ def test_summary_schema_and_model_provenance(out):
     names = {Path(f).name for f in out["files"]}
     assert {"frequency_response_near_w10.png", "frequency_response_near_2w10.png",
             "time_response_physiological.png", "damping_near_w10.png"} <= names
-    # every finite c0 ran the pulse-wave model (implemented: a fall-back to the uniform
-    # pressure is a regression), the infinite one the no-wave model
-    assert not any(study.FALLBACK_MARK in w for w in out["warnings"])
+    # every finite c0 ran the pulse-wave model (its model carries the travelling-wave terms:
+    # "uniform" would be a regression), the infinite one the no-wave model
     assert out["models"]["infinite"] == "no-wave"
     for c0 in ("3.6 m/s", "Moens-Korteweg"):
         assert out["models"][c0] == "pulse-wave"

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 
-from ..case import Case, list_cases, load_case
+from ..case import Case, CaseError, list_cases, load_case
 from ..physics.parameters import parameter_units
 from .common import (CommandError, CommandFailed, Stopwatch, draw_figure, load_case_from_args,
                      system_from_args, timing)
@@ -92,6 +92,8 @@ def _build(case: Case, args):
     except (NotImplementedError, ImportError) as err:
         print(f"  model: not available ({type(err).__name__}: {err})")
         return {"available": False, "reason": f"{type(err).__name__}: {err}"}, None
+    except CaseError:  # bad input, a refused build (ResourceLimitError): exit 2 as elsewhere
+        raise
     except Exception as err:  # a model-builder bug: keep the case report, then fail
         msg = f"{type(err).__name__}: {err}"
         print(f"  model: build failed ({msg})")
