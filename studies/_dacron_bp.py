@@ -318,10 +318,20 @@ def main(argv=None) -> dict:
     ap.add_argument("--out-dir", default=str(DEFAULT_OUT_DIR), help="runs cache and summary")
     ap.add_argument("--c0", action="append", choices=("inf", "3.6"), default=None,
                     help="run only this wave speed (repeatable; default both)")
+    ap.add_argument("--zeta", type=float, default=None, help="ζ_start of every case")
+    ap.add_argument("--window", type=float, nargs=2, default=None, metavar=("LO", "HI"),
+                    help="Ω/ω1,0 window of every case's Ω run")
+    ap.add_argument("--ds-max", type=float, default=None, help="largest Ω step (rad/s)")
     args = ap.parse_args(argv)
     names = None if not args.c0 else [c0_label(INFINITE if c == "inf" else 3.6)
                                       for c in args.c0]
-    rec = run(quick=args.quick, out_dir=args.out_dir, wave_speeds=names)
+    bs = BPSettings(basis="claim" if args.quick else "case")
+    cases = tuple(dataclasses.replace(c, **({"zeta_start": args.zeta} if args.zeta else {}),
+                                      **({"window": tuple(args.window)} if args.window else {}))
+                  for c in bs.cases)
+    bs = dataclasses.replace(bs, cases=cases,
+                             **({"ds_max": args.ds_max} if args.ds_max else {}))
+    rec = run(quick=args.quick, out_dir=args.out_dir, settings=bs, wave_speeds=names)
     write_summary(rec, args.json, args.out_dir, "dacron_bp", log)
     return rec
 
