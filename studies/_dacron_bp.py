@@ -25,7 +25,11 @@ of the curve in ζ; refined by the vertex of the parabola ζ(Ω) through the thr
 the maximum). (3) Independent check: CVODES monodromy (variational equations,
 :func:`casfsi.continuation.floquet.monodromy_by_integration`, tol 1e-12) of the collocation
 orbit at the located one-parameter BP and at the computed curve point of largest ζ: the odd
-block's multiplier nearest +1 and the n ≠ 0 share of its eigenvector.
+block's multiplier nearest +1 and the n ≠ 0 share of its eigenvector; the same with the orbit
+computed by CVODES alone (no collocation) at the curve points on both sides of the tip at ζ
+halfway between ζ_start and ζ_BP (:func:`cvodes_orbit_check`). (4) One-parameter bracket:
+symmetric Ω runs at ζ_BP ∓ (ζ_BP − ζ_start)/2 around the tip: two n = 2 BPs with a real
+multiplier above +1 between them below, none above (:func:`bracket_runs`).
 
 Ω is reported over the model's own mean-flow ω1,0 (= the reference's ω*(1,0)).
 
@@ -80,7 +84,10 @@ class BPSettings:
         step limit of the curves
     n2_share : smallest n ≠ 0 share of the critical Floquet vector for an asymmetric BP
     cvodes_tol : tolerance of the CVODES monodromy
-    sim_rtol : CVODES tolerance of the starting orbit
+    sim_rtol : CVODES tolerance of the starting orbit and of the CVODES-alone orbits
+    bracket : offset of the one-parameter cross-check runs, ζ_BP ∓ bracket·(ζ_BP − ζ_start)
+        (the curve covers only ζ ≥ ζ_start)
+    bracket_points : about this many Ω steps across the BP pair of the run below ζ_BP
     """
     cases: tuple = (BPCase(INFINITE, 0.07, (0.985, 1.02)), BPCase(3.6, 0.02, (0.965, 0.995)))
     basis: str = "claim"
@@ -95,6 +102,8 @@ class BPSettings:
     n2_share: float = 0.5
     cvodes_tol: float = 1e-12
     sim_rtol: float = 1e-8
+    bracket: float = 0.5
+    bracket_points: int = 20
 
 
 def odd_state_labels(system) -> list:
@@ -104,8 +113,11 @@ def odd_state_labels(system) -> list:
 
 def symmetric_omega_run(system, frs, zeta: float, lo: float, hi: float, w10: float,
                         cache_dir: Path | None):
-    """Ω run over [lo, hi]·ω1,0 at ζ from the exact static state (odd states 0: the orbit
-    stays in Fix(S)); (Branch, PeriodicProblem, reused). Saved / reused as in the claim."""
+    """Ω run over [lo, hi]·ω1,0 at ζ (Ω in rad/s = ratio × ``w10``) of the symmetric orbit:
+    CVODES from the static state with the odd states 0, the simulated orbit projected onto
+    Fix(S) (odd states set to 0: inside a BP tongue the symmetric orbit is unstable to them and
+    round-off grows over the transient), then collocation, which stays in Fix(S) by
+    equivariance; (Branch, PeriodicProblem, reused). Saved / reused as in the claim."""
     from casfsi.continuation import Branch
     p = system.params({"damping.zeta": zeta})
     path = _run_path(cache_dir, system, frs, zeta, lo, hi)
@@ -117,7 +129,20 @@ def symmetric_omega_run(system, frs, zeta: float, lo: float, hi: float, w10: flo
         br.problem = prob
         log(f"  reusing {path.name}")
         return br, prob, True
-    br, prob = frs.run(system, p, lo * w10, hi * w10, static_start(system, p))
+    from casfsi.continuation import ContinuationSettings, continue_branch
+    from studies.dacron_pulsewave import simulated_orbit
+    odd = asymmetric_labels(system)
+    x0 = static_start(system, p)
+    x0[odd] = 0.0
+    prob = frs.problem(system, p)
+    # inside a BP tongue the symmetric orbit is unstable to the odd modes and round-off grows
+    # over the transient: project the simulated orbit onto Fix(S); Newton stays in Fix(S)
+    X = simulated_orbit(prob, system, p, lo * w10, x0, frs.st.sim_rtol).reshape(-1, odd.size)
+    X[:, odd] = 0.0
+    sett = ContinuationSettings(ds=min(1.0, frs.st.ds_max), ds_max=frs.st.ds_max, max_steps=frs.st.max_steps,
+                                lam_min=lo * w10, lam_max=hi * w10, direction=1,
+                                detect={"LP", "BP", "PD", "TR"})
+    br = continue_branch(prob, X.ravel(), lo * w10, sett)
     if path is not None:
         br.save(path)
     return br, prob, False
@@ -162,6 +187,110 @@ def cvodes_check(system, odd: np.ndarray, x0, params, T: float, tol: float) -> d
                                         np.max(np.abs(Phi[np.ix_(~odd, odd)])))),
             "periodicity_defect": float(np.max(np.abs(xT - x0)) / scale),
             "tol": tol, "cpu_s": time.process_time() - c0}
+
+
+def cvodes_orbit_check(system, odd: np.ndarray, zeta: float, Omega: float, tol: float,
+                       sim_rtol: float, chunk: int = 5) -> dict:
+    """:func:`cvodes_check` of the symmetric orbit at (Ω rad/s, ζ) computed by CVODES alone (no
+    collocation): the transient of :func:`studies.dacron_pulsewave.simulated_orbit` (18/(ζ·200
+    s⁻¹) s) from the static state with the odd states 0 (set back to 0 every ``chunk``
+    periods: round-off in them grows where the orbit is unstable to n = 2; the orbit is stable
+    inside Fix(S) here), then the monodromy over one period."""
+    from casfsi.dynamics import IntegratorSettings, simulate
+    from studies.dacron_pulsewave import static_start
+    p = system.params({"damping.zeta": zeta, "flow.Omega": Omega})
+    x0 = static_start(system, p)
+    x0[odd] = 0.0
+    T = 2 * math.pi / Omega
+    periods = max(20, int(math.ceil(18.0 / (zeta * 200.0) / T)))
+    ist = IntegratorSettings(rtol=sim_rtol, atol=1e-12)
+    x, grown = x0, 0.0
+    for done in range(0, periods, chunk):
+        # the compiled right-hand side leaves ~1e-17 in the odd rates at odd states 0; inside
+        # an n = 2 PD tongue (|μ| ≈ 3.5 per period) that grows to O(1) over the transient:
+        # set the odd states back to 0 after every ``chunk`` periods (their largest value then
+        # is recorded)
+        tr = simulate(system, x, p, periods=1, samples_per_period=1,
+                      transient=min(chunk, periods - done) - 1, t0=done * T, settings=ist)
+        if not tr.ok:
+            raise RuntimeError(f"cvodes_orbit_check: CVODES stopped ({tr.message})")
+        x = np.array(tr.x[-1], float)
+        grown = max(grown, float(np.max(np.abs(x[odd]))))
+        x[odd] = 0.0
+    chk = cvodes_check(system, odd, x, p, T, tol)
+    chk.update(Omega=float(Omega), zeta=float(zeta), transient_periods=periods,
+               orbit="CVODES alone", odd_grown_per_chunk=grown, chunk_periods=chunk)
+    return chk
+
+
+def _crossings(om: np.ndarray, ze: np.ndarray, k: int, z: float) -> tuple:
+    """Ω of the curve at ζ = z on each side of the tip index k (linear interpolation; None
+    where that side of the curve does not reach down to z)."""
+    def side(idx):
+        for a, b in zip(idx[:-1], idx[1:]):
+            if (ze[a] - z) * (ze[b] - z) <= 0 and ze[a] != ze[b]:
+                return float(om[a] + (z - ze[a]) * (om[b] - om[a]) / (ze[b] - ze[a]))
+        return None
+    return side(list(range(k, -1, -1))), side(list(range(k, len(ze))))
+
+
+def _real_above_one(mu, tol: float = 1e-7) -> bool:
+    """Whether a multiplier set has a real member above +1 (the instability a BP starts; a
+    PD's multiplier is below −1)."""
+    mu = np.asarray(mu, complex)
+    return bool(np.any((np.abs(mu.imag) < 1e-8) & (mu.real > 1 + tol)))
+
+
+def bracket_runs(system, frs_for, cur: dict, w10: float, bs: BPSettings, odd: np.ndarray,
+                 cache_dir) -> dict:
+    """One-parameter cross-check of ζ_BP: symmetric Ω runs at ζ_BP ∓ bracket·(ζ_BP − ζ_start)
+    over a window around the two Ω where the BP curve crosses the lower ζ
+    (margin: the pair's separation, at least 0.01 ω1,0), with about ``bracket_points`` steps
+    across the pair: located n = 2 BPs, and points with a real multiplier above +1 (the
+    symmetric orbit unstable to the pitchfork's direction; n = 2 PDs, multiplier below −1,
+    are not counted) below; none of either above."""
+    om = np.asarray(cur["params"]["Omega_over_omega10"]) * w10
+    ze = np.asarray(cur["params"]["damping.zeta"])
+    k = cur["max_point"]["index"]
+    dz = bs.bracket * (cur["zeta_bp"] - ze[0])     # the curve starts at ζ_start = ze[0]
+    zb, za = cur["zeta_bp"] - dz, cur["zeta_bp"] + dz
+    left, right = _crossings(om, ze, k, zb)
+    out = {"zeta_below": zb, "zeta_above": za, "curve_Omega_over_omega10_at_below":
+           [None if left is None else left / w10, None if right is None else right / w10]}
+    if left is None or right is None:
+        out["status"] = "the curve does not reach the lower ζ on both sides of its tip"
+        return out
+    a, b = sorted((left, right))
+    sep = b - a
+    margin = max(sep, 0.01 * w10)
+    lo, hi = (a - margin) / w10, (b + margin) / w10
+    frs = frs_for(max(0.05, sep / bs.bracket_points))
+    out["window"] = [lo, hi]
+    for name, z in (("below", zb), ("above", za)):
+        br, prob, reused = symmetric_omega_run(system, frs, z, lo, hi, w10, cache_dir)
+        bps = []
+        for sp in br.special:
+            if sp.kind.value == "BP":
+                share, mu = n2_share(prob, sp)
+                bps.append({"Omega_over_omega10": float(sp.point.lam / w10), "n2_share": share,
+                            "status": sp.status})
+        unst = [float(pt.lam / w10) for pt in br.points     # a real multiplier above +1
+                if pt.stability is not None and _real_above_one(pt.stability.values)]
+        out[name] = {"zeta": z, "status": br.status, "n_points": len(br.points),
+                     "bps": bps, "n2_bps": [d for d in bps if d["n2_share"] >= bs.n2_share],
+                     "mu_above_1_Omega_over_omega10": unst,
+                     "special_points": [{"kind": sp.kind.value,
+                                         "Omega_over_omega10": float(sp.point.lam / w10)}
+                                        for sp in br.special],
+                     "cpu_s": br.timing.get("cpu_s"), "wall_s": br.timing.get("wall_s")}
+        log(f"  bracket ζ = {z:.5f} ({name}), Ω/ω1,0 {lo:.4f}-{hi:.4f}: {br.status}, "
+            f"{len(br.points)} pts, BPs " + (", ".join(f"{d['Omega_over_omega10']:.4f} (n2 "
+                                                     f"{d['n2_share']:.2f})" for d in bps)
+                                           or "none") + f", {len(unst)} points with a real μ > 1")
+    out["confirmed"] = bool(len(out["below"]["n2_bps"]) >= 2 and out["below"]
+                            ["mu_above_1_Omega_over_omega10"] and not out["above"]["n2_bps"]
+                            and not out["above"]["mu_above_1_Omega_over_omega10"])
+    return out
 
 
 def bp_threshold(models: Models, case: BPCase, bs: BPSettings, cache_dir: Path | None) -> dict:
@@ -213,8 +342,14 @@ def bp_threshold(models: Models, case: BPCase, bs: BPSettings, cache_dir: Path |
     out["bp"] = {k: v for k, v in bp.items() if k != "_sp"}
     sp = bp["_sp"]
     pp = s.params({"damping.zeta": case.zeta_start, "flow.Omega": sp.point.lam})
-    chk = cvodes_check(s, odd, prob.states(sp.point.u)[0], pp, 2 * math.pi / sp.point.lam,
-                       bs.cvodes_tol)
+    # the core locates the BP with the full Jacobian singular: the located orbit is off Fix(S)
+    # by a small odd part (recorded); the check runs on its projection onto Fix(S)
+    Xb = prob.states(sp.point.u)
+    out["bp"]["located_odd_max"] = float(np.max(np.abs(Xb[:, odd])))
+    out["bp"]["located_even_max"] = float(np.max(np.abs(Xb[:, ~odd])))
+    x0 = np.array(Xb[0], float)
+    x0[odd] = 0.0
+    chk = cvodes_check(s, odd, x0, pp, 2 * math.pi / sp.point.lam, bs.cvodes_tol)
     out["bp"]["cvodes_check"] = chk
     log(f"  CVODES at the located BP Ω/ω1,0 = {bp['Omega_over_omega10']:.5f}: odd |μ − 1| = "
         f"{chk['odd_distance_to_1']:.2e} (collocation {abs(complex(*bp['mu']) - 1):.2e}; n2 "
@@ -271,6 +406,34 @@ def bp_threshold(models: Models, case: BPCase, bs: BPSettings, cache_dir: Path |
         f"nearest 1 = {chk['odd_multiplier_nearest_1'][0]:.8f}{chk['odd_multiplier_nearest_1'][1]:+.1e}i"
         f" (|μ − 1| = {chk['odd_distance_to_1']:.2e}; n2 share of its vector "
         f"{chk['eigenvector_n2_share']:.3f}; {chk['cpu_s']:.0f} s CPU)")
+    # ---- (4) CVODES alone (orbit and monodromy) at curve points on both sides of the tip,
+    # at ζ halfway between ζ_start and ζ_BP, then the one-parameter bracket of ζ_BP
+    om = np.asarray(cur["params"]["Omega_over_omega10"]) * w10
+    ze = np.asarray(cur["params"]["damping.zeta"])
+    zmid = 0.5 * (case.zeta_start + cur["zeta_bp"])
+    checks = []
+    for side, Om in zip(("left", "right"), _crossings(om, ze, mp["index"], zmid)):
+        if Om is None:
+            continue
+        # the curve point nearest (Om, zmid) on that side: a point of the curve itself
+        idx = range(0, mp["index"] + 1) if side == "left" else range(mp["index"], len(ze))
+        j = min(idx, key=lambda i: abs(om[i] - Om) / w10 + abs(ze[i] - zmid))
+        c = cvodes_orbit_check(s, odd, float(ze[j]), float(om[j]), bs.cvodes_tol, bs.sim_rtol)
+        c.update(curve_index=int(j), Omega_over_omega10=float(om[j] / w10), side=side)
+        checks.append(c)
+        log(f"  CVODES alone at curve point {j} (Ω/ω1,0 = {om[j] / w10:.5f}, ζ = {ze[j]:.5f}):"
+            f" odd |μ − 1| = {c['odd_distance_to_1']:.2e}, n2 share {c['eigenvector_n2_share']:.3f},"
+            f" defect {c['periodicity_defect']:.1e} ({c['cpu_s']:.0f} s CPU)")
+    out["cvodes_alone_checks"] = checks
+    if bs.bracket:
+        try:
+            out["bracket"] = bracket_runs(
+                s, lambda d: _claim_frs(dataclasses.replace(cs, max_steps=4 * bs.bracket_points
+                                                            + 20), d, cache_dir),
+                cur, w10, bs, odd, cache_dir)
+        except Exception as err:      # a failed cross-check is a status, not a lost record
+            log(f"  bracket failed: {err}")
+            out["bracket"] = {"status": "failed", "message": str(err)}
     out["status"] = "ok" if cur["turned"] else "not_turned"
     return _timed(out, cpu0, wall0)
 
@@ -283,15 +446,15 @@ def _timed(out: dict, cpu0: float, wall0: float) -> dict:
 
 
 def run(quick: bool = True, out_dir=DEFAULT_OUT_DIR, settings: BPSettings | None = None,
-        wave_speeds=None) -> dict:
+        wave_speeds=None, models: Models | None = None) -> dict:
     """ζ_BP and the Ω of the tongue tip for each c0 of ``settings.cases`` (or those named in
-    ``wave_speeds``), against the reference."""
+    ``wave_speeds``), against the reference. ``models``: share the Systems of a caller."""
     bs = settings or BPSettings(basis="claim" if quick else "case")
     out_dir = Path(out_dir)
     cache = out_dir / "bp_runs"
     cache.mkdir(parents=True, exist_ok=True)
     cpu0, wall0 = time.process_time(), time.perf_counter()
-    models = Models(False)
+    models = models or Models(False)
     res = {}
     for case in bs.cases:
         if wave_speeds is not None and c0_label(case.c0) not in wave_speeds:
@@ -307,6 +470,58 @@ def run(quick: bool = True, out_dir=DEFAULT_OUT_DIR, settings: BPSettings | None
             "results": res, "settings": dataclasses.asdict(bs),
             "timing": {"cpu_s": time.process_time() - cpu0, "wall_s": time.perf_counter() - wall0,
                        "build_s": models.build_s, "load_avg": list(os.getloadavg())}}
+
+
+def claim_rows(rec: dict) -> tuple:
+    """(rows, special points) of the BP thresholds for the claim-3 record of
+    :func:`studies.dacron_pulsewave.run_claim3` (:func:`studies.claims.claim_row`), and a
+    sentence for its explanation."""
+    from studies.claims import claim_row, special_point
+    rows, sps, words = [], [], []
+    ref = {"3.6 m/s": ("BPs only for ζ ≤ 0.05", 0.05), "infinite":
+           ("> 0.1 (BPs at ζ = 0.1 near Ω/ω*(1,0) ≈ 1 and ≈ 2)", None)}
+    for label, r in rec["results"].items():
+        reference = ref.get(label, ("-", None))[0]
+        q = f"c0 = {'∞' if label == 'infinite' else label}: ζ_BP, largest ζ with an n = 2 BP "             "(tip of the BP tongue near ω1,0)"
+        if r.get("status") not in ("ok", "not_turned"):
+            rows.append(claim_row(q, reference, None, note=f"BP curve: {r.get('status')}: "
+                                  f"{r.get('message', '')}"))
+            words.append(f"c0 = {label}: BP curve {r.get('status')}")
+            continue
+        cur, chk = r["curve"], r["cvodes_check"]
+        alone = r.get("cvodes_alone_checks", [])
+        br = r.get("bracket", {})
+        note = (f"Z2-symmetric BP curve in (Ω, ζ) from the BP at Ω/ω1,0 = "
+                f"{r['bp']['Omega_over_omega10']:.4f}, ζ = {r['zeta_start']:g} "
+                f"({cur['n_points']} points, {cur['status']}"
+                f"{'' if cur['turned'] else ', did not turn: a lower bound'}); tip at Ω/ω1,0 = "
+                f"{cur['Omega_tip_over_omega10']:.4f}; CVODES monodromy there: odd multiplier "
+                f"{chk['odd_multiplier_nearest_1'][0]:.7f} (|μ − 1| = "
+                f"{chk['odd_distance_to_1']:.1e}), n ≠ 0 share of its vector "
+                f"{chk['eigenvector_n2_share']:.3f}")
+        if alone:
+            note += ("; CVODES-alone orbits at " + ", ".join(
+                f"(Ω/ω1,0 {c['Omega_over_omega10']:.4f}, ζ {c['zeta']:.4f}): |μ − 1| "
+                f"{c['odd_distance_to_1']:.1e}" for c in alone))
+        if "below" in br:
+            note += (f"; one-parameter runs: ζ = {br['zeta_below']:.4f}: n = 2 BPs "
+                     + (", ".join(f"{d['Omega_over_omega10']:.4f}" for d in br["below"]["n2_bps"])
+                        or "none")
+                     + f", ζ = {br['zeta_above']:.4f}: "
+                     + (", ".join(f"{d['Omega_over_omega10']:.4f}" for d in br["above"]["n2_bps"])
+                        or "none"))
+        rows.append(claim_row(q, reference, cur["zeta_bp"], note=note))
+        c0 = 3.6 if label == "3.6 m/s" else math.inf
+        w10 = r["omega_10"]
+        sps.append(special_point("BP", {"flow.Omega": cur["Omega_tip_over_omega10"] * w10,
+                                        "damping.zeta": cur["zeta_bp"],
+                                        "flow.wave_speed": c0}, w10))
+        words.append(f"c0 = {'∞' if label == 'infinite' else label}: n = 2 BPs below "
+                     f"ζ_BP = {cur['zeta_bp']:.4f} (tip Ω/ω1,0 = "
+                     f"{cur['Omega_tip_over_omega10']:.4f})")
+    text = ("BP thresholds (Z2-symmetric BP curves, studies._dacron_bp): " + "; ".join(words)
+            + ".") if words else ""
+    return rows, sps, text
 
 
 def main(argv=None) -> dict:

@@ -982,6 +982,8 @@ class ClaimSettings:
     extra_zetas : more (c0, ζ) Ω runs near ω1,0 for the one-parameter bracket of ζc
     cached_curves_only : continue no new (Ω, ζ) curve, use only those saved in the run cache
         (ζc then from the one-parameter bracket where no curve is saved)
+    bp_thresholds : add the BP thresholds ζ_BP of :mod:`studies._dacron_bp` (Z2-symmetric BP
+        curves on the same basis, saved in ``out_dir/bp_runs``) as rows
     """
     basis: str = "claim"
     zeta: float = 0.1
@@ -1004,6 +1006,7 @@ class ClaimSettings:
     sim_rtol: float = 1e-8
     extra_zetas: tuple = ()
     cached_curves_only: bool = False
+    bp_thresholds: bool = True
 
     def __post_init__(self):
         if self.basis not in ("claim", "case"):
@@ -1456,6 +1459,17 @@ def run_claim3(quick: bool = False, out_dir=DEFAULT_OUT_DIR,
                   note="the same root find on the w2,0 half-range peak over Ω/ω1,0 = 1.8-2.3"),
     ]
     verdict, explanation = _claim3_verdict(a36, ainf, zc36, eq, bracket, basis_note)
+    bp_rec = None
+    if cs.bp_thresholds:        # the BP part: studies._dacron_bp (its runs in out_dir/bp_runs)
+        from studies._dacron_bp import BPSettings, claim_rows, run as run_bp
+        t0 = time.perf_counter()
+        bp_rec = run_bp(quick=cs.basis == "claim", out_dir=out_dir,
+                        settings=BPSettings(basis=cs.basis), models=models)
+        timings["bp_thresholds_s"] = time.perf_counter() - t0
+        bp_rows, bp_sps, bp_text = claim_rows(bp_rec)
+        rows[5:5] = bp_rows            # after the PD thresholds
+        sps += bp_sps
+        explanation += " " + bp_text
     rec = claim_record(
         3, verdict, explanation, rows, sps, quick=bool(quick),
         basis=cs.basis, n_states=nstates, omega_10=w10s, settings=dataclasses.asdict(cs),
@@ -1467,7 +1481,7 @@ def run_claim3(quick: bool = False, out_dir=DEFAULT_OUT_DIR,
                     | {"asymmetric_at_zeta_low": [_public_sp(d)
                                                   for d in v["asymmetric_at_zeta_low"]]}
                     for k, v in thr.items()},
-        bracket=bracket, peaks={"3.6 m/s": p36, "infinite": pinf, "3.6 m/s w2,0": p36_2,
+        bracket=bracket, bp_thresholds=bp_rec, peaks={"3.6 m/s": p36, "infinite": pinf, "3.6 m/s w2,0": p36_2,
                                 "infinite w2,0": pinf_2}, equivalent_damping=eq,
         timing={"build_s": models.build_s, "wall_s": time.perf_counter() - wall0,
                 "cpu_s": time.process_time() - cpu0, **timings})
