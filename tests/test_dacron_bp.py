@@ -13,7 +13,7 @@ between them below; none above.
 import numpy as np
 import pytest
 
-pytestmark = pytest.mark.slow      # ≈ 3-6 min CPU (Ω runs, BP curve, four CVODES monodromies)
+pytestmark = pytest.mark.slow      # 146 s wall at load 5-11 (Ω runs, BP curve, four CVODES monodromies)
 
 
 @pytest.fixture(scope="module")
@@ -36,7 +36,8 @@ def test_symmetry_declaration_is_the_n2_sign_change():
 
 def test_located_bp_is_an_antisymmetric_multiplier_plus_one_by_cvodes(infinite):
     r = infinite
-    assert r["equivariant"] and r["start_orbit_odd_max"] == 0.0   # the orbit is in Fix(S)
+    # the orbit is in Fix(S) up to the round-off of the collocation Newton (states ~0.7)
+    assert r["equivariant"] and r["start_orbit_odd_max"] < 1e-14
     bp = r["bp"]
     assert bp["n2_share"] > 0.99
     # the located point may leave Fix(S) only by round-off of the singular corrector
