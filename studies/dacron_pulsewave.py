@@ -982,7 +982,9 @@ class ClaimSettings:
     cached_curves_only : continue no new (Ω, ζ) curve, use only those saved in the run cache
         (ζc then from the one-parameter bracket where no curve is saved)
     bp_thresholds : add the BP thresholds ζ_BP of :mod:`studies._dacron_bp` (Z2-symmetric BP
-        curves on the same basis, saved in ``out_dir/bp_runs``) as rows
+        curves on the same basis, saved in ``out_dir/bp_runs``) as rows; off by default: cold,
+        the 3.6 m/s curve kernel alone compiles for more than 30 min on 2 cores (its c0 = ∞
+        part: ``python -m studies._dacron_bp --quick --c0 inf``, ≈ 25 min wall)
     """
     basis: str = "claim"
     zeta: float = 0.1
@@ -1005,7 +1007,7 @@ class ClaimSettings:
     sim_rtol: float = 1e-8
     extra_zetas: tuple = ()
     cached_curves_only: bool = False
-    bp_thresholds: bool = True
+    bp_thresholds: bool = False
 
     def __post_init__(self):
         if self.basis not in ("claim", "case"):
@@ -1480,8 +1482,9 @@ def run_claim3(quick: bool = False, out_dir=DEFAULT_OUT_DIR,
                     | {"asymmetric_at_zeta_low": [_public_sp(d)
                                                   for d in v["asymmetric_at_zeta_low"]]}
                     for k, v in thr.items()},
-        bracket=bracket, bp_thresholds=bp_rec, peaks={"3.6 m/s": p36, "infinite": pinf, "3.6 m/s w2,0": p36_2,
-                                "infinite w2,0": pinf_2}, equivalent_damping=eq,
+        bracket=bracket, bp_thresholds=bp_rec,
+        peaks={"3.6 m/s": p36, "infinite": pinf, "3.6 m/s w2,0": p36_2, "infinite w2,0": pinf_2},
+        equivalent_damping=eq,
         timing={"build_s": models.build_s, "wall_s": time.perf_counter() - wall0,
                 "cpu_s": time.process_time() - cpu0, **timings})
     log(f"claim 3: {verdict} ({rec['timing']['wall_s']:.0f} s wall, "
