@@ -43,6 +43,11 @@ multipliers at every special point against CVODES (BDF); the summary keeps each 
 are ≈ 0; on the quick meshes the collocation ones stay well inside the unit circle (the largest
 modulus is the w1,0 one), so PD/TR detection is not polluted there.
 
+``--claim 1|2 [--quick] --json PATH`` checks the thesis's claims 1 and 2 of issue 15 instead
+(:mod:`studies._shell_claim`: the frequency response under all eight harmonics at ζ = 0.12, in
+Ω/ω*(1,2); ``--omega-range`` then in units of ω*(1,2)) and writes its
+:func:`studies.claims.claim_record`.
+
 Run: ``python -m studies.shell_pulsatile [--quick] --json PATH --out-dir DIR`` or ``casfsi study
 shell_pulsatile --quick``. ``quick=True`` uses reduced bases (:data:`QUICK_BASIS`: w1,0 w2,0 w3,0
 w1,2,c/s with their u, v; the frequency response on the driven family of it, at ζ = 0.02 across
@@ -66,6 +71,7 @@ import casfsi
 from studies._common import (StudyStages, add_resume_argument, leading, make_logger,
                              save_branch, save_figure, special_summary, study_parser,
                              write_summary)
+from studies.claims import add_claim_arguments
 
 DEFAULT_OUT_DIR = Path("out/studies/shell_pulsatile")
 MODELS = {"flowing": "shell-isotropic", "quiescent": "shell-isotropic-quiescent"}
@@ -655,7 +661,20 @@ def main(argv=None) -> dict:
                     help="Ω range of the frequency response in units of ω1,0")
     ap.add_argument("--no-frc", action="store_true", help="time responses only")
     add_resume_argument(ap)
+    add_claim_arguments(ap, (1, 2))
     args = ap.parse_args(argv)
+    if args.claim:
+        from studies import _shell_claim as sc
+        cs = sc.QUICK if args.quick else sc.FULL
+        if args.zeta is not None:
+            cs = dataclasses.replace(cs, zeta=args.zeta)
+        if args.omega_range:
+            cs = dataclasses.replace(cs, ratio_from=args.omega_range[0],
+                                     ratio_to=args.omega_range[1])
+        out = sc.run_claim(args.claim, quick=args.quick, out_dir=args.out_dir, settings=cs,
+                           resume=args.resume)
+        write_summary(out, args.json, args.out_dir, f"shell_pulsatile_claim{args.claim}", log)
+        return out
     st = QUICK if args.quick else StudySettings()
     changes = {k: v for k, v in (("zeta", args.zeta), ("excitation_scale",
                                                         args.excitation_scale)) if v is not None}

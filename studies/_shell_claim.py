@@ -1,0 +1,463 @@
+"""Claims 1 and 2 of the thesis's bifurcation findings (isotropic shell, ch. 3.3.2 and 3.3.3):
+the frequency response of the axisymmetric orbit under the **full physiological waveform**
+(all eight harmonics of p(t), and of U(t) for claim 2) at the case damping ζ = 0.12.
+
+``python -m studies.shell_pulsatile --claim 1|2 [--quick] --json PATH`` writes the record of
+:mod:`studies.claims` built by :func:`run_claim`.
+
+1. ``shell-isotropic-quiescent`` (quiescent blood, pulsatile transmural pressure): Ω from
+   0.1 to 2.5 ω*(1,2); the reference reports a PD near Ω/ω*(1,2) ≈ 1.8 activating the n = 2
+   modes (w1,2, w3,2, both families), BP branches with only companion modes, TR points and a
+   3:1 interaction of w1,0 and w3,0 (w3,0 peak near 1.8, w1,0 peak near 0.6 = ω*(1,0)).
+2. ``shell-isotropic`` (flowing blood, pulsatile flow and pressure): BP near 0.3 (n = 2, LP on
+   the bifurcated branch), PD near 0.2, ≈ 1.78 and ≈ 2.28.
+
+**Families.** On the axisymmetric orbit the n = 2 coordinates vanish and the variational
+equations split into the n = 0 block and one block per family; the cos 2θ and sin 2θ blocks are
+the same (θ-rotation), so every n = 2 multiplier is double in the both-family model and a sign
+test cannot see it cross. The runs therefore use the **driven family** (u, w ∝ cos 2θ,
+v ∝ sin 2θ): the axisymmetric orbit, its multipliers and the places where it loses stability
+are those of the both-family model (each n = 2 multiplier counted once), the crossings are
+simple. Claim 1's reference basis (48 dof) then has 30 dof; claim 2's (51 dof) is driven only.
+A bifurcated branch with "only companion modes" is, by the same rotation, the driven-family
+branch rotated by π/4 (n = 2): the standing-wave circle of a pitchfork of revolution.
+
+**Normalization.** ``ratio`` = Ω/ω*(1,2) with ω*(1,2) = the pressurized (1,2) frequency of the
+*reference basis* (:data:`OMEGA12_REFERENCE_HZ`, casfsi's 48/51-dof value, = the published
+69.90 Hz; the unpressurized one is ≈ 5 times lower and basis-dependent, see the convergence
+page). Quick runs also give the ratio to their own basis's ω*(1,2) (``ratio_basis``).
+
+**n = 2 activation.** At every special point the monodromy matrix is recomputed by CVODES
+(:func:`studies.shell_pulsatile.cvodes_multipliers` method); the eigenvector of the critical
+multiplier (nearest −1 at PD, +1 at BP/LP, the unit-circle pair at TR) gives the share of its
+displacement part in the n = 2 coordinates (1: an n = 2 instability, 0: axisymmetric).
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+import casfsi
+from studies._common import StudyStages, leading, make_logger
+from studies.claims import claim_record, claim_row, special_point
+
+log = make_logger("shell_pulsatile:claim")
+
+CASES = {1: "shell-isotropic-quiescent", 2: "shell-isotropic"}
+#: ω*(1,2) of the reference bases (Hz): casfsi's pressurized w1,2,c frequency of the 48-dof
+#: (quiescent, static state under p̄) and 51-dof (mean flow) models; thesis 69.90 Hz
+OMEGA12_REFERENCE_HZ = {1: 69.899, 2: 69.897}
+#: the thesis's numbers (ratios Ω/ω*(1,2))
+REFERENCE = {1: {"PD": 1.8, "w1,0 peak": 0.63, "w3,0 peak": 1.8},
+             2: {"BP": (0.3,), "PD": (0.2, 1.78, 2.28)}}
+
+
+def _groups(w0, u0, n2, n4=(), n4v=()):
+    """Driven-family basis overrides: n = 0 w (m in w0) and u (u0); n = 2 u, v, w (m in n2);
+    n = 4 u, v (m in n4)."""
+    b = {"basis.w": [{"m": list(w0), "n": [0]}, {"m": list(n2), "n": [2], "family": "c"}],
+         "basis.u": [{"m": list(u0), "n": [0]}, {"m": list(n2), "n": [2], "family": "c"}],
+         "basis.v": [{"m": list(n2), "n": [2], "family": "c"}]}
+    if n4:
+        b["basis.u"].append({"m": list(n4), "n": [4], "family": "c"})
+        b["basis.v"].append({"m": list(n4v or n4), "n": [4], "family": "c"})
+    return b
+
+
+#: the quick bases (driven family). Claim 1: n = 0 u, w with m = 1, 3, 5 and n = 2 u, v, w with
+#: m = 1, 3, 5 (15 dof): ω*(1,0), ω*(1,2), ω*(3,2), ω*(3,0) = 44.48, 70.74, 106.8, 130.6 Hz
+#: against 44.02, 69.90, 101.39, 124.11 of the 48-dof basis (the study's 9-dof quick basis has
+#: ω*(1,2) = 101.2 Hz and no w3,2: it misses the physics). Claim 2: the same plus the even
+#: axisymmetric m = 2 (w2,0, driven by the flow; 17 dof): w2,0 at 103.1 Hz against 87.51, and
+#: no even-m n = 2 mode (w2,2,c, 79.45 Hz on the 51-dof basis, needs m = 1–4 in n = 2 and
+#: m = 1–5 in n = 0, 22+ dof: the reference-basis run has it).
+QUICK_BASES = {1: _groups([1, 3, 5], [1, 3, 5], [1, 3, 5]),
+               2: _groups([1, 2, 3, 5], [1, 2, 3, 5], [1, 3, 5])}
+#: the reference bases, driven family: claim 1 = the 48-dof case basis without the companion
+#: family (30 dof); claim 2 = the 51-dof case basis (already driven only)
+FULL_BASES = {1: _groups([1, 3, 5, 7, 9, 11], [1, 3, 5, 7, 9, 11], [1, 3, 5, 7], [1, 3, 5]),
+              2: None}
+
+
+@dataclass(frozen=True)
+class ClaimSettings:
+    """Settings of a claim-1/2 frequency response.
+
+    ratio_from, ratio_to : Ω range in units of ω*(1,2) of the reference basis
+    ntst, ncol : collocation mesh (8 harmonics: ≥ 16 nodes per wavelength of the 8th)
+    ds_max : largest arclength step, in units of ω*(1,2) (λ weighted by 1/ω*(1,2)²)
+    max_steps : step limit of the axisymmetric (period-1) branch
+    branch_steps : step limit of each switched branch
+    start_periods : CVODES periods of the starting orbit at ratio_from
+    zeta : modal damping ratio (None: the case's, 0.12)
+    harmonics : Fourier harmonics of U(t), p(t) kept (8: all, the thesis's input)
+    max_checks : special points checked by CVODES monodromy (the first ones in Ω)
+    """
+    ratio_from: float = 0.1
+    ratio_to: float = 2.5
+    ntst: int = 40
+    ncol: int = 4
+    ds_max: float = 0.04
+    max_steps: int = 400
+    branch_steps: int = 40
+    start_periods: int = 12
+    zeta: float | None = None
+    harmonics: int = 8
+    max_checks: int = 6
+
+
+QUICK = ClaimSettings(ntst=32, ds_max=0.04, max_steps=300, branch_steps=30, max_checks=12)
+FULL = ClaimSettings(ntst=32, ds_max=0.05, max_steps=250, branch_steps=20, max_checks=3)
+
+
+def build_claim(claim: int, quick: bool):
+    """(case, System) of the claim: the quick basis or the reference basis, driven family."""
+    ov = QUICK_BASES[claim] if quick else FULL_BASES[claim]
+    case = casfsi.load_case(CASES[claim], dict(ov) if ov else {})
+    return case, casfsi.System.from_case(case, backend="mx")
+
+
+def _n2_positions(system) -> list:
+    """Position indices of the n = 2 coordinates."""
+    from casfsi.case import parse_label
+    N = system.n_states // 2
+    return [i for i, lab in enumerate(system.labels[:N]) if parse_label(lab).n == 2]
+
+
+def natural_frequencies(system, p) -> dict:
+    """{label: ω (rad/s)} of the lowest mode dominated by each label, about the static state
+    under the mean loads of ``p`` (the mean flow for a flowing case)."""
+    from casfsi.analysis import modes as md
+    from studies.shell_pulsatile import static_rest, mean_flow
+    stat, _ = static_rest(system, p)
+    mm = md.natural_modes(system, stat.q, p, flow=mean_flow(system.case))
+    N = system.n_states // 2
+    out = {}
+    for j in range(mm.vectors.shape[1]):
+        lab = md.dominant(mm.vectors[:, j], mm.M, system.labels[:N])[0]
+        out.setdefault(lab, float(mm.omega[j]))
+    return out
+
+
+def critical_mode(prob, pt, kind: str, n2_idx) -> dict:
+    """CVODES monodromy at the point: its multipliers, the critical one (nearest −1 for PD,
+    +1 for BP/LP, the pair nearest the unit circle for TR), its distance to the nearest
+    collocation multiplier, and the n = 2 share of its eigenvector's displacement part
+    (‖q_n=2‖/‖q‖)."""
+    from casfsi.dynamics import IntegratorSettings
+    from casfsi.dynamics.lyapunov import monodromy
+    c0, t0 = time.process_time(), time.perf_counter()
+    x0 = prob.states(pt.u)[0]
+    _, Phi = monodromy(prob.system, x0, prob.params(pt.lam), T=prob.period(pt.u, pt.lam),
+                       settings=IntegratorSettings(rtol=1e-10, atol=1e-13))
+    mu, V = np.linalg.eig(Phi)
+    if kind == "PD":
+        j = int(np.argmin(np.abs(mu + 1)))
+    elif kind in ("BP", "LP"):
+        j = int(np.argmin(np.abs(mu - 1)))
+    else:
+        cpx = np.where(np.abs(mu.imag) > 1e-8)[0]
+        pool = cpx if cpx.size else np.arange(mu.size)
+        j = int(pool[np.argmin(np.abs(np.abs(mu[pool]) - 1))])
+    N = prob.system.n_states // 2
+    q = V[:N, j]
+    share = float(np.linalg.norm(q[n2_idx]) / max(np.linalg.norm(q), 1e-300))
+    mu_c = np.asarray(pt.stability.values) if pt.stability is not None else np.array([])
+    dist = float(np.min(np.abs(mu_c - mu[j]))) if mu_c.size else None
+    return {"critical_cvodes": [float(mu[j].real), float(mu[j].imag)],
+            "distance_to_collocation": dist, "n2_share": share,
+            "cvodes_leading": leading(mu, 4),
+            "collocation_leading": leading(mu_c, 4) if mu_c.size else [],
+            "cpu_s": time.process_time() - c0, "wall_s": time.perf_counter() - t0}
+
+
+def _half(rec, lab):
+    return 0.5 * (rec["max"][lab] - rec["min"][lab]) if lab in rec["max"] else None
+
+
+def branch_rows(br, h, w12, n2_labels) -> list:
+    """Per point: Ω, Ω/ω*(1,2), half-ranges of w1,0 and w3,0 over h, max |q_n=2|/h, stable."""
+    rows = []
+    for pt in br.points:
+        r = pt.record
+        rows.append({"Omega": float(pt.lam), "ratio": float(pt.lam / w12),
+                     "w10_half_over_h": (_half(r, "w1,0") or 0.0) / h,
+                     "w30_half_over_h": (_half(r, "w3,0") or 0.0) / h,
+                     "n2_over_h": max((r["amplitude"][lab] for lab in n2_labels),
+                                      default=0.0) / h,
+                     "max_abs_multiplier": (float(np.max(np.abs(pt.stability.values)))
+                                            if pt.stability is not None else None),
+                     "stable": bool(pt.stability.stable) if pt.stability is not None else None})
+    return rows
+
+
+def _peaks(rows, key) -> list:
+    """Interior local maxima of rows[key] (ordered along the branch): [(ratio, value)]."""
+    out = []
+    for a, b, c in zip(rows, rows[1:], rows[2:]):
+        if b[key] > a[key] and b[key] >= c[key]:
+            out.append((b["ratio"], b[key]))
+    return out
+
+
+def _load_or(path: Path, system, compute):
+    """A finished branch saved at ``path`` (Branch.load with the System), else ``compute()``
+    saved there."""
+    from casfsi.continuation.branch import Branch
+    if path.exists():
+        br = Branch.load(path, system)
+        if br.status != "checkpoint":
+            log(f"  reused {path} ({len(br)} points, {br.status})")
+            return br
+    br = compute()
+    br.save(path)
+    return br
+
+
+def frequency_response(claim: int, quick: bool, st: ClaimSettings, out_dir: Path,
+                       resume: bool) -> dict:
+    """The claim's axisymmetric frequency response, the switched branches, the CVODES checks;
+    plain data (the branches are in ``out_dir``)."""
+    from casfsi.continuation import ContinuationSettings, PeriodicProblem, switch
+    from casfsi.continuation.checkpoint import Checkpointing, run_checkpointed
+    from casfsi.continuation.periodic import orbit_from_simulation
+    from studies.shell_pulsatile import excitation_params, static_rest
+    c0, t0 = time.process_time(), time.perf_counter()
+    load0 = os.getloadavg()[0]
+    case, system = build_claim(claim, quick)
+    build_cpu = time.process_time() - c0
+    N = system.n_states // 2
+    h = case.structure.h
+    p = excitation_params(system, system.defaults, 1.0, st.harmonics)
+    if st.zeta is not None:
+        p[system.param_index("damping.zeta")] = st.zeta
+    zeta = float(p[system.param_index("damping.zeta")])
+    omegas = natural_frequencies(system, p)
+    w12_ref = 2 * math.pi * OMEGA12_REFERENCE_HZ[claim]
+    w12_basis = omegas.get("w1,2,c", float("nan"))
+    log(f"claim {claim}: {case.name}, {N} dof ({'quick basis' if quick else 'reference basis'},"
+        f" driven family), {st.harmonics} harmonics, ζ = {zeta:g}; built in {build_cpu:.0f} s "
+        f"CPU; ω*(1,2) = {w12_basis:.2f} rad/s on this basis, {w12_ref:.2f} on the reference; "
+        + ", ".join(f"{k} {v / w12_ref:.3f}" for k, v in sorted(omegas.items(),
+                                                               key=lambda kv: kv[1])[:6])
+        + " (ω/ω*(1,2))")
+    n2_idx = _n2_positions(system)
+    n2_labels = [system.labels[i] for i in n2_idx]
+    lo, hi = st.ratio_from * w12_ref, st.ratio_to * w12_ref
+    p[system.param_index("flow.Omega")] = lo
+    prob = PeriodicProblem(system, "flow.Omega", st.ntst, st.ncol, params=p)
+    ck_path = out_dir / f"claim{claim}_period1.npz"
+    ck = Checkpointing(str(ck_path), every=20, resume=str(ck_path) if resume else None)
+    sett = ContinuationSettings(ds=0.25 * st.ds_max * w12_ref, ds_max=st.ds_max * w12_ref,
+                                ds_min=1e-6, max_steps=st.max_steps, lam_min=0.99 * lo,
+                                lam_max=hi, lam_weight=1.0 / w12_ref ** 2,
+                                detect={"LP", "BP", "PD", "TR"}, progress=True,
+                                progress_every=10, direction=1)
+    if resume and ck_path.exists():
+        u0 = np.zeros(prob.n)
+    else:
+        _, x_rest = static_rest(system, p)
+        u0 = orbit_from_simulation(prob, lo, x_rest, periods=st.start_periods)
+    c1 = time.process_time()
+    br1 = run_checkpointed(ck, prob, u0, lo, sett)
+    p1_cpu = time.process_time() - c1
+    rows1 = branch_rows(br1, h, w12_ref, n2_labels)
+    log(f"  period-1 branch: {br1.status}, {len(br1)} points, {p1_cpu:.0f} s CPU; special: "
+        + (", ".join(f"{s.kind.value} {s.lam / w12_ref:.4f}" for s in br1.special) or "none"))
+    branches = [("period1", br1, prob, None)]
+    s2 = dataclasses.replace(sett, max_steps=st.branch_steps, ds=0.1 * sett.ds_max)
+    for k, sp in enumerate(sp for sp in br1.special if sp.kind.value in ("BP", "PD")):
+        name = f"claim{claim}_{sp.kind.value.lower()}{k + 1}"
+        c1 = time.process_time()
+        try:
+            br = _load_or(out_dir / f"{name}.npz", system,
+                          lambda sp=sp: switch(br1, sp, s2, problem=prob))
+        except Exception as err:  # noqa: BLE001 — a failed switch is reported, not fatal
+            log(f"  switching at {sp.kind.value} {sp.lam / w12_ref:.4f} failed: {err}")
+            branches.append((name, None, None, sp))
+            continue
+        live = getattr(br, "problem", None) or prob
+        branches.append((name, br, live, sp))
+        rr = branch_rows(br, h, w12_ref, n2_labels)
+        log(f"  {name}: {br.status}, {len(br)} points, max |n=2|/h "
+            f"{max(r['n2_over_h'] for r in rr):.3g}, {time.process_time() - c1:.0f} s CPU; "
+            "special: " + (", ".join(f"{s.kind.value} {s.lam / w12_ref:.4f}"
+                                     for s in br.special) or "none"))
+    # CVODES at the special points (the first max_checks in Ω on the period-1 branch, then
+    # those of the switched branches)
+    specials, checks = [], []
+    for name, br, live, _ in branches:
+        if br is None:
+            continue
+        for sp in br.special:
+            d = {"branch": name, "kind": sp.kind.value, "Omega": float(sp.lam),
+                 "ratio": float(sp.lam / w12_ref), "ratio_basis": float(sp.lam / w12_basis),
+                 "status": sp.status,
+                 "n2_over_h": max((sp.point.record["amplitude"][lab] for lab in n2_labels),
+                                  default=0.0) / h,
+                 "period_multiple": int(getattr(live, "k", 1))}
+            if len(checks) < st.max_checks and sp.kind.value in ("PD", "BP", "TR", "LP"):
+                try:
+                    d["cvodes"] = critical_mode(live, sp.point, sp.kind.value,
+                                                _n2_positions(live.system))
+                    checks.append(d)
+                    log(f"  {name} {sp.kind.value} {d['ratio']:.4f}: CVODES critical "
+                        f"μ = {d['cvodes']['critical_cvodes'][0]:+.5f}"
+                        f"{d['cvodes']['critical_cvodes'][1]:+.5f}i (collocation within "
+                        f"{d['cvodes']['distance_to_collocation']:.1e}), n = 2 share "
+                        f"{d['cvodes']['n2_share']:.3f} ({d['cvodes']['cpu_s']:.0f} s CPU)")
+                except Exception as err:  # noqa: BLE001 — reported
+                    d["cvodes"] = {"error": str(err)}
+            specials.append(d)
+    out = {"claim": claim, "case": case.name, "n_dof": N, "quick": bool(quick),
+           "basis": f"{N} dof ({'quick' if quick else 'reference'} basis, driven family)",
+           "zeta": zeta, "harmonics": st.harmonics,
+           "omega12_reference": w12_ref, "omega12_basis": w12_basis,
+           "omegas": omegas, "period1": {"status": br1.status, "points": rows1,
+                                          "cpu_s": p1_cpu},
+           "switched": [{"name": name, "from": sp.kind.value, "from_ratio": sp.lam / w12_ref,
+                         "status": None if br is None else br.status,
+                         "points": [] if br is None else branch_rows(br, h, w12_ref,
+                                                                     n2_labels),
+                         "special": [] if br is None else [(s.kind.value, s.lam / w12_ref)
+                                                           for s in br.special]}
+                        for name, br, _, sp in branches[1:]],
+           "specials": specials,
+           "files": {"period1": str(ck_path), **{name: str(out_dir / f"{name}.npz")
+                                                 for name, br, _, _ in branches[1:]
+                                                 if br is not None}},
+           "peaks": {"w1,0": _peaks(rows1, "w10_half_over_h"),
+                     "w3,0": _peaks(rows1, "w30_half_over_h")},
+           "timing": {"build_cpu_s": build_cpu, "cpu_s": time.process_time() - c0,
+                      "wall_s": time.perf_counter() - t0, "load_start": load0,
+                      "load_end": os.getloadavg()[0], "steps": sum(
+                          len(b.points) for _, b, _, _ in branches if b is not None)}}
+    return out
+
+
+def _fmt(xs, digits=3) -> str:
+    return ", ".join(f"{x:.{digits}f}" for x in xs) or "none"
+
+
+def _near(ratios, target, tol):
+    """The ratio in ``ratios`` nearest ``target`` within ``tol``, else None."""
+    best = min(ratios, key=lambda r: abs(r - target), default=None)
+    return best if best is not None and abs(best - target) <= tol else None
+
+
+def _record(claim: int, fr: dict, quick: bool) -> dict:
+    """Rows, special points and verdict of a claim from its frequency response."""
+    w12 = fr["omega12_reference"]
+    ref = REFERENCE[claim]
+    sp_all = fr["specials"]
+    p1 = [s for s in sp_all if s["branch"] == "period1"]
+    by = {k: [s["ratio"] for s in p1 if s["kind"] == k] for k in ("LP", "BP", "PD", "TR")}
+    n2_active = [s for s in p1 if s.get("cvodes", {}).get("n2_share", 0) > 0.5]
+    basis = fr["basis"]
+    conv = None          # the converged basis is not run (see the page)
+    note_b = (f"{basis}; ratio Ω/ω*(1,2), ω*(1,2) = {w12:.2f} rad/s (reference basis, "
+              f"pressurized); this basis's ω*(1,2) = {fr['omega12_basis']:.2f} rad/s")
+    rows, tol = [], 0.1
+    sps = [special_point(s["kind"], {"flow.Omega": s["Omega"], "damping.zeta": fr["zeta"]},
+                         w12) for s in sp_all]
+    share = {round(s["ratio"], 4): s["cvodes"]["n2_share"] for s in sp_all
+             if "n2_share" in s.get("cvodes", {})}
+
+    def share_text(ratios):
+        return "; n = 2 share of the critical Floquet vector (CVODES): " + (", ".join(
+            f"{r:.3f}: {share[round(r, 4)]:.2f}" for r in ratios if round(r, 4) in share)
+            or "not computed")
+    if claim == 1:
+        pd = _near(by["PD"], ref["PD"], tol)
+        rows.append(claim_row("PD on the axisymmetric orbit, Ω/ω*(1,2)", ref["PD"],
+                              pd if pd is not None else _fmt(by["PD"]) , conv,
+                              note_b + share_text(by["PD"])))
+        rows.append(claim_row("BP on the axisymmetric orbit, Ω/ω*(1,2)",
+                              "BP branches with only companion modes", _fmt(by["BP"]), conv,
+                              share_text(by["BP"])))
+        rows.append(claim_row("TR on the axisymmetric orbit, Ω/ω*(1,2)", "TR points",
+                              _fmt(by["TR"]), conv, share_text(by["TR"])))
+        rows.append(claim_row("LP on the axisymmetric orbit, Ω/ω*(1,2)", "n/a",
+                              _fmt(by["LP"]), conv, ""))
+        pk10 = max(fr["peaks"]["w1,0"], key=lambda t: t[1], default=(None, 0))
+        pk30 = max(fr["peaks"]["w3,0"], key=lambda t: t[1], default=(None, 0))
+        rows.append(claim_row("w1,0 largest peak, Ω/ω*(1,2)", ref["w1,0 peak"], pk10[0], conv,
+                              f"half-range {pk10[1]:.3g} h; ω*(1,0)/ω*(1,2) on this basis "
+                              f"{fr['omegas'].get('w1,0', float('nan')) / w12:.3f}; all local "
+                              f"maxima: {_fmt([r for r, _ in fr['peaks']['w1,0']])}"))
+        rows.append(claim_row("w3,0 largest peak, Ω/ω*(1,2)", ref["w3,0 peak"], pk30[0], conv,
+                              f"half-range {pk30[1]:.3g} h; ω*(3,0)/ω*(1,2) on this basis "
+                              f"{fr['omegas'].get('w3,0', float('nan')) / w12:.3f}; all local "
+                              f"maxima: {_fmt([r for r, _ in fr['peaks']['w3,0']])}; 3:1 means "
+                              "ω*(3,0) ≈ 3 ω*(1,0)"))
+        ok = pd is not None and any(abs(s["ratio"] - pd) < 1e-9 for s in n2_active)
+        found = f"period-1 specials: " + "; ".join(f"{k} {_fmt(v)}" for k, v in by.items())
+        if ok:
+            verdict = "confirmed"
+            why = (f"A PD of the axisymmetric orbit at Ω/ω*(1,2) = {pd:.3f} on the {basis} "
+                   f"(reference ≈ 1.8) whose critical Floquet vector is n = 2 "
+                   f"(share {share[round(pd, 4)]:.2f}). {found}.")
+        else:
+            verdict = "not confirmed"
+            why = (f"On the {basis} with all eight pressure harmonics and ζ = {fr['zeta']:g}, no "
+                   f"PD with an n = 2 critical vector near Ω/ω*(1,2) = 1.8 was found ({found}).")
+    else:
+        rows.append(claim_row("BP on the axisymmetric orbit, Ω/ω*(1,2)", _fmt(ref["BP"], 2),
+                              _fmt(by["BP"]), conv, note_b + share_text(by["BP"])))
+        rows.append(claim_row("PD on the axisymmetric orbit, Ω/ω*(1,2)", _fmt(ref["PD"], 2),
+                              _fmt(by["PD"]), conv, share_text(by["PD"])))
+        rows.append(claim_row("TR / LP on the axisymmetric orbit, Ω/ω*(1,2)", "n/a",
+                              f"TR {_fmt(by['TR'])}; LP {_fmt(by['LP'])}", conv, ""))
+        lp_sw = [(b["from_ratio"], [r for k, r in b["special"] if k == "LP"])
+                 for b in fr["switched"] if b["from"] == "BP"]
+        rows.append(claim_row("LP on the branch bifurcated at the BP, Ω/ω*(1,2)",
+                              "LP on the bifurcated branch", "; ".join(
+                                  f"from {a:.3f}: {_fmt(v)}" for a, v in lp_sw) or "no branch",
+                              conv, ""))
+        hits = {"BP": [_near(by["BP"], r, 0.05) for r in ref["BP"]],
+                "PD": [_near(by["PD"], r, 0.05) for r in ref["PD"]]}
+        n_hit = sum(x is not None for v in hits.values() for x in v)
+        found = "period-1 specials: " + "; ".join(f"{k} {_fmt(v)}" for k, v in by.items())
+        if n_hit == 4 and all(any(abs(s["ratio"] - x) < 1e-9 for s in n2_active)
+                              for v in hits.values() for x in v):
+            verdict = "confirmed"
+            why = f"All four points found within 0.05 with n = 2 critical vectors ({found})."
+        else:
+            verdict = "not confirmed"
+            why = (f"On the {basis}, all eight harmonics of U(t) and p(t), ζ = {fr['zeta']:g}: "
+                   f"{n_hit} of the reference's 4 points (BP 0.3; PD 0.2, 1.78, 2.28) found "
+                   f"within 0.05 ({found}).")
+    if quick:
+        why += (" Computed on the quick basis only (ratios to the reference basis's ω*(1,2); "
+                "this basis's own frequencies differ by a few %: see the note); the reference "
+                "and converged bases were not run by this command.")
+    return claim_record(claim, verdict, why, rows, sps)
+
+
+def run_claim(claim: int, quick: bool = False, out_dir="out/studies/shell_pulsatile",
+              settings: ClaimSettings | None = None, resume: bool = False) -> dict:
+    """Issue 15, claim 1 or 2; returns the :func:`studies.claims.claim_record` with the
+    frequency response's data (``frequency_response``), settings and timing."""
+    st = settings or (QUICK if quick else FULL)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    stages = StudyStages(out_dir, {"study": "shell_pulsatile", "claim": claim,
+                                   "quick": bool(quick), "settings": st}, resume, log)
+    files: list = []
+    fr = stages.run(f"claim{claim}_frequency_response",
+                    lambda: frequency_response(claim, quick, st, out_dir, resume), files)
+    rec = _record(claim, fr, quick)
+    rec.update(case=fr["case"], basis=fr["basis"], n_dof=fr["n_dof"],
+               omega_ref_rad_s=fr["omega12_reference"],
+               omega_ref_name="omega*(1,2), pressurized w1,2 of the reference basis",
+               settings=dataclasses.asdict(st), frequency_response=fr, timing=fr["timing"])
+    log(f"claim {claim}: {rec['verdict']}; {fr['timing']['cpu_s']:.0f} s CPU, "
+        f"{fr['timing']['wall_s']:.0f} s wall, load {fr['timing']['load_start']:.1f} -> "
+        f"{fr['timing']['load_end']:.1f}")
+    return rec
