@@ -341,6 +341,26 @@ def frequency_response(claim: int, quick: bool, st: ClaimSettings, out_dir: Path
     return out
 
 
+def parametric_estimate(claim: int, quick: bool, zeta: float) -> dict:
+    """The principal parametric resonance of w1,2 by the pulsating pressure, as a Mathieu
+    estimate: ω(1,2)² taken linear in the mean pressure between p = 0 and p̄ (both computed on
+    the basis), the first pressure harmonic modulates it by ε₁ = (1 − ω0²/ω*²)·|p₁|/p̄
+    (quasi-static); x'' + 2ζωx' + ω²(1 + ε cos Ωt)x is unstable at Ω = 2ω only for ε > 4ζ."""
+    from studies.shell_pulsatile import excitation_params
+    _, system = build_claim(claim, quick)
+    p = excitation_params(system, system.defaults, 1.0, 8)
+    ws = natural_frequencies(system, p)["w1,2,c"]
+    p0 = np.array(p)
+    pm = float(p[system.param_index("pressure.p_mean")])
+    p0[system.param_index("pressure.p_mean")] = 0.0
+    w0 = natural_frequencies(system, p0)["w1,2,c"]
+    p1 = math.hypot(p[system.param_index("pressure.a_p[1]")],
+                    p[system.param_index("pressure.b_p[1]")])
+    eps = (1 - (w0 / ws) ** 2) * p1 / pm
+    return {"omega12_unpressurized": w0, "omega12_pressurized": ws, "p1_Pa": p1,
+            "p_mean_Pa": pm, "epsilon1": eps, "threshold_4zeta": 4 * zeta}
+
+
 def _fmt(xs, digits=3) -> str:
     return ", ".join(f"{x:.{digits}f}" for x in xs) or "none"
 
@@ -351,7 +371,17 @@ def _near(ratios, target, tol):
     return best if best is not None and abs(best - target) <= tol else None
 
 
-def _record(claim: int, fr: dict, quick: bool) -> dict:
+def _mu_text(rows, lo=None, hi=None) -> str:
+    """'max |μ| = X at Ω/ω*(1,2) = R' over the rows with ratio in [lo, hi]."""
+    sel = [r for r in rows if r.get("max_abs_multiplier") is not None
+           and (lo is None or r["ratio"] >= lo) and (hi is None or r["ratio"] <= hi)]
+    if not sel:
+        return "not recorded"
+    r = max(sel, key=lambda r: r["max_abs_multiplier"])
+    return f"{r['max_abs_multiplier']:.3f} at {r['ratio']:.3f}"
+
+
+def _record(claim: int, fr: dict, quick: bool, par: dict | None = None) -> dict:
     """Rows, special points and verdict of a claim from its frequency response."""
     w12 = fr["omega12_reference"]
     ref = REFERENCE[claim]
@@ -385,6 +415,12 @@ def _record(claim: int, fr: dict, quick: bool) -> dict:
                               _fmt(by["TR"]), conv, share_text(by["TR"])))
         rows.append(claim_row("LP on the axisymmetric orbit, Ω/ω*(1,2)", "n/a",
                               _fmt(by["LP"]), conv, ""))
+        pts = fr["period1"]["points"]
+        rows.append(claim_row("largest Floquet multiplier modulus near the PD region "
+                              "(Ω/ω*(1,2) 1.6–2.1; whole range)", "> 1 (PD near 1.8)",
+                              _mu_text(pts, 1.6, 2.1), conv,
+                              f"whole range: {_mu_text(pts)}; |μ| < 1: the axisymmetric orbit "
+                              f"is stable"))
         pk10 = max(fr["peaks"]["w1,0"], key=lambda t: t[1], default=(None, 0))
         pk30 = max(fr["peaks"]["w3,0"], key=lambda t: t[1], default=(None, 0))
         rows.append(claim_row("w1,0 largest peak, Ω/ω*(1,2)", ref["w1,0 peak"], pk10[0], conv,
@@ -397,7 +433,7 @@ def _record(claim: int, fr: dict, quick: bool) -> dict:
                               f"maxima: {_fmt([r for r, _ in fr['peaks']['w3,0']])}; 3:1 means "
                               "ω*(3,0) ≈ 3 ω*(1,0)"))
         ok = pd is not None and any(abs(s["ratio"] - pd) < 1e-9 for s in n2_active)
-        found = f"period-1 specials: " + "; ".join(f"{k} {_fmt(v)}" for k, v in by.items())
+        found = "period-1 specials: " + "; ".join(f"{k} {_fmt(v)}" for k, v in by.items())
         if ok:
             verdict = "confirmed"
             why = (f"A PD of the axisymmetric orbit at Ω/ω*(1,2) = {pd:.3f} on the {basis} "
@@ -406,7 +442,9 @@ def _record(claim: int, fr: dict, quick: bool) -> dict:
         else:
             verdict = "not confirmed"
             why = (f"On the {basis} with all eight pressure harmonics and ζ = {fr['zeta']:g}, no "
-                   f"PD with an n = 2 critical vector near Ω/ω*(1,2) = 1.8 was found ({found}).")
+                   f"PD with an n = 2 critical vector near Ω/ω*(1,2) = 1.8 was found ({found}); "
+                   f"the largest multiplier modulus in 1.6–2.1 is "
+                   f"{_mu_text(fr['period1']['points'], 1.6, 2.1)}.")
     else:
         rows.append(claim_row("BP on the axisymmetric orbit, Ω/ω*(1,2)", _fmt(ref["BP"], 2),
                               _fmt(by["BP"]), conv, note_b + share_text(by["BP"])))
@@ -433,6 +471,16 @@ def _record(claim: int, fr: dict, quick: bool) -> dict:
             why = (f"On the {basis}, all eight harmonics of U(t) and p(t), ζ = {fr['zeta']:g}: "
                    f"{n_hit} of the reference's 4 points (BP 0.3; PD 0.2, 1.78, 2.28) found "
                    f"within 0.05 ({found}).")
+    if par:
+        why += (f" Mathieu estimate of the principal parametric resonance of w1,2 (Ω = 2ω*(1,2)) "
+                f"by the first pressure harmonic: ω(1,2) = {par['omega12_unpressurized']:.1f} "
+                f"rad/s at p = 0 and {par['omega12_pressurized']:.1f} at p̄, so |p₁|/p̄ = "
+                f"{par['p1_Pa'] / par['p_mean_Pa']:.3f} modulates ω(1,2)² by ε₁ ≈ "
+                f"{par['epsilon1']:.2f} (quasi-static), below the threshold 4ζ = "
+                f"{par['threshold_4zeta']:.2f} at this damping" if par["epsilon1"]
+                < par["threshold_4zeta"] else f" Mathieu estimate: ε₁ ≈ {par['epsilon1']:.2f} "
+                f"exceeds 4ζ = {par['threshold_4zeta']:.2f}")
+        why += "."
     if quick:
         why += (" Computed on the quick basis only (ratios to the reference basis's ω*(1,2); "
                 "this basis's own frequencies differ by a few %: see the note); the reference "
@@ -452,11 +500,14 @@ def run_claim(claim: int, quick: bool = False, out_dir="out/studies/shell_pulsat
     files: list = []
     fr = stages.run(f"claim{claim}_frequency_response",
                     lambda: frequency_response(claim, quick, st, out_dir, resume), files)
-    rec = _record(claim, fr, quick)
+    par = stages.run(f"claim{claim}_parametric_estimate",
+                     lambda: parametric_estimate(claim, quick, fr["zeta"]), files)
+    rec = _record(claim, fr, quick, par)
     rec.update(case=fr["case"], basis=fr["basis"], n_dof=fr["n_dof"],
                omega_ref_rad_s=fr["omega12_reference"],
                omega_ref_name="omega*(1,2), pressurized w1,2 of the reference basis",
-               settings=dataclasses.asdict(st), frequency_response=fr, timing=fr["timing"])
+               settings=dataclasses.asdict(st), frequency_response=fr, timing=fr["timing"],
+               parametric_estimate=par)
     log(f"claim {claim}: {rec['verdict']}; {fr['timing']['cpu_s']:.0f} s CPU, "
         f"{fr['timing']['wall_s']:.0f} s wall, load {fr['timing']['load_start']:.1f} -> "
         f"{fr['timing']['load_end']:.1f}")

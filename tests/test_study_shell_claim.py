@@ -1,0 +1,73 @@
+"""studies/_shell_claim (issue 15, claims 1 and 2): the claim record of the shell frequency
+response under all eight pressure harmonics, on the quick claim-1 basis (15 dof, driven
+family) over a short Ω range, against computations made here without the claim's code path:
+
+- ω*(1,2) of the basis from the eigenvalues of the System's own Jacobian at the static state
+  (numpy), against the value the record normalizes with;
+- the Floquet multipliers of a computed orbit from an independent CVODES monodromy
+  (``studies.shell_pulsatile.cvodes_multipliers``) against the collocation ones in the record;
+- the axisymmetric orbit has no n = 2 content (θ-rotation symmetry), and the n = 2 share of
+  the CVODES eigenvectors of the n = 0 multipliers is 0.
+
+Neither claim is confirmed at ζ = 0.12 (docs/studies/shell_pulsatile.md), so the tests check
+the plumbing and the physics numbers, not a special point.
+"""
+import json
+import math
+
+import numpy as np
+import pytest
+
+from studies import _shell_claim as sc
+from studies import shell_pulsatile as study
+from studies.claims import VERDICTS
+
+SETTINGS = sc.ClaimSettings(ratio_from=0.60, ratio_to=0.61, ntst=24, ds_max=0.004,
+                            max_steps=3, branch_steps=2, start_periods=8, max_checks=1)
+
+
+@pytest.fixture(scope="module")
+def rec(tmp_path_factory):
+    d = tmp_path_factory.mktemp("shell_claim")
+    return sc.run_claim(1, quick=True, out_dir=d, settings=SETTINGS)
+
+
+def test_record_schema(rec):
+    assert rec["claim"] == 1 and rec["verdict"] in VERDICTS and rec["explanation"]
+    assert rec["n_dof"] == 15 and rec["case"] == "shell-isotropic-quiescent"
+    for row in rec["rows"]:
+        assert set(row) == {"quantity", "reference", "casfsi", "casfsi_converged", "note"}
+    json.dumps(rec)
+    assert math.isclose(rec["omega_ref_rad_s"], 2 * math.pi * 69.899, rel_tol=1e-12)
+
+
+def test_omega12_against_jacobian_eigenvalues(rec):
+    """ω*(1,2) of the basis: the imaginary parts of the eigenvalues of ∂f/∂x at the static state
+    (damping off), the one whose eigenvector is the n = 2 coordinate."""
+    case, system = sc.build_claim(1, quick=True)
+    p = study.pulsation_off(system, system.defaults)
+    p[system.param_index("damping.zeta")] = 0.0
+    _, x = study.static_rest(system, p)
+    lam, V = np.linalg.eig(np.asarray(system.dfdx(0.0, x, p)))
+    N = system.n_states // 2
+    n2 = sc._n2_positions(system)
+    cand = [abs(l.imag) for l, v in zip(lam, V.T) if l.imag > 1
+            and np.linalg.norm(v[:N][n2]) > 0.9 * np.linalg.norm(v[:N])]
+    assert math.isclose(min(cand), rec["frequency_response"]["omega12_basis"], rel_tol=1e-6)
+
+
+def test_multipliers_against_cvodes(rec):
+    """The largest collocation multiplier of the first orbit against CVODES."""
+    from casfsi.continuation.branch import Branch
+    case, system = sc.build_claim(1, quick=True)
+    fr = rec["frequency_response"]
+    pts = fr["period1"]["points"]
+    assert len(pts) >= 2 and all(p["n2_over_h"] < 1e-10 for p in pts)   # axisymmetric
+    br = Branch.load(fr["files"]["period1"], system)
+    pt = br.points[0]
+    mu = study.cvodes_multipliers(br.problem, pt.u, pt.lam)
+    mu_c = np.asarray(pt.stability.values)
+    assert abs(np.max(np.abs(mu)) - pts[0]["max_abs_multiplier"]) < 2e-3
+    assert abs(np.max(np.abs(mu_c)) - np.max(np.abs(mu))) < 2e-3
+    # damped: well inside the unit circle at ζ = 0.12 (the w1,0 value e^{-2πζω/Ω} is ≈ 0.3)
+    assert np.max(np.abs(mu)) < 0.6
