@@ -91,7 +91,7 @@ class ClaimSettings:
 
     ratio_from, ratio_to : Ω range in units of ω*(1,2) of the reference basis
     ntst, ncol : collocation mesh (8 harmonics: ≥ 16 nodes per wavelength of the 8th)
-    ds_max : largest arclength step, in units of ω*(1,2) (λ weighted by 1/ω*(1,2)²)
+    ds_max : largest arclength step (λ weighted by 1/ω*(1,2)²: a step in Ω/ω*(1,2) ≤ ds_max)
     max_steps : step limit of the axisymmetric (period-1) branch
     branch_steps : step limit of each switched branch
     start_periods : CVODES periods of the starting orbit at ratio_from
@@ -254,8 +254,9 @@ def frequency_response(claim: int, quick: bool, st: ClaimSettings, out_dir: Path
     prob = PeriodicProblem(system, "flow.Omega", st.ntst, st.ncol, params=p)
     ck_path = out_dir / f"claim{claim}_period1.npz"
     ck = Checkpointing(str(ck_path), every=20, resume=str(ck_path) if resume else None)
-    sett = ContinuationSettings(ds=0.25 * st.ds_max * w12_ref, ds_max=st.ds_max * w12_ref,
-                                ds_min=1e-6, max_steps=st.max_steps, lam_min=0.99 * lo,
+    # arclength in λ/ω*(1,2) (λ weighted by 1/ω*(1,2)²): steps ≤ ds_max in Ω/ω*(1,2)
+    sett = ContinuationSettings(ds=0.25 * st.ds_max, ds_max=st.ds_max, ds_min=1e-7,
+                                max_steps=st.max_steps, lam_min=0.99 * lo,
                                 lam_max=hi, lam_weight=1.0 / w12_ref ** 2,
                                 detect={"LP", "BP", "PD", "TR"}, progress=True,
                                 progress_every=10, direction=1)
@@ -318,6 +319,7 @@ def frequency_response(claim: int, quick: bool, st: ClaimSettings, out_dir: Path
     out = {"claim": claim, "case": case.name, "n_dof": N, "quick": bool(quick),
            "basis": f"{N} dof ({'quick' if quick else 'reference'} basis, driven family)",
            "zeta": zeta, "harmonics": st.harmonics,
+           "ratio_range": [st.ratio_from, st.ratio_to],
            "omega12_reference": w12_ref, "omega12_basis": w12_basis,
            "omegas": omegas, "period1": {"status": br1.status, "points": rows1,
                                           "cpu_s": p1_cpu},
@@ -391,6 +393,8 @@ def _record(claim: int, fr: dict, quick: bool, par: dict | None = None) -> dict:
     n2_active = [s for s in p1 if s.get("cvodes", {}).get("n2_share", 0) > 0.5]
     basis = fr["basis"]
     conv = None          # the converged basis is not run (see the page)
+    rng = fr.get("ratio_range", [0.1, 2.5])
+    basis = f"{basis}, Ω/ω*(1,2) from {rng[0]:g} to {rng[1]:g}"
     note_b = (f"{basis}; ratio Ω/ω*(1,2), ω*(1,2) = {w12:.2f} rad/s (reference basis, "
               f"pressurized); this basis's ω*(1,2) = {fr['omega12_basis']:.2f} rad/s")
     rows, tol = [], 0.1
@@ -458,6 +462,12 @@ def _record(claim: int, fr: dict, quick: bool, par: dict | None = None) -> dict:
                               "LP on the bifurcated branch", "; ".join(
                                   f"from {a:.3f}: {_fmt(v)}" for a, v in lp_sw) or "no branch",
                               conv, ""))
+        pts = fr["period1"]["points"]
+        rows.append(claim_row("largest Floquet multiplier modulus near the reference points "
+                              "(Ω/ω*(1,2) 0.15–0.35; 1.6–2.4)", "> 1 beyond each BP/PD",
+                              f"{_mu_text(pts, 0.15, 0.35)}; {_mu_text(pts, 1.6, 2.4)}", conv,
+                              f"whole range: {_mu_text(pts)}; |μ| < 1: the axisymmetric orbit "
+                              "is stable"))
         hits = {"BP": [_near(by["BP"], r, 0.05) for r in ref["BP"]],
                 "PD": [_near(by["PD"], r, 0.05) for r in ref["PD"]]}
         n_hit = sum(x is not None for v in hits.values() for x in v)
@@ -476,7 +486,7 @@ def _record(claim: int, fr: dict, quick: bool, par: dict | None = None) -> dict:
                 f"by the first pressure harmonic: ω(1,2) = {par['omega12_unpressurized']:.1f} "
                 f"rad/s at p = 0 and {par['omega12_pressurized']:.1f} at p̄, so |p₁|/p̄ = "
                 f"{par['p1_Pa'] / par['p_mean_Pa']:.3f} modulates ω(1,2)² by ε₁ ≈ "
-                f"{par['epsilon1']:.2f} (quasi-static), below the threshold 4ζ = "
+                f"{par['epsilon1']:.2f} (quasi-static: an indication, not a bound), below 4ζ = "
                 f"{par['threshold_4zeta']:.2f} at this damping" if par["epsilon1"]
                 < par["threshold_4zeta"] else f" Mathieu estimate: ε₁ ≈ {par['epsilon1']:.2f} "
                 f"exceeds 4ζ = {par['threshold_4zeta']:.2f}")
