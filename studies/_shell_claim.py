@@ -224,9 +224,9 @@ def frequency_response(claim: int, quick: bool, st: ClaimSettings, out_dir: Path
                        resume: bool) -> dict:
     """The claim's axisymmetric frequency response, the switched branches, the CVODES checks;
     plain data (the branches are in ``out_dir``)."""
-    from casfsi.continuation import ContinuationSettings, PeriodicProblem, switch
+    from casfsi.continuation import ContinuationSettings, PeriodicProblem
     from casfsi.continuation.checkpoint import Checkpointing, run_checkpointed
-    from casfsi.continuation.periodic import orbit_from_simulation
+    from casfsi.continuation.periodic import orbit_from_simulation, switch
     from studies.shell_pulsatile import excitation_params, static_rest
     c0, t0 = time.process_time(), time.perf_counter()
     load0 = os.getloadavg()[0]

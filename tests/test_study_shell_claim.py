@@ -71,3 +71,19 @@ def test_multipliers_against_cvodes(rec):
     assert abs(np.max(np.abs(mu_c)) - np.max(np.abs(mu))) < 2e-3
     # damped: well inside the unit circle at ζ = 0.12 (the w1,0 value e^{-2πζω/Ω} is ≈ 0.3)
     assert np.max(np.abs(mu)) < 0.6
+
+
+def test_critical_vector_share_is_zero_for_the_axisymmetric_mode(rec):
+    """At ζ = 0.12 and Ω = 0.6 ω*(1,2) the multiplier pair nearest the unit circle is w1,0's
+    (e^{-2πζω*(1,0)/Ω} ≈ 0.45 against ≈ 0.28 for w1,2): the monodromy matrix of the
+    axisymmetric orbit is block diagonal (n = 0 | n = 2), so its eigenvector has no n = 2 part."""
+    from casfsi.continuation.branch import Branch
+    case, system = sc.build_claim(1, quick=True)
+    br = Branch.load(rec["frequency_response"]["files"]["period1"], system)
+    pt = br.points[0]
+    d = sc.critical_mode(br.problem, pt, "TR", sc._n2_positions(system))
+    mu = complex(*d["critical_cvodes"])
+    w10 = rec["frequency_response"]["omegas"]["w1,0"]
+    assert abs(abs(mu) - math.exp(-2 * math.pi * 0.12 * w10 / pt.lam)) < 0.05
+    assert d["n2_share"] < 1e-8
+    assert d["distance_to_collocation"] < 2e-3
