@@ -42,7 +42,8 @@ U(x,t), p(x,t) of docs/physics.md §7 (the case, full run) or uniform U(t), p(t)
 numbers come from.
 
 Run: ``python -m studies.dacron_physiological [--quick] [--scheduler process|serial|dask]
-[--address tcp://…] --json PATH --out-dir DIR`` or ``casfsi study dacron_physiological``.
+[--address tcp://…] --json PATH --out-dir DIR [--resume]`` or ``casfsi study
+dacron_physiological``.
 ``quick=True`` uses 11 coordinates (axisymmetric w, u with m = 1, 2, 3, 5 and the driven n = 2
 group u, v, w with m = 1), ζ ∈ {0.01, 0.05}, coarse settings and ``flow.wave_speed =
 "infinite"`` (uniform U(t), p(t)); the full run the 51-dof case with its pulse waves
@@ -70,7 +71,8 @@ import numpy as np
 import casfsi
 from casfsi.physics import waveforms as wf
 from studies.claims import add_claim_arguments
-from studies._common import parse_formats, pyplot, save_figure, study_parser, write_summary
+from studies._common import (StudyStages, add_resume_argument, parse_formats, pyplot,
+                             save_figure, study_parser, write_summary)
 
 DEFAULT_OUT_DIR = Path("out/studies/dacron_physiological")
 CASE = "dacron-physiological"
@@ -686,28 +688,69 @@ def model_description(case, messages) -> str:
     return f"pulse-wave propagation, travelling U(x,t), p(x,t) (physics.md §7, wave_speed = {ws!r})"
 
 
+def stage_settings(quick: bool, model, st: StudySettings) -> dict:
+    """What the stored sections depend on (the key of ``out_dir/stages``): the study, quick,
+    the model and the settings except how the sweep runs (scheduler, workers, address: the
+    same results on any scheduler)."""
+    how = {"scheduler", "workers", "address"}
+    return {"study": NAME, "quick": bool(quick), "model": model,
+            "settings": {k: v for k, v in dataclasses.asdict(st).items() if k not in how}}
+
+
 def run(quick: bool = False, out_dir=DEFAULT_OUT_DIR, model: str | None = None,
-        settings: StudySettings | None = None, client=None) -> dict:
-    """Run the study; returns the JSON summary (docs/architecture.md schema plus study keys)."""
+        settings: StudySettings | None = None, client=None, resume: bool = False) -> dict:
+    """Run the study; returns the JSON summary (docs/architecture.md schema plus study keys).
+
+    Each section (``model``: the summary's case data; ``frequencies``, ``rest_and_exercise``
+    (without the trajectories, saved as ``response_*.npz``, and spectra, drawn),
+    ``heart_rate_sweep``, ``asymmetric``) is stored in ``out_dir/stages`` when finished
+    (:class:`studies._common.StudyStages`, keyed by :func:`stage_settings`); ``resume``
+    reuses those stored, so a resumed run recomputes only the unfinished sections (the
+    sweep's items are checkpointed in ``out_dir/sweep`` too) and builds the System only if
+    one of them needs it; its summary equals the uninterrupted run's."""
     wall0, cpu0 = time.perf_counter(), time.process_time()
     st = settings or (QUICK if quick else StudySettings())
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     files: list = []
-    t0 = time.perf_counter()
-    case, system = build(quick, model, st.case_overrides)
-    build_s = time.perf_counter() - t0
-    messages = list(system.meta.get("warnings", []))
-    log(f"case {case.name}: {system.n_states // 2} coordinates "
-        f"({'quick basis' if quick else 'case basis'}), built in {build_s:.1f} s")
-    for m in messages:
-        log(f"  model: {m}")
-    freq = frequencies(case, system, st)
+    stages = StudyStages(out_dir, stage_settings(quick, model, st), resume, log)
+    built, build_s = [], [0.0]
+
+    def model_():
+        """(case, System), built once, when a section first needs it."""
+        if not built:
+            t0 = time.perf_counter()
+            built.append(build(quick, model, st.case_overrides))
+            build_s[0] = time.perf_counter() - t0
+            case, system = built[0]
+            log(f"case {case.name}: {system.n_states // 2} coordinates "
+                f"({'quick basis' if quick else 'case basis'}), built in {build_s[0]:.1f} s")
+            for m in system.meta.get("warnings", []):
+                log(f"  model: {m}")
+        return built[0]
+
+    def describe():
+        case, system = model_()
+        messages = list(system.meta.get("warnings", []))
+        return {"case": case.name, "n_states": system.n_states, "messages": messages,
+                "model": model_description(case, messages),
+                "parameters": dict(zip(system.param_names, map(float, system.defaults)))}
+
+    meta = stages.run("model", describe, files)
+    messages = list(meta["messages"])
+    freq = stages.run("frequencies", lambda: frequencies(*model_(), st), files)
     omega1 = 2 * math.pi * min(r["f_hz"] for r in freq["modes"] if r["f_hz"] > 0)
-    resp = rest_and_exercise(case, system, st, omega1, out_dir, files)
+
+    def responses():
+        out = rest_and_exercise(*model_(), st, omega1, out_dir, files)
+        return {name: {k: v for k, v in r.items() if k not in ("traj", "_spectrum")}
+                for name, r in out.items()}
+    resp = stages.run("rest_and_exercise", responses, files)
     if st.sweep:
-        sweep = heart_rate_sweep(quick, model, st, omega1, out_dir, files, client=client)
-        asym = asymmetric_search(st, sweep, out_dir, files)
+        sweep = stages.run("heart_rate_sweep", lambda: heart_rate_sweep(
+            quick, model, st, omega1, out_dir, files, client=client), files)
+        asym = stages.run("asymmetric", lambda: asymmetric_search(st, sweep, out_dir, files),
+                          files)
     else:
         log("steps 3, 4 skipped (sweep = False)")
         sweep = {"branches": {}, "checks": [], "failed": {}, "wall_s": 0.0}
@@ -731,11 +774,11 @@ def run(quick: bool = False, out_dir=DEFAULT_OUT_DIR, model: str | None = None,
     cpu = time.process_time() - cpu0
     steps = sum(len(r["points"]) for r in sweep["branches"].values())
     summary = {
-        "case": case.name, "study": NAME, "quick": bool(quick),
-        "model": model_description(case, messages),
-        "parameters": dict(zip(system.param_names, map(float, system.defaults))),
-        "n_states": system.n_states,
-        "timing": {"build_s": build_s, "wall_s": time.perf_counter() - wall0, "cpu_s": cpu,
+        "case": meta["case"], "study": NAME, "quick": bool(quick),
+        "model": meta["model"],
+        "parameters": dict(meta["parameters"]),
+        "n_states": int(meta["n_states"]),
+        "timing": {"build_s": build_s[0], "wall_s": time.perf_counter() - wall0, "cpu_s": cpu,
                    "steps": steps, "cpu_per_step_s": cpu / steps if steps else None,
                    "sweep_wall_s": sweep["wall_s"]},
         "special_points": specials,
@@ -852,8 +895,45 @@ def _local_peaks(pts, lo, hi) -> list:
     return out
 
 
+def _claim4_pd_branch(prob, br, row, h, n2):
+    """The period-doubled branch switched from the first PD of ``br`` (its rows), None
+    without a PD; a failed switch is reported, not fatal."""
+    from casfsi.continuation import switch
+    pd = [sp for sp in br.special if sp.kind.value == "PD"]
+    if not pd:
+        return None
+    t1 = time.perf_counter()
+    try:
+        b2 = switch(br, pd[0])
+        pts2 = _branch_rows(b2.problem if hasattr(b2, "problem") else prob, b2, row, h, n2)
+        out = {"status": b2.status, "points": pts2}
+    except Exception as exc:  # noqa: BLE001 — a failed switch is reported, not fatal
+        out = {"status": "failed", "message": str(exc)}
+    out["wall_s"] = time.perf_counter() - t1
+    return out
+
+
+def _claim4_checks(system, wave, z0, cs, quick, omega_ref) -> list:
+    """CVODES at the check heart rates (ζ = z0, 8 recorded periods): the stroboscopic period
+    and the growth of the n = 2 seed."""
+    checks = []
+    st = dataclasses.replace(QUICK if quick else StudySettings(), record_periods=8)
+    for bpm in cs.check_bpms:
+        t1, c1 = time.perf_counter(), time.process_time()
+        r = integrate_response(system, wave, bpm, z0, st, omega_ref)
+        checks.append({"bpm": bpm, "period": r["period"], "w_pp": r["w_pp"],
+                       "asym_growth_per_period": r["asym_growth_per_period"],
+                       "asym_final_over_h": r["asym_final"],
+                       "wall_s": time.perf_counter() - t1, "cpu_s": time.process_time() - c1})
+        log(f"  CVODES {bpm:g} bpm, ζ = {z0:g}: period {r['period']}, pp {r['w_pp']:.5f} h, "
+            f"n≥1 seed growth {r['asym_growth_per_period']} per period, final "
+            f"{r['asym_final']:.2e} h ({checks[-1]['wall_s']:.0f} s)")
+    return checks
+
+
 def run_claim4(quick: bool = False, out_dir=DEFAULT_OUT_DIR, model: str | None = None,
-               overrides: tuple = (), settings: Claim4Settings | None = None) -> dict:
+               overrides: tuple = (), settings: Claim4Settings | None = None,
+               resume: bool = False) -> dict:
     """Issue 15, claim 4 (thesis ch. 5): superharmonic peaks in 130–200 bpm, none below, and
     at ζ = 0.01 a period doubling at 191.4 bpm into n = 2 vibration (T for 191.4–192.8 bpm,
     2T for 193.1–194.1 bpm). Returns the :func:`studies.claims.claim_record`.
@@ -861,6 +941,11 @@ def run_claim4(quick: bool = False, out_dir=DEFAULT_OUT_DIR, model: str | None =
     Ratios are Ω/ω*(1,0), ω*(1,0) = the pressurized w1,0 frequency (rad/s) of the basis used
     (the thesis gives heart rates only). ``quick``: the 11-dof basis (axisymmetric u, w with
     m = 1, 2, 3, 5; the driven n = 2 group with m = 1, coupled to them).
+
+    The continuations (``coarse_ZETA``, ``fine`` with the period-doubled branch) and the
+    CVODES ``checks`` are stored in ``out_dir/claim4/stages`` as they finish
+    (:class:`studies._common.StudyStages`, keyed by quick, the model, the overrides and the
+    settings); ``resume`` reuses them (the same record).
     """
     from studies.claims import claim_record, claim_row, special_point
     cs = settings or (CLAIM4_QUICK if quick else Claim4Settings())
@@ -884,12 +969,21 @@ def run_claim4(quick: bool = False, out_dir=DEFAULT_OUT_DIR, model: str | None =
     wave = case_waveform(case)
     h = case.structure.h
     row, n2 = w_mid_row(system), _n2_indices(system)
-    peaks, branches, specials = {}, {}, []
-    for zeta in cs.zetas:
+    stages, files = StudyStages(out_dir / "claim4", {
+        "claim": 4, "quick": bool(quick), "model": model, "overrides": list(overrides),
+        "settings": cs}, resume, log), []
+
+    def coarse(zeta):
         prob, br, wall, cpu = _claim4_branch(system, wave, zeta, cs.bpm_from, cs.bpm_to,
                                              cs.ds_max_coarse, cs.ntst, cs.ncol, out_dir,
                                              "coarse")
-        pts = _branch_rows(prob, br, row, h, n2)
+        return {"branch": br, "rows": _branch_rows(prob, br, row, h, n2), "wall_s": wall,
+                "cpu_s": cpu}
+
+    peaks, branches, specials = {}, {}, []
+    for zeta in cs.zetas:
+        res = stages.run(f"coarse_{zeta:g}", lambda: coarse(zeta), files)
+        br, pts, wall, cpu = res["branch"], res["rows"], res["wall_s"], res["cpu_s"]
         peaks[zeta] = _local_peaks(pts, ref["peaks_from_bpm"] - 30.0, cs.bpm_to)
         branches[f"coarse_{zeta:g}"] = {"status": br.status, "points": pts, "wall_s": wall,
                                         "cpu_s": cpu,
@@ -902,9 +996,14 @@ def run_claim4(quick: bool = False, out_dir=DEFAULT_OUT_DIR, model: str | None =
             + (", ".join(f"{sp.kind.value} {omega_to_bpm(sp.lam):.2f}" for sp in br.special)
                or "none"))
     z0 = cs.zetas[0]
-    prob, br, wall, cpu = _claim4_branch(system, wave, z0, cs.pd_from, cs.pd_to, cs.ds_max_fine,
-                                         cs.ntst, cs.ncol, out_dir, "fine")
-    fine = _branch_rows(prob, br, row, h, n2)
+
+    def fine_run():
+        prob, br, wall, cpu = _claim4_branch(system, wave, z0, cs.pd_from, cs.pd_to,
+                                             cs.ds_max_fine, cs.ntst, cs.ncol, out_dir, "fine")
+        return {"branch": br, "rows": _branch_rows(prob, br, row, h, n2), "wall_s": wall,
+                "cpu_s": cpu, "pd_branch": _claim4_pd_branch(prob, br, row, h, n2)}
+    res = stages.run("fine", fine_run, files)
+    br, fine, wall, cpu = res["branch"], res["rows"], res["wall_s"], res["cpu_s"]
     branches[f"fine_{z0:g}"] = {"status": br.status, "points": fine, "wall_s": wall,
                                 "cpu_s": cpu, "special": [sp.kind.value for sp in br.special]}
     specials += [(sp, z0) for sp in br.special]
@@ -914,30 +1013,10 @@ def run_claim4(quick: bool = False, out_dir=DEFAULT_OUT_DIR, model: str | None =
         + (", ".join(f"{sp.kind.value} {omega_to_bpm(sp.lam):.2f}" for sp in br.special)
            or "none"))
     pd = [sp for sp in br.special if sp.kind.value == "PD"]
-    pd_branch = None
-    if pd:
-        from casfsi.continuation import switch
-        t1 = time.perf_counter()
-        try:
-            b2 = switch(br, pd[0])
-            pts2 = _branch_rows(b2.problem if hasattr(b2, "problem") else prob, b2, row, h, n2)
-            pd_branch = {"status": b2.status, "points": pts2}
-        except Exception as exc:  # noqa: BLE001 — a failed switch is reported, not fatal
-            pd_branch = {"status": "failed", "message": str(exc)}
-        pd_branch["wall_s"] = time.perf_counter() - t1
+    pd_branch = res["pd_branch"]
     # CVODES checks: period of the stroboscopic sequence and the n = 2 seed's growth
-    checks = []
-    st = dataclasses.replace(QUICK if quick else StudySettings(), record_periods=8)
-    for bpm in cs.check_bpms:
-        t1, c1 = time.perf_counter(), time.process_time()
-        r = integrate_response(system, wave, bpm, z0, st, omega_ref)
-        checks.append({"bpm": bpm, "period": r["period"], "w_pp": r["w_pp"],
-                       "asym_growth_per_period": r["asym_growth_per_period"],
-                       "asym_final_over_h": r["asym_final"],
-                       "wall_s": time.perf_counter() - t1, "cpu_s": time.process_time() - c1})
-        log(f"  CVODES {bpm:g} bpm, ζ = {z0:g}: period {r['period']}, pp {r['w_pp']:.5f} h, "
-            f"n≥1 seed growth {r['asym_growth_per_period']} per period, final "
-            f"{r['asym_final']:.2e} h ({checks[-1]['wall_s']:.0f} s)")
+    checks = stages.run("checks", lambda: _claim4_checks(system, wave, z0, cs, quick,
+                                                         omega_ref), files)
     # ------------------------------------------------------------ verdict and rows
     n2_fine = max(q["n2_max_over_h"] for q in fine)
     pd_bpm = omega_to_bpm(pd[0].lam) if pd else None
@@ -1047,6 +1126,7 @@ def main(argv=None) -> dict:
     ap.add_argument("--no-sweep", action="store_true",
                     help="steps 1-2 only (frequencies, rest and exercise responses)")
     add_claim_arguments(ap, (4,))
+    add_resume_argument(ap)
     args = ap.parse_args(argv)
     if args.claim:
         # quick: the uniform model, as the study's quick run (the pulse-wave build of even the
@@ -1062,7 +1142,7 @@ def main(argv=None) -> dict:
                 cs = dataclasses.replace(cs, **{key: tuple(
                     float(v) for v in getattr(args, key).split(","))})
         out = run_claim4(quick=args.quick, out_dir=args.out_dir, model=args.model, overrides=ov,
-                         settings=cs)
+                         settings=cs, resume=args.resume)
         write_summary(out, args.json, args.out_dir, f"{NAME}_claim4", log)
         return out
     st = QUICK if args.quick else StudySettings()
@@ -1089,7 +1169,8 @@ def main(argv=None) -> dict:
             else float(args.wave_speed)
         changes["case_overrides"] = (("flow.wave_speed", ws),)
     st = dataclasses.replace(st, **changes)
-    out = run(quick=args.quick, out_dir=args.out_dir, model=args.model, settings=st)
+    out = run(quick=args.quick, out_dir=args.out_dir, model=args.model, settings=st,
+              resume=args.resume)
     write_summary(out, args.json, args.out_dir, NAME, log)
     return out
 
