@@ -93,8 +93,10 @@ class ClaimSettings:
     ntst, ncol : collocation mesh (8 harmonics: ≥ 16 nodes per wavelength of the 8th)
     ds_max : largest arclength step (λ weighted by 1/ω*(1,2)²: a step in Ω/ω*(1,2) ≤ ds_max)
     max_steps : step limit of the axisymmetric (period-1) branch
-    branch_steps : step limit of each switched branch
-    start_periods : CVODES periods of the starting orbit at ratio_from
+    branch_steps : step limit of each switched branch (0: no switching)
+    start_periods : CVODES periods of the starting orbit at ratio_from (0: Newton from the
+        constant static state instead, no simulation: the 51-dof CVODES transient costs
+        minutes)
     zeta : modal damping ratio (None: the case's, 0.12)
     harmonics : Fourier harmonics of U(t), p(t) kept (8: all, the thesis's input)
     max_checks : special points checked by CVODES monodromy (the first ones in Ω)
@@ -113,7 +115,8 @@ class ClaimSettings:
 
 
 QUICK = ClaimSettings(ntst=32, ds_max=0.04, max_steps=300, branch_steps=30, max_checks=12)
-FULL = ClaimSettings(ntst=32, ds_max=0.05, max_steps=250, branch_steps=20, max_checks=3)
+FULL = ClaimSettings(ntst=32, ds_max=0.05, max_steps=250, branch_steps=20, max_checks=3,
+                     start_periods=0)
 
 
 def build_claim(claim: int, quick: bool):
@@ -226,7 +229,7 @@ def frequency_response(claim: int, quick: bool, st: ClaimSettings, out_dir: Path
     plain data (the branches are in ``out_dir``)."""
     from casfsi.continuation import ContinuationSettings, PeriodicProblem
     from casfsi.continuation.checkpoint import Checkpointing, run_checkpointed
-    from casfsi.continuation.periodic import orbit_from_simulation, switch
+    from casfsi.continuation.periodic import orbit_from_rest, orbit_from_simulation, switch
     from studies.shell_pulsatile import excitation_params, static_rest
     c0, t0 = time.process_time(), time.perf_counter()
     load0 = os.getloadavg()[0]
@@ -264,7 +267,8 @@ def frequency_response(claim: int, quick: bool, st: ClaimSettings, out_dir: Path
         u0 = np.zeros(prob.n)
     else:
         _, x_rest = static_rest(system, p)
-        u0 = orbit_from_simulation(prob, lo, x_rest, periods=st.start_periods)
+        u0 = (orbit_from_simulation(prob, lo, x_rest, periods=st.start_periods)
+              if st.start_periods > 0 else orbit_from_rest(prob, x_rest))
     c1 = time.process_time()
     br1 = run_checkpointed(ck, prob, u0, lo, sett)
     p1_cpu = time.process_time() - c1
@@ -272,8 +276,9 @@ def frequency_response(claim: int, quick: bool, st: ClaimSettings, out_dir: Path
     log(f"  period-1 branch: {br1.status}, {len(br1)} points, {p1_cpu:.0f} s CPU; special: "
         + (", ".join(f"{s.kind.value} {s.lam / w12_ref:.4f}" for s in br1.special) or "none"))
     branches = [("period1", br1, prob, None)]
-    s2 = dataclasses.replace(sett, max_steps=st.branch_steps, ds=0.1 * sett.ds_max)
-    for k, sp in enumerate(sp for sp in br1.special if sp.kind.value in ("BP", "PD")):
+    s2 = dataclasses.replace(sett, max_steps=max(st.branch_steps, 1), ds=0.1 * sett.ds_max)
+    for k, sp in enumerate(sp for sp in br1.special if sp.kind.value in ("BP", "PD")
+                           and st.branch_steps > 0):
         name = f"claim{claim}_{sp.kind.value.lower()}{k + 1}"
         c1 = time.process_time()
         try:
@@ -383,6 +388,23 @@ def _mu_text(rows, lo=None, hi=None) -> str:
     return f"{r['max_abs_multiplier']:.3f} at {r['ratio']:.3f}"
 
 
+def _stable_text(rows) -> str:
+    """'|μ| < 1 everywhere: stable', else the Ω/ω*(1,2) intervals where the orbit is unstable."""
+    iv, start, last = [], None, None
+    for r in rows:
+        if r.get("stable") is False and start is None:
+            start = r["ratio"]
+        elif r.get("stable") is not False and start is not None:
+            iv.append((start, last))
+            start = None
+        last = r["ratio"]
+    if start is not None:
+        iv.append((start, last))
+    if not iv:
+        return "|μ| < 1 at every point: the axisymmetric orbit is stable"
+    return "unstable (|μ| > 1) on " + ", ".join(f"{a:.3f}–{b:.3f}" for a, b in iv)
+
+
 def _record(claim: int, fr: dict, quick: bool, par: dict | None = None) -> dict:
     """Rows, special points and verdict of a claim from its frequency response."""
     w12 = fr["omega12_reference"]
@@ -423,8 +445,7 @@ def _record(claim: int, fr: dict, quick: bool, par: dict | None = None) -> dict:
         rows.append(claim_row("largest Floquet multiplier modulus near the PD region "
                               "(Ω/ω*(1,2) 1.6–2.1; whole range)", "> 1 (PD near 1.8)",
                               _mu_text(pts, 1.6, 2.1), conv,
-                              f"whole range: {_mu_text(pts)}; |μ| < 1: the axisymmetric orbit "
-                              f"is stable"))
+                              f"whole range: {_mu_text(pts)}; " + _stable_text(pts)))
         pk10 = max(fr["peaks"]["w1,0"], key=lambda t: t[1], default=(None, 0))
         pk30 = max(fr["peaks"]["w3,0"], key=lambda t: t[1], default=(None, 0))
         rows.append(claim_row("w1,0 largest peak, Ω/ω*(1,2)", ref["w1,0 peak"], pk10[0], conv,
@@ -466,8 +487,7 @@ def _record(claim: int, fr: dict, quick: bool, par: dict | None = None) -> dict:
         rows.append(claim_row("largest Floquet multiplier modulus near the reference points "
                               "(Ω/ω*(1,2) 0.15–0.35; 1.6–2.4)", "> 1 beyond each BP/PD",
                               f"{_mu_text(pts, 0.15, 0.35)}; {_mu_text(pts, 1.6, 2.4)}", conv,
-                              f"whole range: {_mu_text(pts)}; |μ| < 1: the axisymmetric orbit "
-                              "is stable"))
+                              f"whole range: {_mu_text(pts)}; " + _stable_text(pts)))
         hits = {"BP": [_near(by["BP"], r, 0.05) for r in ref["BP"]],
                 "PD": [_near(by["PD"], r, 0.05) for r in ref["PD"]]}
         n_hit = sum(x is not None for v in hits.values() for x in v)
@@ -522,3 +542,61 @@ def run_claim(claim: int, quick: bool = False, out_dir="out/studies/shell_pulsat
         f"{fr['timing']['wall_s']:.0f} s wall, load {fr['timing']['load_start']:.1f} -> "
         f"{fr['timing']['load_end']:.1f}")
     return rec
+
+
+def point_checks(claim: int, ratios, quick: bool = False, ntst: int = 32, ncol: int = 4,
+                 zeta: float | None = None, cvodes: bool = False) -> list:
+    """The axisymmetric orbit at fixed Ω = ratio·ω*(1,2) (reference basis value), each by
+    Newton from the constant static state (no simulation, no continuation): its collocation
+    Floquet multipliers (the four largest in modulus), the n = 2 content and, with ``cvodes``,
+    the CVODES monodromy multipliers. The thesis's special points checked one by one when a
+    sweep of the reference basis does not fit in the time (a 51-dof step costs minutes).
+    Returns one dict per ratio (Ω in rad/s, CPU and wall seconds)."""
+    from casfsi.continuation import PeriodicProblem
+    from casfsi.continuation.collocation import newton
+    from casfsi.continuation.periodic import orbit_from_rest
+    from studies.shell_pulsatile import cvodes_multipliers, excitation_params, static_rest
+    case, system = build_claim(claim, quick)
+    p = excitation_params(system, system.defaults, 1.0, 8)
+    if zeta is not None:
+        p[system.param_index("damping.zeta")] = zeta
+    _, x_rest = static_rest(system, p)
+    w12 = 2 * math.pi * OMEGA12_REFERENCE_HZ[claim]
+    N = system.n_states // 2
+    n2 = _n2_positions(system)
+    out = []
+    for r in ratios:
+        c0, t0 = time.process_time(), time.perf_counter()
+        Om = float(r) * w12
+        p[system.param_index("flow.Omega")] = Om
+        prob = PeriodicProblem(system, "flow.Omega", ntst, ncol, params=p)
+        u, ok, it = newton(prob, orbit_from_rest(prob, x_rest), Om, max_iter=30)
+        d = {"ratio": float(r), "Omega": Om, "converged": bool(ok), "iterations": int(it),
+             "n_dof": N, "ntst": ntst, "ncol": ncol}
+        if ok:
+            mu = np.asarray(prob.stability(u, Om).values)
+            X = prob.states(u)
+            d.update(max_abs_multiplier=float(np.max(np.abs(mu))),
+                     collocation_leading=leading(mu, 4),
+                     n2_over_h=float(np.max(np.abs(X[:, :N][:, n2]))) / case.structure.h
+                     if n2 else 0.0)
+            if cvodes:
+                mc = cvodes_multipliers(prob, u, Om)
+                d.update(cvodes_leading=leading(mc, 4),
+                         cvodes_max_abs=float(np.max(np.abs(mc))))
+        d.update(cpu_s=time.process_time() - c0, wall_s=time.perf_counter() - t0,
+                 load=os.getloadavg()[0])
+        log(f"claim {claim} point {r:g} (Ω = {Om:.2f} rad/s, {N} dof): converged {ok} in {it}, "
+            f"max |μ| {d.get('max_abs_multiplier', float('nan')):.4f}, "
+            f"{d['cpu_s']:.0f} s CPU, {d['wall_s']:.0f} s wall, load {d['load']:.1f}")
+        out.append(d)
+    return out
+
+
+if __name__ == "__main__":      # python -m studies._shell_claim CLAIM R1 R2 ... [--quick]
+    import json
+    import sys
+    args = [a for a in sys.argv[1:] if not a.startswith("--")]
+    res = point_checks(int(args[0]), [float(a) for a in args[1:]], quick="--quick" in sys.argv,
+                       cvodes="--cvodes" in sys.argv)
+    print(json.dumps(res, indent=1))

@@ -662,6 +662,8 @@ def main(argv=None) -> dict:
     ap.add_argument("--no-frc", action="store_true", help="time responses only")
     add_resume_argument(ap)
     add_claim_arguments(ap, (1, 2))
+    ap.add_argument("--branch-steps", type=int, default=None, metavar="N",
+                    help="--claim only: steps of each branch switched at a BP/PD (0: none)")
     args = ap.parse_args(argv)
     if args.claim:
         from studies import _shell_claim as sc
@@ -671,6 +673,8 @@ def main(argv=None) -> dict:
         if args.omega_range:
             cs = dataclasses.replace(cs, ratio_from=args.omega_range[0],
                                      ratio_to=args.omega_range[1])
+        if args.branch_steps is not None:
+            cs = dataclasses.replace(cs, branch_steps=args.branch_steps)
         out = sc.run_claim(args.claim, quick=args.quick, out_dir=args.out_dir, settings=cs,
                            resume=args.resume)
         write_summary(out, args.json, args.out_dir, f"shell_pulsatile_claim{args.claim}", log)

@@ -87,3 +87,16 @@ def test_critical_vector_share_is_zero_for_the_axisymmetric_mode(rec):
     assert abs(abs(mu) - math.exp(-2 * math.pi * 0.12 * w10 / pt.lam)) < 0.05
     assert d["n2_share"] < 1e-8
     assert d["distance_to_collocation"] < 2e-3
+
+
+def test_point_check_against_cvodes():
+    """The fixed-Ω check used on the 51-dof basis (Newton from the constant static state, no
+    simulation), on the quick basis at Ω = 0.6 ω*(1,2): its largest collocation multiplier
+    against the CVODES monodromy one and against the linear decay of w1,0 over one period,
+    e^{-2πζω*(1,0)/Ω} (ζ = 0.12), which it is up to the nonlinear coupling."""
+    (d,) = sc.point_checks(1, [0.6], quick=True, ntst=24, cvodes=True)
+    assert d["converged"] and d["n2_over_h"] < 1e-10
+    assert abs(d["max_abs_multiplier"] - d["cvodes_max_abs"]) < 2e-3
+    case, system = sc.build_claim(1, quick=True)
+    w10 = sc.natural_frequencies(system, system.defaults)["w1,0"]
+    assert abs(d["max_abs_multiplier"] - math.exp(-2 * math.pi * 0.12 * w10 / d["Omega"])) < 0.05
