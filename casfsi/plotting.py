@@ -204,13 +204,18 @@ def plot_branch(branches, y: str = "norm", x: str | None = None, ax=None,
     if title:
         ax.set_title(title)
     ax.grid(True, alpha=0.3)
-    handles, labels = ax.get_legend_handles_labels()
+    stability_legend(ax)
+    place_labels(ax)
+    return ax
+
+
+def stability_legend(ax) -> None:
+    """The axes' legend with two entries appended: solid = stable, dashed = unstable."""
     from matplotlib.lines import Line2D
+    handles, labels = ax.get_legend_handles_labels()
     handles += [Line2D([], [], color="k", ls="-"), Line2D([], [], color="k", ls="--")]
     labels += ["stable", "unstable"]
     ax.legend(handles, labels, fontsize=8, loc="best")
-    place_labels(ax)
-    return ax
 
 
 # ---------------------------------------------------------------------- labels of points

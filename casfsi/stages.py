@@ -132,22 +132,19 @@ def _store_branches(result, directory: Path, stem: str):
     K-th nested one) and replaced by ``{"__branch__": file name}``; the branch files are
     written before the stage file, so a stage file always finds its branches."""
     from .continuation.branch import Branch
+    if isinstance(result, Branch):
+        result.save(directory / f"{stem}.branch.npz")
+        return {"__branch__": f"{stem}.branch.npz"}
     count = [0]
 
-    def walk(obj, top=False):
-        if isinstance(obj, Branch):
-            file = f"{stem}.branch.npz" if top else f"{stem}.{count[0]}.branch.npz"
-            count[0] += 0 if top else 1
-            obj.save(directory / file)
-            return {"__branch__": file}
-        if isinstance(obj, dict):
-            return {k: walk(v) for k, v in obj.items()}
-        if isinstance(obj, tuple):
-            return tuple(walk(v) for v in obj)
-        if isinstance(obj, list):
-            return [walk(v) for v in obj]
-        return obj
-    return walk(result, top=True)
+    def store(obj):
+        if not isinstance(obj, Branch):
+            return _DESCEND
+        file = f"{stem}.{count[0]}.branch.npz"
+        count[0] += 1
+        obj.save(directory / file)
+        return {"__branch__": file}
+    return _map_tree(result, store)
 
 
 def _restore_branches(stored, directory: Path):
@@ -155,20 +152,35 @@ def _restore_branches(stored, directory: Path):
     (without a live problem: :meth:`Branch.load` with ``system=`` rebuilds one)."""
     from .continuation.branch import Branch
 
-    def walk(obj):
-        if isinstance(obj, dict):
-            if set(obj) == {"__branch__"} and isinstance(obj["__branch__"], str):
-                file = obj["__branch__"]
-                if Path(file).name != file:
-                    raise ValueError(f"branch file {file!r} outside the stage folder")
-                return Branch.load(directory / file)
-            return {k: walk(v) for k, v in obj.items()}
-        if isinstance(obj, tuple):
-            return tuple(walk(v) for v in obj)
-        if isinstance(obj, list):
-            return [walk(v) for v in obj]
-        return obj
-    return walk(stored)
+    def load(obj):
+        if not (isinstance(obj, dict) and set(obj) == {"__branch__"}
+                and isinstance(obj["__branch__"], str)):
+            return _DESCEND
+        file = obj["__branch__"]
+        if Path(file).name != file:
+            raise ValueError(f"branch file {file!r} outside the stage folder")
+        return Branch.load(directory / file)
+    return _map_tree(stored, load)
+
+
+#: returned by the ``visit`` of :func:`_map_tree`: leave this node to the walk
+_DESCEND = object()
+
+
+def _map_tree(obj, visit):
+    """``obj`` rebuilt through its dicts, tuples and lists (depth first, in order), each node
+    replaced by ``visit(node)`` unless that returns :data:`_DESCEND` (then a container's items
+    are mapped, any other node kept)."""
+    out = visit(obj)
+    if out is not _DESCEND:
+        return out
+    if isinstance(obj, dict):
+        return {k: _map_tree(v, visit) for k, v in obj.items()}
+    if isinstance(obj, tuple):
+        return tuple(_map_tree(v, visit) for v in obj)
+    if isinstance(obj, list):
+        return [_map_tree(v, visit) for v in obj]
+    return obj
 
 
 def _safe(name: str) -> str:

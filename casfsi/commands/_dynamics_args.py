@@ -13,8 +13,8 @@ import numpy as np
 
 from ..dynamics.examples import SystemSpec
 from ..dynamics.integrate import IntegratorSettings, Method
-from .common import (CommandError, example_name, load_case_from_args, parse_case_set,
-                     parse_set, positive_float)
+from .common import (CommandError, example_name, load_case_from_args, output_dir,
+                     parse_case_set, parse_set, positive_float, positive_int)
 
 #: Initial states of the example systems (a point in the basin of the usual attractor).
 EXAMPLE_X0 = {"lorenz": [1.0, 1.0, 20.0], "ueda": [2.5, 0.0], "duffing": [0.1, 0.0],
@@ -69,6 +69,18 @@ def initial_state(system, items) -> np.ndarray:
 #: the steps).
 INTEGRATOR_DEFAULTS = {"method": IntegratorSettings().method.value,
                        "rtol": IntegratorSettings().rtol, "atol": IntegratorSettings().atol}
+
+
+def add_sweep_arguments(parser):
+    """The sweep options of ``poincare`` and ``lyapunov`` (``--scheduler``, ``--workers``,
+    ``--address``, ``--checkpoint DIR``), then the integrator options
+    (:func:`add_integrator_arguments`)."""
+    parser.add_argument("--scheduler", choices=["process", "serial", "dask"], default="process")
+    parser.add_argument("--workers", type=positive_int, default=None, help="local processes")
+    parser.add_argument("--address", help="Dask scheduler address (with --scheduler dask)")
+    parser.add_argument("--checkpoint", metavar="DIR", type=output_dir,
+                        help="checkpoint directory (resume)")
+    add_integrator_arguments(parser)
 
 
 def add_integrator_arguments(parser):

@@ -318,6 +318,14 @@ def continuation_settings(**kw):
         raise CommandError(f"continuation settings ({shown}): {err}") from None
 
 
+def check_parameter(system, name: str, option: str = "--param") -> None:
+    """One-line CommandError unless ``name`` is a parameter of ``system`` (``option``: the
+    command-line option that gave it)."""
+    if name not in system.param_names:
+        raise CommandError(f"{option} {name}: not a parameter; valid: "
+                           f"{list(system.param_names)}")
+
+
 def check_scheduler(args) -> None:
     """``--scheduler dask`` needs the ``distributed`` package and ``--address``."""
     if getattr(args, "scheduler", None) != "dask":

@@ -31,6 +31,7 @@ from ..verbosity import summary_line
 from .common import (CommandError, CommandFailed, Stopwatch, add_model_arguments,
                      draw_figure, int_range, positive_float, positive_int,
                      show_progress, timing)
+from .common import check_parameter
 from .frc import (add_response_arguments, add_step_arguments, amplitude_param, branch_settings,
                   mesh_defaults, rest_state, response_system)
 
@@ -90,9 +91,7 @@ def run(args) -> dict:
     from ..continuation.diagram import diagram
     with Stopwatch() as sw_build:
         case, system, p = response_system(args)
-    if args.param not in system.param_names:
-        raise CommandError(f"--param {args.param}: not a parameter; valid: "
-                           f"{list(system.param_names)}")
+    check_parameter(system, args.param)
     if args.lam_from == args.lam_to:
         raise CommandError("--from and --to are equal")
     kinds = _kinds(args.kinds)

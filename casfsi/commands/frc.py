@@ -87,6 +87,7 @@ from .common import (CommandError, CommandFailed, Stopwatch, add_corrector_argum
                      add_model_arguments, continuation_settings, corrector_settings, draw_figure,
                      example_name, finite_float, int_range, parse_case_set, positive_float,
                      positive_int, show_progress, system_from_args, timing)
+from .common import check_parameter
 from ..continuation.checkpoint import continue_checkpointed
 from ..verbosity import summary_line
 from .static import (check_checkpoint_every, check_resumable, checkpointing, derived,
@@ -235,9 +236,8 @@ def check_curve_arguments(args, system) -> None:
     if any(given) and not all(given):
         raise CommandError("--curve, --param2 and --to2 go together (e.g. --curve LP "
                            "--param2 F --to2 0.2)")
-    if args.param2 is not None and args.param2 not in system.param_names:
-        raise CommandError(f"--param2 {args.param2}: not a parameter; valid: "
-                           f"{list(system.param_names)}")
+    if args.param2 is not None:
+        check_parameter(system, args.param2, "--param2")
     if args.param2 is not None and args.param2 == args.param:
         raise CommandError(f"--param2 {args.param2}: must differ from --param")
     args.symmetry_labels = symmetry_labels(args, system)
@@ -517,9 +517,7 @@ def run(args) -> dict:
     if not system.is_forced:
         raise CommandError(f"system {system.name!r} has no forcing parameter: frc needs a "
                            f"forced (pulsatile) case")
-    if args.param not in system.param_names:
-        raise CommandError(f"--param {args.param}: not a parameter; valid: "
-                           f"{list(system.param_names)}")
+    check_parameter(system, args.param)
     if args.lam_from == args.lam_to:
         raise CommandError("--from and --to are equal")
     if args.param == system.forcing_parameter and min(args.lam_from, args.lam_to) <= 0.0:

@@ -20,12 +20,12 @@ import numpy as np
 from ..verbosity import summary_line
 from .common import (CommandError, CommandFailed, Stopwatch, check_scheduler, draw_figure,
                      finite_state,
-                     finite_float, nonneg_float, output_dir, positive_float, positive_int,
+                     finite_float, nonneg_float, positive_float, positive_int,
                      show_progress, system_from_args)
 
 
 def add_arguments(parser):
-    from ._dynamics_args import add_integrator_arguments
+    from ._dynamics_args import add_sweep_arguments
     parser.add_argument("--exponents", type=positive_int, default=None,
                         help="number of largest exponents (default: all)")
     parser.add_argument("--transient", type=nonneg_float, default=200.0,
@@ -43,12 +43,7 @@ def add_arguments(parser):
                         help="number of values of --param in the sweep (default 11; a sweep's "
                              "size, not continuation steps: those are --max-steps of static, "
                              "frc, diagram)")
-    parser.add_argument("--scheduler", choices=["process", "serial", "dask"], default="process")
-    parser.add_argument("--workers", type=positive_int, default=None, help="local processes")
-    parser.add_argument("--address", help="Dask scheduler address (with --scheduler dask)")
-    parser.add_argument("--checkpoint", metavar="DIR", type=output_dir,
-                        help="checkpoint directory (resume)")
-    add_integrator_arguments(parser)
+    add_sweep_arguments(parser)
 
 
 def run(args) -> dict:

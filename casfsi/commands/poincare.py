@@ -15,12 +15,12 @@ import numpy as np
 
 from .common import (CommandError, CommandFailed, Stopwatch, check_scheduler, draw_figure,
                      finite_state,
-                     finite_float, int_range, nonneg_float, output_dir, positive_float,
+                     finite_float, int_range, nonneg_float, positive_float,
                      positive_int, show_progress, system_from_args)
 
 
 def add_arguments(parser):
-    from ._dynamics_args import add_integrator_arguments
+    from ._dynamics_args import add_sweep_arguments
     parser.add_argument("--param", required=True, help="swept parameter (System name)")
     parser.add_argument("--from", dest="start", type=finite_float, required=True,
                         help="first value")
@@ -46,12 +46,7 @@ def add_arguments(parser):
     parser.add_argument("--record-time", type=positive_float, default=100.0,
                         help="recorded time per step of an autonomous system, s")
     parser.add_argument("--coordinate", help="state plotted (default: the first)")
-    parser.add_argument("--scheduler", choices=["process", "serial", "dask"], default="process")
-    parser.add_argument("--workers", type=positive_int, default=None, help="local processes")
-    parser.add_argument("--address", help="Dask scheduler address (with --scheduler dask)")
-    parser.add_argument("--checkpoint", metavar="DIR", type=output_dir,
-                        help="checkpoint directory (resume)")
-    add_integrator_arguments(parser)
+    add_sweep_arguments(parser)
 
 
 def run(args) -> dict:

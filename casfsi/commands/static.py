@@ -37,6 +37,7 @@ from .common import (CommandError, CommandFailed, Stopwatch, add_corrector_argum
                      continuation_settings, corrector_settings,
                      draw_figure, finite_float, positive_float, positive_int, show_progress,
                      system_from_args, timing)
+from .common import check_parameter
 from ..continuation.checkpoint import continue_checkpointed
 
 
@@ -87,9 +88,7 @@ def run(args) -> dict:
     from ..plotting import save_plot
     with Stopwatch() as sw_build:
         case, system, p = system_from_args(args)
-    if args.param not in system.param_names:
-        raise CommandError(f"--param {args.param}: not a parameter; valid: "
-                           f"{list(system.param_names)}")
+    check_parameter(system, args.param)
     p = system.params({k: 0.0 for k in system.param_names if _pulsation(k)}, base=p)
     i = system.param_index(args.param)
     if getattr(args, "lam_from", None) is not None:

@@ -16,12 +16,14 @@ __all__ = ["bordered_solve", "null_vectors", "orthonormal_like", "best_pair",
            "check_second_parameter"]
 
 
-def check_second_parameter(problem, param2: str) -> None:
+def check_second_parameter(problem, param2: str, where: str | None = None) -> None:
     """One-line ValueError unless ``param2`` is a parameter of ``problem.system`` other than
-    the branch's own ``problem.param`` (the second parameter of a two-parameter curve)."""
+    the branch's own ``problem.param`` (the second parameter of a two-parameter curve);
+    ``where`` names the starting point in the message ("LP point at F=0.2")."""
     names = problem.system.param_names
     if param2 not in names:
-        raise ValueError(f"param2: unknown parameter {param2!r}; valid: {list(names)}")
+        at = f" for the curve from the {where}" if where else ""
+        raise ValueError(f"param2: unknown parameter {param2!r}{at}; valid: {list(names)}")
     if param2 == problem.param:
         raise ValueError(f"param2={param2!r} is the branch's own parameter; choose another")
 

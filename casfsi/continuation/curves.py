@@ -65,6 +65,7 @@ import math
 
 import numpy as np
 
+from .bordering import check_second_parameter
 from .branch import Branch, PointKind
 from .collocation import PeriodicProblem
 from .core import ContinuationSettings
@@ -103,9 +104,7 @@ def curve_start(branch, special_point, param2: str, problem: PeriodicProblem | N
     if prob is None:
         raise ValueError(f"the branch of the {where} has no live PeriodicProblem (loaded from "
                          f"file?): pass problem=")
-    if param2 not in prob.system.param_names:
-        raise ValueError(f"param2: unknown parameter {param2!r} for the curve from the {where}; "
-                         f"valid: {list(prob.system.param_names)}")
+    check_second_parameter(prob, param2, where)
     pt = sp_.point
     params = prob.system.params(pt.params) if pt.params else prob.params(pt.lam)
     if sp_.kind is PointKind.BP:

@@ -382,9 +382,7 @@ def continue_curve(branch, special_point, param2: str, to: float | None = None,
     if not isinstance(prob, EquilibriumProblem):
         raise ValueError(f"the branch of the {where} has no live EquilibriumProblem: pass "
                          f"problem=")
-    if param2 not in prob.system.param_names:
-        raise ValueError(f"param2: unknown parameter {param2!r} for the curve from the {where}; "
-                         f"valid: {list(prob.system.param_names)}")
+    check_second_parameter(prob, param2, where)
     pt = sp_.point
     params = prob.system.params(pt.params) if pt.params else prob.params(pt.lam)
     if sp_.kind is PointKind.BP:

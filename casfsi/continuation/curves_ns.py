@@ -26,7 +26,7 @@ import scipy.sparse as sp
 from . import floquet
 from .bordering import best_pair, bordered_solve, null_vectors, orthonormal_like
 from .branch import PointKind
-from .curves_periodic import PeriodicCurveProblem, fold_test
+from .curves_periodic import PeriodicCurveProblem, cached_evaluation, fold_test
 
 #: κ = cos θ at the strong resonances 1:1, 1:2, 1:3, 1:4
 RESONANCES_KAPPA = {PointKind.R1: 1.0, PointKind.R2: -1.0, PointKind.R3: -0.5,
@@ -76,15 +76,10 @@ class NeimarkSackerCurveProblem(PeriodicCurveProblem):
         self.c, self.b = V, W
         self._cache = None
 
+    @cached_evaluation
     def _evaluate(self, z_u, beta):
-        z_u = np.asarray(z_u, float)
-        c = self._cache
-        if c is not None and c["beta"] == beta and np.array_equal(c["z"], z_u):
-            return c
-        u, alpha, kappa = self.split(z_u)
-        prob = self._orbit_at(beta)
-        F = prob.residual(u, alpha)
-        F_u, F_a = prob.jacobian(u, alpha)
+        u, alpha, prob, F, F_u, F_a = self._orbit_linearisation(z_u, beta)
+        kappa = self.split(z_u)[2]
         G, V, W = bordered_solve(self._matrix(F_u, kappa), self.b, self.c)
         X = u[:self.nX]
         nX, nx = self.nX, self.nx

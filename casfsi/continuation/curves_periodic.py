@@ -5,6 +5,7 @@ curve problem of :mod:`.curves_ns`; the driver and the full description of the m
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import casadi as ca
 import numpy as np
@@ -66,6 +67,21 @@ def _second_derivative_function(prob: PeriodicProblem, pairs: int = 1) -> ca.Fun
 
 
 # ---------------------------------------------------------------------------- the problem
+
+
+def cached_evaluation(evaluate):
+    """Decorator of a curve problem's ``_evaluate(z_u, β)``: z_u as a float array, and the
+    problem's ``_cache`` dict returned without evaluating when it holds that (z_u, β)."""
+    @functools.wraps(evaluate)
+    def cached(self, z_u, beta):
+        z_u = np.asarray(z_u, float)
+        c = self._cache
+        if c is not None and c["beta"] == beta and np.array_equal(c["z"], z_u):
+            return c
+        return evaluate(self, z_u, beta)
+    return cached
+
+
 class PeriodicCurveProblem(ContinuationProblem):
     """LP, PD or TR curve of a forced or autonomous periodic orbit in two parameters (α, β).
 
@@ -232,15 +248,17 @@ class PeriodicCurveProblem(ContinuationProblem):
             g_u[nX] = float(gT)
         return rp, g_u, np.asarray(gp).ravel()
 
-    def _evaluate(self, z_u, beta):
-        z_u = np.asarray(z_u, float)
-        c = self._cache
-        if c is not None and c["beta"] == beta and np.array_equal(c["z"], z_u):
-            return c
+    def _orbit_linearisation(self, z_u, beta):
+        """(u, α, the orbit problem at β, F, F_u, F_α) of the orbit part of z_u."""
         u, alpha, _ = self.split(z_u)
         prob = self._orbit_at(beta)
         F = prob.residual(u, alpha)
         F_u, F_a = prob.jacobian(u, alpha)
+        return u, alpha, prob, F, F_u, F_a
+
+    @cached_evaluation
+    def _evaluate(self, z_u, beta):
+        u, alpha, prob, F, F_u, F_a = self._orbit_linearisation(z_u, beta)
         g, v, w = self._bordered(self._matrix(F_u))
         X = u[:self.nX]
         c = {"z": z_u.copy(), "beta": float(beta), "alpha": alpha, "F": F,

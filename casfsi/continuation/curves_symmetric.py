@@ -41,7 +41,7 @@ import scipy.sparse as sp
 from . import floquet
 from .bordering import null_vectors
 from .branch import PointKind
-from .curves_periodic import PeriodicCurveProblem, cluster_test
+from .curves_periodic import PeriodicCurveProblem, cached_evaluation, cluster_test
 
 __all__ = ["odd_states", "check_equivariant", "SymmetricPeriodicCurveProblem",
            "check_orbit_symmetry_breaking"]
@@ -156,15 +156,9 @@ class SymmetricPeriodicCurveProblem(PeriodicCurveProblem):
         return sp.csc_matrix(F_u[:, self.crit])
 
     # ------------------------------------------------------------------ evaluation
+    @cached_evaluation
     def _evaluate(self, z_u, beta):
-        z_u = np.asarray(z_u, float)
-        c = self._cache
-        if c is not None and c["beta"] == beta and np.array_equal(c["z"], z_u):
-            return c
-        u, alpha, _ = self.split(z_u)
-        prob = self._orbit_at(beta)
-        F = prob.residual(u, alpha)
-        F_u, F_a = prob.jacobian(u, alpha)
+        u, alpha, prob, F, F_u, F_a = self._orbit_linearisation(z_u, beta)
         F_u = sp.csr_matrix(F_u)
         g, v, w = self._bordered(self._matrix(F_u))
         nX = self.nX

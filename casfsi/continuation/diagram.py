@@ -208,7 +208,7 @@ class BifurcationDiagram:
         else the table's unit)."""
         import matplotlib.pyplot as plt
 
-        from ..plotting import place_labels, plot_branch
+        from ..plotting import place_labels, plot_branch, stability_legend
         from ..units import axis_label, display_name, unit_of, units_of
         if ax is None:
             _, ax = plt.subplots(figsize=(6.4, 4.4))
@@ -238,11 +238,7 @@ class BifurcationDiagram:
         given = self.units not in (None, "", "-", "–")
         ax.set_xlabel(f"{display_name(self.param)} ({self.units})" if given
                       else axis_label(self.param, units))
-        from matplotlib.lines import Line2D
-        handles, labels = ax.get_legend_handles_labels()
-        handles += [Line2D([], [], color="k", ls="-"), Line2D([], [], color="k", ls="--")]
-        labels += ["stable", "unstable"]
-        ax.legend(handles, labels, fontsize=8, loc="best")
+        stability_legend(ax)
         place_labels(ax)
         return ax
 

@@ -121,20 +121,10 @@ class StroboscopicMap:
         Y : (n, N) images;  DX : (N, n, n) ∂P/∂x at each point;  Dlam : (n, N) ∂P/∂λ.
         Raises IntegrationError when CVODES fails.
         """
-        from ..dynamics.integrate import IntegrationError
         X = np.asarray(X, float)
         n, npts = X.shape
-        m = n + 1
-        Z0 = np.zeros((m * (m + 1), npts))
-        Z0[:n] = X
-        Z0[n] = float(lam)
-        Z0[m:] = np.eye(m).reshape(-1, 1, order="F")
-        pp = np.concatenate([self.params, [0.0, 1.0]])
-        try:
-            Z = np.asarray(self._function(npts)(x0=Z0, p=pp)["xf"])
-        except RuntimeError as err:
-            raise IntegrationError(str(err).splitlines()[-1][:300]) from None
-        Phi = Z[m:].T.reshape(npts, m, m, order="F")  # Phi[j] = ∂z(1)/∂z(0) at point j
+        Z, Phi = _flow_with_variations(self._function, self.params,
+                                       np.vstack([X, np.full((1, npts), float(lam))]))
         return Z[:n], Phi[:, :n, :n].copy(), Phi[:, :n, n].T.copy()
 
 
@@ -210,21 +200,11 @@ class ReturnMap:
         Y : (n, N) images;  DX : (N, n, n) ∂φ/∂x;  Dtau : (n, N) ∂φ/∂τ = f(Y);
         Dlam : (n, N) ∂φ/∂λ. Raises IntegrationError when CVODES fails.
         """
-        from ..dynamics.integrate import IntegrationError
         X = np.asarray(X, float)
         n, npts = X.shape
-        m = n + 2
-        Z0 = np.zeros((m * (m + 1), npts))
-        Z0[:n] = X
-        Z0[n] = np.broadcast_to(np.asarray(tau, float), (npts,))
-        Z0[n + 1] = float(lam)
-        Z0[m:] = np.eye(m).reshape(-1, 1, order="F")
-        pp = np.concatenate([self.params, [0.0, 1.0]])
-        try:
-            Z = np.asarray(self._function(npts)(x0=Z0, p=pp)["xf"])
-        except RuntimeError as err:
-            raise IntegrationError(str(err).splitlines()[-1][:300]) from None
-        Phi = Z[m:].T.reshape(npts, m, m, order="F")
+        heads = np.vstack([X, np.broadcast_to(np.asarray(tau, float), (npts,))[None, :],
+                           np.full((1, npts), float(lam))])
+        Z, Phi = _flow_with_variations(self._function, self.params, heads)
         return Z[:n], Phi[:, :n, :n].copy(), Phi[:, :n, n].T.copy(), Phi[:, :n, n + 1].T.copy()
 
     def section_value(self, X) -> np.ndarray:
@@ -301,3 +281,27 @@ def fixed_point(strobe: StroboscopicMap, x0, lam, tol: float = 1e-11, max_iter: 
             break
     Y, DX, _ = strobe(x[:, None], lam)
     return x, DX[0]
+
+
+def _flow_with_variations(function_of, params, heads):
+    """The mapped flow of N augmented points with their first variations.
+
+    ``heads`` (m, N): each point's state and extra unknowns (time scale, λ), the first m
+    entries of the integrated vector; the rest start at the m×m identity (column-major), so
+    the images carry ∂z(end)/∂z(0). ``function_of(N)`` is the mapped CasADi integrator,
+    called with parameters ``params`` followed by t0 = 0 and the time span h = 1.
+
+    Returns (Z (m(m+1), N) the integrated vectors, Phi (N, m, m) with Phi[j] = ∂z(end)/∂z(0)
+    at point j); an IntegrationError when CVODES fails.
+    """
+    from ..dynamics.integrate import IntegrationError
+    m, npts = heads.shape
+    Z0 = np.zeros((m * (m + 1), npts))
+    Z0[:m] = heads
+    Z0[m:] = np.eye(m).reshape(-1, 1, order="F")
+    pp = np.concatenate([params, [0.0, 1.0]])
+    try:
+        Z = np.asarray(function_of(npts)(x0=Z0, p=pp)["xf"])
+    except RuntimeError as err:
+        raise IntegrationError(str(err).splitlines()[-1][:300]) from None
+    return Z, Z[m:].T.reshape(npts, m, m, order="F")
