@@ -6,7 +6,8 @@ factor, a sparse LU). It is used by the pseudo-arclength corrector (:mod:`.stepp
 collocation starters :func:`casfsi.continuation.collocation.newton` / ``newton_bordered`` and
 the equilibrium solvers of :mod:`.equilibria` (:func:`find_equilibrium`, the Hopf system),
 the static state of :mod:`casfsi.analysis.modes`, the re-solves of
-:mod:`casfsi.optimize.resonance` and the single shooting of :mod:`casfsi.dynamics.lyapunov`.
+:mod:`casfsi.optimize.resonance`, the single shooting of :mod:`casfsi.dynamics.lyapunov` and
+the fixed points of the stroboscopic and return maps that start a torus (:mod:`.torus_maps`).
 
 Convergence (:func:`converged`), tested on the iterate z_k before its update:
 ‖δz_k‖∞ ≤ tol·(1 + ‖z_k‖∞) and (‖F(z_k)‖∞ ≤ ftol, or ‖δz_k‖∞ ≤ 10⁻³·tol·(1 + ‖z_k‖∞): then the

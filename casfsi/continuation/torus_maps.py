@@ -10,9 +10,12 @@ The mathematics is in the module docstring of :mod:`casfsi.continuation.torus`.
 from __future__ import annotations
 
 import math
+import warnings
 
 import casadi as ca
 import numpy as np
+
+from .newton import dense_solver, joint_evaluation, newton_solve
 
 __all__ = ["MAP_RTOL", "MAP_ATOL", "fourier_basis", "circle", "tail_ratio", "max_deviation",
            "StroboscopicMap", "ReturnMap", "augmented_system", "augmented_autonomous",
@@ -252,35 +255,63 @@ def vector_field(system, x, params) -> np.ndarray:
 
 def section_fixed_point(rmap: ReturnMap, x0, T0, lam, tol: float = 1e-11, max_iter: int = 12):
     """Newton on φ_τ(x) = x, ⟨ν, x − x0⟩ = 0 from the collocation orbit's (x(0), T):
-    (x*, τ* = the period, ∂P/∂x of the return map at x* in the section basis)."""
-    x, tau = np.asarray(x0, float).copy(), float(T0)
-    n = x.size
-    for _ in range(max_iter):
+    (x*, τ* = the period, ∂P/∂x of the return map at x* in the section basis).
+
+    :func:`casfsi.continuation.newton.newton_solve` (relative step ≤ ``tol``), each step a
+    least-squares solve of the bordered (n+1)² Jacobian; a RuntimeWarning when it does not
+    converge in ``max_iter`` steps (the last iterate is used)."""
+    n = len(x0)
+
+    def evaluate(z):
+        x, tau = z[:n], z[n]
         Y, DX, Dt, _ = rmap(x[:, None], [tau], lam)
         J = np.zeros((n + 1, n + 1))
         J[:n, :n], J[:n, n], J[n, :n] = DX[0] - np.eye(n), Dt[:, 0], rmap.normal
-        r = np.append(Y[:, 0] - x, rmap.section_value(x[:, None])[0])
-        d = np.linalg.lstsq(J, -r, rcond=None)[0]
-        x += d[:n]
-        tau += d[n]
-        if np.max(np.abs(d)) < tol * (1 + np.max(np.abs(x)) + abs(tau)):
-            break
+        return np.append(Y[:, 0] - x, rmap.section_value(x[:, None])[0]), J
+
+    z = _map_newton(evaluate, _LeastSquares, np.append(np.asarray(x0, float), float(T0)), tol,
+                    max_iter, "the Poincaré return map's fixed point")
+    x, tau = z[:n], float(z[n])
     Y, DX, Dt, _ = rmap(x[:, None], [tau], lam)
     return x, tau, rmap.section_jacobian(DX, Dt)[0]
 
 
 def fixed_point(strobe: StroboscopicMap, x0, lam, tol: float = 1e-11, max_iter: int = 12):
-    """Newton on P(x) = x from the collocation orbit's x(0): (x*, ∂P/∂x at x*)."""
-    x = np.asarray(x0, float).copy()
-    for _ in range(max_iter):
+    """Newton on P(x) = x from the collocation orbit's x(0): (x*, ∂P/∂x at x*).
+
+    :func:`casfsi.continuation.newton.newton_solve` (relative step ≤ ``tol``); a
+    RuntimeWarning when it does not converge in ``max_iter`` steps (the last iterate is used)."""
+    def evaluate(x):
         Y, DX, _ = strobe(x[:, None], lam)
-        r = Y[:, 0] - x
-        dx = np.linalg.solve(DX[0] - np.eye(x.size), -r)
-        x += dx
-        if np.max(np.abs(dx)) < tol * (1 + np.max(np.abs(x))):
-            break
+        return Y[:, 0] - x, DX[0] - np.eye(x.size)
+
+    x = _map_newton(evaluate, dense_solver, np.asarray(x0, float), tol, max_iter,
+                    "the stroboscopic map's fixed point")
     Y, DX, _ = strobe(x[:, None], lam)
     return x, DX[0]
+
+
+class _LeastSquares:
+    """``solve(b)``: the least-squares solution of A x = b (``numpy.linalg.lstsq``)."""
+
+    def __init__(self, A):
+        self.A = A
+
+    def solve(self, b):
+        return np.linalg.lstsq(self.A, b, rcond=None)[0]
+
+
+def _map_newton(evaluate, factor, z0, tol, max_iter, what):
+    """The Newton iterate of ``evaluate(z) -> (F, J)`` (one map evaluation per iterate, F and
+    J together) from z0, by the step test alone; a RuntimeWarning naming ``what`` when it
+    does not converge."""
+    residual, factorize = joint_evaluation(evaluate, factor)
+    res = newton_solve(residual, factorize, z0, tol=tol, ftol=math.inf, max_iter=max_iter,
+                       jacobian_name=f"Jacobian of {what}")
+    if not res.converged:
+        warnings.warn(f"{what}: {res.message}; the torus starts from the last iterate",
+                      RuntimeWarning)
+    return res.z
 
 
 def _flow_with_variations(function_of, params, heads):
