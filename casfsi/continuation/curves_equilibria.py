@@ -104,8 +104,8 @@ class EquilibriumCurveProblem(ContinuationProblem):
             raise ValueError("an HB curve needs omega0, the Hopf frequency (rad/s)")
         self.kind, self.system = kind, system
         self.alpha_name, self.param = problem.param, str(param2)
-        base = np.array(problem.p_base if params is None else params, float)
-        base[problem.ip] = float(alpha0)
+        base = np.array(problem.base_params if params is None else params, float)
+        base[problem.iparam] = float(alpha0)
         self.eq = EquilibriumProblem(system, self.alpha_name, problem.t, p=base,
                                      dense_max=problem.dense_max, n_eigs=problem.n_eigs)
         self.ia, self.ib = system.param_index(self.alpha_name), system.param_index(self.param)
@@ -160,16 +160,16 @@ class EquilibriumCurveProblem(ContinuationProblem):
         return F[self.free], Jf, sp.csc_matrix(J[self.crit][:, self.crit]), F_a[self.free]
 
     def full_params(self, alpha, beta):
-        p = self.eq.p_base.copy()
+        p = self.eq.base_params.copy()
         p[self.ia], p[self.ib] = float(alpha), float(beta)
         return p
 
     def params(self, lam) -> np.ndarray:
-        alpha = self._cache["alpha"] if self._cache is not None else self.eq.p_base[self.ia]
+        alpha = self._cache["alpha"] if self._cache is not None else self.eq.base_params[self.ia]
         return self.full_params(alpha, lam)
 
     def _at(self, beta):
-        self.eq.p_base[self.ib] = float(beta)
+        self.eq.base_params[self.ib] = float(beta)
         return self.eq
 
     def _matrix(self, A, kappa):

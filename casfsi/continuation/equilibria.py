@@ -365,18 +365,6 @@ class EquilibriumProblem(ContinuationProblem):
                 "t": self.t, "p_base": [float(v) for v in self.base_params],
                 "system": self.system.name}
 
-    @property
-    def p_base(self) -> np.ndarray:
-        """Alias of ``base_params`` (the old name; ``PeriodicProblem`` and this class say
-        ``base_params``); kept for callers not yet renamed."""
-        return self.base_params
-
-    @property
-    def ip(self) -> int:
-        """Alias of ``iparam`` (the old name; ``PeriodicProblem`` and this class say ``iparam``);
-        kept for callers not yet renamed."""
-        return self.iparam
-
     @classmethod
     def from_description(cls, system, desc: dict, **kwargs) -> "EquilibriumProblem":
         """The problem that :meth:`describe` gave ``desc`` (to rebuild a loaded branch)."""
