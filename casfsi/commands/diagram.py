@@ -79,7 +79,7 @@ def _unit(name: str, system) -> str:
     units = (getattr(system, "meta", None) or {}).get("units", {}) or {}
     if name in units:
         return str(units[name])
-    if getattr(system, "case", None) is not None:
+    if system.case is not None:
         if name == system.forcing_parameter:
             return "rad/s"
         if name == "flow.U":
@@ -109,7 +109,7 @@ def run(args) -> dict:
         from ..analysis.modes import static_state
         p0 = p.copy()
         p0[system.param_index(args.param)] = args.lam_from
-        st = static_state(system, p0) if getattr(system, "case", None) is not None else None
+        st = static_state(system, p0) if system.case is not None else None
         x0 = np.zeros(system.n_states) if st is None else \
             np.concatenate([st.q, np.zeros(system.n_states - st.q.size)])
         kw = dict(x0=x0)

@@ -323,7 +323,7 @@ def amplitude_param(args, system) -> str:
 
 def rest_state(system, p, amp_name):
     """State of the unforced system: the loaded static state for cases, else zeros."""
-    if getattr(system, "case", None) is None:
+    if system.case is None:
         return np.zeros(system.n_states)
     from ..analysis.modes import static_state
     p0 = system.params({k: 0.0 for k in system.param_names if _pulsation(k) or k == amp_name},

@@ -208,7 +208,8 @@ def _jac_x_expression(system):
     inside the ``jac_x`` Function only. The expression is checked against that Function
     (sparsity and a probe evaluation) by :func:`linearisation_function`.
     """
-    J = getattr(getattr(getattr(system, "origin", None), "equations", None), "J", None)
+    equations = system.origin.equations
+    J = None if equations is None else equations.J
     return J if isinstance(J, ca.MX) else None
 
 
