@@ -81,6 +81,12 @@ def _print_case(case: Case):
         print(f"    {name:28s} = {value:.6g} {units.get(name, '?')}")
 
 
+def _not_available(err):
+    """The model summary of a model that is not available (the reason printed too)."""
+    print(f"  model: not available ({type(err).__name__}: {err})")
+    return {"available": False, "reason": f"{type(err).__name__}: {err}"}, None
+
+
 def _build(case: Case, args):
     """(model summary, build time) of the System of ``args`` (``case`` its loaded case), built
     the one way every command builds it (:func:`.common.system_from_args`, which also
@@ -90,8 +96,11 @@ def _build(case: Case, args):
         with Stopwatch() as sw:
             _, system, _ = system_from_args(args)
     except (NotImplementedError, ImportError) as err:
-        print(f"  model: not available ({type(err).__name__}: {err})")
-        return {"available": False, "reason": f"{type(err).__name__}: {err}"}, None
+        return _not_available(err)
+    except CommandError as err:   # an --inplane the case's model does not implement
+        if not isinstance(err.__cause__, NotImplementedError):
+            raise
+        return _not_available(err.__cause__)
     except CaseError:  # bad input, a refused build (ResourceLimitError): exit 2 as elsewhere
         raise
     except Exception as err:  # a model-builder bug: keep the case report, then fail
