@@ -207,12 +207,13 @@ def test_lyapunov_exponents_of_periodic_steps_match_floquet(out, models):
     # finite-time exponents ln|diag R|/(N T) of Φ^N Q0 = QR (it converges to ln|μ|/T only as
     # ln(C)/t: measured 4.2 against 8.0 1/s after 100 periods). Recomputed here from the
     # scipy monodromy on the periodic orbit: Radau at 1e-9 against CVODES at 1e-8, the
-    # state off the orbit by 1e-5 h; measured 2e-7 relative, assert 1e-5
+    # state off the orbit by 1e-5 h; measured 2e-7 relative at CVODES' default order 5,
+    # 6.8e-6 and 1.0e-5 (two runs) since the shells' BDF order 3 default; assert 3e-5
     N, m = study.QUICK.lyap_periods, len(r["exponents"])
     Q0 = np.linalg.qr(np.random.default_rng(0).standard_normal((s.n_states, m)))[0]
     R = np.linalg.qr(np.linalg.matrix_power(Phi, N) @ Q0)[1]
     np.testing.assert_allclose(r["exponents"], np.log(np.abs(np.diag(R))) / (N * T),
-                               rtol=1e-5)
+                               rtol=3e-5)
     # the same orbit as the continuation's at this Ω (same ζ, c0): same leading multiplier
     tag = study._tag(res["zeta"])
     br = casfsi.continuation.Branch.load(Path(out["_dir"]) / f"zeta{tag}_frc_near_2w10_cMK.npz")
