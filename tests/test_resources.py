@@ -106,13 +106,19 @@ def test_small_build_passes_the_default_guard_and_a_tiny_limit_refuses_it(monkey
         system_from_case("plate-pulsatile", compile=False, memory_limit=1024)
 
 
-def test_cli_reports_the_refusal(tmp_path, monkeypatch, capsys):
+def _big_plate_case(tmp_path):
+    """The packaged plate case with 25 × 20 w modes (a build the 8 GB limit refuses)."""
     src = str(casfsi.case.case_path("plate-pulsatile"))
     text = open(src).read().replace(
         "w = [ { m = [1, 2, 3], n = [1, 2, 3] } ]",
         f"w = [ {{ m = {list(range(1, 26))}, n = {list(range(1, 21))} }} ]")
     path = tmp_path / "big.toml"
     path.write_text(text)
+    return path
+
+
+def test_cli_reports_the_refusal(tmp_path, monkeypatch, capsys):
+    path = _big_plate_case(tmp_path)
     monkeypatch.setenv(resources.ENV_VAR, "8G")
     assert main(["modes", str(path)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
@@ -123,12 +129,7 @@ def test_cli_reports_the_refusal(tmp_path, monkeypatch, capsys):
 def test_info_reports_the_refusal_like_every_command(tmp_path, monkeypatch, capsys):
     """``info`` builds the model too: a refused build is the same one-line exit 2 (it was
     caught as a builder failure, exit 1)."""
-    src = str(casfsi.case.case_path("plate-pulsatile"))
-    text = open(src).read().replace(
-        "w = [ { m = [1, 2, 3], n = [1, 2, 3] } ]",
-        f"w = [ {{ m = {list(range(1, 26))}, n = {list(range(1, 21))} }} ]")
-    path = tmp_path / "big.toml"
-    path.write_text(text)
+    path = _big_plate_case(tmp_path)
     monkeypatch.setenv(resources.ENV_VAR, "8G")
     assert main(["info", str(path)]) == 2
     err = [ln for ln in capsys.readouterr().err.strip().splitlines() if ln.startswith("casfsi:")]
