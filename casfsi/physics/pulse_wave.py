@@ -44,8 +44,7 @@ side; ``P`` holds the parameter placeholders and the signals ``"t"``, ``"U"`` = 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from functools import lru_cache
+from dataclasses import dataclass, field
 from typing import ClassVar
 
 import casadi as ca
@@ -77,14 +76,36 @@ def delta_series(x, t, c0, a, b, Omega):
     return out
 
 
-@lru_cache(maxsize=None)
-def _delta_function(n: int) -> ca.Function:
-    """(x, t, Ω, c0, a, b) -> (ΔU, ΔU,t, U,x, U,xt) for n harmonics (SX, inlined when called)."""
-    x, t, Om, c0 = (ca.SX.sym(s) for s in ("x", "t", "Omega", "c0"))
-    a, b = ca.SX.sym("a", n), ca.SX.sym("b", n)
-    d = ca.SX(delta_series(x, t, c0, [a[i] for i in range(n)], [b[i] for i in range(n)], Om))
-    dt, dx = ca.jacobian(d, t), ca.jacobian(d, x)
-    return ca.Function("delta_U", [x, t, Om, c0, a, b], [d, dt, dx, ca.jacobian(dx, t)])
+def delta_nodes(x, t, c0, a, b, Omega):
+    """(ΔU, ΔU,t, U,x, U,xt) of a travelling series at the node column x (m), elementwise.
+
+    ΔU as :func:`delta_series` (difference form), with h_n = nΩx/(2c0), φ_n = nΩt − h_n,
+    κ_n = nΩ/(2c0)::
+
+        ΔU,t = Σ_n 2 sin h_n · nΩ [a_n cos φ_n + b_n sin φ_n]
+        U,x  = Σ_n 2κ_n [cos h_n (a_n sin φ_n − b_n cos φ_n) − sin h_n (a_n cos φ_n + b_n sin φ_n)]
+        U,xt = Σ_n 2κ_n nΩ [cos h_n (a_n cos φ_n + b_n sin φ_n) + sin h_n (a_n sin φ_n − b_n cos φ_n)]
+
+    (U,x = Σ (nΩ/c0)[a_n sin nΩ(t − x/c0) − b_n cos nΩ(t − x/c0)]; all exactly 0 for
+    c0 = ∞). x a DM (or numpy) column; t, Ω, c0, a_n, b_n numbers or CasADi scalars: the
+    results are columns of the CasADi type of the arguments (MX: loops over the nodes in the
+    generated C, not one statement per node). Units: those of a, b per 1, s, m, m s.
+    """
+    x = ca.DM(np.asarray(x, dtype=float).reshape(-1, 1)) if not isinstance(x, ca.DM) else x
+    d = dt = dx = dxt = 0.0
+    for k, (an, bn) in enumerate(zip(a, b), start=1):
+        w = k * Omega
+        kap = w / (2.0 * c0)
+        half = kap * x
+        ph = w * t - half
+        sh, ch, sp, cp = ca.sin(half), ca.cos(half), ca.sin(ph), ca.cos(ph)
+        s_ = an * sp - bn * cp                    # a sin φ − b cos φ
+        c_ = an * cp + bn * sp                    # a cos φ + b sin φ
+        d = d + 2.0 * sh * s_
+        dt = dt + 2.0 * sh * (w * c_)
+        dx = dx + 2.0 * kap * (ch * s_ - sh * c_)
+        dxt = dxt + 2.0 * kap * w * (ch * c_ + sh * s_)
+    return d, dt, dx, dxt
 
 
 def flow_series(case, P):
@@ -114,24 +135,42 @@ class WaveSource:
     """Where a term reads its travelling series: ``"flow"`` (U) or ``"pressure"`` (p_m).
 
     ``c0`` is the parameter name of the wave speed (``"flow.wave_speed"``) or math.inf.
+    The node values of one placeholder map P are evaluated once and shared by the terms that
+    read this source at the same nodes (the §7 terms of a case share one flow source).
     """
     case: object
     which: str = "flow"
     c0: object = "flow.wave_speed"
+    _memo: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     def speed(self, P):
         return P[self.c0] if isinstance(self.c0, str) else float(self.c0)
 
-    def at(self, xs, P):
-        """(ΔU, ΔU,t, U,x, U,xt) at the points xs (m) as lists of SX (units of the series)."""
+    def nodes(self, xs, P):
+        """(ΔU, ΔU,t, U,x, U,xt) at the points xs (m), each a column of len(xs) (SX or MX as
+        P; DM zeros without harmonics), units of the series (per s, per m, per m s)."""
+        xs = np.asarray(xs, dtype=float).reshape(-1)
+        memo = self._memo
+        vals = tuple(P.values())
+        if memo.get("P") is not P or len(memo["vals"]) != len(vals) or \
+                any(u is not v for u, v in zip(memo["vals"], vals)):
+            memo.clear()
+            memo.update(P=P, vals=vals, out={})
+        key = xs.tobytes()
+        if key not in memo["out"]:
+            memo["out"][key] = self._evaluate(xs, P)
+        return memo["out"][key]
+
+    def _evaluate(self, xs, P):
         _, a, b = (flow_series if self.which == "flow" else pressure_series)(self.case, P)
         if not a:
-            z = [0.0] * len(xs)
+            z = ca.DM.zeros(xs.size)
             return z, z, z, z
-        fn = _delta_function(len(a))
-        args = (P["t"], P["flow.Omega"], self.speed(P), ca.vertcat(*a), ca.vertcat(*b))
-        rows = [fn(float(x), *args) for x in xs]
-        return tuple([r[i] for r in rows] for i in range(4))
+        return delta_nodes(ca.DM(xs), P["t"], self.speed(P), a, b, P["flow.Omega"])
+
+    def at(self, xs, P):
+        """(ΔU, ΔU,t, U,x, U,xt) at the points xs (m) as lists of scalars (SX, MX or DM)."""
+        return tuple([v[i] for i in range(v.numel())] for v in self.nodes(xs, P))
 
 
 # ------------------------------------------------------------------ quadrature in x
@@ -180,8 +219,8 @@ def _bilinear(pairs, vals, a, b):
 
 
 def _combine(table, coefs):
-    """table (n_rows, G) numpy times the SX column of G coefficients: list of n_rows SX."""
-    v = ca.mtimes(ca.DM(table), ca.vertcat(*coefs))
+    """table (n_rows, G) numpy times the column of G node coefficients: list of n_rows."""
+    v = ca.mtimes(ca.DM(table), coefs)
     return [v[i] for i in range(table.shape[0])]
 
 
@@ -274,13 +313,13 @@ class TravellingWallFluid:
     def mx_parts(self, coords, P):
         """("B", rows, cols, ΔB entries) and ("K", rows, cols, ΔK entries) (see
         :func:`casfsi.model.mx_backend.direct_terms_mx`)."""
-        dU = ca.vertcat(*self.source.at(self.x, P)[0])
+        dU = self.source.nodes(self.x, P)[0]
         k, l = [r for r, _ in self.pairs], [c for _, c in self.pairs]
         return [("B", k, l, ca.mtimes(ca.DM(self.Bg), dU)),
                 ("K", k, l, ca.mtimes(ca.DM(self.Kg), dU * (2.0 * P["U"] + dU)))]
 
     def modal_expr(self, coords, q, qd, P):
-        dU = ca.vertcat(*self.source.at(self.x, P)[0])
+        dU = self.source.nodes(self.x, P)[0]
         U0 = P["U"]
         wg = ca.DM(self.w)
         eg = wg * dU                                   # weights of ΔE_G
@@ -355,7 +394,7 @@ class InletOutletGyroscopic:
 
     def _factors(self, P):
         xo = 2.0 * self.L if self.outlet == "2L" else self.L
-        dU = self.source.at([xo], P)[0][0]
+        dU = self.source.nodes([xo], P)[0][0]
         U0 = P["U"]
         return [self.coef[r] * (dU if self.signs[r] == 1.0 else self.signs[r] * (U0 + dU) - U0)
                 for r in range(len(self.pairs))]
@@ -385,10 +424,9 @@ class PulseWaveLoads:
     domain: ClassVar[str] = "modal"
 
     def _loads(self, P):
-        dU, _, Ux, Uxt = self.source.at(self.x, P)
+        dU, _, Ux, Uxt = self.source.nodes(self.x, P)
         U0 = P["U"]
-        return ca.mtimes(ca.DM(self.Cg), ca.vertcat(*[(U0 + d) * ux for d, ux in zip(dU, Ux)])) \
-            + ca.mtimes(ca.DM(self.Sg), ca.vertcat(*Uxt))
+        return ca.mtimes(ca.DM(self.Cg), (U0 + dU) * Ux) + ca.mtimes(ca.DM(self.Sg), Uxt)
 
     def mx_parts(self, coords, P):
         """("Q", coordinate indices, generalized loads)."""
@@ -436,11 +474,11 @@ class TravellingPressure:
     def mx_parts(self, coords, P):
         """("Q", rows, Δp loads)."""
         rows = [k for k in range(self.Wg.shape[0]) if np.any(self.Wg[k])]
-        dp = ca.vertcat(*self.source.at(self.x, P)[0])
+        dp = self.source.nodes(self.x, P)[0]
         return [("Q", rows, ca.mtimes(ca.DM(self.Wg[rows]), dp))] if rows else []
 
     def modal_expr(self, coords, q, qd, P):
-        dp = self.source.at(self.x, P)[0]
+        dp = self.source.nodes(self.x, P)[0]
         loads = _combine(self.Wg, dp)
         return sum((loads[k] * q[k] for k in range(len(loads)) if np.any(self.Wg[k])),
                    0.0)
@@ -471,37 +509,82 @@ class TravellingViscousLoads:
     wall_traction: bool = True
     traction_acceleration: bool = True
     aux: object = None
+    aux_tables: AuxQuadratic | None = None   # a(q) as quadratic forms, for :meth:`mx_parts`
     role: ClassVar[Role] = Role.WORK
     domain: ClassVar[str] = "modal"
 
     def _node_loads(self, P):
         """[(table, node coefficients)] of the pressure drop and the traction."""
-        dU, dUt, _, _ = self.source.at(self.x, P)
+        dU, dUt, _, _ = self.source.nodes(self.x, P)
         U0 = P["U"]
         f = P["viscous.friction_factor"]          # runtime: declared with [viscous]
-        dss = [_sabs(U0 + d) - _sabs(U0) for d in dU]
+        dss = _sabs(U0 + dU) - _sabs(U0)          # node columns (elementwise)
         out = []
         if self.pressure_drop:
-            out.append((self.Pw, [self.rho_F * (f * s / (4.0 * self.R) + dt)
-                                  for s, dt in zip(dss, dUt)]))
+            out.append((self.Pw, self.rho_F * (f * dss / (4.0 * self.R) + dUt)))
         if self.wall_traction:
             acc = 0.5 * self.R if self.traction_acceleration else 0.0
-            out.append((self.Tu, [self.rho_F * (f * s / 8.0 + acc * dt)
-                                  for s, dt in zip(dss, dUt)]))
+            out.append((self.Tu, self.rho_F * (f * dss / 8.0 + acc * dUt)))
         return out
 
     def mx_parts(self, coords, P):
-        """("Q", rows of y = (q, û amplitudes), loads) per load kind."""
-        parts = []
+        """("Q", rows of q, loads) per load kind; the loads Q_a on the û amplitudes
+        a(q) = ½ qᵀH_k q + g_kᵀ q + c_k as their work's quadratic form (:class:`AuxQuadratic`):
+        ("K", rows, cols, −Σ_k Q_a,k H_k) and ("Q", rows, Σ_k Q_a,k g_k), so the MX model needs
+        no J_a = ∂a/∂q (an unrolled SX Function of N × K entries) for these loads."""
+        parts, qa = [], None
+        A = self.aux_tables
         for table, coefs in self._node_loads(P):
-            rows = [k for k in range(table.shape[0]) if np.any(table[k])]
+            nq = table.shape[0] if A is None else A.n
+            rows = [k for k in range(nq) if np.any(table[k])]
             if rows:
-                parts.append(("Q", rows, ca.mtimes(ca.DM(table[rows]), ca.vertcat(*coefs))))
+                parts.append(("Q", rows, ca.mtimes(ca.DM(table[rows]), coefs)))
+            if A is not None and np.any(table[nq:]):
+                la = ca.mtimes(ca.DM(table[nq:]), coefs)
+                qa = la if qa is None else qa + la
+        if qa is not None:
+            if A.h_rows:
+                parts.append(("K", list(A.h_rows), list(A.h_cols), -ca.mtimes(ca.DM(A.H), qa)))
+            if A.g_rows:
+                parts.append(("Q", list(A.g_rows), ca.mtimes(ca.DM(A.G), qa)))
         return parts
 
     def modal_expr(self, coords, q, qd, P):
         y = q if self.aux is None else ca.vertcat(q, _aux_values(self.aux, q))
         return sum((_load_work(table, coefs, y) for table, coefs in self._node_loads(P)), 0.0)
+
+
+@dataclass(frozen=True, eq=False)
+class AuxQuadratic:
+    """The û amplitudes a(q) (m) as quadratic forms a_k = ½ qᵀH_k q + g_kᵀ q + c_k (docs/physics.md
+    §1.7: slopes squared plus the imperfection's linear part), as tables: ``H`` (n_pos, K) with
+    H[r, k] = (H_k)[h_rows[r], h_cols[r]] (1/m) on the union of the Hessians' nonzero positions,
+    ``G`` (n_g, K) with G[r, k] = (g_k)[g_rows[r]] (-). ``n`` = N, the number of q."""
+    n: int
+    h_rows: tuple
+    h_cols: tuple
+    H: np.ndarray
+    g_rows: tuple
+    G: np.ndarray
+
+
+def aux_quadratic(aux, n: int) -> AuxQuadratic | None:
+    """:class:`AuxQuadratic` of ``aux`` (q -> SX amplitudes) over n coordinates: the exact
+    Hessians and gradients at q = 0 of the SX expressions; None when a Hessian depends on q
+    (not quadratic: the loads then go through J_a as before)."""
+    qs = ca.SX.sym("q", n)
+    a = ca.SX(aux(qs))
+    hess = [ca.hessian(a[k], qs)[0] for k in range(a.numel())]
+    if any(ca.depends_on(h, qs) for h in hess):
+        return None
+    Hs = [np.array(ca.evalf(h)) for h in hess]
+    g = np.array(ca.evalf(ca.substitute(ca.jacobian(a, qs), qs, ca.DM.zeros(n)))).reshape(-1, n)
+    pos = sorted({(int(r), int(c)) for h in Hs for r, c in zip(*np.nonzero(h))},
+                 key=lambda rc: (rc[1], rc[0]))
+    H = np.array([[h[r, c] for h in Hs] for r, c in pos]).reshape(len(pos), len(Hs))
+    g_rows = tuple(int(i) for i in np.nonzero(np.any(g != 0.0, axis=0))[0])
+    return AuxQuadratic(n, tuple(r for r, _ in pos), tuple(c for _, c in pos), H, g_rows,
+                        g[:, list(g_rows)].T.reshape(len(g_rows), len(Hs)))
 
 
 def _aux_values(aux, q):
@@ -539,7 +622,7 @@ def pressure_drop_kernel(basis, x, w, R, form: str) -> np.ndarray:
 # ------------------------------------------------------------------ §7.5 flux terms
 def _end_values(source, L, P):
     """(ΔU, Δ(U U,x), Δ(U²)) between x = 2L and x = 0 (docs/physics.md §7.5)."""
-    dU, _, Ux, _ = source.at([0.0, 2.0 * L], P)
+    dU, _, Ux, _ = source.nodes([0.0, 2.0 * L], P)
     U0 = P["U"]
     U2 = U0 + dU[1]
     return dU[1], U2 * Ux[1] - U0 * Ux[0], U2**2 - U0**2
@@ -604,11 +687,10 @@ class FluxForces:
             for i in self.u0:
                 phi[i] -= 0.5 * self.rho_F * dU2 * np.pi * self.R**2
         if "F3" in self.parts:
-            dU = self.source.at(self.x, P)[0]
-            dUr = self.source.at(2.0 * self.L - self.x, P)[0]
+            dU = self.source.nodes(self.x, P)[0]
+            dUr = self.source.nodes(2.0 * self.L - self.x, P)[0]
             U0 = P["U"]
-            diff = ca.DM(self.w) * ca.vertcat(*[(a - b) * (2.0 * U0 + a + b)
-                                                 for a, b in zip(dU, dUr)])
+            diff = ca.DM(self.w) * ((dU - dUr) * (2.0 * U0 + dU + dUr))
             for b in self.blocks:          # ρ_F c_n R Ĩ_k Σ_g cos λ_k x_g (w_g diff_g w,x(x_g))
                 f3 = ca.mtimes(ca.DM(b.psi_x).T, diff * b.field(b.cx, q)) * (2.0 * b.factor)
                 for j, k in enumerate(b.idx):
@@ -696,7 +778,8 @@ def pulse_wave_terms(case, basis, aux=None, phase_max: float = PHASE_MAX) -> lis
             Pw, Tu = Pw[:basis.n], Tu[:basis.n]
         terms.append(TravellingViscousLoads(flow, x, R, rho, Pw, Tu,
                                             v.pressure_drop, v.wall_traction,
-                                            v.traction_acceleration, aux))
+                                            v.traction_acceleration, aux,
+                                            None if aux is None else aux_quadratic(aux, basis.n)))
     return terms
 
 
