@@ -34,6 +34,7 @@ import numpy as np
 
 import casfsi
 from studies import _plate_parts as parts
+from studies._plate_closed_forms import QUICK_BASIS, omega_vacuo
 from studies.claims import claim_record, claim_row, special_point
 
 CASE = "plate-pulsatile"
@@ -51,7 +52,6 @@ SUBHARMONIC_LINE = 0.01  # h: an Ω/2 or Ω/3 line of w1,1 above this is a sub-h
 
 
 def _case(quick: bool, **ov):
-    from studies.plate_pulsatile import QUICK_BASIS
     base = dict(QUICK_BASIS) if quick else {}
     base.update({"pressure.gradient_load": True})
     base.update(ov)
@@ -77,7 +77,6 @@ def omega11_readings(quick: bool) -> dict:
     that goes with it: in vacuo (closed form), fluid-loaded (first frequency in quiescent water,
     the study's convention), pre-stressed at 915 Pa (quiescent, U = 0) and about the steady flow
     at Ū = 5 m/s (p_s = 0). The pre-stressed reading runs the plate at 915 Pa, the others at 0."""
-    from studies.plate_pulsatile import omega_vacuo
     case = _case(quick)
     system = casfsi.System.from_case(case)
     quiet = spectrum(system, 0.0, 0.0, case.structure.h)

@@ -257,7 +257,7 @@ def first_mode_frc(system, red, U: float, chi: float, p_s: float, h: float, *,
     base = {"flow.U": U, "flow.ratio": 0.0, "flow.Omega": 0.0, "pressure.p_mean": p_s}
     xs = pressure_state(system, p_s, U, h)
     w1 = first_frequency(system, xs, system.params(base))
-    N, Nr = system.n_states // 2, red.n_states // 2
+    Nr = red.n_states // 2
     x_rest = np.zeros(red.n_states)
     for k, lab in enumerate(red.labels[:Nr]):
         x_rest[k] = xs[system.state_index(lab)]

@@ -44,6 +44,7 @@ import scipy.linalg
 import casfsi
 from studies._common import (StudyStages, add_resume_argument, pyplot, save_figure, save_json,
                              study_parser, write_summary)
+from studies._plate_closed_forms import divergence_single_mode, omega_water
 
 DEFAULT_OUT_DIR = Path("out/studies/convergence")
 PLATE = "plate-pulsatile"
@@ -154,7 +155,6 @@ def plate_frequencies(st: StudySettings, out_dir: Path, files: list) -> dict:
     from casfsi.model.lagrange import system_from_case
     from casfsi.analysis.convergence import frequencies_by_label
     from casfsi.analysis.modes import run_modes
-    from studies.plate_pulsatile import omega_water
     log("step 1: plate frequencies in quiescent water vs the w basis (closed form exact)")
     rows = []
     for M, nn in st.plate_freq_bases:
@@ -185,7 +185,6 @@ def richardson(Ms, Us) -> dict:
 
 def plate_divergence(st: StudySettings, out_dir: Path, files: list) -> dict:
     from casfsi.model.lagrange import system_from_case
-    from studies.plate_pulsatile import divergence_single_mode
     log("step 2: plate divergence speed vs the number M of w half-waves, both potentials")
     out = {}
     for pot in ("galerkin", "exact"):
@@ -289,7 +288,6 @@ def response_fold(key: str, st: StudySettings, out_dir: Path, files: list) -> di
     stopped at the first fold (the upper one of a hardening resonance)."""
     from casfsi.continuation import ContinuationSettings
     from casfsi.continuation.periodic import frequency_response
-    from studies.plate_pulsatile import omega_water
     t0 = time.perf_counter()
     case = fold_case(key)
     red = casfsi.System.from_case(case, inplane="quasi-static")
