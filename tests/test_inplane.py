@@ -72,8 +72,6 @@ def test_labels_meta_and_refusals(pair):
     Y = list(c.Y)
     np.testing.assert_allclose(c.K_yy, full.equations.K0[np.ix_(Y, Y)], rtol=1e-13,
                                atol=1e-13 * np.max(np.abs(c.K_yy)))
-    with pytest.raises(NotImplementedError, match="Novozhilov"):
-        casfsi.System.from_case("shell-isotropic", inplane="quasi-static", compile=False)
     with pytest.raises(ValueError, match="inplane: must be one of"):
         casfsi.System.from_case(case, inplane="static", compile=False)
 
@@ -264,7 +262,8 @@ def test_follower_pressure_is_condensed_with_time_dependent_ystar():
 
 def test_info_command_builds_the_condensed_system(tmp_path, capsys):
     """``casfsi info plate-pulsatile --inplane quasi-static``: 29-dof case, 9 w coordinates
-    kept (18 states); the shell is reported as not available, with the reason."""
+    kept (18 states); a pulse-wave shell (not condensed: tests/test_inplane_shell.py) is
+    reported as not available, with the reason."""
     import json
 
     from casfsi import cli
@@ -273,8 +272,9 @@ def test_info_command_builds_the_condensed_system(tmp_path, capsys):
                      "--json", str(path)]) == 0
     data = json.loads(path.read_text())
     assert data["model"]["n_states"] == 18 and data["model"]["inplane"] == "quasi-static"
-    assert cli.main(["info", "shell-isotropic-quiescent", "--inplane", "quasi-static",
-                     "--json", str(path)]) == 0
+    small = [f'basis.{f}=[{{m=[1], n=[2], family="c"}}]' for f in "uvw"]
+    assert cli.main(["info", "dacron-pulsewave", "--inplane", "quasi-static", "--json", str(path)]
+                    + [a for kv in small for a in ("--case-set", kv)]) == 0
     data = json.loads(path.read_text())
-    assert not data["model"]["available"] and "Novozhilov" in data["model"]["reason"]
+    assert not data["model"]["available"] and "pulse-wave" in data["model"]["reason"]
     capsys.readouterr()

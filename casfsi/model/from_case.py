@@ -51,8 +51,9 @@ def system_from_case(case, *, compile: bool = True, observables=None, name=None,
     backend : "sx", "mx" or "auto" (MX above :data:`MX_ABOVE_TERMS` potential terms or with
         expression/force terms, e.g. the pulse-wave terms), see
         :func:`equations`; both give the same numbers
-    inplane : "dynamic" (default: u, v with their inertia) or "quasi-static" (plates only:
-        the in-plane inertia neglected, u, v condensed exactly to y*(w, t), see
+    inplane : "dynamic" (default: u, v with their inertia) or "quasi-static" (the in-plane
+        inertia neglected, u, v condensed to y*(w, t): plates exactly, shells by Newton's
+        method in the graph, converged to rounding; shells with pulse-wave terms refused; see
         :class:`Condensation`; the System is on (w, ẇ), its labels those of w, and
         ``system.inplane`` is the :class:`Condensation` with ``lift(t, x, p)`` back to the full
         state; ``meta["inplane"]``, ``meta["condensed"]`` record the choice)
@@ -76,9 +77,9 @@ def system_from_case(case, *, compile: bool = True, observables=None, name=None,
     **Why quasi-static.** The plate's u, v modes have ω ≈ 3e4–4e5 rad/s against ω₁ ≈ 10 rad/s
     for w: they make the equations stiff, and collocation cannot resolve them (Gauss
     collocation is not L-stable: their Floquet multipliers come out near the unit circle
-    instead of ≈ 0). Shells are refused: in Novozhilov's strains (docs/physics.md §1.1) u, v enter
-    nonlinearly (v², v w,θ, u,x², ...), so the potential is not quadratic in (u, v) and has
-    no closed-form minimiser.
+    instead of ≈ 0). Shells: in Novozhilov's strains (docs/physics.md §1.1) u, v enter
+    nonlinearly (v², v w,θ, u,x², the û correction), so the potential is quartic in (u, v) and
+    y*(w, t) is the Newton root of ∂Π/∂y = 0 (:class:`Condensation`).
     """
     t0 = time.perf_counter()
     case = as_case(case, kw.pop("overrides", None))
@@ -86,17 +87,13 @@ def system_from_case(case, *, compile: bool = True, observables=None, name=None,
         raise TypeError(f"system_from_case: unknown arguments {sorted(kw)}")
     if inplane not in INPLANE_OPTIONS:
         raise ValueError(f"inplane: must be one of {list(INPLANE_OPTIONS)}, got {inplane!r}")
-    if inplane == "quasi-static" and case.structure.kind != "plate":
-        raise NotImplementedError(
-            f"inplane='quasi-static' is implemented for plates only, not for "
-            f"structure.kind = {case.structure.kind!r}: in the Novozhilov shell strains (physics "
-            f"§1.1) u, v enter nonlinearly (v², v w,θ, u,x², and the û correction), so the "
-            f"potential is not quadratic in (u, v) and y*(w) has no closed form")
     from .variables import design_variables
     dvars = design_variables(case, design)
     model = model_from_case(case, dvars, memory_limit=memory_limit)
     cond = None
-    if inplane == "quasi-static":
+    if inplane == "quasi-static" and case.structure.kind == "shell":
+        cond = inplane_condensation(model, nonlinear=True)     # Newton's y*(w, t), physics §1.1
+    elif inplane == "quasi-static":
         from ..physics.plate import plate_terms
         cond = inplane_condensation(model, terms=plate_terms(case))
     t1 = time.perf_counter()
@@ -136,8 +133,8 @@ def system_from_case(case, *, compile: bool = True, observables=None, name=None,
     if cond is not None:
         meta["condensed"] = list(cond.labels_y)
         cond.y_fun = ca.Function("inplane", [eqs.t, x, eqs.p],
-                                 [eqs.ystar, eqs.ystar_dot, eqs.Pi_red],
-                                 ["t", "x", "p"], ["y", "y_dot", "Pi"])
+                                 [eqs.ystar, eqs.ystar_dot, eqs.Pi_red, cond.gy_star],
+                                 ["t", "x", "p"], ["y", "y_dot", "Pi", "dPi_dy"])
     sys_ = System.from_expr(f, x, eqs.p, eqs.t, param_names=model.param_names,
                             defaults=model.defaults, labels=labels,
                             forcing_parameter="flow.Omega" if forced else None,
