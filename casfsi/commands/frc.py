@@ -56,7 +56,8 @@ beside a two-mass chain the multipliers equal CVODES' to 1e-6, tests/test_stiff_
 warning stays, since an instability of those modes would then be missed. The remedy for plates is
 ``--inplane quasi-static`` (``System.from_case(case, inplane="quasi-static")``: u, v condensed
 exactly to their quasi-static values, leaving the 9 w coordinates, 18 states; error of order
-(Ω/ω_u)² ≈ 1e-7). A meaningful plate run (parametric resonance near Ω = 2ω₁(Ū), Ū = 0.95
+(Ω/ω_u)² ≈ 1e-7). Shells without pulse-wave terms take the same option (u, v at the Newton root
+of ∂Π/∂y = 0, docs/physics.md §1.8; the 51-dof shell: 17 w coordinates, 34 states). A meaningful plate run (parametric resonance near Ω = 2ω₁(Ū), Ū = 0.95
 U_div = 6.81 m/s, ω₁(Ū) = 3.449 rad/s, χ = 0.03, Ω from 2.4 ω₁ down to 1.5 ω₁, as in
 ``studies/plate_pulsatile.py``)::
 
@@ -478,8 +479,9 @@ def resolution_report(problem, branches, condensed: bool = False) -> dict:
                f"{len(flagged)} of {len(pts)} points flagged): Floquet multipliers of those "
                f"modes come out near the unit circle, so stability and the LP/PD/TR/BP points "
                f"are doubtful. "
-               + ("" if condensed else "For plates use --inplane quasi-static (in-plane "
-                                       "coordinates condensed); otherwise use --nodes radau "
+               + ("" if condensed else "For plates and shells use --inplane quasi-static "
+                                       "(in-plane coordinates condensed); otherwise use "
+                                       "--nodes radau "
                                        "(L-stable: damped fast modes get multipliers near 0) "
                                        "or r")
                + ("R" if condensed else "")

@@ -4,8 +4,9 @@
 plate-pulsatile``), prints its coordinates and runtime parameters (value and unit, as the physics declares them)
 and, when the model builder
 is available, builds the System and reports its size and build time (exit status 1 if the
-build fails). ``--inplane quasi-static`` builds the plate System with the in-plane inertia
-neglected (u, v condensed, ``System.from_case(case, inplane=...)``). ``casfsi info --list``
+build fails). ``--inplane quasi-static`` builds the plate or shell System with the in-plane
+inertia neglected (u, v condensed, ``System.from_case(case, inplane=...)``; a case it does not
+apply to, e.g. a pulse-wave shell, is reported as not available, with the reason). ``casfsi info --list``
 lists the packaged cases. ``--plot PATH`` draws the flow
 speed and the transmural pressure over one pulsation period.
 """
@@ -26,8 +27,8 @@ def add_arguments(parser):
     parser.add_argument("--no-build", action="store_true",
                         help="do not build the System (case information only)")
     parser.add_argument("--inplane", choices=("dynamic", "quasi-static"), default="dynamic",
-                        help="in-plane inertia of plates: dynamic (default) or quasi-static "
-                             "(u, v condensed; the System is on w, w_dot)")
+                        help="in-plane inertia of plates and shells: dynamic (default) or "
+                             "quasi-static (u, v condensed; the System is on w, w_dot)")
 
 
 def run(args) -> dict:
