@@ -152,10 +152,11 @@ def inplane_condensation(model: Model, terms=None, nonlinear: bool = False) -> C
         names = sorted({type(t).__name__ for _, t in model.direct} |
                        {type(t).__name__ for t in model.forces})
         raise NotImplementedError(
-            "inplane='quasi-static' for shells: expression/force terms (the pulse-wave loads "
-            f"of physics §7: {', '.join(names)}) are not implemented — their generalized forces "
-            "on u, v would enter the in-plane equilibrium ∂Π/∂y = Q_y, which the condensation "
-            "(a minimiser of the potential) does not include")
+            "inplane='quasi-static' is implemented for plates and for shells without pulse-wave "
+            f"terms; this model has expression/force terms (physics §7: {', '.join(names)}), "
+            "not carried into the condensed equations (their generalized forces on u, v would "
+            "enter the in-plane equilibrium ∂Π/∂y = Q_y; the condensation takes the root of "
+            "∂Π/∂y = 0)")
     bad = _inplane_violations(model.polys, model.direct, model, Y)
     if nonlinear:       # Π may be any polynomial in y: only the kinetic conditions remain
         bad = [b for b in bad if b.startswith((Role.KINETIC.value, Role.GYROSCOPIC.value))]
