@@ -11,8 +11,9 @@
 ``"flow.Omega"`` when the flow or the pressure pulsates. Observables ``"w/h@x=..,y=.."``
 (plates) or ``"w/h@x=..,th=.."`` (shells), see :func:`w_observables`.
 
-**In-plane inertia** (``system_from_case(inplane="quasi-static")``, plates): u, v are condensed
-exactly to their minimiser y*(w, t) of the potential (:class:`Condensation`,
+**In-plane inertia** (``system_from_case(inplane="quasi-static")``): u, v are condensed to
+y*(w, t), for plates exactly the minimiser of the potential, for shells the Newton root of
+∂Π/∂y = 0 (:class:`Condensation`,
 :func:`condensed_potential`); the System is then on (w, ẇ), labelled by the w coordinates,
 and ``system.inplane.lift(t, x, p)`` gives back the full state.
 
