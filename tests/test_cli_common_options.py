@@ -230,6 +230,8 @@ def test_progress_follows_the_verbosity():
 
 
 def test_inplane_the_case_cannot_take_is_a_one_line_error(capsys):
-    assert main(["modes", "shell-isotropic", "--inplane", "quasi-static"]) == 2
+    small = [f'basis.{f}=[{{m=[1], n=[2], family="c"}}]' for f in "uvw"]
+    assert main(["modes", "dacron-pulsewave", "--inplane", "quasi-static"]
+                + [a for kv in small for a in ("--case-set", kv)]) == 2
     err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and "--inplane quasi-static" in err and "plates" in err
+    assert len(err.splitlines()) == 1 and "--inplane quasi-static" in err and "pulse-wave" in err

@@ -49,9 +49,11 @@ def test_a_case_with_set_and_case_set():
     assert case.name == "plate-pulsatile" and case.pressure.gradient_load is False
     assert p[system.param_index("flow.U")] == 2.5
     assert args._system is system               # remembered for the summary's "units"
+    # a pulse-wave shell (a 3-dof basis) is refused: its wave loads are not condensed
+    small = [f'basis.{f}=[{{m=[1], n=[2], family="c"}}]' for f in "uvw"]
     with pytest.raises(CommandError, match="--inplane quasi-static: inplane='quasi-static' is "
-                                           "implemented for plates only"):
-        system_from_args(_args(case="dacron-modal", inplane="quasi-static"))
+                                           "implemented for plates and for shells without"):
+        system_from_args(_args(case="dacron-pulsewave", inplane="quasi-static", case_set=small))
 
 
 def test_design_variables():

@@ -225,10 +225,11 @@ def add_model_arguments(parser):
                                  "pressure.gradient_load=false); repeatable")
     if "--inplane" not in parser._option_string_actions:
         parser.add_argument("--inplane", choices=INPLANE_CHOICES, default="dynamic",
-                            help="in-plane coordinates of a plate: 'dynamic' (with inertia, "
+                            help="in-plane coordinates u, v: 'dynamic' (with inertia, "
                                  "the default; their fast modes are under-resolved by "
-                                 "collocation) or 'quasi-static' (condensed exactly, w "
-                                 "coordinates only)")
+                                 "collocation) or 'quasi-static' (condensed, w coordinates "
+                                 "only: exactly for plates, by Newton's root of dΠ/du = 0 for "
+                                 "shells without pulse waves)")
 
 
 def apply_set_parameters(args, spec) -> None:
