@@ -413,7 +413,7 @@ def check_no_model_options(args, what: str) -> None:
                            f"applies to cases (use --set on its parameters)")
     if getattr(args, "inplane", "dynamic") not in (None, "dynamic"):
         raise CommandError(f"--inplane {args.inplane}: {what} has no in-plane coordinates "
-                           f"(plates only)")
+                           f"(the option is for plate and shell cases)")
 
 
 #: The reference systems of :mod:`casfsi.dynamics.examples` a command that takes
