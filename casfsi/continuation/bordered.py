@@ -11,7 +11,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse.csgraph import connected_components
 from scipy.sparse.linalg import splu
 
 __all__ = ["Factor", "bordered_matrix", "perm_parity", "factorize", "wnorm"]
@@ -31,22 +30,50 @@ class Factor:
 
 
 def bordered_matrix(F_u, F_lam, row) -> sp.csc_matrix:
+    """The bordered matrix [[F_u, F_λ], [rowᵀ]] (csc, (n+1)²): F_u's structure (explicit zeros
+    kept), the nonzeros of F_λ and of row. Built from F_u's csc arrays by one insertion per
+    array (``scipy.sparse.bmat`` gives the same arrays, at 10× the cost for small models)."""
+    F_u = sp.csc_matrix(F_u)
+    if not F_u.has_sorted_indices:
+        F_u = F_u.sorted_indices()
     n = F_u.shape[0]
-    col = sp.csc_matrix(np.asarray(F_lam, float).reshape(n, 1))
-    row = np.asarray(row, float).reshape(1, n + 1)
-    return sp.bmat([[F_u, col], [sp.csc_matrix(row[:, :n]), sp.csc_matrix(row[:, n:])]],
-                   format="csc")
+    F_lam = np.asarray(F_lam, float).reshape(n)
+    row = np.asarray(row, float).reshape(n + 1)
+    indptr = F_u.indptr
+    nz_r = row[:n] != 0.0
+    at = indptr[1:][nz_r]                       # the end of each column with a row entry
+    data = np.insert(F_u.data, at, row[:n][nz_r])
+    indices = np.insert(F_u.indices, at, n)
+    rl = np.flatnonzero(F_lam)
+    last_rows = np.append(rl, n) if row[n] != 0.0 else rl
+    last_vals = np.append(F_lam[rl], row[n]) if row[n] != 0.0 else F_lam[rl]
+    new_ptr = np.empty(n + 2, dtype=np.int64)
+    new_ptr[0] = 0
+    new_ptr[1:n + 1] = indptr[1:] + np.cumsum(nz_r)
+    new_ptr[n + 1] = new_ptr[n] + last_rows.size
+    out = sp.csc_matrix((np.concatenate([data, last_vals]),
+                         np.concatenate([indices, last_rows]), new_ptr), shape=(n + 1, n + 1))
+    out.has_sorted_indices = True
+    return out
 
 
 def perm_parity(perm) -> int:
     """Sign (+1/-1) of a permutation given as an index array: (-1)^(n - number of cycles).
 
-    The cycles are the connected components of the graph i -> perm[i] (counted in C by scipy).
+    The cycles are counted by pointer doubling: after k rounds of ``lab = min(lab, lab[q]);
+    q = q[q]`` every index carries the smallest index of the first 2^k of its cycle, so after
+    ⌈log2 n⌉ rounds each cycle is labelled by its smallest member, counted once.
     """
-    perm = np.asarray(perm)
+    perm = np.asarray(perm, dtype=np.int64)
     n = perm.size
-    graph = sp.csr_matrix((np.ones(n, dtype=np.int8), (np.arange(n), perm)), shape=(n, n))
-    n_cycles = connected_components(graph, directed=True, connection="weak")[0]
+    lab = np.arange(n)
+    q = perm
+    span = 1
+    while span < n:
+        lab = np.minimum(lab, lab[q])
+        q = q[q]
+        span *= 2
+    n_cycles = int(np.count_nonzero(lab == np.arange(n)))
     return -1 if (n - n_cycles) % 2 else 1
 
 

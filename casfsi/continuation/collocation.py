@@ -66,13 +66,42 @@ __all__ = ["PeriodicProblem", "newton", "newton_bordered", "CollocationBasis", "
 STIFF_RATIO_WARN = 4.0
 #: ``linear_solver="auto"`` condenses the interval blocks (:class:`CondensedLU`) from this many
 #: states on when ∂f/∂x is dense (more than a quarter of its entries structurally nonzero);
-#: measured with dense ∂f/∂x, NTST 20, single-threaded BLAS: factor + solve + multipliers 13 vs
-#: 11 ms (sparse LU) at 18 states, 20 vs 29 ms at 32, 38 vs 78 ms at 48
-CONDENSE_MIN_STATES = 24
+#: measured on the 18-state plate (dense ∂f/∂x, NTST 20, single-threaded BLAS, load 13 on 2
+#: cores): one bordered factorisation 3.4 ms condensed (small blocks by numpy's stacked LAPACK,
+#: the mesh-point system by one sparse LU) against 12 ms for the global sparse LU, the whole
+#: frequency response 24 against 35 ms CPU per step; below 16 states not measured (the global
+#: sparse LU kept)
+CONDENSE_MIN_STATES = 16
 #: ``floquet_from="auto"`` reads the multipliers from the corrector's last condensation when the
 #: last Newton update ‖δz‖∞ ≤ this · (1 + ‖z‖∞) (measured on the 48-dof shell at NTST 40: updates
 #: of 1e-15 relative, multipliers equal to 1e-13 to those at the converged point)
 FLOQUET_REUSE_STEP = 1e-12
+
+
+#: the interval kernels built for a System, per (ncol, nodes, compile): the problems of one
+#: System (the ramp and the Ω run of a frequency response, the re-solves of special points on
+#: a halved or doubled mesh, ``with_mesh``) share them instead of re-deriving the interval
+#: Jacobian and re-hashing its C for the compile cache (1.4 s per special point measured on the
+#: 18-state plate); the kernels do not depend on ntst or the mesh (mapped over the intervals)
+_KERNELS: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+
+def _interval_kernels(system, basis, ncol, nodes, compile):
+    """(in-memory residual Function, compiled set of coll_res/coll_jac, build time s of this
+    call: 0 when shared) of ``system``, built once per System and (ncol, nodes, compile)."""
+    try:
+        per_system = _KERNELS.setdefault(system, {})
+    except TypeError:  # a System that cannot be weakly referenced: no sharing
+        per_system = {}
+    key = (int(ncol), str(nodes), bool(compile))
+    if key not in per_system:
+        res, jac = interval_functions(system, basis)
+        built = compile_functions([res, jac], prefix=f"coll_{_c_name(system.name)}_m{ncol}",
+                                  compile=compile)
+        per_system[key] = (res, built)
+        return res, built, float(built.build_s)
+    res, built = per_system[key]
+    return res, built, 0.0
 
 
 # ---------------------------------------------------------------------------- the problem
@@ -183,11 +212,8 @@ class PeriodicProblem(ContinuationProblem):
         self._adapt_calls = 0
         self.mesh = self._check_mesh(mesh)
         self._compile = compile
-        res, jac = interval_functions(system, self.basis)
+        res, built, self.build_s = _interval_kernels(system, self.basis, ncol, nodes, compile)
         self._res_sym = res  # in-memory graph: differentiable for the IPOPT corrector
-        built = compile_functions([res, jac], prefix=f"coll_{_c_name(system.name)}_m{ncol}",
-                                  compile=compile)
-        self.build_s = built.build_s
         self._res_fun, self._jac_fun = built.functions["coll_res"], built.functions["coll_jac"]
         self.threads = int(threads)
         self._kernels = Kernels(self._jac_fun, self._res_fun, self.ntst, self.nx, self.ncol,

@@ -22,7 +22,7 @@ if TYPE_CHECKING:  # annotations only (collocation imports this module)
     from .collocation import PeriodicProblem
     from .collocation_kernels import CollocationBasis
 
-__all__ = ["Condensation", "MeshSystem", "CondensedLU"]
+__all__ = ["Condensation", "MeshSystem", "SparseMeshSystem", "CondensedLU"]
 
 
 # ---------------------------------------------------------------------------- condensation
@@ -129,12 +129,25 @@ class _SecondOrder:
         # Bvq (K ⊗ I): (rows, a, i) times K over a, as one matmul over the (a) axis
         BK = np.swapaxes(np.swapaxes(self.Bvq.reshape(N, m * nq, m, nq), 2, 3) @ self.K, 2, 3)
         Sv = Bvv + hT[:, None, None] * BK.reshape(N, m * nq, m * nq)
+        sd, ld = np.linalg.slogdet(D1)
+        self._Sv = None
+        if m * nq <= SMALL_BLOCK:
+            # small: numpy's stacked LAPACK (one C loop over the intervals; scipy's stacked
+            # lu_factor/lu_solve loop in Python, ~30 µs a matrix): det from slogdet's getrf,
+            # solves by gesv on the kept S_v
+            sj, lj = np.linalg.slogdet(Sv)
+            if not np.all(np.isfinite(lj)) or np.any(sj == 0):
+                raise np.linalg.LinAlgError("singular interval block of the collocation "
+                                            "Jacobian")
+            self.sign = float(np.prod(sj)) * float(sd) ** (N * nq)
+            self.logdet = float(np.sum(lj)) + N * nq * float(ld)
+            self._Sv = Sv
+            return
         lu, piv = _stacked(scipy.linalg.lu_factor, Sv, check_finite=False)
         d = np.diagonal(lu, axis1=1, axis2=2)
         if not np.all(np.isfinite(d)) or np.any(d == 0):
             raise np.linalg.LinAlgError("singular interval block of the collocation Jacobian")
         swaps = np.count_nonzero(piv != np.arange(piv.shape[1])[None, :])
-        sd, ld = np.linalg.slogdet(D1)
         self.sign = float(np.prod(np.sign(d))) * (-1.0 if swaps % 2 else 1.0) * \
             float(sd) ** (N * nq)
         self.logdet = float(np.sum(np.log(np.abs(d)))) + N * nq * float(ld)
@@ -153,7 +166,8 @@ class _SecondOrder:
     def _finish(self, Dq, y, vec):
         """q, v from (D1⁻¹ ⊗ I) r_q and the reduced right-hand side y of the v rows."""
         N, m, nq = Dq.shape[0], self.m, self.nq
-        v = _lu_solve_stacked(self.lu, self.piv, y).reshape(N, m, nq, -1)
+        v = (_np_solve(self._Sv, y) if self._Sv is not None else
+             _lu_solve_stacked(self.lu, self.piv, y)).reshape(N, m, nq, -1)
         Kv = (self.K @ v.reshape(N, m, -1)).reshape(v.shape)
         q = Dq + self.hT[:, None, None, None] * Kv
         out = np.concatenate([q, v], axis=2).reshape(N, m * 2 * nq, -1)
@@ -193,7 +207,9 @@ class Condensation:
 
     Attributes
     ----------
-    lu, piv : stacked LU factors of the B_j (:func:`scipy.linalg.lu_factor`)
+    lu, piv : stacked LU factors of the B_j (:func:`scipy.linalg.lu_factor`; blocks above
+        ``SMALL_BLOCK`` rows only: smaller ones are kept and solved by numpy's stacked gesv,
+        their det from its stacked ``slogdet``)
     V : array (ntst, m·n, n), B_j⁻¹ A0_j
     sign, logdet : sign and log|·| of ∏_j det B_j
 
@@ -215,6 +231,15 @@ class Condensation:
                 self._so = _SecondOrder(blocks, n, basis, np.asarray(second_order, float))
         if self._so is not None:
             self.sign, self.logdet = self._so.sign, self._so.logdet
+        elif blocks.shape[1] <= SMALL_BLOCK:
+            # small blocks: numpy's stacked LAPACK, as in :class:`_SecondOrder`
+            self._B = np.ascontiguousarray(blocks[:, :, n:])
+            sj, lj = np.linalg.slogdet(self._B)
+            if not np.all(np.isfinite(lj)) or np.any(sj == 0):
+                raise np.linalg.LinAlgError("singular interval block of the collocation "
+                                            "Jacobian")
+            self.sign = float(np.prod(sj))
+            self.logdet = float(np.sum(lj))
         else:
             lu, piv = _stacked(scipy.linalg.lu_factor, np.ascontiguousarray(blocks[:, :, n:]),
                                check_finite=False)
@@ -226,8 +251,6 @@ class Condensation:
             self.sign = float(np.prod(np.sign(d))) * (-1.0 if swaps % 2 else 1.0)
             self.logdet = float(np.sum(np.log(np.abs(d))))
             self.lu, self.piv = lu, piv
-            if blocks.shape[1] <= SMALL_BLOCK:
-                self._B = np.ascontiguousarray(blocks[:, :, n:])
         self.V = self._so.solve_first(blocks[:, :, :n]) if self._so is not None else \
             self.solve_intervals(blocks[:, :, :n])
 
@@ -357,6 +380,91 @@ class MeshSystem:
         return x, e
 
 
+#: ``CondensedLU`` solves the mesh-point system by one sparse LU (:class:`SparseMeshSystem`)
+#: up to this many states, by the pairwise block elimination (:class:`MeshSystem`) above: for
+#: small blocks the ~40 stacked numpy calls per elimination level cost more than SuperLU's
+#: whole factorisation (18-state plate, NTST 20: 379 unknowns)
+SPARSE_MESH_MAX_STATES = 32
+
+_MESH_PATTERNS: dict = {}
+
+
+def _mesh_pattern(N: int, n: int, ne: int):
+    """(permutation of the data vector to CSC order, indices, indptr) of the mesh-point
+    system's structure (:class:`SparseMeshSystem`), built once per (NTST, n, len(e))."""
+    key = (N, n, ne)
+    if key not in _MESH_PATTERNS:
+        import scipy.sparse as sp
+        nX = (N + 1) * n
+        eye = np.arange(n)
+        j = np.arange(N)
+        rr, cc = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")        # an n×n block
+        re_, ce = np.meshgrid(np.arange(n), np.arange(ne), indexing="ij")      # an n×ne block
+        r0 = n + j[:, None, None] * n
+        rows = [eye, eye, re_.ravel(),                                        # periodicity
+                (r0 + rr).ravel(), (r0[:, :, 0] + eye).ravel(), (r0 + re_).ravel(),
+                np.repeat(nX + np.arange(ne), nX), np.repeat(nX + np.arange(ne), ne)]
+        cols = [eye, N * n + eye, nX + ce.ravel(),
+                (j[:, None, None] * n + cc).ravel(), ((j[:, None] + 1) * n + eye).ravel(),
+                (nX + ce[None] + 0 * j[:, None, None]).ravel(),
+                np.tile(np.arange(nX), ne), np.tile(nX + np.arange(ne), ne)]
+        rows, cols = np.concatenate(rows), np.concatenate(cols)
+        size = nX + ne
+        tagged = sp.csc_matrix((np.arange(1, rows.size + 1, dtype=float), (rows, cols)),
+                               shape=(size, size))
+        tagged.sort_indices()
+        if tagged.nnz != rows.size:
+            raise AssertionError("mesh-point pattern has duplicate entries")
+        _MESH_PATTERNS[key] = (tagged.data.astype(np.int64) - 1, tagged.indices.copy(),
+                               tagged.indptr.copy())
+    return _MESH_PATTERNS[key]
+
+
+class SparseMeshSystem:
+    """The mesh-point system of :class:`MeshSystem` (same blocks, same ``solve``), factorised
+    by one sparse LU with partial pivoting (SuperLU in the natural column order, mesh point by
+    mesh point, pivot threshold 1: the row of largest magnitude in each column) of the assembled
+    (NTST+1)·n + len(e) square matrix; det sign from U's diagonal and the parities of the row
+    and column permutations, as the global sparse LU of :func:`.bordered.factorize`. For small
+    n (see ``SPARSE_MESH_MAX_STATES``), where the elimination's cost is numpy call overhead."""
+
+    def __init__(self, A, B, C, E, G, H):
+        import scipy.sparse as sp
+        from .bordered import perm_parity
+        N, n, _ = A.shape
+        ne = H.shape[0]
+        self.n, self.N, self.ne = n, N, ne
+        perm, indices, indptr = _mesh_pattern(N, n, ne)
+        eye = np.ones(n)
+        data = np.concatenate([eye, -eye, np.asarray(E, float).ravel(),
+                               np.asarray(A, float).ravel(),
+                               np.broadcast_to(np.diagonal(B, axis1=1, axis2=2), (N, n)).ravel(),
+                               np.asarray(C, float).ravel(), np.asarray(G, float).ravel(),
+                               np.asarray(H, float).ravel()])
+        if not np.all(B == np.eye(n)[None]):
+            raise ValueError("SparseMeshSystem: B_j must be identities (the condensed system)")
+        size = (N + 1) * n + ne
+        S = sp.csc_matrix((data[perm], indices, indptr), shape=(size, size))
+        try:
+            self.lu = splu(S, permc_spec="NATURAL", diag_pivot_thresh=1.0)
+        except RuntimeError as err:
+            raise np.linalg.LinAlgError(f"singular mesh-point system ({err})") from None
+        d = self.lu.U.diagonal()
+        if not np.all(np.isfinite(d)) or np.any(d == 0):
+            raise np.linalg.LinAlgError("singular mesh-point system")
+        self.sign = float(np.prod(np.sign(d))) * perm_parity(self.lu.perm_r) * \
+            perm_parity(self.lu.perm_c)
+        self.logdet = float(np.sum(np.log(np.abs(d))))
+
+    def solve(self, b_per, beta, b_e):
+        """(x (N+1, n, k), e (ne, k)), as :meth:`MeshSystem.solve`."""
+        n, N = self.n, self.N
+        k = b_per.shape[1]
+        rhs = np.concatenate([b_per, beta.reshape(N * n, k), np.asarray(b_e, float)])
+        sol = self.lu.solve(np.asfortranarray(rhs))
+        return sol[:(N + 1) * n].reshape(N + 1, n, k), sol[(N + 1) * n:]
+
+
 class CondensedLU:
     """Solver of the bordered collocation matrix [[F_u, F_λ], [rowᵀ]] by condensation.
 
@@ -364,7 +472,8 @@ class CondensedLU:
     mesh-point system S in (x_0, ..., x_NTST, e) (e = (T, λ) or λ): the periodicity rows,
     ``x_{j+1} + V_j' x_j + U_j' e = β_j'`` (primes: the last n rows, U_j = B_j⁻¹ E_j,
     β_j = B_j⁻¹ b_j) and the phase and border rows with their interior-node terms substituted.
-    S ((NTST+1)·n + len(e) unknowns, n×n blocks) is solved by :class:`MeshSystem`. det of the
+    S ((NTST+1)·n + len(e) unknowns, n×n blocks) is solved by :class:`MeshSystem`, or for
+    n ≤ ``SPARSE_MESH_MAX_STATES`` by one sparse LU (:class:`SparseMeshSystem`). det of the
     bordered matrix = ∏_j det B_j · det S (the eliminated rows and columns are matched groups
     of equal size, so the symmetric reordering does not change the sign). ``solve(b,
     trans="T")`` (rare: left null vectors at branch points) factorises the full bordered matrix
@@ -403,8 +512,9 @@ class CondensedLU:
         He = H - np.einsum("ejk,jkf->ef", self.Gy, self.U[:, :ny, :])
         # the mesh-point system: rows (periodicity, R_0', ..., R_{N-1}', extra rows),
         # columns (x_0, ..., x_N, e)
-        self.mesh = MeshSystem(V[:, -n:, :], np.broadcast_to(np.eye(n), (N, n, n)),
-                               self.U[:, -n:, :], E_per, Gx, He)
+        mesh_cls = SparseMeshSystem if n <= SPARSE_MESH_MAX_STATES else MeshSystem
+        self.mesh = mesh_cls(V[:, -n:, :], np.broadcast_to(np.eye(n), (N, n, n)),
+                             self.U[:, -n:, :], E_per, Gx, He)
         self.sign = cond.sign * self.mesh.sign
         self.logdet = cond.logdet + self.mesh.logdet
         self._full = None
