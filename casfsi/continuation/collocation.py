@@ -76,6 +76,9 @@ CONDENSE_MIN_STATES = 16
 #: last Newton update ‖δz‖∞ ≤ this · (1 + ‖z‖∞) (measured on the 48-dof shell at NTST 40: updates
 #: of 1e-15 relative, multipliers equal to 1e-13 to those at the converged point)
 FLOQUET_REUSE_STEP = 1e-12
+#: largest number of Jacobian nonzeros (all intervals) scattered into the dense condensation
+#: buffer through one precomputed flat index (8M: 32 MB of int32)
+_FLAT_SCATTER_MAX = 2 ** 23
 
 
 #: the interval kernels built for a System, per (ncol, nodes, compile): the problems of one
@@ -281,7 +284,7 @@ class PeriodicProblem(ContinuationProblem):
         # dense scatter of one block's nonzeros, for Floquet condensation
         self._block_flat = brow * spb.size2() + bcol
         self._brow, self._bcolind = brow, colind
-        self._dense_buf = None
+        self._dense_buf = self._buf_flat = None
         self._so_pattern = self._second_order_pattern(brow, bcol)
         # sparse collocation equations split into the x_0 columns (C_0) and the rest (C_R)
         crow = (brow[None, :] + off).ravel()
@@ -409,8 +412,19 @@ class PeriodicProblem(ContinuationProblem):
             if self._dense_buf is None:
                 nr, nb = self.ncol * self.nx, (self.ncol + 1) * self.nx
                 self._dense_buf = np.zeros((self.ntst, nr * nb))
+                # one flat index over all intervals: a 1-D scatter is ~2x faster than the
+                # row-broadcast one (measured 7.9 vs 18 ms on a 48-dof shell's 40 blocks);
+                # kept only up to _FLAT_SCATTER_MAX entries (int32, 4 bytes each)
+                size = self.ntst * self._block_flat.size
+                self._buf_flat = None if size > _FLAT_SCATTER_MAX else (
+                    np.arange(self.ntst, dtype=np.int64)[:, None] * (nr * nb)
+                    + self._block_flat[None, :]).ravel().astype(
+                        np.int32 if self.ntst * nr * nb < 2 ** 31 else np.int64)
             buf = self._dense_buf
-            buf[:, self._block_flat] = c["J"].reshape(self.ntst, -1)
+            if self._buf_flat is not None:
+                buf.reshape(-1)[self._buf_flat] = c["J"]
+            else:
+                buf[:, self._block_flat] = c["J"].reshape(self.ntst, -1)
             blocks = buf.reshape(self.ntst, self.ncol * self.nx, -1)
             c["condensation"] = Condensation(blocks, self.nx, self.basis,
                                              second_order=self._second_order_hT(c))
