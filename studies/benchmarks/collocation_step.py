@@ -1,11 +1,12 @@
 """Benchmark: CPU time of one periodic-orbit continuation step with Floquet multipliers.
 
-Two cases at the same mesh (default NTST 40, NCOL 4):
+Cases at the same mesh (default NTST 40, NCOL 4):
 
 * ``shell``: the case ``shell-isotropic-quiescent`` (48 dof, 96 states, 8-harmonic
   transmural pressure, MX System), the orbit at the case's heart rate Ω, continued in Ω;
 * ``chain``: the free-free chain of ``--chain-N`` Duffing oscillators (default 50 masses,
-  100 states, sparse ∂f/∂x), the orbit at Ω = 0.5, continued in Ω.
+  100 states, sparse ∂f/∂x), the orbit at Ω = 0.5, continued in Ω;
+* ``plate`` (on request): the 18-state plate of :mod:`.auto_compare` at Ω = 5 rad/s.
 
 For each case the starting orbit is converged (not timed), the first continuation state is
 formed, then ``--steps`` pseudo-arclength steps of the continuation core are timed one by one
@@ -49,7 +50,8 @@ PARTS = ("jacobian_s", "factor_s", "solve_s", "floquet_s")
 def parser():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0],
                                  formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    ap.add_argument("--cases", default="shell,chain", help="comma-separated: shell, chain")
+    ap.add_argument("--cases", default="shell,chain",
+                    help="comma-separated: shell, chain, plate")
     ap.add_argument("--ntst", type=int, default=40, help="collocation mesh intervals")
     ap.add_argument("--ncol", type=int, default=4, help="collocation points per interval")
     ap.add_argument("--steps", type=int, default=3, help="timed continuation steps per case")
@@ -197,13 +199,33 @@ def chain_case(args):
                           "n_states": system.n_states, "case": f"chain{args.chain_N}"}
 
 
+def plate_case(args):
+    """(problem, u0, Ω0): the plate of :mod:`.auto_compare` (``plate-pulsatile``, in-plane
+    quasi-static, 9 w modes, 18 states, U = 3 m/s) at Ω = 5 rad/s, continued in Ω."""
+    from casfsi.continuation import PeriodicProblem
+    from casfsi.continuation.collocation import newton
+    from .auto_compare import make_case
+    t0 = time.process_time()
+    system, p, _, om, _ = make_case("plate")
+    build_s = time.process_time() - t0
+    t0 = time.process_time()
+    prob = PeriodicProblem(system, system.forcing_parameter, args.ntst, args.ncol, params=p,
+                           **_options(args))
+    kernel_s = time.process_time() - t0
+    u, ok, _ = newton(prob, np.zeros(prob.n), om)
+    if not ok:
+        raise RuntimeError("plate: the starting orbit did not converge")
+    return prob, u, om, {"build_system_cpu_s": build_s, "build_kernels_cpu_s": kernel_s,
+                         "n_states": system.n_states, "case": "plate"}
+
+
 def run(args) -> dict:
     out = {"ntst": args.ntst, "ncol": args.ncol, "load_before": list(os.getloadavg()),
            "cases": {}}
-    makers = {"shell": shell_case, "chain": chain_case}
+    makers = {"shell": shell_case, "chain": chain_case, "plate": plate_case}
     for name in [c.strip() for c in args.cases.split(",") if c.strip()]:
         if name not in makers:
-            raise SystemExit(f"--cases: unknown case {name!r}; valid: shell, chain")
+            raise SystemExit(f"--cases: unknown case {name!r}; valid: shell, chain, plate")
         prob, u, lam, info = makers[name](args)
         ds = args.ds if args.ds is not None else 1e-2 * lam
         res = time_steps(prob, u, lam, ds, args.steps)
