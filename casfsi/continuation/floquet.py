@@ -180,7 +180,14 @@ def _monodromy_and_error(M: np.ndarray):
     for j in range(N):
         P[j + 1] = M[j] @ P[j]
         Q[N - 1 - j] = Q[N - j] @ M[N - 1 - j]
-    terms = spectral_norms(Q[1:]) * spectral_norms(M) * spectral_norms(P[:-1])
+    if n <= 32:
+        # small n: the three sets by one batched power iteration (each matrix's iteration is
+        # independent of the others: the same numbers as three calls, a third of the numpy
+        # calls; 0.50 vs 0.77 ms at NTST 20, n = 18); for large n the copy costs more
+        norms = spectral_norms(np.concatenate([Q[1:], M, P[:-1]])).reshape(3, N)
+        terms = norms[0] * norms[1] * norms[2]
+    else:
+        terms = spectral_norms(Q[1:]) * spectral_norms(M) * spectral_norms(P[:-1])
     return P[N].copy(), float(np.finfo(float).eps * np.sum(terms))
 
 
