@@ -225,10 +225,11 @@ def add_model_arguments(parser):
                                  "pressure.gradient_load=false); repeatable")
     if "--inplane" not in parser._option_string_actions:
         parser.add_argument("--inplane", choices=INPLANE_CHOICES, default="dynamic",
-                            help="in-plane coordinates of a plate: 'dynamic' (with inertia, "
+                            help="in-plane coordinates u, v: 'dynamic' (with inertia, "
                                  "the default; their fast modes are under-resolved by "
-                                 "collocation) or 'quasi-static' (condensed exactly, w "
-                                 "coordinates only)")
+                                 "collocation) or 'quasi-static' (condensed, w coordinates "
+                                 "only: exactly for plates, by Newton's root of dΠ/du = 0 for "
+                                 "shells without pulse waves)")
 
 
 def apply_set_parameters(args, spec) -> None:
@@ -412,7 +413,7 @@ def check_no_model_options(args, what: str) -> None:
                            f"applies to cases (use --set on its parameters)")
     if getattr(args, "inplane", "dynamic") not in (None, "dynamic"):
         raise CommandError(f"--inplane {args.inplane}: {what} has no in-plane coordinates "
-                           f"(plates only)")
+                           f"(the option is for plate and shell cases)")
 
 
 #: The reference systems of :mod:`casfsi.dynamics.examples` a command that takes
