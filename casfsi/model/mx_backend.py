@@ -7,8 +7,11 @@ numbers as :mod:`casfsi.model.potential`. Selected by ``equations(backend="mx")`
 
 Degree ≤ 4 (plates, shells): Π and ∇Π through pair products (:func:`_pair_form`), ∇²Π as
 one contraction of its own coefficient tables with (1, y, y_k y_l) (:func:`_hessian_form`),
-so ∂f/∂x costs about 2–3 f (51-dof shell: 0.84 ms against f 0.35 ms; forming
-J_wᵀ Q̃ J_w from the pair form cost 1.7 ms).
+so ∂f/∂x costs about 2–3 f (forming J_wᵀ Q̃ J_w from the pair form cost 1.7 ms). The chain
+rule through quadratic auxiliary amplitudes a(q) uses constant tables
+(:func:`_aux_chain_tables`: J_a as one sparse product with q, Σ_k ∂Π/∂a_k ∇²a_k as one
+product) and one N × K × N product (51-dof shell, compiled, CPU per call at load 13–16:
+∂f/∂x 0.86 → 0.73 ms, f 0.29 ms: 2.5× f, was 3.0×).
 """
 from __future__ import annotations
 
@@ -128,23 +131,62 @@ def potential_derivatives_mx(model: Model, q, p, signals, roles=(Role.POTENTIAL,
         g_euler = grad
     if K == 0:
         return Pi, grad, Hy
-    Ja = ca.jacobian(aq, q) if x is None else ca.jacobian(aq, x)[:, :N]
-    gq = grad[:N]
     # ∂Π/∂a in the Hessian from the Hessian's own tables (Euler: ∇Π_d = ∇²Π_d y/(d − 1)),
     # so ∂f/∂x does not evaluate the gradient's pair products as well
     ga = g_euler[N:]
     Hqq, Hqa, Haa = Hy[:N, :N], Hy[:N, N:], Hy[N:, N:]
-    hess = Hqq + ca.mtimes(Hqa, Ja) + ca.mtimes(Hqa, Ja).T + ca.mtimes([Ja.T, Haa, Ja])
-    qs = ca.SX.sym("q", N)
-    a_sx = model.aux(qs)
-    for k in range(K):
-        Hk = ca.sparsify(ca.DM(ca.evalf(ca.hessian(a_sx[k], qs)[0])))
-        hess = hess + ga[k] * Hk
+    Ja, Hsum = _aux_chain_tables(model, q, N, K, ga)
+    # H_qq + H_qa J_a + J_aᵀ H_aq + J_aᵀ H_aa J_a = H_qq + J_aᵀ G + Gᵀ J_a with
+    # G = H_aq + ½ H_aa J_a (H_aa symmetric): one N × K × N product instead of three
+    G = Hqa.T + 0.5 * ca.mtimes(Haa, Ja)
+    JG = ca.mtimes(Ja.T, G)
+    hess = Hqq + JG + JG.T + Hsum
     # ∇_q Π = ∇_q Π|_a + J_aᵀ ∇_a Π as one reverse-mode product (f does not form J_a: as K
     # reverse sweeps it cost 2K dense N × 34 products, ~15 % of the 51-dof shell's f)
     sym = q if x is None else x
     gq_a = ca.jtimes(aq, sym, grad[N:], True)
     return Pi, grad[:N] + (gq_a if x is None else gq_a[:N]), hess
+
+
+def _aux_chain_tables(model, q, N, K, ga):
+    """(J_a, Σ_k ga_k ∇²a_k) of quadratic auxiliary amplitudes a(q) as constant tables.
+
+    a(q) is at most quadratic (checked): J_a(q) = J_a(0) + [∇²a_k q]ᵀ_k exactly, so its
+    nonzeros are one constant sparse matrix-vector product with q (MX AD of a(q) had built
+    the Jacobian through a sweep per direction), and Σ_k ga_k ∇²a_k is one more (nonzeros of
+    the union of the ∇²a_k by K) product with ga, instead of K scaled sparse additions."""
+    qs = ca.SX.sym("q", N)
+    a_sx = model.aux(qs)
+    jac = ca.jacobian(a_sx, qs)
+    Ja0 = np.array(ca.evalf(ca.substitute(jac, qs, ca.DM.zeros(N))).full())
+    Hks = []
+    for k in range(K):
+        Hk = ca.hessian(a_sx[k], qs)[0]
+        if ca.symvar(Hk):
+            raise ValueError("auxiliary amplitudes a(q) must be at most quadratic in q")
+        Hks.append(np.array(ca.evalf(Hk).full()))
+    Hst = np.array(Hks).reshape(K, N, N)              # Hst[k, j, i] = ∂²a_k/∂q_j∂q_i
+    # J_a[k, j] = Ja0[k, j] + Σ_i Hst[k, j, i] q_i: nonzero where Ja0 or a row of Hst is
+    nzJ = (Ja0 != 0.0) | np.any(Hst != 0.0, axis=2)
+    jj, kk = np.nonzero(nzJ.T)                        # column-major nonzero order (j, then k)
+    spJ = ca.Sparsity.triplet(K, N, kk.tolist(), jj.tolist())
+    rows, cols, vals = [], [], []
+    for r, (k, j) in enumerate(zip(kk, jj)):
+        (ii,) = np.nonzero(Hst[k, j])
+        rows += [r] * ii.size
+        cols += ii.tolist()
+        vals += Hst[k, j, ii].tolist()
+    T = _csc(kk.size, N, np.array(rows, dtype=np.int64), np.array(cols, dtype=np.int64),
+             np.array(vals, dtype=float))
+    Ja = ca.MX(spJ, ca.mtimes(T, q) + ca.DM(Ja0[kk, jj]))
+    nzH = np.any(Hst != 0.0, axis=0)
+    hj, hi = np.nonzero(nzH.T)                        # column-major: column hj, row hi
+    spH = ca.Sparsity.triplet(N, N, hi.tolist(), hj.tolist())
+    if not hj.size:
+        return Ja, ca.MX(N, N)
+    hr, hk = np.nonzero(Hst[:, hi, hj].T)             # nonzero r of spH, amplitude k
+    Hs = _csc(hj.size, K, hr, hk, Hst[hk, hi[hr], hj[hr]])
+    return Ja, ca.MX(spH, ca.mtimes(Hs, ga))
 
 
 def _pair_form(tables, y, ny):
