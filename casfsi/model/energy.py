@@ -360,8 +360,21 @@ def _integrate_monomial(mono, arrays, lx, ly, x_end=None) -> dict:
 
 def _as_table(rows: np.ndarray, acc: np.ndarray) -> dict:
     """{z-monomial: value} from sorted index rows padded with leading -1 (zero values dropped)."""
-    pad = (rows < 0).sum(axis=1).tolist()
-    return {tuple(r[k:]): a for r, k, a in zip(rows.tolist(), pad, acc.tolist()) if a != 0.0}
+    keep = acc != 0.0
+    rows, acc = rows[keep], acc[keep]
+    pad = (rows < 0).sum(axis=1)
+    # rows of equal padding as one block each (most padding first: in the lexicographic order
+    # of the rows they already are, and the stable sort keeps the order within a block), so the
+    # tuples are made by map(tuple, ...) over each block's rows
+    order = np.argsort(-pad, kind="stable")
+    rows, acc, pad = rows[order], acc[order], pad[order]
+    keys: list = []
+    bounds = np.flatnonzero(np.diff(pad)) + 1
+    for block in np.split(np.arange(pad.size), bounds):
+        if block.size:
+            k = int(pad[block[0]])
+            keys += map(tuple, rows[block[0]:block[-1] + 1, k:].tolist())
+    return dict(zip(keys, acc.tolist()))
 
 
 def _index_dtype(n: int):
@@ -483,6 +496,21 @@ def _unique_rows(rows):
         code = np.zeros(rows.shape[0], dtype=np.int64)
         for c in range(ncol):
             code = code * radix + (rows[:, c] - lo)
+        space = radix ** ncol
+        if space <= max(4 * rows.shape[0], 1 << 16):
+            # small code space (the profile ids of one chunk): a presence table instead of a
+            # sort; same distinct rows in the same (ascending) order, same inverse
+            present = np.zeros(space, dtype=bool)
+            present[code] = True
+            ucode = np.flatnonzero(present)
+            lookup = np.empty(space, dtype=np.int64)
+            lookup[ucode] = np.arange(ucode.size)
+            uniq = np.empty((ucode.size, ncol), dtype=rows.dtype)
+            rest = ucode
+            for c in range(ncol - 1, -1, -1):
+                uniq[:, c] = rest % radix + lo
+                rest = rest // radix
+            return uniq, lookup[code]
         ucode, first, inv = np.unique(code, return_index=True, return_inverse=True)
         return rows[first], inv.reshape(-1)
     uniq, inv = np.unique(rows, axis=0, return_inverse=True)
