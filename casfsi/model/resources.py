@@ -83,7 +83,10 @@ shell ×1       MX    83,363   —          6.1 MB  186 MiB     182      4.2 s  
 only -O1 point: its exponents are assumed). Before the build the instructions and the C size are
 not known: :func:`compile_from_terms` takes the backend ``System.from_case`` picks by default
 (MX above ``MX_ABOVE_TERMS`` terms), 23 SX instructions per term (measured 20–24) or 100 kB +
-70 B per term of MX C (measured 73 B for the shell), from the estimated terms; the term
+240 B per term of MX C (measured with the pair-product and Hessian tables: 51-dof
+shell-isotropic 23.5 MB for 99,083 terms, 237 B; shell-isotropic-quiescent ×4 616 MB for
+≈ 2.5 M estimated terms, ≈ 245 B; the 73 B of the table above predate the Hessian tables),
+from the estimated terms; the term
 estimate's error (1.0–1.4 × the real count, above) carries over, superlinearly for SX. Above
 ``codegen.MAX_INSTRUCTIONS`` codegen does not compile (CasADi's virtual machine): no compiler
 cost.
@@ -95,7 +98,7 @@ a build estimated above :data:`LONG_BUILD_S` (60 s) prints both estimates before
 (:func:`check_build`, standard error, not at the quiet level; every build at the verbose
 level), e.g. for the shell ×3 ``[casfsi] model 'shell-isotropic-quiescent': estimated build:
 integration ≈ 1.2 GB, 1 min 27 s CPU (1.08e+08 field-term products, ≈ 1.67e+06 terms); C
-compiler (MX, -O2; none if cached) ≈ 1.7 GB, 1 min 06 s CPU; memory limit 21.7 GB (available
+compiler (MX, -O2; none if cached) ≈ 5.7 GB, 3 min 42 s CPU; memory limit 21.7 GB (available
 memory)``.
 
 **The limit** (:func:`resolve_memory_limit`): an explicit ``memory_limit`` (bytes, or a string
@@ -163,9 +166,9 @@ GCC_MX_BASE_BYTES = 95 * 2 ** 20
 GCC_MX_SECONDS_PER_C_BYTE = 0.55e-6
 GCC_MX_BASE_SECONDS = 1.0
 #: before the build, from the estimated polynomial terms T: SX instructions ≈ 23 T (rhs and
-#: both Jacobians), MX C ≈ 100 kB + 70 B · T (measured, see the module docstring)
+#: both Jacobians), MX C ≈ 100 kB + 240 B · T (measured, see the module docstring)
 SX_INSTRUCTIONS_PER_TERM = 23.0
-MX_C_BYTES_PER_TERM = 70.0
+MX_C_BYTES_PER_TERM = 240.0
 MX_C_BASE_BYTES = 100_000
 #: builds estimated to take longer than this (CPU s, integration and compiler) print their
 #: estimate first (the default plate, 29 dof, is estimated at 10 s: the superlinear compiler
