@@ -85,7 +85,8 @@ not known: :func:`compile_from_terms` takes the backend ``System.from_case`` pic
 (MX above ``MX_ABOVE_TERMS`` terms), 23 SX instructions per term (measured 20–24) or 100 kB +
 240 B per term of MX C (measured with the pair-product and Hessian tables: 51-dof
 shell-isotropic 23.5 MB for 99,083 terms, 237 B; shell-isotropic-quiescent ×4 616 MB for
-≈ 2.5 M estimated terms, ≈ 245 B; the 73 B of the table above predate the Hessian tables),
+2,556,948 terms, 241 B, gcc -O2 5.3 GiB peak and 160 s CPU; the 73 B of the table above
+predate the Hessian tables),
 from the estimated terms; the term
 estimate's error (1.0–1.4 × the real count, above) carries over, superlinearly for SX. Above
 ``codegen.MAX_INSTRUCTIONS`` codegen does not compile (CasADi's virtual machine): no compiler
