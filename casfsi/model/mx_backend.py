@@ -43,7 +43,7 @@ def direct_terms_mx(model: Model, x, t, p, signals):
     P = {nm: p[i] for i, nm in enumerate(model.param_names)}
     P.update({s: as_type(ca.MX, signals.get(s, 0.0)) for s in SIGNALS})
     B, Bd, Km = ca.MX(N, N), ca.MX(N, N), ca.MX(N, N)
-    Qy = ca.MX.zeros(N + K)
+    Qy = ca.MX(N + K, 1)        # structural zero: J_a below only when a load acts on a
     Ld = ca.MX(0)
     for role, term in model.direct:
         if not hasattr(term, "mx_parts"):
@@ -62,7 +62,7 @@ def direct_terms_mx(model: Model, x, t, p, signals):
                 Km = Km + _sparse_mx(N, N, rows, cols, vals)
     F = -ca.mtimes(B - B.T, qd) - ca.mtimes(Bd + Km, q) + Qy[:N]
     Jq, Jqd = -(Bd + Km), -(B - B.T)
-    if K:
+    if K and Qy[N:].nnz():
         qs = ca.SX.sym("q", N)
         a_sx = model.aux(qs)
         Ja = ca.Function("Ja", [qs], [ca.jacobian(a_sx, qs)])(q)
