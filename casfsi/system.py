@@ -102,10 +102,12 @@ class System:
         if jac_x is not None and jac_x.shape != (x.numel(), x.numel()):
             raise ValueError(f"jac_x has shape {jac_x.shape}, expected {(x.numel(), x.numel())}")
         t0 = time.perf_counter()
+        self._jac_x_expr = ca.jacobian(f_expr, x) if jac_x is None else jac_x
+        self._compile = bool(compile)
+        self._point_functions: dict = {}
         funs = [
             ca.Function("rhs", [t, x, p], [f_expr], ["t", "x", "p"], ["f"]),
-            ca.Function("jac_x", [t, x, p], [ca.jacobian(f_expr, x) if jac_x is None else jac_x],
-                        ["t", "x", "p"], ["J"]),
+            ca.Function("jac_x", [t, x, p], [self._jac_x_expr], ["t", "x", "p"], ["J"]),
             ca.Function("jac_p", [t, x, p], [ca.jacobian(f_expr, p)], ["t", "x", "p"], ["Jp"]),
         ]
         self.observables = dict(observables or {})
@@ -266,6 +268,55 @@ class System:
             raise ValueError(f"{self.forcing_parameter} = 0: the forcing period is infinite; give "
                              f"it a value in rad/s (CLI: --set {self.forcing_parameter}=VALUE)")
         return 2.0 * np.pi / abs(omega)
+
+    # ------------------------------------------------------------------ derivative functions
+    #: the per-point derivative Functions of :meth:`point_function`
+    POINT_FUNCTIONS = ("rhs_t", "lin", "d2")
+
+    def point_function(self, name: str) -> ca.Function:
+        """A per-point derivative Function of f, compiled on first use and kept.
+
+        ``"rhs_t"``: (t, x, p) -> ∂f/∂t (n × 1, 1/s · the state's unit);
+        ``"lin"``: (t, x, p) -> (f, ∂f/∂x, ∂f/∂p, ∂f/∂t), one Function, so that their shared
+        subexpressions are evaluated once (∂f/∂x the System's own, as ``jac_x``);
+        ``"d2"``: (t, x, p, v, vt, w) -> (∂φ/∂t, ∂φ/∂x, ∂φ/∂p) of the scalar
+        φ = wᵀ (∂f/∂x v + ∂f/∂t vt) (v (n,), vt scalar, w (n,)): the second directional
+        derivatives of f that the curve kernels need, by one reverse sweep over ∂f/∂x.
+
+        Each is compiled (:func:`~casfsi.model.codegen.compile_functions`, cached on disk by
+        content hash) once per System, when the System itself was compiled, else kept in
+        memory. The collocation and curve kernels of large models call these and the System's
+        ``rhs``, ``jac_x``, ``jac_p`` instead of inlining the model
+        (:mod:`casfsi.continuation.collocation_kernels`), so no kernel of a mesh recompiles it.
+        """
+        cache = self.__dict__.setdefault("_point_functions", {})
+        if name in cache:
+            return cache[name]
+        if name not in self.POINT_FUNCTIONS:
+            raise ValueError(f"unknown point function {name!r}; valid: {list(self.POINT_FUNCTIONS)}")
+        t, x, p, f = self.t, self.x, self.p, self.f_expr
+        J = getattr(self, "_jac_x_expr", None)
+        if J is None:
+            J = ca.jacobian(f, x)
+        S = type(f)
+        ft = ca.jacobian(f, t)
+        if name == "rhs_t":
+            fun = ca.Function("rhs_t", [t, x, p], [ft], ["t", "x", "p"], ["ft"])
+        elif name == "lin":
+            fun = ca.Function("rhs_lin", [t, x, p], [f, J, ca.jacobian(f, p), ft],
+                              ["t", "x", "p"], ["f", "J", "Jp", "ft"])
+        else:
+            n = self.n_states
+            v, w, vt = S.sym("v", n), S.sym("w", n), S.sym("vt")
+            phi = ca.dot(w, ca.mtimes(J, v) + ft * vt)
+            fun = ca.Function("rhs_d2", [t, x, p, v, vt, w],
+                              [ca.densify(ca.gradient(phi, t)), ca.densify(ca.gradient(phi, x)),
+                               ca.densify(ca.gradient(phi, p))],
+                              ["t", "x", "p", "v", "vt", "w"], ["phi_t", "phi_x", "phi_p"])
+        built = compile_functions([fun], prefix=f"{c_name(self.name)}_{name}",
+                                  compile=getattr(self, "_compile", True) and self.compiled)
+        cache[name] = built.functions[fun.name()]
+        return cache[name]
 
     # ------------------------------------------------------------------ evaluation
     def _p(self, p):

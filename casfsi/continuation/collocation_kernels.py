@@ -3,8 +3,9 @@
 :class:`CollocationBasis` holds the nodes, collocation points, quadrature weights and the
 Lagrange value/derivative matrices of one interval (equispaced or Gauss-Lobatto nodes with
 Gauss-Legendre points, or Radau IIA); :func:`interval_functions` builds the CasADi residual
-and Jacobian of one mesh interval (SX: inlined and differentiated; MX: calls of the System's
-``rhs``/``jac_x``/``jac_p`` with the chain rule written out, :func:`interval_functions_mx`);
+and Jacobian of one mesh interval (small SX models: inlined and differentiated; MX models and
+SX models above :data:`INLINE_MAX_INSTRUCTIONS`: calls of the System's compiled Functions
+with the chain rule written out, :func:`interval_functions_mx`);
 :class:`Kernels` maps them over all intervals through zero-copy buffers.
 """
 from __future__ import annotations
@@ -15,7 +16,8 @@ import casadi as ca
 import numpy as np
 
 __all__ = ["CollocationBasis", "radau_points", "is_mx", "interval_functions",
-           "interval_functions_mx", "linearisation_function", "Kernels"]
+           "interval_functions_mx", "point_linearisation", "linearisation_function", "Kernels",
+           "INLINE_MAX_INSTRUCTIONS"]
 
 
 # ---------------------------------------------------------------------------- basis
@@ -115,13 +117,30 @@ def is_mx(system) -> bool:
     return isinstance(system.f_expr, ca.MX)
 
 
-def interval_functions(system, basis: CollocationBasis):
+#: An SX System's kernel is inlined (the model expanded into scalar C and differentiated, the
+#: fastest code for small models) while it has at most this many instructions (summed over its
+#: Functions); above, and for every MX System, the kernel calls the System's compiled
+#: Functions instead (:func:`interval_functions_mx`), so that no kernel recompiles the model.
+#: gcc -O2 compiles CasADi's straight-line C at ≈ 3000 instructions per CPU second (25-mass
+#: chain: 26k instructions, 8.8 s; plate 9 w modes: 159k, at -O1): 10k keeps an inlined kernel
+#: at about 3 s.
+INLINE_MAX_INSTRUCTIONS = 10_000
+
+
+def _instructions(functions) -> int:
+    return sum(int(f.n_instructions()) for f in functions)
+
+
+def interval_functions(system, basis: CollocationBasis, inline: bool | None = None):
     """CasADi Functions of one interval: residual and (residual, ∂/∂xb, ∂/∂T, ∂/∂p).
 
     SX systems: the right-hand side is inlined and the interval Jacobian is taken by AD of
-    the scalar graph (fastest C for small models). MX systems: :func:`interval_functions_mx`.
+    the scalar graph (fastest C for small models) while the two have at most
+    :data:`INLINE_MAX_INSTRUCTIONS` instructions. MX systems and larger SX ones:
+    :func:`interval_functions_mx` (calls of the compiled model). ``inline`` True/False forces
+    one form (SX systems).
     """
-    if is_mx(system):
+    if is_mx(system) or inline is False:
         return interval_functions_mx(system, basis)
     n, m = system.n_states, basis.ncol
     xb = ca.SX.sym("xb", (m + 1) * n)
@@ -141,44 +160,65 @@ def interval_functions(system, basis: CollocationBasis):
     jac = ca.Function("coll_jac", args,
                       [r, ca.jacobian(r, xb), ca.densify(ca.jacobian(r, T)),
                        ca.densify(ca.jacobian(r, p))], names, ["r", "J", "JT", "Jp"])
+    if inline is None and _instructions([res, jac]) > INLINE_MAX_INSTRUCTIONS:
+        return interval_functions_mx(system, basis)
     return res, jac
 
 
+def point_linearisation(system):
+    """``point(t, x, p) -> (f, ∂f/∂x, ∂f/∂p, ∂f/∂t)`` as calls of the System's compiled
+    Functions: one call of its ``lin`` point function (SX systems, and MX systems whose ∂f/∂x
+    expression :func:`linearisation_function` accepts: shared subexpressions evaluated once,
+    one call instead of four — 25-mass chain: 1.7 µs per call of a compiled Function), else
+    the System's ``rhs``, ``jac_x``, ``jac_p`` and its ``rhs_t`` point function
+    (:meth:`casfsi.system.System.point_function`)."""
+    if not is_mx(system) or linearisation_function(system) is not None:
+        lin = system.point_function("lin")
+
+        def point(tc, xc, p):
+            return lin(tc, xc, p)
+        return point
+    fs = system.functions
+    rhs, jac_x, jac_p = fs["rhs"], fs["jac_x"], fs["jac_p"]
+    rhs_t = system.point_function("rhs_t")
+
+    def point(tc, xc, p):
+        return rhs(tc, xc, p), jac_x(tc, xc, p), jac_p(tc, xc, p), rhs_t(tc, xc, p)
+    return point
+
+
 def interval_functions_mx(system, basis: CollocationBasis):
-    """The interval Functions of an MX system, as calls of the System's Functions.
+    """The interval Functions as calls of the System's Functions (MX systems and SX systems
+    whose inlined kernel is large, see :func:`interval_functions`).
 
     With r_c = Σ_k D_ck x_k − h T f(t_c, x_c, p), t_c = T (τ_0 + h z_c), x_c = Σ_k L_ck x_k
     (chain rule written out, no AD through the model):
 
         ∂r_c/∂x_k = D_ck I − h T L_ck ∂f/∂x(t_c, x_c, p)        (the System's ``jac_x``)
-        ∂r_c/∂T   = −h f − h T (τ_0 + h z_c) ∂f/∂t               (``rhs_t``: AD in t only)
+        ∂r_c/∂T   = −h f − h T (τ_0 + h z_c) ∂f/∂t               (``rhs_t``)
         ∂r_c/∂p   = −h T ∂f/∂p                                   (the System's ``jac_p``)
 
-    ``rhs``, ``jac_x``, ``jac_p`` enter as call nodes, so the generated C calls them once per
-    collocation point instead of inlining the polynomial into scalar code. When the System's
-    ∂f/∂x expression is at hand (:func:`linearisation_function`), the four come from one
-    Function of the point, which evaluates their common subexpressions once (48-dof shell:
-    1.70 ms per point against 2.54 ms for the four calls).
+    The Jacobian Function calls the System's *compiled* Functions (:func:`point_linearisation`:
+    one ``lin`` Function of the point evaluating f, ∂f/∂x, ∂f/∂p, ∂f/∂t with their common
+    subexpressions once — 48-dof shell 1.70 ms per point against 2.54 ms for four calls — or
+    the four) and assembles the block from ∂f/∂x on the pattern P = (∂f/∂x ∪ I): per point two
+    outer products (nnz(P) × (ncol+1)), then one gather into the block's CSC order. Its C
+    (:func:`casfsi.model.codegen.compile_functions`, linked to the libraries of the Functions
+    it calls) holds only these few operations: < 1 s of gcc whatever the model. The residual
+    Function calls the System's in-memory ``rhs`` (differentiable, for the IPOPT corrector and
+    :meth:`~casfsi.continuation.collocation.PeriodicProblem.residual_expr`); its C has one
+    copy of ``rhs``.
     """
     n, m = system.n_states, basis.ncol
-    sf = system.symbolic_functions
-    lin = linearisation_function(system)
-    if lin is None:
-        rhs, jac_x, jac_p = sf["rhs"], sf["jac_x"], sf["jac_p"]
-        rhs_t = ca.Function("rhs_t", [system.t, system.x, system.p],
-                            [ca.jacobian(system.f_expr, system.t)], ["t", "x", "p"], ["ft"])
-
-        def point(tc, xc, p):
-            return rhs(tc, xc, p), jac_x(tc, xc, p), jac_p(tc, xc, p), rhs_t(tc, xc, p)
-    else:
-        def point(tc, xc, p):
-            return lin(tc, xc, p)
+    point = point_linearisation(system)
+    rhs_sym = system.symbolic_functions["rhs"]
+    P = system.symbolic_functions["jac_x"].sparsity_out(0) + ca.Sparsity.diag(n)
+    block, perm, eye_nz = _block_layout(P, m)
     xb = ca.MX.sym("xb", (m + 1) * n)
     tau0, h, T = ca.MX.sym("tau0"), ca.MX.sym("h"), ca.MX.sym("T")
     p = ca.MX.sym("p", system.n_params)
     X = ca.reshape(xb, n, m + 1)
-    eye = ca.MX(ca.DM.eye(n))
-    rows, jrows, jT, jp = [], [], [], []
+    rows, rows_sym, Z, jT, jp = [], [], [], [], []
     for c in range(m):
         xc = ca.mtimes(X, ca.DM(basis.L[c]))
         dxc = ca.mtimes(X, ca.DM(basis.D[c]))
@@ -187,17 +227,45 @@ def interval_functions_mx(system, basis: CollocationBasis):
         fc, Jc, Jpc, ftc = point(tc, xc, p)
         hT = h * T
         rows.append(dxc - hT * fc)
-        jrows.append(ca.horzcat(*[basis.D[c, k] * eye - (hT * basis.L[c, k]) * Jc
-                                  for k in range(m + 1)]))
+        rows_sym.append(dxc - hT * rhs_sym(tc, xc, p))
+        # [D_c0 I ... D_cm I] − hT [L_c0 J ... L_cm J], on the pattern P = J ∪ I per block:
+        # the nonzeros (nnz(P) × (m+1)) as two outer products
+        Jnz = ca.project(Jc, P).nz[:]
+        Z.append(ca.mtimes(ca.DM(eye_nz), ca.DM(basis.D[c]).T)
+                 - hT * ca.mtimes(Jnz, ca.DM(basis.L[c]).T))
         jT.append(-h * fc - hT * sc * ftc)
         jp.append(-hT * Jpc)
-    r = ca.vertcat(*rows)
+    Jblock = ca.MX(block, ca.vec(ca.horzcat(*Z))[perm])   # one gather into CSC order
     args, names = [xb, tau0, h, T, p], ["xb", "tau0", "h", "T", "p"]
-    res = ca.Function("coll_res", args, [r], names, ["r"])
+    res = ca.Function("coll_res", args, [ca.vertcat(*rows_sym)], names, ["r"])
     jac = ca.Function("coll_jac", args,
-                      [r, ca.vertcat(*jrows), ca.densify(ca.vertcat(*jT)),
+                      [ca.vertcat(*rows), Jblock, ca.densify(ca.vertcat(*jT)),
                        ca.densify(ca.vertcat(*jp))], names, ["r", "J", "JT", "Jp"])
     return res, jac
+
+
+def _block_layout(P: ca.Sparsity, m: int):
+    """The interval Jacobian's pattern (m·n × (m+1)·n, block (c, k) = P) and the permutation
+    that takes the stacked nonzeros Z (column-major over c, then k, then P's nonzeros) to its
+    CSC order; and the indicator of P's diagonal nonzeros (the identity on P)."""
+    n, nnz = P.size1(), P.nnz()
+    colind = np.array(P.colind())
+    prow = np.array(P.row())
+    rows, cols, perm = [], [], []
+    for k in range(m + 1):
+        for j in range(n):
+            span = np.arange(colind[j], colind[j + 1])
+            for c in range(m):
+                rows.append(c * n + prow[span])
+                cols.append(np.full(span.size, k * n + j))
+                perm.append(c * (m + 1) * nnz + k * nnz + span)
+    rows, cols, perm = (np.concatenate(a) for a in (rows, cols, perm))
+    block = ca.Sparsity.triplet(m * n, (m + 1) * n, rows.tolist(), cols.tolist())
+    # triplet() sorts into CSC order: (column, row) lexicographic, the order built above
+    assert np.array_equal(np.array(block.row()), rows)
+    pcols = np.repeat(np.arange(n), np.diff(colind))
+    eye_nz = (prow == pcols).astype(float).reshape(-1, 1)
+    return block, perm.tolist(), eye_nz
 
 
 def _jac_x_expression(system):

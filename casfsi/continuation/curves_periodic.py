@@ -16,6 +16,7 @@ from . import floquet
 from .bordering import bordered_solve, check_second_parameter, null_vectors
 from .branch import PointKind, Stability
 from .collocation import PeriodicProblem, is_mx
+from .collocation_kernels import INLINE_MAX_INSTRUCTIONS, point_linearisation
 from .core import ContinuationProblem
 from ..system import c_name as _c_name
 
@@ -34,7 +35,8 @@ CODIM2 = {PointKind.LP: (PointKind.CPC, PointKind.LPPD, PointKind.LPNS, PointKin
 
 
 # ---------------------------------------------------------------------------- compiled kernel
-def _second_derivative_function(prob: PeriodicProblem, pairs: int = 1) -> ca.Function:
+def _second_derivative_function(prob: PeriodicProblem, pairs: int = 1,
+                                 inline: bool | None = None) -> ca.Function:
     """Per-interval Function (xb, tau0, h, T, p, v_1, vT_1, w_1[, ...]) -> (r_p, g_x, g_p, g_T).
 
     r_p = ∂r/∂p (nr × n_params; forced orbits: T = k·2π/Ω inside, the input T unused), g_x,
@@ -42,11 +44,20 @@ def _second_derivative_function(prob: PeriodicProblem, pairs: int = 1) -> ca.Fun
     the interval nodes x_b, p and T (autonomous orbits: T is an unknown, vT_k the T-entry of
     v_k in the LP bordering, 0 otherwise; two pairs: the two copies of the Neimark–Sacker
     system of :mod:`.curves_ns`).
+
+    SX systems whose inlined form has at most
+    :data:`~.collocation_kernels.INLINE_MAX_INSTRUCTIONS` instructions: AD of the inlined
+    interval residual (``jtimes`` and ``gradient``). MX systems and larger SX ones: the chain
+    rule written out over calls of the System's compiled Functions,
+    :func:`_second_derivative_calls`. ``inline`` True/False forces one form (SX systems).
     """
-    system, basis = prob.system, prob.basis
-    S = ca.MX if is_mx(system) else ca.SX
+    system = prob.system
+    if is_mx(system) or inline is False:
+        return _second_derivative_calls(prob, pairs)
+    basis = prob.basis
     n, m = system.n_states, basis.ncol
     nb, nr = (m + 1) * n, m * n
+    S = ca.SX
     xb = S.sym("xb", nb)
     vs = [S.sym(f"v{k}", nb) for k in range(pairs)]
     ws = [S.sym(f"w{k}", nr) for k in range(pairs)]
@@ -60,6 +71,90 @@ def _second_derivative_function(prob: PeriodicProblem, pairs: int = 1) -> ca.Fun
             0)
     outs = [ca.densify(ca.jacobian(r, p)), ca.densify(ca.gradient(s, xb)),
             ca.densify(ca.gradient(s, p)), ca.densify(ca.gradient(s, Tsym))]
+    vw = [a for trip in zip(vs, vTs, ws) for a in trip]
+    names = [a for k in range(pairs) for a in (f"v{k}", f"vT{k}", f"w{k}")]
+    fun = ca.Function(f"curve_d2_{pairs}", [xb, tau0, h, Tsym, p] + vw, outs,
+                      ["xb", "tau0", "h", "T", "p"] + names, ["rp", "gx", "gp", "gT"])
+    if inline is None and int(fun.n_instructions()) > INLINE_MAX_INSTRUCTIONS:
+        return _second_derivative_calls(prob, pairs)
+    return fun
+
+
+def _second_derivative_calls(prob: PeriodicProblem, pairs: int = 1) -> ca.Function:
+    """:func:`_second_derivative_function` as an MX graph over calls of the System's compiled
+    Functions (no AD through the model: its C holds a few operations per point and calls the
+    System's ``lin`` and ``d2`` point functions, compiled once per System,
+    :meth:`casfsi.system.System.point_function`).
+
+    Per collocation point c (x_c = Σ_k L_ck x_k, s_c = τ_0 + h z_c, t_c = T s_c, a_c = hT),
+    with f, J = ∂f/∂x, f_p, f_t there (:func:`~.collocation_kernels.point_linearisation`) and
+    for pair k v_c = Σ_j L_cj v_j, w_c the rows of w at c, ν = s_c vT (autonomous; 0 forced:
+    T is not an unknown there), φ_c = w_cᵀ (J v_c + f_t ν) with its gradients
+    (φ_t, φ_x, φ_p) from the System's ``d2`` point function, the scalar is
+
+        s = Σ_c [w_cᵀ (Σ_j D_cj v_j) − a_c φ_c − vT h w_cᵀ f]      (vT term: autonomous)
+
+    so that g_x at node j = Σ_c L_cj (−a_c φ_x − vT h Jᵀ w_c),
+    g_p = Σ_c (−a_c φ_p − vT h f_pᵀ w_c) and ∂s/∂T = Σ_c (−h φ_c − a_c s_c φ_t − vT h s_c
+    f_tᵀ w_c) (g_T for autonomous orbits; forced: T = k·2π/|Ω|, dT/dΩ = −T/Ω, added to
+    g_p[Ω] and g_T = 0). r_p = −a_c f_p, forced plus (−h f − a_c s_c f_t) dT/dΩ in the Ω
+    column.
+    """
+    system, basis = prob.system, prob.basis
+    n, m = system.n_states, basis.ncol
+    nb, nr, npar = (m + 1) * n, m * n, system.n_params
+    point = point_linearisation(system)
+    d2 = system.point_function("d2")
+    S = ca.MX
+    xb = S.sym("xb", nb)
+    vs = [S.sym(f"v{k}", nb) for k in range(pairs)]
+    ws = [S.sym(f"w{k}", nr) for k in range(pairs)]
+    vTs = [S.sym(f"vT{k}") for k in range(pairs)]
+    tau0, h, Tsym = S.sym("tau0"), S.sym("h"), S.sym("T")
+    p = S.sym("p", npar)
+    forced = prob.forced
+    T = prob.k * 2 * np.pi / ca.fabs(p[prob.iomega]) if forced else Tsym
+    X = ca.reshape(xb, n, m + 1)
+    Vs = [ca.reshape(v, n, m + 1) for v in vs]
+    hT = h * T
+    rp_rows, gx_cols, gp, dsdT = [], [], 0, 0
+    for c in range(m):
+        Lc = ca.DM(basis.L[c])
+        xc = ca.mtimes(X, Lc)
+        sc = tau0 + h * basis.z[c]
+        tc = T * sc
+        fc, Jc, Jpc, ftc = point(tc, xc, p)
+        rpc = -hT * ca.densify(Jpc)
+        if forced:    # T(Ω): the Ω column gains ∂r_c/∂T · dT/dΩ
+            e_omega = np.zeros((1, npar))
+            e_omega[0, prob.iomega] = 1.0
+            rpc = rpc + ca.mtimes((-h * fc - hT * sc * ftc) * (-T / p[prob.iomega]),
+                                  ca.DM(e_omega))
+        rp_rows.append(rpc)
+        gxc = 0
+        for V, w, vT in zip(Vs, ws, vTs):
+            wc = w[c * n:(c + 1) * n]
+            vc = ca.mtimes(V, Lc)
+            nu = 0 if forced else sc * vT
+            phi_t, phi_x, phi_p = d2(tc, xc, p, vc, nu, wc)
+            phi = ca.dot(wc, ca.mtimes(Jc, vc)) + (0 if forced else ca.dot(wc, ftc) * nu)
+            gxc = gxc - hT * phi_x
+            gp = gp - hT * phi_p
+            dsdT = dsdT - h * phi - hT * sc * phi_t
+            if not forced:
+                gxc = gxc - vT * h * ca.mtimes(Jc.T, wc)
+                gp = gp - vT * h * ca.mtimes(ca.densify(Jpc).T, wc)
+                dsdT = dsdT - vT * h * sc * ca.dot(ftc, wc)
+        gx_cols.append(ca.mtimes(gxc, Lc.T))          # n × (m+1): column j weighted by L_cj
+    gx = ca.vec(sum(gx_cols[1:], gx_cols[0]))
+    if forced:
+        e_omega = np.zeros(npar)
+        e_omega[prob.iomega] = 1.0
+        gp = gp + (dsdT * (-T / p[prob.iomega])) * ca.DM(e_omega)
+        gT = S(0)
+    else:
+        gT = dsdT
+    outs = [ca.densify(ca.vertcat(*rp_rows)), ca.densify(gx), ca.densify(gp), ca.densify(gT)]
     vw = [a for trip in zip(vs, vTs, ws) for a in trip]
     names = [a for k in range(pairs) for a in (f"v{k}", f"vT{k}", f"w{k}")]
     return ca.Function(f"curve_d2_{pairs}", [xb, tau0, h, Tsym, p] + vw, outs,

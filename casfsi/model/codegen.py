@@ -9,6 +9,12 @@ unchanged model is compiled once. Writes are atomic (compile into a temporary na
 library. Without a C compiler (or with ``CASFSI_NO_COMPILE=1``) the in-memory CasADi Functions
 are returned unchanged, with a warning: results are identical, evaluation is slower.
 
+A Function that calls Functions compiled here (the kernels of large models calling a System's
+``rhs``, ``jac_x``, its point functions) is generated as C that calls them by symbol and is
+linked to their libraries (:func:`linked_libraries`; their paths are part of the cache key), so
+the model is never compiled twice. One that calls a compiled Function of unknown library is
+returned in memory.
+
 The cache is not trusted by file name. Next to each ``NAME.so`` a ``NAME.json`` integrity
 record is written (atomically, after a successful compile): the SHA-256 and size of the
 library, the SHA-256 of the C it was compiled from, the cache key, and each Function's name and
@@ -133,6 +139,17 @@ def compile_functions(functions: list[ca.Function], prefix: str = "casfsi",
     names = [f.name() for f in functions]
     if len(set(names)) != len(names):
         raise ValueError(f"compile_functions: duplicate function names {names}")
+    links = set()
+    for f in functions:
+        libs = linked_libraries(f)
+        if libs is None:   # calls a compiled Function of unknown library: evaluated in memory
+            rest = compile_functions([g for g in functions if g is not f], prefix, flags,
+                                     compile, with_jac_sparsity) if len(functions) > 1 \
+                else CompiledSet({}, False, None, 0.0, False)
+            rest.functions = {n: (f if n == f.name() else rest.functions[n]) for n in names}
+            return rest
+        links |= libs
+    links = tuple(sorted(links))
     mem = {f.name(): f for f in functions}
     cc = find_compiler() if compile else None
     if cc is None:
@@ -142,7 +159,7 @@ def compile_functions(functions: list[ca.Function], prefix: str = "casfsi",
                           RuntimeWarning, stacklevel=2)
         return CompiledSet(mem, False, None, 0.0, False)
     with_jac_sparsity = tuple(n for n in with_jac_sparsity if n in mem)
-    key = content_hash(functions, flags, with_jac_sparsity)
+    key = content_hash(functions, tuple(flags) + links, with_jac_sparsity)
     lib = cache_dir() / f"{prefix}_{key}.so"
     t0 = time.perf_counter()
     problem = _check_cached(lib, key, functions)
@@ -154,8 +171,8 @@ def compile_functions(functions: list[ca.Function], prefix: str = "casfsi",
             build_flags = _flags_for_size(_instructions(functions), flags)
             if build_flags is None:
                 return CompiledSet(mem, False, None, time.perf_counter() - t0, False)
-            _build(functions, lib, cc, build_flags, key, with_jac_sparsity)
-        loaded = {n: ca.external(n, str(lib)) for n in names}
+            _build(functions, lib, cc, build_flags, key, with_jac_sparsity, links)
+        loaded = {n: _register(ca.external(n, str(lib)), lib) for n in names}
         problem = _probe(loaded, mem)
         if problem is None:
             return CompiledSet(loaded, True, lib, 0.0 if hit else time.perf_counter() - t0, hit)
@@ -170,6 +187,53 @@ def compile_functions(functions: list[ca.Function], prefix: str = "casfsi",
                   f"using CasADi's in-memory virtual machine: same results, slower evaluation",
                   RuntimeWarning, stacklevel=2)
     return CompiledSet(mem, False, None, time.perf_counter() - t0, False)
+
+
+#: compiled Functions loaded by :func:`compile_functions`: their CasADi node (``hash``) ->
+#: (the Function, kept alive so that the node is not reused, and the library path)
+_LOADED: dict = {}
+
+
+def _register(fun: ca.Function, lib: Path) -> ca.Function:
+    _LOADED[hash(fun)] = (fun, str(lib))
+    return fun
+
+
+def linked_libraries(fun: ca.Function):
+    """Libraries of the compiled Functions that ``fun`` calls (directly or through the
+    Functions it calls): a set of paths (empty when it calls none), or None when it calls a
+    compiled Function that :func:`compile_functions` did not load (its library unknown).
+
+    The generated C of such a Function calls those Functions by their symbol, and its library
+    is linked against theirs (absolute paths, the cache key includes them), so a kernel that
+    calls a model's compiled ``rhs`` and ``jac_x`` compiles only its own few operations
+    (:func:`casfsi.continuation.collocation_kernels.interval_functions_mx`). The callees'
+    libraries are the ones this process verified and loaded; the dynamic loader reuses them.
+    """
+    libs: set = set()
+    seen: set = set()
+
+    def walk(f) -> bool:
+        if f.is_a("External", True):
+            known = _LOADED.get(hash(f))
+            if known is None:
+                return False
+            libs.add(known[1])
+            return True
+        if not f.is_a("MXFunction"):
+            return True
+        for k in range(f.n_instructions()):
+            if f.instruction_id(k) != ca.OP_CALL:
+                continue
+            callee = f.instruction_MX(k).which_function()
+            if hash(callee) in seen:
+                continue
+            seen.add(hash(callee))
+            if not walk(callee):
+                return False
+        return True
+
+    return libs if walk(fun) else None
 
 
 def record_path(lib: Path) -> Path:
@@ -300,7 +364,8 @@ def _warn_rebuild(lib: Path, reason: str) -> None:
                   RuntimeWarning, stacklevel=3)
 
 
-def _build(functions, lib: Path, cc: str, flags, key: str, with_jac_sparsity=()) -> None:
+def _build(functions, lib: Path, cc: str, flags, key: str, with_jac_sparsity=(),
+           links=()) -> None:
     """Write C for ``functions``, compile it to ``lib`` and write its integrity record, each
     atomically. The compiler runs in the build folder on relative names, so the library bytes
     do not depend on the temporary folder's name."""
@@ -312,7 +377,7 @@ def _build(functions, lib: Path, cc: str, flags, key: str, with_jac_sparsity=())
         for fun in functions:
             gen.add(fun, fun.name() in with_jac_sparsity)
         gen.generate(str(work) + os.sep)
-        cmd = [cc, *flags, cname, "-o", lib.name, "-lm"]
+        cmd = [cc, *flags, cname, "-o", lib.name, *links, "-lm"]
         res = subprocess.run(cmd, capture_output=True, text=True, cwd=work)
         if res.returncode != 0:
             raise RuntimeError(f"C compilation failed ({' '.join(cmd)}):\n{res.stderr[-4000:]}")
@@ -320,7 +385,8 @@ def _build(functions, lib: Path, cc: str, flags, key: str, with_jac_sparsity=())
         record = {"format": RECORD_FORMAT, "key": key, "library": lib.name,
                   "size": tmp_lib.stat().st_size, "sha256": _file_sha256(tmp_lib),
                   "c_sha256": _file_sha256(work / cname), "casadi": ca.__version__,
-                  "flags": list(flags), "functions": _signature(functions)}
+                  "flags": list(flags), "links": list(links),
+                  "functions": _signature(functions)}
         record["hmac"] = _sign(record)
         os.replace(tmp_lib, lib)  # atomic on one file system
         atomic_write_text(record_path(lib), json.dumps(record, indent=1) + "\n")
