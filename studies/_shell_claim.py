@@ -45,7 +45,8 @@ import numpy as np
 
 import casfsi
 from studies._common import StudyStages, leading, make_logger
-from studies.claims import claim_record, claim_row, special_point
+from studies.claims import claim_record, special_point
+from studies.claims import claim_row as _claim_row
 
 log = make_logger("shell_pulsatile:claim")
 
@@ -58,12 +59,13 @@ REFERENCE = {1: {"PD": 1.8, "w1,0 peak": 0.63, "w3,0 peak": 1.8},
              2: {"BP": (0.3,), "PD": (0.2, 1.78, 2.28)}}
 
 
-def _groups(w0, u0, n2, n4=(), n4v=()):
-    """Driven-family basis overrides: n = 0 w (m in w0) and u (u0); n = 2 u, v, w (m in n2);
-    n = 4 u, v (m in n4)."""
+def _groups(w0, u0, n2, n4=(), n4v=(), n2uv=None):
+    """Driven-family basis overrides: n = 0 w (m in w0) and u (u0); n = 2 w (m in n2) and
+    u, v (m in n2uv, default n2); n = 4 u, v (m in n4)."""
+    uv = list(n2 if n2uv is None else n2uv)
     b = {"basis.w": [{"m": list(w0), "n": [0]}, {"m": list(n2), "n": [2], "family": "c"}],
-         "basis.u": [{"m": list(u0), "n": [0]}, {"m": list(n2), "n": [2], "family": "c"}],
-         "basis.v": [{"m": list(n2), "n": [2], "family": "c"}]}
+         "basis.u": [{"m": list(u0), "n": [0]}, {"m": uv, "n": [2], "family": "c"}],
+         "basis.v": [{"m": uv, "n": [2], "family": "c"}]}
     if n4:
         b["basis.u"].append({"m": list(n4), "n": [4], "family": "c"})
         b["basis.v"].append({"m": list(n4v or n4), "n": [4], "family": "c"})
@@ -119,9 +121,39 @@ FULL = ClaimSettings(ntst=32, ds_max=0.05, max_steps=250, branch_steps=20, max_c
                      start_periods=0)
 
 
-def build_claim(claim: int, quick: bool):
-    """(case, System) of the claim: the quick basis or the reference basis, driven family."""
-    ov = QUICK_BASES[claim] if quick else FULL_BASES[claim]
+def _odd(M: int) -> list:
+    return list(range(1, M + 1, 2))
+
+
+#: refined bases of claim 1 (driven family, no n = 4: on the axisymmetric orbit the n = 4
+#: in-plane block is decoupled from n = 0 and n = 2 in the variational equations, so it cannot
+#: move an n = 2 loss of stability). Keys: (odd m ≤ of n = 0 u and w, of n = 2 w, of n = 2 u and
+#: v), dof 24, 40, 49, 62, 60. The dynamics run on CONVERGED_LEVEL (49 dof, what fits in the
+#: time); the level before it is its "previous refinement" of issue 15's criterion (lowest five
+#: pressurized frequencies move < 0.5 %), the last level the finest one computed. Measured
+#: (docs/studies/shell_pulsatile.md): 49 vs 40 dof moves w1,2 by 0.51 %, w3,2 2.2 %, w5,2 2.5 %;
+#: 49 vs 60 dof: w1,0, w1,2, w3,0 within 0.26 %, w3,2 1.2 %, w5,2 1.7 %; 60 vs 62 dof: all
+#: five within 0.53 % (w5,2), four within 0.5 %.
+REFINEMENTS = {1: [(11, 7, 7), (15, 15, 15), (15, 21, 21), (19, 27, 27), (19, 39, 19)]}
+CONVERGED_LEVEL = {1: (15, 21, 21)}
+
+
+def refined_groups(claim: int, level) -> dict:
+    """Basis overrides of a refinement level (n0, n2w, n2uv) of :data:`REFINEMENTS`."""
+    n0, n2w, n2uv = level
+    return _groups(_odd(n0), _odd(n0), _odd(n2w), n2uv=_odd(n2uv))
+
+
+def build_claim(claim: int, quick: bool, converged: bool = False, level=None):
+    """(case, System) of the claim: the quick basis, the reference basis or (``converged``) the
+    refined basis :data:`CONVERGED_LEVEL` (or any ``level`` of :data:`REFINEMENTS`), driven
+    family."""
+    if converged or level is not None:
+        if claim not in CONVERGED_LEVEL:
+            raise NotImplementedError(f"no refined basis for claim {claim}")
+        ov = refined_groups(claim, level or CONVERGED_LEVEL[claim])
+    else:
+        ov = QUICK_BASES[claim] if quick else FULL_BASES[claim]
     case = casfsi.load_case(CASES[claim], dict(ov) if ov else {})
     return case, casfsi.System.from_case(case, backend="mx")
 
@@ -224,7 +256,7 @@ def _load_or(path: Path, system, compute):
 
 
 def frequency_response(claim: int, quick: bool, st: ClaimSettings, out_dir: Path,
-                       resume: bool) -> dict:
+                       resume: bool, converged: bool = False) -> dict:
     """The claim's axisymmetric frequency response, the switched branches, the CVODES checks;
     plain data (the branches are in ``out_dir``)."""
     from casfsi.continuation import ContinuationSettings, PeriodicProblem
@@ -233,8 +265,9 @@ def frequency_response(claim: int, quick: bool, st: ClaimSettings, out_dir: Path
     from studies.shell_pulsatile import excitation_params, static_rest
     c0, t0 = time.process_time(), time.perf_counter()
     load0 = os.getloadavg()[0]
-    case, system = build_claim(claim, quick)
+    case, system = build_claim(claim, quick, converged)
     build_cpu = time.process_time() - c0
+    kind = "converged" if converged else ("quick" if quick else "reference")
     N = system.n_states // 2
     h = case.structure.h
     p = excitation_params(system, system.defaults, 1.0, st.harmonics)
@@ -244,7 +277,7 @@ def frequency_response(claim: int, quick: bool, st: ClaimSettings, out_dir: Path
     omegas = natural_frequencies(system, p)
     w12_ref = 2 * math.pi * OMEGA12_REFERENCE_HZ[claim]
     w12_basis = omegas.get("w1,2,c", float("nan"))
-    log(f"claim {claim}: {case.name}, {N} dof ({'quick basis' if quick else 'reference basis'},"
+    log(f"claim {claim}: {case.name}, {N} dof ({kind} basis,"
         f" driven family), {st.harmonics} harmonics, ζ = {zeta:g}; built in {build_cpu:.0f} s "
         f"CPU; ω*(1,2) = {w12_basis:.2f} rad/s on this basis, {w12_ref:.2f} on the reference; "
         + ", ".join(f"{k} {v / w12_ref:.3f}" for k, v in sorted(omegas.items(),
@@ -255,7 +288,7 @@ def frequency_response(claim: int, quick: bool, st: ClaimSettings, out_dir: Path
     lo, hi = st.ratio_from * w12_ref, st.ratio_to * w12_ref
     p[system.param_index("flow.Omega")] = lo
     prob = PeriodicProblem(system, "flow.Omega", st.ntst, st.ncol, params=p)
-    ck_path = out_dir / f"claim{claim}_period1.npz"
+    ck_path = out_dir / f"claim{claim}{'_converged' if converged else ''}_period1.npz"
     ck = Checkpointing(str(ck_path), every=20, resume=str(ck_path) if resume else None)
     # arclength in λ/ω*(1,2) (λ weighted by 1/ω*(1,2)²): steps ≤ ds_max in Ω/ω*(1,2)
     sett = ContinuationSettings(ds=0.25 * st.ds_max, ds_max=st.ds_max, ds_min=1e-7,
@@ -279,7 +312,7 @@ def frequency_response(claim: int, quick: bool, st: ClaimSettings, out_dir: Path
     s2 = dataclasses.replace(sett, max_steps=max(st.branch_steps, 1), ds=0.1 * sett.ds_max)
     for k, sp in enumerate(sp for sp in br1.special if sp.kind.value in ("BP", "PD")
                            and st.branch_steps > 0):
-        name = f"claim{claim}_{sp.kind.value.lower()}{k + 1}"
+        name = f"claim{claim}{'_converged' if converged else ''}_{sp.kind.value.lower()}{k + 1}"
         c1 = time.process_time()
         try:
             br = _load_or(out_dir / f"{name}.npz", system,
@@ -322,7 +355,8 @@ def frequency_response(claim: int, quick: bool, st: ClaimSettings, out_dir: Path
                     d["cvodes"] = {"error": str(err)}
             specials.append(d)
     out = {"claim": claim, "case": case.name, "n_dof": N, "quick": bool(quick),
-           "basis": f"{N} dof ({'quick' if quick else 'reference'} basis, driven family)",
+           "converged": bool(converged),
+           "basis": f"{N} dof ({kind} basis, driven family)",
            "zeta": zeta, "harmonics": st.harmonics,
            "ratio_range": [st.ratio_from, st.ratio_to],
            "omega12_reference": w12_ref, "omega12_basis": w12_basis,
@@ -348,13 +382,13 @@ def frequency_response(claim: int, quick: bool, st: ClaimSettings, out_dir: Path
     return out
 
 
-def parametric_estimate(claim: int, quick: bool, zeta: float) -> dict:
+def parametric_estimate(claim: int, quick: bool, zeta: float, converged: bool = False) -> dict:
     """The principal parametric resonance of w1,2 by the pulsating pressure, as a Mathieu
     estimate: ω(1,2)² taken linear in the mean pressure between p = 0 and p̄ (both computed on
     the basis), the first pressure harmonic modulates it by ε₁ = (1 − ω0²/ω*²)·|p₁|/p̄
     (quasi-static); x'' + 2ζωx' + ω²(1 + ε cos Ωt)x is unstable at Ω = 2ω only for ε > 4ζ."""
     from studies.shell_pulsatile import excitation_params
-    _, system = build_claim(claim, quick)
+    _, system = build_claim(claim, quick, converged)
     p = excitation_params(system, system.defaults, 1.0, 8)
     ws = natural_frequencies(system, p)["w1,2,c"]
     p0 = np.array(p)
@@ -366,6 +400,36 @@ def parametric_estimate(claim: int, quick: bool, zeta: float) -> dict:
     eps = (1 - (w0 / ws) ** 2) * p1 / pm
     return {"omega12_unpressurized": w0, "omega12_pressurized": ws, "p1_Pa": p1,
             "p_mean_Pa": pm, "epsilon1": eps, "threshold_4zeta": 4 * zeta}
+
+
+def basis_convergence(claim: int, levels=None) -> dict:
+    """The lowest five pressurized natural frequencies (Hz, static state under p̄) of each
+    refinement level (default: :data:`CONVERGED_LEVEL`'s previous level, itself, and the
+    finest of :data:`REFINEMENTS`), the relative move of the last two levels' frequencies
+    (``moves``, issue 15's criterion: < 0.5 %) and of each level's from the finest one
+    (``moves_to_last``)."""
+    from studies.shell_pulsatile import excitation_params
+    if levels is None:
+        seq = REFINEMENTS[claim]
+        k = seq.index(CONVERGED_LEVEL[claim])
+        levels = [seq[k - 1], seq[k], seq[-1]]
+    out = {"levels": []}
+    for lev in levels:
+        c0, t0 = time.process_time(), time.perf_counter()
+        _, system = build_claim(claim, False, level=tuple(lev))
+        p = excitation_params(system, system.defaults, 1.0, 8)
+        om = sorted(natural_frequencies(system, p).items(), key=lambda kv: kv[1])[:5]
+        out["levels"].append({"level": list(lev), "n_dof": system.n_states // 2,
+                              "f_Hz": {k: v / (2 * math.pi) for k, v in om},
+                              "cpu_s": time.process_time() - c0,
+                              "wall_s": time.perf_counter() - t0})
+    a, b = out["levels"][-2]["f_Hz"], out["levels"][-1]["f_Hz"]
+    out["moves"] = {k: (b[k] - a[k]) / a[k] for k in b if k in a}
+    out["max_move"] = max((abs(v) for v in out["moves"].values()), default=float("nan"))
+    fl = out["levels"][-1]["f_Hz"]
+    for lv in out["levels"]:
+        lv["moves_to_last"] = {k: (v - fl[k]) / fl[k] for k, v in lv["f_Hz"].items() if k in fl}
+    return out
 
 
 def _fmt(xs, digits=3) -> str:
@@ -405,8 +469,16 @@ def _stable_text(rows) -> str:
     return "unstable (|μ| > 1) on " + ", ".join(f"{a:.3f}–{b:.3f}" for a, b in iv)
 
 
-def _record(claim: int, fr: dict, quick: bool, par: dict | None = None) -> dict:
-    """Rows, special points and verdict of a claim from its frequency response."""
+def _record(claim: int, fr: dict, quick: bool, par: dict | None = None,
+            bconv: dict | None = None) -> dict:
+    """Rows, special points and verdict of a claim from its frequency response (on the
+    converged basis, ``fr["converged"]``: its values go to ``casfsi_converged``, and ``bconv``
+    of :func:`basis_convergence` adds the frequency row)."""
+    on_conv = bool(fr.get("converged"))
+
+    def claim_row(quantity, reference, value, _conv, note):
+        return (_claim_row(quantity, reference, None, value, note) if on_conv
+                else _claim_row(quantity, reference, value, None, note))
     w12 = fr["omega12_reference"]
     ref = REFERENCE[claim]
     sp_all = fr["specials"]
@@ -414,7 +486,7 @@ def _record(claim: int, fr: dict, quick: bool, par: dict | None = None) -> dict:
     by = {k: [s["ratio"] for s in p1 if s["kind"] == k] for k in ("LP", "BP", "PD", "TR")}
     n2_active = [s for s in p1 if s.get("cvodes", {}).get("n2_share", 0) > 0.5]
     basis = fr["basis"]
-    conv = None          # the converged basis is not run (see the page)
+    conv = None          # filled by claim_row above when run on the converged basis
     rng = fr.get("ratio_range", [0.1, 2.5])
     basis = f"{basis}, Ω/ω*(1,2) from {rng[0]:g} to {rng[1]:g}"
     note_b = (f"{basis}; ratio Ω/ω*(1,2), ω*(1,2) = {w12:.2f} rad/s (reference basis, "
@@ -511,6 +583,27 @@ def _record(claim: int, fr: dict, quick: bool, par: dict | None = None) -> dict:
                 < par["threshold_4zeta"] else f" Mathieu estimate: ε₁ ≈ {par['epsilon1']:.2f} "
                 f"exceeds 4ζ = {par['threshold_4zeta']:.2f}")
         why += "."
+    if bconv:
+        lv = bconv["levels"]
+
+        def rel(f, g):
+            return ", ".join(f"{k} {100 * (v / g[k] - 1):+.2f} %" for k, v in f.items() if k in g)
+
+        def name(x):
+            return (f"{x['n_dof']} dof (odd m ≤ {x['level'][0]} n = 0 u, w; ≤ {x['level'][1]} "
+                    f"n = 2 w; ≤ {x['level'][2]} n = 2 u, v)")
+        k = next((i for i, x in enumerate(lv) if x["n_dof"] == fr["n_dof"]), len(lv) - 1)
+        me = lv[k]
+        note = name(me) + (f"; against the previous refinement {name(lv[k - 1])}: "
+                           + rel(me["f_Hz"], lv[k - 1]["f_Hz"]) if k > 0 else "")
+        if k < len(lv) - 1:
+            note += f"; against the finest computed, {name(lv[-1])}: " + rel(me["f_Hz"],
+                                                                          lv[-1]["f_Hz"])
+        rows.append(claim_row(
+            "lowest five pressurized natural frequencies (Hz) of the basis run; relative moves",
+            "< 0.5 % from the previous refinement (issue 15's criterion)",
+            ", ".join(f"{k_} {v:.3f}" for k_, v in me["f_Hz"].items()), None, note))
+        why += f" Refined basis {name(me)}; its frequencies against the refinements: see the rows."
     if quick:
         why += (" Computed on the quick basis only (ratios to the reference basis's ω*(1,2); "
                 "this basis's own frequencies differ by a few %: see the note); the reference "
@@ -519,25 +612,34 @@ def _record(claim: int, fr: dict, quick: bool, par: dict | None = None) -> dict:
 
 
 def run_claim(claim: int, quick: bool = False, out_dir="out/studies/shell_pulsatile",
-              settings: ClaimSettings | None = None, resume: bool = False) -> dict:
+              settings: ClaimSettings | None = None, resume: bool = False,
+              converged: bool = False) -> dict:
     """Issue 15, claim 1 or 2; returns the :func:`studies.claims.claim_record` with the
-    frequency response's data (``frequency_response``), settings and timing."""
+    frequency response's data (``frequency_response``), settings and timing. ``converged``:
+    on the refined basis :data:`CONVERGED_LEVEL` (claim 1 only; the reference basis's settings),
+    its values in the rows' ``casfsi_converged`` column and the lowest five frequencies
+    against the previous refinement (:func:`basis_convergence`)."""
     st = settings or (QUICK if quick else FULL)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     stages = StudyStages(out_dir, {"study": "shell_pulsatile", "claim": claim,
-                                   "quick": bool(quick), "settings": st}, resume, log)
+                                   "quick": bool(quick), "settings": st,
+                                   **({"converged": list(CONVERGED_LEVEL[claim])}
+                                      if converged else {})}, resume, log)
     files: list = []
     fr = stages.run(f"claim{claim}_frequency_response",
-                    lambda: frequency_response(claim, quick, st, out_dir, resume), files)
+                    lambda: frequency_response(claim, quick, st, out_dir, resume, converged),
+                    files)
     par = stages.run(f"claim{claim}_parametric_estimate",
-                     lambda: parametric_estimate(claim, quick, fr["zeta"]), files)
-    rec = _record(claim, fr, quick, par)
+                     lambda: parametric_estimate(claim, quick, fr["zeta"], converged), files)
+    conv = (stages.run(f"claim{claim}_basis_convergence", lambda: basis_convergence(claim),
+                       files) if converged else None)
+    rec = _record(claim, fr, quick, par, conv)
     rec.update(case=fr["case"], basis=fr["basis"], n_dof=fr["n_dof"],
                omega_ref_rad_s=fr["omega12_reference"],
                omega_ref_name="omega*(1,2), pressurized w1,2 of the reference basis",
                settings=dataclasses.asdict(st), frequency_response=fr, timing=fr["timing"],
-               parametric_estimate=par)
+               parametric_estimate=par, basis_convergence=conv)
     log(f"claim {claim}: {rec['verdict']}; {fr['timing']['cpu_s']:.0f} s CPU, "
         f"{fr['timing']['wall_s']:.0f} s wall, load {fr['timing']['load_start']:.1f} -> "
         f"{fr['timing']['load_end']:.1f}")
@@ -591,6 +693,105 @@ def point_checks(claim: int, ratios, quick: bool = False, ntst: int = 32, ncol: 
             f"{d['cpu_s']:.0f} s CPU, {d['wall_s']:.0f} s wall, load {d['load']:.1f}")
         out.append(d)
     return out
+
+
+def _real_largest(mu, sign: float):
+    """The real multiplier (|Im| < 1e-8) of the sign of ``sign`` with the largest modulus
+    (the one that crosses −1 at a PD, +1 at a BP), else None."""
+    re = [m.real for m in np.asarray(mu) if abs(m.imag) < 1e-8 and m.real * sign > 0]
+    return max(re, key=abs) if re else None
+
+
+def crossings(rows) -> list:
+    """PD/BP of a fixed-Ω sweep (:func:`fixed_sweep`): where the largest negative (PD) or
+    positive (BP) real multiplier crosses −1 or +1 between two neighbouring points, by linear
+    interpolation of |μ| − 1 in Ω/ω*(1,2) (a point without such a multiplier counts as
+    |μ| − 1 = −1). Returns [{"kind", "ratio", "between"}]; the error is of the order of
+    the curvature of μ over the spacing (check it by a point at the interpolated Ω)."""
+    out = []
+    for a, b in zip(rows, rows[1:]):
+        for kind, key, t in (("PD", "mu_neg", -1.0), ("BP", "mu_pos", 1.0)):
+            if key not in a or key not in b:
+                continue
+            ga, gb = abs(a[key] or 0.0) - 1.0, abs(b[key] or 0.0) - 1.0
+            if ga * gb < 0:
+                r = a["ratio"] + (b["ratio"] - a["ratio"]) * ga / (ga - gb)
+                out.append({"kind": kind, "ratio": float(r),
+                            "between": [a["ratio"], b["ratio"]]})
+    return out
+
+
+def fixed_sweep(claim: int, ratios, quick: bool = False, converged: bool = False,
+                zeta: float | None = None, ntst: int = 32, ncol: int = 4, path=None,
+                cvodes_at=()) -> dict:
+    """The axisymmetric orbit at each fixed Ω = ratio·ω*(1,2) (reference-basis value, rad/s)
+    in the order given, by Newton from the previous orbit (the first from the constant static
+    state): natural-parameter continuation, used on bases where a pseudo-arclength sweep is too
+    slow (its steps in Ω shrink where the orbit changes fast). Per point: the four largest
+    collocation multipliers, the largest negative (``mu_neg``) and positive (``mu_pos``) real
+    ones, the
+    n = 2 content (/h), CPU and wall seconds; :func:`crossings` locates PD/BP between points.
+    ``path`` (``.npz``): resumable, each finished point saved with the last orbit.
+    ``cvodes_at``: ratios (of the list) whose multipliers and critical n = 2 share are
+    recomputed by CVODES monodromy (:func:`critical_mode`, PD criterion)."""
+    from types import SimpleNamespace
+    from casfsi.continuation import PeriodicProblem
+    from casfsi.continuation.collocation import newton
+    from casfsi.continuation.periodic import orbit_from_rest
+    from studies.shell_pulsatile import excitation_params, static_rest
+    import json
+    case, system = build_claim(claim, quick, converged)
+    p = excitation_params(system, system.defaults, 1.0, 8)
+    if zeta is not None:
+        p[system.param_index("damping.zeta")] = zeta
+    w12 = 2 * math.pi * OMEGA12_REFERENCE_HZ[claim]
+    N = system.n_states // 2
+    n2 = _n2_positions(system)
+    rows, u = [], None
+    path = Path(path) if path else None
+    if path and path.exists():
+        z = np.load(path, allow_pickle=False)
+        rows, u = json.loads(str(z["rows"])), np.asarray(z["u"])
+    done = {round(r["ratio"], 9) for r in rows}
+    p[system.param_index("flow.Omega")] = float(ratios[0]) * w12
+    prob = PeriodicProblem(system, "flow.Omega", ntst, ncol, params=p)
+    for r in ratios:
+        if round(float(r), 9) in done:
+            continue
+        c0, t0 = time.process_time(), time.perf_counter()
+        Om = float(r) * w12
+        if u is None:
+            _, x_rest = static_rest(system, p)
+            u = orbit_from_rest(prob, x_rest)
+        u1, ok, it = newton(prob, u, Om, max_iter=30)
+        d = {"ratio": float(r), "Omega": Om, "converged": bool(ok), "iterations": int(it),
+             "n_dof": N}
+        if ok:
+            u = u1
+            st = prob.stability(u, Om)
+            mu = np.asarray(st.values)
+            X = prob.states(u)
+            d.update(max_abs_multiplier=float(np.max(np.abs(mu))),
+                     collocation_leading=leading(mu, 4), mu_neg=_real_largest(mu, -1.0),
+                     mu_pos=_real_largest(mu, 1.0), stable=bool(st.stable),
+                     n2_over_h=float(np.max(np.abs(X[:, :N][:, n2]))) / case.structure.h)
+            if any(abs(float(r) - c) < 1e-9 for c in cvodes_at):
+                pt = SimpleNamespace(u=u, lam=Om, stability=st)
+                d["cvodes"] = critical_mode(prob, pt, "PD" if d["mu_neg"] is not None
+                                            and abs(d["mu_neg"] + 1) < abs((d["mu_pos"] or 0)
+                                                                           - 1) else "BP", n2)
+        d.update(cpu_s=time.process_time() - c0, wall_s=time.perf_counter() - t0,
+                 load=os.getloadavg()[0])
+        log(f"sweep {r:.4f}: ok {ok} ({it} it), max |μ| {d.get('max_abs_multiplier', 0):.4f}, "
+            f"μ_neg {d.get('mu_neg')}, μ_pos {d.get('mu_pos')}, {d['cpu_s']:.0f} s CPU, "
+            f"{d['wall_s']:.0f} s wall, load {d['load']:.1f}")
+        rows.append(d)
+        if path:
+            np.savez(path, rows=json.dumps(rows), u=u)
+        if not ok:
+            break
+    return {"claim": claim, "n_dof": N, "zeta": float(p[system.param_index("damping.zeta")]),
+            "omega12_reference": w12, "rows": rows, "crossings": crossings(rows)}
 
 
 if __name__ == "__main__":      # python -m studies._shell_claim CLAIM R1 R2 ... [--quick]

@@ -664,6 +664,9 @@ def main(argv=None) -> dict:
     add_claim_arguments(ap, (1, 2))
     ap.add_argument("--branch-steps", type=int, default=None, metavar="N",
                     help="--claim only: steps of each branch switched at a BP/PD (0: none)")
+    ap.add_argument("--converged", action="store_true",
+                    help="--claim 1 only: on the refined (converged) basis instead of the "
+                         "reference one; fills the casfsi_converged column")
     args = ap.parse_args(argv)
     if args.claim:
         from studies import _shell_claim as sc
@@ -676,7 +679,7 @@ def main(argv=None) -> dict:
         if args.branch_steps is not None:
             cs = dataclasses.replace(cs, branch_steps=args.branch_steps)
         out = sc.run_claim(args.claim, quick=args.quick, out_dir=args.out_dir, settings=cs,
-                           resume=args.resume)
+                           resume=args.resume, converged=args.converged)
         write_summary(out, args.json, args.out_dir, f"shell_pulsatile_claim{args.claim}", log)
         return out
     st = QUICK if args.quick else StudySettings()

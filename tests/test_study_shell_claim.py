@@ -100,3 +100,57 @@ def test_point_check_against_cvodes():
     case, system = sc.build_claim(1, quick=True)
     w10 = sc.natural_frequencies(system, system.defaults)["w1,0"]
     assert abs(d["max_abs_multiplier"] - math.exp(-2 * math.pi * 0.12 * w10 / d["Omega"])) < 0.05
+
+
+def test_refined_level_of_the_reference_lists_gives_the_published_frequencies():
+    """The refinement machinery of the converged basis (:func:`sc.basis_convergence`): the level
+    (11, 7, 7) — the 48-dof case's m-lists, driven family, without the n = 4 in-plane group —
+    has the thesis's pressurized frequencies 44.02 (w1,0), 69.90 (w1,2), 101.39 (w3,2),
+    124.11 Hz (w3,0) to their printed digits (the n = 4 block does not couple linearly to
+    n = 0, 2 about the axisymmetric static state); the coarser level (5, 5, 5) is the quick
+    basis, whose ω*(1,2) is checked against the Jacobian eigenvalues above. The moves are the
+    relative differences of the two."""
+    d = sc.basis_convergence(1, levels=[(5, 5, 5), (11, 7, 7)])
+    lv = d["levels"]
+    assert [x["n_dof"] for x in lv] == [15, 24]
+    f = lv[1]["f_Hz"]
+    for lab, ref in (("w1,0", 44.02), ("w1,2,c", 69.90), ("w3,2,c", 101.39), ("w3,0", 124.11)):
+        assert abs(f[lab] - ref) < 0.006, (lab, f[lab])
+    for lab, mv in d["moves"].items():
+        assert math.isclose(mv, f[lab] / lv[0]["f_Hz"][lab] - 1, rel_tol=1e-12)
+    assert d["max_move"] > 0.02          # the quick basis is several % off (w3,2: 106.8 Hz)
+
+
+def test_record_on_the_converged_basis_fills_the_converged_column(rec):
+    """Plumbing: the same frequency response marked as computed on the converged basis puts
+    its values in casfsi_converged (casfsi left empty) and adds the frequency-convergence
+    row; the JSON shape of issue 15 is kept."""
+    fr = dict(rec["frequency_response"], converged=True)
+    n = rec["n_dof"]
+    bconv = {"levels": [{"level": [1, 1, 1], "n_dof": 3, "f_Hz": {"w1,0": 1.0}},
+                        {"level": [3, 3, 3], "n_dof": n, "f_Hz": {"w1,0": 1.001}}],
+             "moves": {"w1,0": 0.001}, "max_move": 0.001}
+    r2 = sc._record(1, fr, False, None, bconv)
+    assert set(r2) == {"claim", "verdict", "explanation", "rows", "special_points"}
+    for row, row0 in zip(r2["rows"], rec["rows"]):
+        assert set(row) == {"quantity", "reference", "casfsi", "casfsi_converged", "note"}
+        assert row["casfsi"] is None and row["casfsi_converged"] == row0["casfsi"]
+    assert "+0.10 %" in r2["rows"][-1]["note"] and r2["rows"][-1]["casfsi"] is None
+
+
+def test_crossings_of_a_fixed_omega_sweep_interpolate_linearly():
+    """sc.crossings on multipliers linear in the ratio: μ_neg = −0.8 − 2(r − 0.30) crosses −1
+    at r = 0.40 exactly, μ_pos = 1.2 − 4(r − 0.30) crosses +1 at r = 0.35 (closed form);
+    a point without a real multiplier of that sign (None) counts as |μ| = 0, and the
+    multiplier tracked is the real one of that sign of largest modulus (sc._real_largest)."""
+    rows = [{"ratio": r, "mu_neg": -0.8 - 2 * (r - 0.30), "mu_pos": 1.2 - 4 * (r - 0.30)}
+            for r in (0.30, 0.33, 0.36, 0.42)]
+    got = {c["kind"]: c for c in sc.crossings(rows)}
+    assert set(got) == {"PD", "BP"}
+    rows.append({"ratio": 0.45, "mu_neg": None, "mu_pos": None})     # PD back below 1
+    assert [c["kind"] for c in sc.crossings(rows)] == ["BP", "PD", "PD"]
+    assert math.isclose(got["PD"]["ratio"], 0.40, abs_tol=1e-12)
+    assert got["PD"]["between"] == [0.36, 0.42]
+    assert math.isclose(got["BP"]["ratio"], 0.35, abs_tol=1e-12)
+    assert sc._real_largest(np.array([0.5, 3e-9, 0.2 + 0.5j]), -1.0) is None
+    assert sc._real_largest(np.array([-0.5, -2.7, -1e-4, 0.9]), -1.0) == -2.7
