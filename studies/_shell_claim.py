@@ -702,6 +702,12 @@ def _real_largest(mu, sign: float):
     return max(re, key=abs) if re else None
 
 
+def _reals(mu, sign: float) -> list:
+    """The real multipliers (|Im| < 1e-8) of the sign of ``sign``, largest modulus first."""
+    return sorted((m.real for m in np.asarray(mu) if abs(m.imag) < 1e-8 and m.real * sign > 0),
+                  key=abs, reverse=True)
+
+
 def crossings(rows) -> list:
     """PD/BP of a fixed-Ω sweep (:func:`fixed_sweep`): where the largest negative (PD) or
     positive (BP) real multiplier crosses −1 or +1 between two neighbouring points, by linear
@@ -710,28 +716,40 @@ def crossings(rows) -> list:
     the curvature of μ over the spacing (check it by a point at the interpolated Ω)."""
     out = []
     for a, b in zip(rows, rows[1:]):
-        for kind, key, t in (("PD", "mu_neg", -1.0), ("BP", "mu_pos", 1.0)):
+        for kind, key, sign in (("PD", "mu_neg", -1.0), ("BP", "mu_pos", 1.0)):
             if key not in a or key not in b:
                 continue
-            ga, gb = abs(a[key] or 0.0) - 1.0, abs(b[key] or 0.0) - 1.0
-            if ga * gb < 0:
-                r = a["ratio"] + (b["ratio"] - a["ratio"]) * ga / (ga - gb)
-                out.append({"kind": kind, "ratio": float(r),
-                            "between": [a["ratio"], b["ratio"]]})
+            if "collocation_leading" in a and "collocation_leading" in b:
+                # every real multiplier of that sign among the stored ones: the k-th largest
+                # crosses when the number outside the unit circle changes from k
+                ra, rb = (_reals([complex(*z) for z in x["collocation_leading"]], sign)
+                          for x in (a, b))
+                na, nb = (sum(abs(m) > 1 for m in x) for x in (ra, rb))
+                pairs = [((ra[k] if k < len(ra) else 0.0), (rb[k] if k < len(rb) else 0.0))
+                         for k in range(min(na, nb), max(na, nb))]
+            else:
+                pairs = [(a[key] or 0.0, b[key] or 0.0)]
+            for fa, fb in pairs:
+                ga, gb = abs(fa) - 1.0, abs(fb) - 1.0
+                if ga * gb < 0:
+                    r = a["ratio"] + (b["ratio"] - a["ratio"]) * ga / (ga - gb)
+                    out.append({"kind": kind, "ratio": float(r),
+                                "between": [a["ratio"], b["ratio"]]})
     return out
 
 
 def fixed_sweep(claim: int, ratios, quick: bool = False, converged: bool = False,
                 zeta: float | None = None, ntst: int = 32, ncol: int = 4, path=None,
-                cvodes_at=()) -> dict:
+                cvodes_at=(), n_leading: int = 8) -> dict:
     """The axisymmetric orbit at each fixed Ω = ratio·ω*(1,2) (reference-basis value, rad/s)
     in the order given, by Newton from the previous orbit (the first from the constant static
     state): natural-parameter continuation, used on bases where a pseudo-arclength sweep is too
-    slow (its steps in Ω shrink where the orbit changes fast). Per point: the four largest
-    collocation multipliers, the largest negative (``mu_neg``) and positive (``mu_pos``) real
-    ones, the
-    n = 2 content (/h), CPU and wall seconds; :func:`crossings` locates PD/BP between points.
-    ``path`` (``.npz``): resumable, each finished point saved with the last orbit.
+    slow (its steps in Ω shrink where the orbit changes fast). Per point: the ``n_leading``
+    largest collocation multipliers, the largest negative (``mu_neg``) and positive
+    (``mu_pos``) real ones, the n = 2 content (/h), CPU and wall seconds; :func:`crossings`
+    locates PD/BP between points.
+    ``n_leading`` multipliers of largest modulus are stored (``collocation_leading``), and
+    :func:`crossings` sees every real one among them that crosses. ``path`` (``.npz``): resumable, each finished point saved with the last orbit.
     ``cvodes_at``: ratios (of the list) whose multipliers and critical n = 2 share are
     recomputed by CVODES monodromy (:func:`critical_mode`, PD criterion)."""
     from types import SimpleNamespace
@@ -772,7 +790,8 @@ def fixed_sweep(claim: int, ratios, quick: bool = False, converged: bool = False
             mu = np.asarray(st.values)
             X = prob.states(u)
             d.update(max_abs_multiplier=float(np.max(np.abs(mu))),
-                     collocation_leading=leading(mu, 4), mu_neg=_real_largest(mu, -1.0),
+                     collocation_leading=leading(mu, n_leading),
+                     mu_neg=_real_largest(mu, -1.0),
                      mu_pos=_real_largest(mu, 1.0), stable=bool(st.stable),
                      n2_over_h=float(np.max(np.abs(X[:, :N][:, n2]))) / case.structure.h)
             if any(abs(float(r) - c) < 1e-9 for c in cvodes_at):

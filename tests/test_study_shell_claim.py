@@ -154,3 +154,16 @@ def test_crossings_of_a_fixed_omega_sweep_interpolate_linearly():
     assert math.isclose(got["BP"]["ratio"], 0.35, abs_tol=1e-12)
     assert sc._real_largest(np.array([0.5, 3e-9, 0.2 + 0.5j]), -1.0) is None
     assert sc._real_largest(np.array([-0.5, -2.7, -1e-4, 0.9]), -1.0) == -2.7
+
+
+def test_crossings_see_a_second_real_multiplier():
+    """Two negative real multipliers among the stored leading ones: the first beyond −1 all
+    along, the second −0.76 → −1.34 between 0.605 and 0.610 (linear: −1 at 0.605 + 0.005 ·
+    0.24/0.58); a positive real 0.77 → 0.66 does not cross."""
+    rows = [{"ratio": 0.605, "mu_neg": -16.2, "mu_pos": 0.77,
+             "collocation_leading": [[-16.2, 0], [-0.76, 0], [0.77, 0], [0.2, 0.1]]},
+            {"ratio": 0.610, "mu_neg": -22.9, "mu_pos": 0.66,
+             "collocation_leading": [[-22.9, 0], [-1.34, 0], [0.66, 0], [0.2, 0.1]]}]
+    (c,) = sc.crossings(rows)
+    assert c["kind"] == "PD" and math.isclose(c["ratio"], 0.605 + 0.005 * 0.24 / 0.58,
+                                              rel_tol=1e-12)
