@@ -37,6 +37,7 @@ import subprocess
 import tempfile
 import time
 import warnings
+import weakref
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -190,12 +191,21 @@ def compile_functions(functions: list[ca.Function], prefix: str = "casfsi",
 
 
 #: compiled Functions loaded by :func:`compile_functions`: their CasADi node (``hash``) ->
-#: (the Function, kept alive so that the node is not reused, and the library path)
+#: (a weak reference to the Function, the library path). Weak: a library whose Functions are
+#: all released is unloaded as before (a strong reference kept every library mapped for the
+#: life of the process, and a damaged cache file rewritten in place then crashed the process
+#: with SIGBUS on the next load, tests/test_cache_integrity.py). While the reference is alive
+#: the node is alive, so its hash is not reused by another Function.
 _LOADED: dict = {}
 
 
 def _register(fun: ca.Function, lib: Path) -> ca.Function:
-    _LOADED[hash(fun)] = (fun, str(lib))
+    key = hash(fun)
+
+    def forget(ref, key=key):
+        if _LOADED.get(key, (None,))[0] is ref:
+            del _LOADED[key]
+    _LOADED[key] = (weakref.ref(fun, forget), str(lib))
     return fun
 
 
@@ -216,7 +226,7 @@ def linked_libraries(fun: ca.Function):
     def walk(f) -> bool:
         if f.is_a("External", True):
             known = _LOADED.get(hash(f))
-            if known is None:
+            if known is None or known[0]() is None:
                 return False
             libs.add(known[1])
             return True
