@@ -130,18 +130,19 @@ class _SecondOrder:
         BK = np.swapaxes(np.swapaxes(self.Bvq.reshape(N, m * nq, m, nq), 2, 3) @ self.K, 2, 3)
         Sv = Bvv + hT[:, None, None] * BK.reshape(N, m * nq, m * nq)
         sd, ld = np.linalg.slogdet(D1)
-        self._Sv = None
+        self._Sv = None          # S_v⁻¹ (small blocks)
         if m * nq <= SMALL_BLOCK:
             # small: numpy's stacked LAPACK (one C loop over the intervals; scipy's stacked
             # lu_factor/lu_solve loop in Python, ~30 µs a matrix): det from slogdet's getrf,
-            # solves by gesv on the kept S_v
+            # solves as products with S_v⁻¹ (one stacked getrf/getri, instead of a gesv
+            # factorization per solve: 3-4 solves per Newton iteration)
             sj, lj = np.linalg.slogdet(Sv)
             if not np.all(np.isfinite(lj)) or np.any(sj == 0):
                 raise np.linalg.LinAlgError("singular interval block of the collocation "
                                             "Jacobian")
             self.sign = float(np.prod(sj)) * float(sd) ** (N * nq)
             self.logdet = float(np.sum(lj)) + N * nq * float(ld)
-            self._Sv = Sv
+            self._Sv = np.linalg.inv(Sv)
             return
         lu, piv = _stacked(scipy.linalg.lu_factor, Sv, check_finite=False)
         d = np.diagonal(lu, axis1=1, axis2=2)
@@ -166,7 +167,7 @@ class _SecondOrder:
     def _finish(self, Dq, y, vec):
         """q, v from (D1⁻¹ ⊗ I) r_q and the reduced right-hand side y of the v rows."""
         N, m, nq = Dq.shape[0], self.m, self.nq
-        v = (_np_solve(self._Sv, y) if self._Sv is not None else
+        v = (self._Sv @ y if self._Sv is not None else
              _lu_solve_stacked(self.lu, self.piv, y)).reshape(N, m, nq, -1)
         Kv = (self.K @ v.reshape(N, m, -1)).reshape(v.shape)
         q = Dq + self.hT[:, None, None, None] * Kv
@@ -232,14 +233,15 @@ class Condensation:
         if self._so is not None:
             self.sign, self.logdet = self._so.sign, self._so.logdet
         elif blocks.shape[1] <= SMALL_BLOCK:
-            # small blocks: numpy's stacked LAPACK, as in :class:`_SecondOrder`
-            self._B = np.ascontiguousarray(blocks[:, :, n:])
-            sj, lj = np.linalg.slogdet(self._B)
+            # small blocks: numpy's stacked LAPACK, as in :class:`_SecondOrder` (B⁻¹ kept)
+            B = np.ascontiguousarray(blocks[:, :, n:])
+            sj, lj = np.linalg.slogdet(B)
             if not np.all(np.isfinite(lj)) or np.any(sj == 0):
                 raise np.linalg.LinAlgError("singular interval block of the collocation "
                                             "Jacobian")
             self.sign = float(np.prod(sj))
             self.logdet = float(np.sum(lj))
+            self._B = np.linalg.inv(B)
         else:
             lu, piv = _stacked(scipy.linalg.lu_factor, np.ascontiguousarray(blocks[:, :, n:]),
                                check_finite=False)
@@ -263,8 +265,8 @@ class Condensation:
         """B_j⁻¹ b_j for every interval: b (ntst, m·n) or (ntst, m·n, k)."""
         if self._so is not None:
             return self._so.solve(b)
-        if self._B is not None:
-            return _np_solve(self._B, b)
+        if self._B is not None:                                   # B⁻¹ (small blocks)
+            return self._B @ b if b.ndim == 3 else (self._B @ b[..., None])[..., 0]
         return _lu_solve_stacked(self.lu, self.piv, b)
 
     def transfer(self) -> np.ndarray:
