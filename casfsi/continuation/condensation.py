@@ -27,8 +27,9 @@ __all__ = ["Condensation", "MeshSystem", "SparseMeshSystem", "CondensedLU"]
 
 # ---------------------------------------------------------------------------- condensation
 #: scipy.linalg's LU and triangular solves take stacks of matrices from SciPy 1.15 on (one
-#: call instead of one per interval: a call costs ~1 ms when OpenBLAS threads wake up on a
-#: loaded machine); older versions loop here
+#: Python call instead of one per interval here; SciPy 1.17 still loops over the stack
+#: inside, ~30 µs a matrix, which is why small blocks go through numpy's stacked LAPACK);
+#: older versions loop here
 _BATCHED_LINALG = tuple(int(v) for v in scipy.__version__.split(".")[:2]) >= (1, 15)
 
 
