@@ -248,3 +248,22 @@ def symmetric_chain(n=4, k=2.0, **kw):
             out.append(k * (left - 2 * u[i] + right) + lam - u[i] + u[i] ** 3 / 3)
         return ca.vertcat(*out)
     return AlgebraicProblem(expr, n, "symmetric_chain", **kw)
+
+
+def mesh_system_case(N, n, ne, growth, seed):
+    """A random mesh-point system (the condensed collocation system with its border) and its
+    dense matrix S: blocks (A, B, C, E, G, H) of :class:`~casfsi.continuation.condensation.
+    MeshSystem`, transfer-like A_j scaled by ``growth``, B_j = I; returns (blocks, S, rng), the
+    generator advanced past the blocks (for right-hand sides)."""
+    rng = np.random.default_rng(seed)
+    A = growth * rng.standard_normal((N, n, n))
+    B = np.broadcast_to(np.eye(n), (N, n, n))
+    C, E = rng.standard_normal((N, n, ne)), rng.standard_normal((n, ne))
+    G, H = rng.standard_normal((ne, N + 1, n)), rng.standard_normal((ne, ne))
+    S = np.zeros(((N + 1) * n + ne,) * 2)
+    S[:n, :n], S[:n, N * n:(N + 1) * n], S[:n, -ne:] = np.eye(n), -np.eye(n), E
+    for j in range(N):
+        r = slice((j + 1) * n, (j + 2) * n)
+        S[r, j * n:(j + 1) * n], S[r, (j + 1) * n:(j + 2) * n], S[r, -ne:] = A[j], B[j], C[j]
+    S[-ne:, :-ne], S[-ne:, -ne:] = G.reshape(ne, -1), H
+    return (A, B, C, E, G, H), S, rng

@@ -13,6 +13,7 @@ import pytest
 from casfsi import System
 from casfsi.continuation import bordered, floquet
 from casfsi.continuation.collocation import PeriodicProblem, newton
+from problems import mesh_system_case
 from studies.benchmarks._common import chain, oscillator
 
 
@@ -175,20 +176,10 @@ def test_mesh_system_against_dense_solve(N, growth):
     solve, also with transfer matrices growing like 3^j (where single shooting, the product,
     loses all accuracy)."""
     from casfsi.continuation.collocation import MeshSystem
-    rng = np.random.default_rng(N)
     n, ne, k = 4, 2, 3
-    A = growth * rng.standard_normal((N, n, n))
-    B = np.broadcast_to(np.eye(n), (N, n, n))
-    C, E = rng.standard_normal((N, n, ne)), rng.standard_normal((n, ne))
-    G, H = rng.standard_normal((ne, N + 1, n)), rng.standard_normal((ne, ne))
-    S = np.zeros(((N + 1) * n + ne,) * 2)
-    S[:n, :n], S[:n, N * n:(N + 1) * n], S[:n, -ne:] = np.eye(n), -np.eye(n), E
-    for j in range(N):
-        r = slice((j + 1) * n, (j + 2) * n)
-        S[r, j * n:(j + 1) * n], S[r, (j + 1) * n:(j + 2) * n], S[r, -ne:] = A[j], B[j], C[j]
-    S[-ne:, :-ne], S[-ne:, -ne:] = G.reshape(ne, -1), H
+    blocks, S, rng = mesh_system_case(N, n, ne, growth, N)
     b = rng.standard_normal((S.shape[0], k))
-    ms = MeshSystem(A, B, C, E, G, H)
+    ms = MeshSystem(*blocks)
     x, e = ms.solve(b[:n], b[n:(N + 1) * n].reshape(N, n, k), b[-ne:])
     sol = np.concatenate([x.reshape(-1, k), e])
     ref = np.linalg.solve(S, b)

@@ -18,22 +18,8 @@ from casfsi.continuation import PeriodicProblem
 from casfsi.continuation.bordered import bordered_matrix, factorize, perm_parity
 from casfsi.continuation.collocation import newton
 from casfsi.continuation.condensation import MeshSystem, SparseMeshSystem
+from problems import mesh_system_case
 from studies.benchmarks._common import chain, oscillator
-
-
-def _mesh_case(N, n, ne, growth, seed):
-    rng = np.random.default_rng(seed)
-    A = growth * rng.standard_normal((N, n, n))
-    B = np.broadcast_to(np.eye(n), (N, n, n))
-    C, E = rng.standard_normal((N, n, ne)), rng.standard_normal((n, ne))
-    G, H = rng.standard_normal((ne, N + 1, n)), rng.standard_normal((ne, ne))
-    S = np.zeros(((N + 1) * n + ne,) * 2)
-    S[:n, :n], S[:n, N * n:(N + 1) * n], S[:n, -ne:] = np.eye(n), -np.eye(n), E
-    for j in range(N):
-        r = slice((j + 1) * n, (j + 2) * n)
-        S[r, j * n:(j + 1) * n], S[r, (j + 1) * n:(j + 2) * n], S[r, -ne:] = A[j], B[j], C[j]
-    S[-ne:, :-ne], S[-ne:, -ne:] = G.reshape(ne, -1), H
-    return (A, B, C, E, G, H), S, rng
 
 
 @pytest.mark.parametrize("N,n,ne,growth", [(13, 4, 2, 0.5), (16, 3, 1, 3.0), (20, 18, 1, 1.0)])
@@ -41,7 +27,7 @@ def test_sparse_mesh_system_against_dense_solve(N, n, ne, growth):
     """Solution, det sign and log|det| of the sparse LU of the mesh-point system equal a
     dense numpy solve and slogdet of the assembled matrix (also with transfer matrices
     growing like 3^j), and agree with the pairwise elimination."""
-    blocks, S, rng = _mesh_case(N, n, ne, growth, N + n)
+    blocks, S, rng = mesh_system_case(N, n, ne, growth, N + n)
     k = 3
     b = rng.standard_normal((S.shape[0], k))
     ref = np.linalg.solve(S, b)
