@@ -35,6 +35,31 @@ CODIM2 = {PointKind.LP: (PointKind.CPC, PointKind.LPPD, PointKind.LPNS, PointKin
 
 
 # ---------------------------------------------------------------------------- compiled kernel
+def _kernel_inputs(S, prob: PeriodicProblem, pairs: int):
+    """Symbols (of type ``S``, ca.SX or ca.MX) of the curve kernel's inputs: the interval
+    nodes xb, per pair v_k, w_k, vT_k, then τ_0, h, the T input, p, and the period T used
+    (forced orbits: k·2π/|Ω|, the T input unused)."""
+    n, m = prob.system.n_states, prob.basis.ncol
+    nb, nr = (m + 1) * n, m * n
+    xb = S.sym("xb", nb)
+    vs = [S.sym(f"v{k}", nb) for k in range(pairs)]
+    ws = [S.sym(f"w{k}", nr) for k in range(pairs)]
+    vTs = [S.sym(f"vT{k}") for k in range(pairs)]
+    tau0, h, Tsym = S.sym("tau0"), S.sym("h"), S.sym("T")
+    p = S.sym("p", prob.system.n_params)
+    T = prob.k * 2 * np.pi / ca.fabs(p[prob.iomega]) if prob.forced else Tsym
+    return xb, vs, ws, vTs, tau0, h, Tsym, p, T
+
+
+def _kernel_function(pairs: int, xb, vs, ws, vTs, tau0, h, Tsym, p, outs) -> ca.Function:
+    """The curve kernel ``curve_d2_<pairs>`` of inputs (xb, tau0, h, T, p, v_k, vT_k, w_k ...)
+    and outputs (rp, gx, gp, gT)."""
+    vw = [a for trip in zip(vs, vTs, ws) for a in trip]
+    names = [a for k in range(pairs) for a in (f"v{k}", f"vT{k}", f"w{k}")]
+    return ca.Function(f"curve_d2_{pairs}", [xb, tau0, h, Tsym, p] + vw, outs,
+                       ["xb", "tau0", "h", "T", "p"] + names, ["rp", "gx", "gp", "gT"])
+
+
 def _second_derivative_function(prob: PeriodicProblem, pairs: int = 1,
                                  inline: bool | None = None) -> ca.Function:
     """Per-interval Function (xb, tau0, h, T, p, v_1, vT_1, w_1[, ...]) -> (r_p, g_x, g_p, g_T).
@@ -54,27 +79,14 @@ def _second_derivative_function(prob: PeriodicProblem, pairs: int = 1,
     system = prob.system
     if is_mx(system) or inline is False:
         return _second_derivative_calls(prob, pairs)
-    basis = prob.basis
-    n, m = system.n_states, basis.ncol
-    nb, nr = (m + 1) * n, m * n
-    S = ca.SX
-    xb = S.sym("xb", nb)
-    vs = [S.sym(f"v{k}", nb) for k in range(pairs)]
-    ws = [S.sym(f"w{k}", nr) for k in range(pairs)]
-    vTs = [S.sym(f"vT{k}") for k in range(pairs)]
-    tau0, h, Tsym = S.sym("tau0"), S.sym("h"), S.sym("T")
-    p = S.sym("p", system.n_params)
-    T = prob.k * 2 * np.pi / ca.fabs(p[prob.iomega]) if prob.forced else Tsym
+    xb, vs, ws, vTs, tau0, h, Tsym, p, T = _kernel_inputs(ca.SX, prob, pairs)
     r = prob._res_sym(xb, tau0, h, T, p)
     xT = ca.vertcat(xb, Tsym)
     s = sum((ca.dot(w, ca.jtimes(r, xT, ca.vertcat(v, vT))) for v, vT, w in zip(vs, vTs, ws)),
             0)
     outs = [ca.densify(ca.jacobian(r, p)), ca.densify(ca.gradient(s, xb)),
             ca.densify(ca.gradient(s, p)), ca.densify(ca.gradient(s, Tsym))]
-    vw = [a for trip in zip(vs, vTs, ws) for a in trip]
-    names = [a for k in range(pairs) for a in (f"v{k}", f"vT{k}", f"w{k}")]
-    fun = ca.Function(f"curve_d2_{pairs}", [xb, tau0, h, Tsym, p] + vw, outs,
-                      ["xb", "tau0", "h", "T", "p"] + names, ["rp", "gx", "gp", "gT"])
+    fun = _kernel_function(pairs, xb, vs, ws, vTs, tau0, h, Tsym, p, outs)
     if inline is None and int(fun.n_instructions()) > INLINE_MAX_INSTRUCTIONS:
         return _second_derivative_calls(prob, pairs)
     return fun
@@ -102,18 +114,11 @@ def _second_derivative_calls(prob: PeriodicProblem, pairs: int = 1) -> ca.Functi
     """
     system, basis = prob.system, prob.basis
     n, m = system.n_states, basis.ncol
-    nb, nr, npar = (m + 1) * n, m * n, system.n_params
+    npar = system.n_params
     point = point_linearisation(system)
     d2 = system.point_function("d2")
-    S = ca.MX
-    xb = S.sym("xb", nb)
-    vs = [S.sym(f"v{k}", nb) for k in range(pairs)]
-    ws = [S.sym(f"w{k}", nr) for k in range(pairs)]
-    vTs = [S.sym(f"vT{k}") for k in range(pairs)]
-    tau0, h, Tsym = S.sym("tau0"), S.sym("h"), S.sym("T")
-    p = S.sym("p", npar)
+    xb, vs, ws, vTs, tau0, h, Tsym, p, T = _kernel_inputs(ca.MX, prob, pairs)
     forced = prob.forced
-    T = prob.k * 2 * np.pi / ca.fabs(p[prob.iomega]) if forced else Tsym
     X = ca.reshape(xb, n, m + 1)
     Vs = [ca.reshape(v, n, m + 1) for v in vs]
     hT = h * T
@@ -151,14 +156,11 @@ def _second_derivative_calls(prob: PeriodicProblem, pairs: int = 1) -> ca.Functi
         e_omega = np.zeros(npar)
         e_omega[prob.iomega] = 1.0
         gp = gp + (dsdT * (-T / p[prob.iomega])) * ca.DM(e_omega)
-        gT = S(0)
+        gT = ca.MX(0)
     else:
         gT = dsdT
     outs = [ca.densify(ca.vertcat(*rp_rows)), ca.densify(gx), ca.densify(gp), ca.densify(gT)]
-    vw = [a for trip in zip(vs, vTs, ws) for a in trip]
-    names = [a for k in range(pairs) for a in (f"v{k}", f"vT{k}", f"w{k}")]
-    return ca.Function(f"curve_d2_{pairs}", [xb, tau0, h, Tsym, p] + vw, outs,
-                       ["xb", "tau0", "h", "T", "p"] + names, ["rp", "gx", "gp", "gT"])
+    return _kernel_function(pairs, xb, vs, ws, vTs, tau0, h, Tsym, p, outs)
 
 
 # ---------------------------------------------------------------------------- the problem
