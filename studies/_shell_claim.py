@@ -44,6 +44,7 @@ from pathlib import Path
 import numpy as np
 
 import casfsi
+from casfsi.atomic import atomic_write
 from studies._common import StudyStages, leading, make_logger
 from studies.claims import claim_record, special_point
 from studies.claims import claim_row as _claim_row
@@ -646,6 +647,18 @@ def run_claim(claim: int, quick: bool = False, out_dir="out/studies/shell_pulsat
     return rec
 
 
+def _orbit_record(prob, u, Om, h, N, n2, n_leading):
+    """Collocation stability of the orbit ``u`` at Ω (rad/s): the Stability and the record's
+    entries max |μ|, the ``n_leading`` largest multipliers and the largest |n = 2| coordinate
+    over the period over the wall thickness ``h`` (0 when the basis has no n = 2 mode)."""
+    st = prob.stability(u, Om)
+    mu = np.asarray(st.values)
+    X = prob.states(u)
+    return st, {"max_abs_multiplier": float(np.max(np.abs(mu))),
+                "collocation_leading": leading(mu, n_leading),
+                "n2_over_h": float(np.max(np.abs(X[:, :N][:, n2]))) / h if n2 else 0.0}
+
+
 def point_checks(claim: int, ratios, quick: bool = False, ntst: int = 32, ncol: int = 4,
                  zeta: float | None = None, cvodes: bool = False) -> list:
     """The axisymmetric orbit at fixed Ω = ratio·ω*(1,2) (reference basis value), each by
@@ -676,12 +689,7 @@ def point_checks(claim: int, ratios, quick: bool = False, ntst: int = 32, ncol: 
         d = {"ratio": float(r), "Omega": Om, "converged": bool(ok), "iterations": int(it),
              "n_dof": N, "ntst": ntst, "ncol": ncol}
         if ok:
-            mu = np.asarray(prob.stability(u, Om).values)
-            X = prob.states(u)
-            d.update(max_abs_multiplier=float(np.max(np.abs(mu))),
-                     collocation_leading=leading(mu, 4),
-                     n2_over_h=float(np.max(np.abs(X[:, :N][:, n2]))) / case.structure.h
-                     if n2 else 0.0)
+            d.update(_orbit_record(prob, u, Om, case.structure.h, N, n2, 4)[1])
             if cvodes:
                 mc = cvodes_multipliers(prob, u, Om)
                 d.update(cvodes_leading=leading(mc, 4),
@@ -698,8 +706,8 @@ def point_checks(claim: int, ratios, quick: bool = False, ntst: int = 32, ncol: 
 def _real_largest(mu, sign: float):
     """The real multiplier (|Im| < 1e-8) of the sign of ``sign`` with the largest modulus
     (the one that crosses −1 at a PD, +1 at a BP), else None."""
-    re = [m.real for m in np.asarray(mu) if abs(m.imag) < 1e-8 and m.real * sign > 0]
-    return max(re, key=abs) if re else None
+    re = _reals(mu, sign)
+    return re[0] if re else None
 
 
 def _reals(mu, sign: float) -> list:
@@ -786,14 +794,10 @@ def fixed_sweep(claim: int, ratios, quick: bool = False, converged: bool = False
              "n_dof": N}
         if ok:
             u = u1
-            st = prob.stability(u, Om)
+            st, rec = _orbit_record(prob, u, Om, case.structure.h, N, n2, n_leading)
             mu = np.asarray(st.values)
-            X = prob.states(u)
-            d.update(max_abs_multiplier=float(np.max(np.abs(mu))),
-                     collocation_leading=leading(mu, n_leading),
-                     mu_neg=_real_largest(mu, -1.0),
-                     mu_pos=_real_largest(mu, 1.0), stable=bool(st.stable),
-                     n2_over_h=float(np.max(np.abs(X[:, :N][:, n2]))) / case.structure.h)
+            d.update(rec, mu_neg=_real_largest(mu, -1.0), mu_pos=_real_largest(mu, 1.0),
+                     stable=bool(st.stable))
             if any(abs(float(r) - c) < 1e-9 for c in cvodes_at):
                 pt = SimpleNamespace(u=u, lam=Om, stability=st)
                 d["cvodes"] = critical_mode(prob, pt, "PD" if d["mu_neg"] is not None
@@ -805,8 +809,9 @@ def fixed_sweep(claim: int, ratios, quick: bool = False, converged: bool = False
             f"μ_neg {d.get('mu_neg')}, μ_pos {d.get('mu_pos')}, {d['cpu_s']:.0f} s CPU, "
             f"{d['wall_s']:.0f} s wall, load {d['load']:.1f}")
         rows.append(d)
-        if path:
-            np.savez(path, rows=json.dumps(rows), u=u)
+        if path:            # atomic: a kill while saving keeps the previous checkpoint
+            atomic_write(path, lambda tmp: np.savez(tmp, rows=json.dumps(rows), u=u),
+                         suffix=".tmp.npz")
         if not ok:
             break
     return {"claim": claim, "n_dof": N, "zeta": float(p[system.param_index("damping.zeta")]),
